@@ -1,0 +1,1 @@
+//! Python bindings for `bracing` (placeholder until the Python issue lands).

@@ -1,0 +1,203 @@
+//! Forward kinematics: link poses, joint motion subspaces, velocities, named points.
+//!
+//! For link `i` with parent `λ(i)` (world for the base) the joint frame is
+//! `X_J = X_λ · X_placement` and the link frame `X_i = X_J · X_joint(q_i)`. The joint motion
+//! subspace in world coordinates at the origin is `S_i = (a, p × a)` for a revolute joint with
+//! world axis `a` through `p`, and `S_i = (0, a)` for a prismatic one. Velocities and the
+//! velocity-product accelerations follow
+//!
+//! ```text
+//! v_i = v_λ + S_i q̇_i          c_i = c_λ + v_i ×ₘ S_i q̇_i     (q̈ = 0, no gravity)
+//! ```
+//!
+//! A point `r` on link `k` moves with `ṙ = v_k + ω_k × r` and, at q̈ = 0, accelerates with
+//! `J̇q̇ = c_k + α_k × r + ω_k × ṙ` (the classical acceleration, m/s², world frame).
+
+use crate::error::{Result, check_vector};
+use crate::model::{Data, JointMotion, Model, PointId};
+use crate::spatial::{Motion, Pose, SpatialInertia};
+use nalgebra::{Matrix3xX, Rotation3, Unit, Vector3};
+
+/// Computes every link's world pose, joint motion subspace and world spatial inertia.
+///
+/// `q`: length s. Fills `data.poses`, `data.subspaces`, `data.inertias`.
+///
+/// # Errors
+/// Wrong length or non-finite entries in `q`; `data` made for another model.
+pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) -> Result<()> {
+    data.check_model(model)?;
+    check_vector("q", q, model.dof())?;
+    update_positions(model, data, q);
+    Ok(())
+}
+
+/// [`forward_kinematics`] plus link velocities `v_i` and velocity-product accelerations `c_i`.
+///
+/// `q`, `qd`: length s.
+///
+/// # Errors
+/// Wrong lengths or non-finite entries; `data` made for another model.
+pub fn forward_velocity(model: &Model, data: &mut Data, q: &[f64], qd: &[f64]) -> Result<()> {
+    data.check_model(model)?;
+    check_vector("q", q, model.dof())?;
+    check_vector("qd", qd, model.dof())?;
+    update_positions(model, data, q);
+    update_velocities(model, data, qd);
+    Ok(())
+}
+
+/// World position (m) of a named point at configuration `q` (length s).
+///
+/// # Errors
+/// Bad `q` or point id.
+pub fn point_position(
+    model: &Model,
+    data: &mut Data,
+    q: &[f64],
+    point: PointId,
+) -> Result<Vector3<f64>> {
+    model.check_point(point)?;
+    forward_kinematics(model, data, q)?;
+    Ok(cached_point_position(model, data, point))
+}
+
+/// World linear velocity (m/s) of a named point, `J(q) q̇`.
+///
+/// # Errors
+/// Bad `q`, `qd` or point id.
+pub fn point_velocity(
+    model: &Model,
+    data: &mut Data,
+    q: &[f64],
+    qd: &[f64],
+    point: PointId,
+) -> Result<Vector3<f64>> {
+    model.check_point(point)?;
+    forward_velocity(model, data, q, qd)?;
+    Ok(cached_point_velocity(model, data, point))
+}
+
+/// World-frame linear Jacobian of a named point, 3 × s (m/rad or m/m): `ṙ = J(q) q̇`.
+///
+/// The result lives in `data` (also [`Data::jacobian`]).
+///
+/// # Errors
+/// Bad `q` or point id.
+pub fn point_jacobian<'d>(
+    model: &Model,
+    data: &'d mut Data,
+    q: &[f64],
+    point: PointId,
+) -> Result<&'d Matrix3xX<f64>> {
+    model.check_point(point)?;
+    forward_kinematics(model, data, q)?;
+    let mut jac = std::mem::take(&mut data.jacobian);
+    cached_point_jacobian(model, data, point, &mut jac);
+    data.jacobian = jac;
+    Ok(&data.jacobian)
+}
+
+/// The drift term `J̇(q, q̇) q̇` of a named point (m/s², world frame): its acceleration when
+/// q̈ = 0 and gravity is ignored. For a plane with unit normal n this is the paper's
+/// `q̇ᵀ[∂/∂q(∂C/∂qᵀ)]q̇ = nᵀ J̇ q̇` of eq. (15).
+///
+/// # Errors
+/// Bad `q`, `qd` or point id.
+pub fn point_drift(
+    model: &Model,
+    data: &mut Data,
+    q: &[f64],
+    qd: &[f64],
+    point: PointId,
+) -> Result<Vector3<f64>> {
+    model.check_point(point)?;
+    forward_velocity(model, data, q, qd)?;
+    Ok(cached_point_drift(model, data, point))
+}
+
+/// Positions pass (no checks).
+pub(crate) fn update_positions(model: &Model, data: &mut Data, q: &[f64]) {
+    for i in 0..model.dof() {
+        let parent = match model.parents[i] {
+            Some(p) => data.poses[p],
+            None => Pose::IDENTITY,
+        };
+        let joint_frame = parent.compose(&model.placements[i]);
+        let (pose, subspace) = match model.motions[i] {
+            JointMotion::Revolute(a) => {
+                let rot = Rotation3::from_axis_angle(&Unit::new_unchecked(a), q[i]);
+                let aw = joint_frame.rotation * a;
+                (
+                    Pose {
+                        rotation: joint_frame.rotation * rot.matrix(),
+                        translation: joint_frame.translation,
+                    },
+                    Motion::new(aw, joint_frame.translation.cross(&aw)),
+                )
+            }
+            JointMotion::Prismatic(a) => {
+                let aw = joint_frame.rotation * a;
+                (
+                    Pose {
+                        rotation: joint_frame.rotation,
+                        translation: joint_frame.translation + aw * q[i],
+                    },
+                    Motion::new(Vector3::zeros(), aw),
+                )
+            }
+        };
+        let com = pose.transform_point(&model.coms[i]);
+        let ic = pose.rotation * model.inertias[i] * pose.rotation.transpose();
+        data.inertias[i] = SpatialInertia::from_com(model.masses[i], &com, &ic);
+        data.poses[i] = pose;
+        data.subspaces[i] = subspace;
+    }
+}
+
+/// Velocity pass (no checks; positions must be current).
+pub(crate) fn update_velocities(model: &Model, data: &mut Data, qd: &[f64]) {
+    for i in 0..model.dof() {
+        let (vp, cp) = match model.parents[i] {
+            Some(p) => (data.velocities[p], data.bias_accelerations[p]),
+            None => (Motion::ZERO, Motion::ZERO),
+        };
+        let sq = data.subspaces[i].scale(qd[i]);
+        let v = vp + sq;
+        data.velocities[i] = v;
+        data.bias_accelerations[i] = cp + v.cross_motion(&sq);
+    }
+}
+
+pub(crate) fn cached_point_position(model: &Model, data: &Data, point: PointId) -> Vector3<f64> {
+    let k = model.point_links[point.0];
+    data.poses[k].transform_point(&model.point_offsets[point.0])
+}
+
+pub(crate) fn cached_point_velocity(model: &Model, data: &Data, point: PointId) -> Vector3<f64> {
+    let k = model.point_links[point.0];
+    data.velocities[k].linear_at(&cached_point_position(model, data, point))
+}
+
+pub(crate) fn cached_point_drift(model: &Model, data: &Data, point: PointId) -> Vector3<f64> {
+    let k = model.point_links[point.0];
+    let r = cached_point_position(model, data, point);
+    let v = &data.velocities[k];
+    let c = &data.bias_accelerations[k];
+    c.linear_at(&r) + v.angular.cross(&v.linear_at(&r))
+}
+
+/// Writes the point Jacobian into `out` (3 × s); columns outside the point's support are zero.
+pub(crate) fn cached_point_jacobian(
+    model: &Model,
+    data: &Data,
+    point: PointId,
+    out: &mut Matrix3xX<f64>,
+) {
+    out.fill(0.0);
+    let r = cached_point_position(model, data, point);
+    let mut j = Some(model.point_links[point.0]);
+    while let Some(i) = j {
+        out.set_column(i, &data.subspaces[i].linear_at(&r));
+        j = model.parents[i];
+    }
+}

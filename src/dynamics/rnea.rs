@@ -1,0 +1,132 @@
+//! Inverse dynamics by the recursive Newton–Euler algorithm (RNEA).
+//!
+//! ```text
+//! τ = M(q) q̈ + h(q, q̇) + g(q)                (N·m or N, length s)
+//! ```
+//! Forward pass, world frame at the origin (see [`spatial`](crate::spatial)), base acceleration
+//! `a_0 = (0, −g)` so that gravity acts on every link:
+//! `v_i = v_λ + S_i q̇_i`, `a_i = a_λ + S_i q̈_i + v_i ×ₘ S_i q̇_i`,
+//! `f_i = I_i a_i + v_i ×* I_i v_i`; backward pass: `τ_i = S_iᵀ f_i`, `f_λ += f_i`.
+//! Joint viscous friction `D q̇` is not part of τ here; see [`damping_torques`].
+
+use super::kinematics::{update_positions, update_velocities};
+use crate::error::{Error, Result, check_vector};
+use crate::model::{Data, Model};
+use crate::spatial::Motion;
+use nalgebra::{DVector, Vector3};
+
+/// Inverse dynamics `τ = M(q) q̈ + h(q, q̇) + g(q)`.
+///
+/// `q`, `qd`, `qdd`: length s. The result (length s) lives in `data` ([`Data::tau`]).
+///
+/// # Errors
+/// Wrong lengths or non-finite entries; `data` made for another model.
+pub fn rnea<'d>(
+    model: &Model,
+    data: &'d mut Data,
+    q: &[f64],
+    qd: &[f64],
+    qdd: &[f64],
+) -> Result<&'d DVector<f64>> {
+    data.check_model(model)?;
+    check_vector("q", q, model.dof())?;
+    check_vector("qd", qd, model.dof())?;
+    check_vector("qdd", qdd, model.dof())?;
+    update_positions(model, data, q);
+    update_velocities(model, data, qd);
+    rnea_pass(model, data, Some(qdd), true);
+    Ok(&data.tau)
+}
+
+/// Bias forces `h(q, q̇) + g(q)` (Coriolis, centrifugal and gravity; RNEA with q̈ = 0).
+///
+/// # Errors
+/// As [`rnea`].
+pub fn bias_forces<'d>(
+    model: &Model,
+    data: &'d mut Data,
+    q: &[f64],
+    qd: &[f64],
+) -> Result<&'d DVector<f64>> {
+    data.check_model(model)?;
+    check_vector("q", q, model.dof())?;
+    check_vector("qd", qd, model.dof())?;
+    update_positions(model, data, q);
+    update_velocities(model, data, qd);
+    rnea_pass(model, data, None, true);
+    Ok(&data.tau)
+}
+
+/// Gravity torques `g(q)` (RNEA with q̇ = q̈ = 0).
+///
+/// # Errors
+/// As [`rnea`].
+pub fn gravity_torques<'d>(
+    model: &Model,
+    data: &'d mut Data,
+    q: &[f64],
+) -> Result<&'d DVector<f64>> {
+    data.check_model(model)?;
+    check_vector("q", q, model.dof())?;
+    update_positions(model, data, q);
+    data.velocities.fill(Motion::ZERO);
+    data.bias_accelerations.fill(Motion::ZERO);
+    rnea_pass(model, data, None, true);
+    Ok(&data.tau)
+}
+
+/// Joint viscous friction torques `D q̇` (D from the model's joint `damping`), into `out`.
+///
+/// # Errors
+/// Wrong lengths or non-finite `qd`.
+pub fn damping_torques(model: &Model, qd: &[f64], out: &mut [f64]) -> Result<()> {
+    check_vector("qd", qd, model.dof())?;
+    if out.len() != model.dof() {
+        return Err(Error::DimensionMismatch {
+            argument: "out",
+            expected: model.dof(),
+            actual: out.len(),
+        });
+    }
+    for ((o, d), v) in out.iter_mut().zip(model.damping()).zip(qd) {
+        *o = d * v;
+    }
+    Ok(())
+}
+
+/// Forward (accelerations, forces) and backward (torques) passes on current kinematics.
+///
+/// With `qdd = None` the accelerations are the velocity products `c_i` (q̈ = 0). `gravity`
+/// adds the base acceleration `−g`. Writes `data.accelerations`, `data.forces`, `data.tau`.
+pub(crate) fn rnea_pass(model: &Model, data: &mut Data, qdd: Option<&[f64]>, gravity: bool) {
+    let n = model.dof();
+    let ag = if gravity {
+        Motion::new(Vector3::zeros(), -model.gravity)
+    } else {
+        Motion::ZERO
+    };
+    // In world coordinates a_i = a_g + c_i + u_i with u_i = u_λ + S_i q̈_i.
+    match qdd {
+        Some(qdd) => {
+            for i in 0..n {
+                let up = model.parents[i].map_or(Motion::ZERO, |p| data.accelerations[p]);
+                data.accelerations[i] = up + data.subspaces[i].scale(qdd[i]);
+            }
+        }
+        None => data.accelerations.fill(Motion::ZERO),
+    }
+    for i in 0..n {
+        let a = data.accelerations[i] + data.bias_accelerations[i] + ag;
+        let inertia = &data.inertias[i];
+        let v = &data.velocities[i];
+        data.accelerations[i] = a;
+        data.forces[i] = inertia.mul_motion(&a) + v.cross_force(&inertia.mul_motion(v));
+    }
+    for i in (0..n).rev() {
+        let f = data.forces[i];
+        data.tau[i] = data.subspaces[i].dot(&f);
+        if let Some(p) = model.parents[i] {
+            data.forces[p] += f;
+        }
+    }
+}

@@ -1,0 +1,155 @@
+//! The one error type of the crate.
+//!
+//! Every fallible function returns [`Result<T>`](Result). The variants say *what* is wrong and
+//! *where* (the field of a model, the argument of a call, the contact, the step of a run), so
+//! that a message is enough to fix the input. Nothing in the public API panics on bad input.
+
+use std::path::PathBuf;
+
+/// Result alias used throughout the crate.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// Everything that can go wrong in `bracing`.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// A model description is not physical or not consistent.
+    ///
+    /// `field` is a path into the description, e.g. `links[2].inertial.mass`.
+    #[error("invalid model: {field}: {reason}")]
+    InvalidModel {
+        /// Path of the offending field in the description.
+        field: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+
+    /// A file could not be parsed (syntax, wrong type, or a value rejected while reading).
+    #[error("cannot read {what} from {source_name}{}: {message}", position(*line, *column))]
+    Parse {
+        /// What was being read (`"model"`, `"scenario"`, ...).
+        what: &'static str,
+        /// File path or `"<string>"`.
+        source_name: String,
+        /// 1-based line of the error, when the parser knows it.
+        line: Option<usize>,
+        /// 1-based column of the error, when the parser knows it.
+        column: Option<usize>,
+        /// The parser's message.
+        message: String,
+    },
+
+    /// A file could not be read or written.
+    #[error("cannot access {}: {source}", path.display())]
+    Io {
+        /// The path involved.
+        path: PathBuf,
+        /// The underlying I/O error.
+        #[source]
+        source: std::io::Error,
+    },
+
+    /// A file extension that is neither `.json` nor `.toml`.
+    #[error("unsupported file format for {}: expected a .json or .toml extension", path.display())]
+    UnsupportedFormat {
+        /// The path involved.
+        path: PathBuf,
+    },
+
+    /// An argument has the wrong length.
+    #[error("{argument} has length {actual}, expected {expected}")]
+    DimensionMismatch {
+        /// Name of the argument (`"q"`, `"qd"`, `"tau"`, ...).
+        argument: &'static str,
+        /// Expected length.
+        expected: usize,
+        /// Length that was passed.
+        actual: usize,
+    },
+
+    /// An argument holds NaN or an infinity.
+    #[error("{argument}[{index}] is not finite ({value})")]
+    NonFinite {
+        /// Name of the argument.
+        argument: &'static str,
+        /// Index of the first non-finite entry.
+        index: usize,
+        /// The offending value.
+        value: f64,
+    },
+
+    /// A named point that the model does not define.
+    #[error("unknown point {name:?}; the model defines {known:?}")]
+    UnknownPoint {
+        /// The name asked for.
+        name: String,
+        /// The names the model defines.
+        known: Vec<String>,
+    },
+
+    /// A named link that the model does not define.
+    #[error("unknown link {name:?}; the model defines {known:?}")]
+    UnknownLink {
+        /// The name asked for.
+        name: String,
+        /// The names the model defines.
+        known: Vec<String>,
+    },
+
+    /// A setting or parameter outside its valid range (contacts, controllers, integrator, ...).
+    #[error("invalid {what}: {reason}")]
+    InvalidParameter {
+        /// Which parameter (e.g. `"contact \"elbow_on_table\".friction"`).
+        what: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+}
+
+fn position(line: Option<usize>, column: Option<usize>) -> String {
+    match (line, column) {
+        (Some(l), Some(c)) => format!(" at line {l}, column {c}"),
+        (Some(l), None) => format!(" at line {l}"),
+        _ => String::new(),
+    }
+}
+
+impl Error {
+    pub(crate) fn invalid_model(field: impl Into<String>, reason: impl Into<String>) -> Self {
+        Error::InvalidModel {
+            field: field.into(),
+            reason: reason.into(),
+        }
+    }
+
+    pub(crate) fn invalid_parameter(what: impl Into<String>, reason: impl Into<String>) -> Self {
+        Error::InvalidParameter {
+            what: what.into(),
+            reason: reason.into(),
+        }
+    }
+}
+
+/// Checks that `values` has length `expected` and only finite entries.
+pub(crate) fn check_vector(argument: &'static str, values: &[f64], expected: usize) -> Result<()> {
+    if values.len() != expected {
+        return Err(Error::DimensionMismatch {
+            argument,
+            expected,
+            actual: values.len(),
+        });
+    }
+    check_finite(argument, values)
+}
+
+/// Checks that every entry of `values` is finite.
+pub(crate) fn check_finite(argument: &'static str, values: &[f64]) -> Result<()> {
+    match values.iter().position(|v| !v.is_finite()) {
+        Some(index) => Err(Error::NonFinite {
+            argument,
+            index,
+            value: values[index],
+        }),
+        None => Ok(()),
+    }
+}

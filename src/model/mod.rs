@@ -1,0 +1,336 @@
+//! The robot description ([`Model`], read-only) and its work buffers ([`Data`]).
+//!
+//! A [`Model`] is built from a [`ModelSpec`] (in code, or read from a TOML/JSON file, see
+//! [`spec`](self::ModelSpec) for the format) and validated once; afterwards it never changes.
+//! All algorithms take `(&Model, &mut Data, …)`; [`Data`] holds every buffer they need, so no
+//! algorithm allocates once a `Data` exists.
+//!
+//! Conventions: `s = model.dof()` joints, one coordinate each, in link order; link `i` is moved by
+//! joint `i`. Vectors `q`, `q̇`, `q̈`, `τ` have length `s` (rad, rad/s, rad/s², N·m for revolute
+//! joints; m, m/s, m/s², N for prismatic ones).
+
+mod data;
+mod io;
+mod paper;
+mod spec;
+
+pub use data::Data;
+pub use paper::{PAPER_ARM_TOML, PAPER_INITIAL_Q};
+pub use spec::{
+    DcMotor, Inertia, Inertial, Joint, JointType, Limits, Link, ModelSpec, Origin, Point,
+    default_gravity,
+};
+
+use crate::error::{Error, Result};
+use crate::spatial::Pose;
+use nalgebra::{Matrix3, Rotation3, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// Index of a named point of a model (see [`Model::point_id`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct PointId(pub usize);
+
+/// Motion of a joint, compiled from its [`Joint`] description.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum JointMotion {
+    /// Rotation about a unit axis (joint frame).
+    Revolute(Vector3<f64>),
+    /// Translation along a unit axis (joint frame).
+    Prismatic(Vector3<f64>),
+}
+
+/// A validated, read-only robot description with precomputed per-link quantities.
+///
+/// Serializes as its [`ModelSpec`]; deserializing validates.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(try_from = "ModelSpec", into = "ModelSpec")]
+pub struct Model {
+    spec: ModelSpec,
+    pub(crate) parents: Vec<Option<usize>>,
+    pub(crate) placements: Vec<Pose>,
+    pub(crate) motions: Vec<JointMotion>,
+    pub(crate) masses: Vec<f64>,
+    pub(crate) coms: Vec<Vector3<f64>>,
+    pub(crate) inertias: Vec<Matrix3<f64>>,
+    pub(crate) point_links: Vec<usize>,
+    pub(crate) point_offsets: Vec<Vector3<f64>>,
+    pub(crate) gravity: Vector3<f64>,
+    damping: Vec<f64>,
+    armature: Vec<f64>,
+}
+
+impl PartialEq for Model {
+    fn eq(&self, other: &Self) -> bool {
+        self.spec == other.spec
+    }
+}
+
+impl TryFrom<ModelSpec> for Model {
+    type Error = Error;
+    fn try_from(spec: ModelSpec) -> Result<Self> {
+        Model::new(spec)
+    }
+}
+
+impl From<Model> for ModelSpec {
+    fn from(m: Model) -> Self {
+        m.spec
+    }
+}
+
+impl Model {
+    /// Validates a description and builds the model.
+    ///
+    /// # Errors
+    /// [`Error::InvalidModel`] naming the field (e.g. `links[1].inertial.mass`) when a value is not
+    /// finite or not physical, a name is empty, duplicated or refers to nothing, or a parent comes
+    /// after its child.
+    pub fn new(spec: ModelSpec) -> Result<Self> {
+        if spec.links.is_empty() {
+            return Err(Error::invalid_model(
+                "links",
+                "a model needs at least one link",
+            ));
+        }
+        if spec.gravity.iter().any(|g| !g.is_finite()) {
+            return Err(Error::invalid_model(
+                "gravity",
+                format!("must be finite, got {:?}", spec.gravity),
+            ));
+        }
+        let n = spec.links.len();
+        let mut parents = Vec::with_capacity(n);
+        let mut placements = Vec::with_capacity(n);
+        let mut motions = Vec::with_capacity(n);
+        let mut masses = Vec::with_capacity(n);
+        let mut coms = Vec::with_capacity(n);
+        let mut inertias = Vec::with_capacity(n);
+        let mut damping = Vec::with_capacity(n);
+        let mut armature = Vec::with_capacity(n);
+        for (i, link) in spec.links.iter().enumerate() {
+            let at = |f: &str| format!("links[{i}].{f}");
+            if link.name.trim().is_empty() {
+                return Err(Error::invalid_model(at("name"), "must not be empty"));
+            }
+            if link.name == "base" {
+                return Err(Error::invalid_model(
+                    at("name"),
+                    "\"base\" is reserved for the fixed world",
+                ));
+            }
+            if let Some(j) = spec.links[..i].iter().position(|l| l.name == link.name) {
+                return Err(Error::invalid_model(
+                    at("name"),
+                    format!("duplicate link name {:?} (also links[{j}])", link.name),
+                ));
+            }
+            let parent = match link.parent.as_deref() {
+                None => i.checked_sub(1),
+                Some("base") => None,
+                Some(p) => match spec.links[..i].iter().position(|l| l.name == p) {
+                    Some(j) => Some(j),
+                    None => {
+                        let later = spec.links[i..].iter().any(|l| l.name == p);
+                        return Err(Error::invalid_model(
+                            at("parent"),
+                            if later {
+                                format!("parent {p:?} must be listed before its child")
+                            } else {
+                                format!("unknown link {p:?}")
+                            },
+                        ));
+                    }
+                },
+            };
+            link.joint
+                .check()
+                .map_err(|(f, r)| Error::invalid_model(at(&format!("joint.{f}")), r))?;
+            link.inertial
+                .check()
+                .map_err(|(f, r)| Error::invalid_model(at(&format!("inertial.{f}")), r))?;
+
+            let o = &link.joint.origin;
+            placements.push(Pose {
+                rotation: *Rotation3::from_euler_angles(o.rpy[0], o.rpy[1], o.rpy[2]).matrix(),
+                translation: Vector3::from(o.xyz),
+            });
+            let axis = Vector3::from(link.joint.axis).normalize();
+            motions.push(match link.joint.kind {
+                JointType::Revolute => JointMotion::Revolute(axis),
+                JointType::Prismatic => JointMotion::Prismatic(axis),
+            });
+            parents.push(parent);
+            masses.push(link.inertial.mass);
+            coms.push(Vector3::from(link.inertial.com));
+            inertias.push(link.inertial.inertia.matrix());
+            damping.push(link.joint.damping);
+            armature.push(link.joint.motor.map_or(0.0, |m| m.armature()));
+        }
+        let mut point_links = Vec::with_capacity(spec.points.len());
+        let mut point_offsets = Vec::with_capacity(spec.points.len());
+        for (k, p) in spec.points.iter().enumerate() {
+            let at = |f: &str| format!("points[{k}].{f}");
+            if p.name.trim().is_empty() {
+                return Err(Error::invalid_model(at("name"), "must not be empty"));
+            }
+            if let Some(j) = spec.points[..k].iter().position(|o| o.name == p.name) {
+                return Err(Error::invalid_model(
+                    at("name"),
+                    format!("duplicate point name {:?} (also points[{j}])", p.name),
+                ));
+            }
+            let Some(link) = spec.links.iter().position(|l| l.name == p.link) else {
+                return Err(Error::invalid_model(
+                    at("link"),
+                    format!("unknown link {:?}", p.link),
+                ));
+            };
+            if p.position.iter().any(|v| !v.is_finite()) {
+                return Err(Error::invalid_model(
+                    at("position"),
+                    format!("must be finite, got {:?}", p.position),
+                ));
+            }
+            point_links.push(link);
+            point_offsets.push(Vector3::from(p.position));
+        }
+        Ok(Model {
+            gravity: Vector3::from(spec.gravity),
+            spec,
+            parents,
+            placements,
+            motions,
+            masses,
+            coms,
+            inertias,
+            point_links,
+            point_offsets,
+            damping,
+            armature,
+        })
+    }
+
+    /// The description this model was built from.
+    pub fn spec(&self) -> &ModelSpec {
+        &self.spec
+    }
+
+    /// The robot's name.
+    pub fn name(&self) -> &str {
+        &self.spec.name
+    }
+
+    /// Number of joints s (= number of links = length of q).
+    pub fn dof(&self) -> usize {
+        self.parents.len()
+    }
+
+    /// Links in order (joint `i` moves link `i`).
+    pub fn links(&self) -> &[Link] {
+        &self.spec.links
+    }
+
+    /// Parent index of link `i` (`None` for the fixed base).
+    pub fn parent(&self, link: usize) -> Option<usize> {
+        self.parents.get(link).copied().flatten()
+    }
+
+    /// Gravity in the world frame (m/s²).
+    pub fn gravity(&self) -> Vector3<f64> {
+        self.gravity
+    }
+
+    /// Viscous joint friction D_i per joint (length s).
+    pub fn damping(&self) -> &[f64] {
+        &self.damping
+    }
+
+    /// Reflected motor inertia J_m = I_m k² per joint (0 where a joint has no motor; length s).
+    pub fn armature(&self) -> &[f64] {
+        &self.armature
+    }
+
+    /// The motor of joint `i`, if it has one.
+    pub fn motor(&self, joint: usize) -> Option<&DcMotor> {
+        self.spec
+            .links
+            .get(joint)
+            .and_then(|l| l.joint.motor.as_ref())
+    }
+
+    /// `true` when every joint has a motor.
+    pub fn has_motors(&self) -> bool {
+        self.spec.links.iter().all(|l| l.joint.motor.is_some())
+    }
+
+    /// Index of a link by name.
+    ///
+    /// # Errors
+    /// [`Error::UnknownLink`] listing the known names.
+    pub fn link_index(&self, name: &str) -> Result<usize> {
+        self.spec
+            .links
+            .iter()
+            .position(|l| l.name == name)
+            .ok_or_else(|| Error::UnknownLink {
+                name: name.to_string(),
+                known: self.spec.links.iter().map(|l| l.name.clone()).collect(),
+            })
+    }
+
+    /// Names of the named points, in order.
+    pub fn point_names(&self) -> impl Iterator<Item = &str> {
+        self.spec.points.iter().map(|p| p.name.as_str())
+    }
+
+    /// Number of named points.
+    pub fn point_count(&self) -> usize {
+        self.spec.points.len()
+    }
+
+    /// Looks a named point up.
+    ///
+    /// # Errors
+    /// [`Error::UnknownPoint`] listing the known names.
+    pub fn point_id(&self, name: &str) -> Result<PointId> {
+        self.spec
+            .points
+            .iter()
+            .position(|p| p.name == name)
+            .map(PointId)
+            .ok_or_else(|| Error::UnknownPoint {
+                name: name.to_string(),
+                known: self.point_names().map(String::from).collect(),
+            })
+    }
+
+    /// The name of a point.
+    pub fn point_name(&self, id: PointId) -> &str {
+        &self.spec.points[id.0].name
+    }
+
+    /// The link a point is fixed on.
+    pub fn point_link(&self, id: PointId) -> usize {
+        self.point_links[id.0]
+    }
+
+    /// Allocates the work buffers for this model.
+    pub fn create_data(&self) -> Data {
+        Data::new(self)
+    }
+
+    pub(crate) fn check_point(&self, id: PointId) -> Result<()> {
+        if id.0 < self.point_links.len() {
+            Ok(())
+        } else {
+            Err(Error::invalid_parameter(
+                "point id",
+                format!(
+                    "{} is out of range: the model has {} points",
+                    id.0,
+                    self.point_links.len()
+                ),
+            ))
+        }
+    }
+}

@@ -1,0 +1,397 @@
+//! The robot description: the types a model file is made of.
+//!
+//! A model is a kinematic tree (usually a serial chain) of links, each attached to its parent by a
+//! one-degree-of-freedom joint, plus named points fixed on links and the gravity vector.
+//!
+//! # File format (TOML shown; JSON has the same structure)
+//!
+//! ```toml
+//! name = "two_link"
+//! gravity = [0.0, 0.0, -9.81]          # m/s², world frame
+//!
+//! [[links]]
+//! name = "upper"                       # unique; "base" is reserved for the fixed world
+//! # parent = "base"                    # optional: default is the previous link (base for the first)
+//! [links.joint]
+//! type = "revolute"                    # "revolute" (rad) or "prismatic" (m)
+//! axis = [1.0, 0.0, 0.0]               # in the joint frame; normalized on load
+//! origin = { xyz = [0.0, 0.0, 0.0], rpy = [0.0, 0.0, 0.0] }  # joint frame in the parent link frame
+//! damping = 2.9                        # viscous joint friction D_i, N·m·s/rad (N·s/m), default 0
+//! limits = { lower = -3.0, upper = 3.0 }                     # optional, informational
+//! motor = { torque_constant = 0.2, resistance = 0.6, inductance = 0.17,
+//!           rotor_inertia = 1.64e-4, gear_ratio = 3.0, gear_damping = 0.1 }  # optional
+//! [links.inertial]
+//! mass = 1.0                           # kg, > 0
+//! com = [0.0, 0.0, 0.25]               # centre of mass in the link frame, m
+//! inertia = { ixx = 0.0208, iyy = 0.0208, izz = 0.0 }  # about the COM, link axes, kg·m²
+//!                                      # (ixy, ixz, iyz default to 0)
+//! [[points]]
+//! name = "tip"
+//! link = "upper"
+//! position = [0.0, 0.0, 0.5]           # in the link frame, m
+//! ```
+//!
+//! `origin.rpy` are roll–pitch–yaw angles (rad) as in URDF: `R = Rz(yaw)·Ry(pitch)·Rx(roll)`.
+//! The link frame equals the joint frame moved by the joint: rotated by `q` about `axis` (revolute)
+//! or translated by `q·axis` (prismatic).
+//!
+//! Values are checked while a file is read (so the message carries the line and column) and again
+//! when a [`Model`](super::Model) is built from these types in code.
+
+use serde::{Deserialize, Deserializer, Serialize};
+
+/// The joint type.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum JointType {
+    /// Rotation about the axis; q in rad, q̇ in rad/s, torque in N·m.
+    Revolute,
+    /// Translation along the axis; q in m, q̇ in m/s, force in N.
+    Prismatic,
+}
+
+/// Placement of a joint frame in its parent link's frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Origin {
+    /// Translation (m).
+    #[serde(default)]
+    pub xyz: [f64; 3],
+    /// Roll, pitch, yaw (rad), `R = Rz(yaw)·Ry(pitch)·Rx(roll)`.
+    #[serde(default)]
+    pub rpy: [f64; 3],
+}
+
+/// Joint position limits (informational: the dynamics do not enforce them).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Limits {
+    /// Lower limit (rad or m).
+    pub lower: f64,
+    /// Upper limit (rad or m), greater than `lower`.
+    pub upper: f64,
+}
+
+/// A DC motor driving a joint through a gear (paper eqs. (21)–(32)).
+///
+/// With gear ratio k (motor turns per joint turn) the joint sees the torque constant
+/// `K_m = K k`, the reflected rotor inertia `J_m = I_m k²` and the reflected viscous friction
+/// `D_m = d_m k²`; the armature obeys `L di/dt = v − R i − K_m q̇`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DcMotor {
+    /// Torque constant K (N·m/A), equal to the back-EMF constant (V·s/rad). > 0.
+    pub torque_constant: f64,
+    /// Armature resistance R (Ω). > 0.
+    pub resistance: f64,
+    /// Armature inductance L (H). ≥ 0 (voltage drive needs > 0).
+    pub inductance: f64,
+    /// Rotor inertia I_m (kg·m²). ≥ 0.
+    pub rotor_inertia: f64,
+    /// Gear ratio k (motor side / joint side). > 0.
+    pub gear_ratio: f64,
+    /// Viscous friction of the motor and gear d_m on the motor side (N·m·s/rad). ≥ 0.
+    #[serde(default)]
+    pub gear_damping: f64,
+    /// Optional saturation of the terminal voltage |v| ≤ limit (V).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub voltage_limit: Option<f64>,
+    /// Optional saturation of the armature current |i| ≤ limit (A).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub current_limit: Option<f64>,
+}
+
+impl DcMotor {
+    /// Joint-side torque constant `K_m = K k` (N·m/A).
+    pub fn joint_torque_constant(&self) -> f64 {
+        self.torque_constant * self.gear_ratio
+    }
+
+    /// Reflected rotor inertia `J_m = I_m k²` (kg·m²), added to the mass-matrix diagonal.
+    pub fn armature(&self) -> f64 {
+        self.rotor_inertia * self.gear_ratio * self.gear_ratio
+    }
+
+    /// Reflected viscous friction `D_m = d_m k²` (N·m·s/rad).
+    pub fn reflected_damping(&self) -> f64 {
+        self.gear_damping * self.gear_ratio * self.gear_ratio
+    }
+
+    /// Checks the constants; `Err((field, reason))` names the first bad one.
+    pub(crate) fn check(&self) -> Result<(), (String, String)> {
+        let fields = [
+            ("torque_constant", self.torque_constant, true),
+            ("resistance", self.resistance, true),
+            ("inductance", self.inductance, false),
+            ("rotor_inertia", self.rotor_inertia, false),
+            ("gear_ratio", self.gear_ratio, true),
+            ("gear_damping", self.gear_damping, false),
+        ];
+        for (name, value, strict) in fields {
+            check_nonneg(name, value, strict)?;
+        }
+        for (name, limit) in [
+            ("voltage_limit", self.voltage_limit),
+            ("current_limit", self.current_limit),
+        ] {
+            if let Some(v) = limit {
+                check_nonneg(name, v, true)?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A joint: type, axis, placement in the parent, damping, limits and motor.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Joint {
+    /// Revolute or prismatic.
+    #[serde(rename = "type")]
+    pub kind: JointType,
+    /// Axis in the joint frame (any non-zero length; normalized when the model is built).
+    pub axis: [f64; 3],
+    /// Joint frame in the parent link's frame.
+    #[serde(default)]
+    pub origin: Origin,
+    /// Viscous joint friction D_i (N·m·s/rad or N·s/m). ≥ 0.
+    #[serde(default)]
+    pub damping: f64,
+    /// Optional position limits.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub limits: Option<Limits>,
+    /// Optional DC motor driving this joint.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub motor: Option<DcMotor>,
+}
+
+impl Joint {
+    /// A revolute joint about `axis` placed at `xyz` (no rotation) in the parent, no damping.
+    pub fn revolute(axis: [f64; 3], xyz: [f64; 3]) -> Self {
+        Joint {
+            kind: JointType::Revolute,
+            axis,
+            origin: Origin { xyz, rpy: [0.0; 3] },
+            damping: 0.0,
+            limits: None,
+            motor: None,
+        }
+    }
+
+    /// A prismatic joint along `axis` placed at `xyz` (no rotation) in the parent, no damping.
+    pub fn prismatic(axis: [f64; 3], xyz: [f64; 3]) -> Self {
+        Joint {
+            kind: JointType::Prismatic,
+            ..Joint::revolute(axis, xyz)
+        }
+    }
+
+    pub(crate) fn check(&self) -> Result<(), (String, String)> {
+        if self.axis.iter().any(|v| !v.is_finite()) {
+            return Err((
+                "axis".into(),
+                format!("must be finite, got {:?}", self.axis),
+            ));
+        }
+        let n = self.axis.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if n < 1e-12 {
+            return Err((
+                "axis".into(),
+                format!("must be non-zero, got {:?}", self.axis),
+            ));
+        }
+        check_finite_array("origin.xyz", &self.origin.xyz)?;
+        check_finite_array("origin.rpy", &self.origin.rpy)?;
+        check_nonneg("damping", self.damping, false)?;
+        if let Some(l) = &self.limits {
+            if !l.lower.is_finite() || !l.upper.is_finite() {
+                return Err(("limits".into(), format!("must be finite, got {l:?}")));
+            }
+            if l.lower >= l.upper {
+                return Err((
+                    "limits".into(),
+                    format!("lower ({}) must be below upper ({})", l.lower, l.upper),
+                ));
+            }
+        }
+        if let Some(m) = &self.motor {
+            m.check().map_err(|(f, r)| (format!("motor.{f}"), r))?;
+        }
+        Ok(())
+    }
+}
+
+/// The six independent entries of a symmetric 3×3 inertia tensor about the centre of mass,
+/// in the link frame (kg·m²). `ixy` etc. are the tensor's off-diagonal entries (not their negatives).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Inertia {
+    /// I_xx.
+    pub ixx: f64,
+    /// I_yy.
+    pub iyy: f64,
+    /// I_zz.
+    pub izz: f64,
+    /// I_xy.
+    #[serde(default)]
+    pub ixy: f64,
+    /// I_xz.
+    #[serde(default)]
+    pub ixz: f64,
+    /// I_yz.
+    #[serde(default)]
+    pub iyz: f64,
+}
+
+impl Inertia {
+    /// The tensor as a symmetric matrix.
+    pub fn matrix(&self) -> nalgebra::Matrix3<f64> {
+        nalgebra::Matrix3::new(
+            self.ixx, self.ixy, self.ixz, self.ixy, self.iyy, self.iyz, self.ixz, self.iyz,
+            self.izz,
+        )
+    }
+
+    /// Diagonal inertia.
+    pub fn diagonal(ixx: f64, iyy: f64, izz: f64) -> Self {
+        Inertia {
+            ixx,
+            iyy,
+            izz,
+            ..Default::default()
+        }
+    }
+}
+
+/// Mass properties of a link.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Inertial {
+    /// Mass (kg), > 0.
+    pub mass: f64,
+    /// Centre of mass in the link frame (m).
+    pub com: [f64; 3],
+    /// Inertia about the centre of mass, link axes (kg·m²): symmetric positive semi-definite and
+    /// satisfying the triangle inequality of principal moments.
+    pub inertia: Inertia,
+}
+
+impl Inertial {
+    pub(crate) fn check(&self) -> Result<(), (String, String)> {
+        check_nonneg("mass", self.mass, true)?;
+        check_finite_array("com", &self.com)?;
+        let i = &self.inertia;
+        check_finite_array("inertia", &[i.ixx, i.iyy, i.izz, i.ixy, i.ixz, i.iyz])?;
+        let m = i.matrix();
+        let scale = m.abs().max().max(f64::MIN_POSITIVE);
+        let tol = 1e-9 * scale;
+        let mut ev = nalgebra::SymmetricEigen::new(m).eigenvalues;
+        ev.as_mut_slice().sort_by(|a, b| a.total_cmp(b));
+        if ev[0] < -tol {
+            return Err((
+                "inertia".into(),
+                format!(
+                    "must be positive semi-definite; principal moments are {:.6e}, {:.6e}, {:.6e} kg·m²",
+                    ev[0], ev[1], ev[2]
+                ),
+            ));
+        }
+        if ev[0] + ev[1] < ev[2] - tol {
+            return Err((
+                "inertia".into(),
+                format!(
+                    "principal moments {:.6e}, {:.6e}, {:.6e} kg·m² break the triangle inequality \
+                     (the two smaller must sum to at least the largest)",
+                    ev[0], ev[1], ev[2]
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// A link: its name, its parent, the joint that carries it and its mass properties.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Link {
+    /// Unique name (not `"base"`).
+    pub name: String,
+    /// Parent link name, `"base"` for the fixed world; `None` means the previous link
+    /// (the base for the first link), i.e. a serial chain.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub parent: Option<String>,
+    /// The joint between the parent and this link.
+    #[serde(deserialize_with = "checked_joint")]
+    pub joint: Joint,
+    /// Mass properties.
+    #[serde(deserialize_with = "checked_inertial")]
+    pub inertial: Inertial,
+}
+
+/// A named point fixed on a link (an elbow, a hand, a contact point).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Point {
+    /// Unique name.
+    pub name: String,
+    /// The link it is fixed on.
+    pub link: String,
+    /// Position in the link frame (m).
+    pub position: [f64; 3],
+}
+
+/// The serialized form of a [`Model`](super::Model): exactly what a model file holds.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelSpec {
+    /// A name for the robot.
+    #[serde(default)]
+    pub name: String,
+    /// Gravity acceleration in the world frame (m/s²).
+    #[serde(default = "default_gravity")]
+    pub gravity: [f64; 3],
+    /// Links, parents before children.
+    pub links: Vec<Link>,
+    /// Named points.
+    #[serde(default)]
+    pub points: Vec<Point>,
+}
+
+/// Standard gravity along −z, 9.81 m/s².
+pub fn default_gravity() -> [f64; 3] {
+    [0.0, 0.0, -9.81]
+}
+
+fn checked_joint<'de, D: Deserializer<'de>>(d: D) -> Result<Joint, D::Error> {
+    let j = Joint::deserialize(d)?;
+    j.check()
+        .map_err(|(f, r)| serde::de::Error::custom(format!("joint.{f}: {r}")))?;
+    Ok(j)
+}
+
+fn checked_inertial<'de, D: Deserializer<'de>>(d: D) -> Result<Inertial, D::Error> {
+    let i = Inertial::deserialize(d)?;
+    i.check()
+        .map_err(|(f, r)| serde::de::Error::custom(format!("inertial.{f}: {r}")))?;
+    Ok(i)
+}
+
+fn check_nonneg(name: &'static str, v: f64, strict: bool) -> Result<(), (String, String)> {
+    if !v.is_finite() {
+        return Err((name.into(), format!("must be finite, got {v}")));
+    }
+    if strict && v <= 0.0 {
+        return Err((name.into(), format!("must be positive, got {v}")));
+    }
+    if !strict && v < 0.0 {
+        return Err((name.into(), format!("must not be negative, got {v}")));
+    }
+    Ok(())
+}
+
+fn check_finite_array(name: &'static str, v: &[f64]) -> Result<(), (String, String)> {
+    if v.iter().any(|x| !x.is_finite()) {
+        return Err((name.into(), format!("must be finite, got {v:?}")));
+    }
+    Ok(())
+}

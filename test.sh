@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# Runs every check of the project: formatting, lints, the Rust tests (including the live
+# comparison against Pinocchio), the examples, and the Python package's tests.
+#
+# Creates its own Python venv (.venv, or $BRACING_VENV) and installs what it needs from
+# python/requirements-test.txt. Needs cargo and python3 (>= 3.10) on PATH.
+set -euo pipefail
+cd "$(dirname "$0")"
+root=$(pwd)
+venv=${BRACING_VENV:-$root/.venv}
+step() { printf '\n=== %s\n' "$*"; }
+
+step "python venv ($venv)"
+[ -x "$venv/bin/python" ] || python3 -m venv "$venv"
+"$venv/bin/python" -m pip install -q --upgrade pip
+"$venv/bin/python" -m pip install -q -r python/requirements-test.txt
+export PYO3_PYTHON="$venv/bin/python"
+
+step "cargo fmt --check"
+cargo fmt --all --check
+
+step "cargo clippy (workspace, all targets, -D warnings)"
+cargo clippy --workspace --all-targets --release -- -D warnings
+
+step "Pinocchio reference values (live)"
+"$venv/bin/python" tests/oracle/pinocchio_dynamics.py target/pinocchio
+
+step "cargo test"
+BRACING_PINOCCHIO_DIR="$root/target/pinocchio" cargo test --release
+
+step "examples"
+cargo run --release --example paper
+
+echo
+echo "all checks passed"

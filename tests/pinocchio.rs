@@ -1,0 +1,153 @@
+//! Rigid-body dynamics against Pinocchio.
+//!
+//! The reference values come from `tests/oracle/pinocchio_dynamics.py` (Pinocchio, seeded random
+//! states). `./test.sh` regenerates them live into `target/pinocchio/` and points
+//! `BRACING_PINOCCHIO_DIR` there; without it the committed copies in `tests/fixtures/` are used.
+
+use bracing::{Model, dynamics};
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+#[derive(Deserialize)]
+struct Fixture {
+    model: String,
+    generator: String,
+    states: Vec<State>,
+}
+
+#[derive(Deserialize)]
+struct State {
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    qdd: Vec<f64>,
+    rnea: Vec<f64>,
+    mass_matrix: Vec<Vec<f64>>,
+    bias: Vec<f64>,
+    gravity: Vec<f64>,
+    points: BTreeMap<String, PointRef>,
+}
+
+#[derive(Deserialize)]
+struct PointRef {
+    position: Vec<f64>,
+    velocity: Vec<f64>,
+    jacobian: Vec<Vec<f64>>,
+    drift: Vec<f64>,
+}
+
+const TOL: f64 = 1e-10;
+
+fn fixture(name: &str) -> Fixture {
+    let dir = std::env::var_os("BRACING_PINOCCHIO_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures"));
+    let path = dir.join(format!("pinocchio_{name}.json"));
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap()
+}
+
+/// Largest error, relative for entries larger than 1.
+struct Worst {
+    what: &'static str,
+    err: f64,
+}
+
+impl Worst {
+    fn new(what: &'static str) -> Self {
+        Worst { what, err: 0.0 }
+    }
+    fn check(&mut self, ours: f64, theirs: f64) {
+        let e = (ours - theirs).abs() / theirs.abs().max(1.0);
+        assert!(
+            e.is_finite(),
+            "{}: non-finite ({ours} vs {theirs})",
+            self.what
+        );
+        self.err = self.err.max(e);
+    }
+    fn done(&self, model: &str) {
+        eprintln!("{model}: {:<14} max error {:.2e}", self.what, self.err);
+        assert!(
+            self.err <= TOL,
+            "{model}: {} differs from Pinocchio by {:.3e} > {TOL:e}",
+            self.what,
+            self.err
+        );
+    }
+}
+
+fn compare(name: &str) {
+    let fx = fixture(name);
+    let model =
+        Model::from_file(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(&fx.model)).unwrap();
+    let mut data = model.create_data();
+    let n = model.dof();
+    assert!(
+        fx.states.len() >= 50,
+        "{} has only {} states",
+        fx.model,
+        fx.states.len()
+    );
+    eprintln!("{name}: {} states from {}", fx.states.len(), fx.generator);
+    let mut w_rnea = Worst::new("rnea");
+    let mut w_mass = Worst::new("mass matrix");
+    let mut w_bias = Worst::new("h + g");
+    let mut w_grav = Worst::new("g");
+    let mut w_pos = Worst::new("point position");
+    let mut w_vel = Worst::new("point velocity");
+    let mut w_jac = Worst::new("jacobian");
+    let mut w_drift = Worst::new("drift J̇q̇");
+    let mut points_seen = 0;
+    for s in &fx.states {
+        let tau = dynamics::rnea(&model, &mut data, &s.q, &s.qd, &s.qdd).unwrap();
+        (0..n).for_each(|i| w_rnea.check(tau[i], s.rnea[i]));
+        let m = dynamics::crba(&model, &mut data, &s.q).unwrap();
+        for i in 0..n {
+            for j in 0..n {
+                w_mass.check(m[(i, j)], s.mass_matrix[i][j]);
+            }
+        }
+        let b = dynamics::bias_forces(&model, &mut data, &s.q, &s.qd).unwrap();
+        (0..n).for_each(|i| w_bias.check(b[i], s.bias[i]));
+        let g = dynamics::gravity_torques(&model, &mut data, &s.q).unwrap();
+        (0..n).for_each(|i| w_grav.check(g[i], s.gravity[i]));
+        for (pname, p) in &s.points {
+            let id = model.point_id(pname).unwrap();
+            let r = dynamics::point_position(&model, &mut data, &s.q, id).unwrap();
+            (0..3).for_each(|k| w_pos.check(r[k], p.position[k]));
+            let v = dynamics::point_velocity(&model, &mut data, &s.q, &s.qd, id).unwrap();
+            (0..3).for_each(|k| w_vel.check(v[k], p.velocity[k]));
+            let d = dynamics::point_drift(&model, &mut data, &s.q, &s.qd, id).unwrap();
+            (0..3).for_each(|k| w_drift.check(d[k], p.drift[k]));
+            let jac = dynamics::point_jacobian(&model, &mut data, &s.q, id).unwrap();
+            for k in 0..3 {
+                for j in 0..n {
+                    w_jac.check(jac[(k, j)], p.jacobian[k][j]);
+                }
+            }
+            points_seen += 1;
+        }
+    }
+    assert_eq!(points_seen, fx.states.len() * model.point_count());
+    for w in [
+        &w_rnea, &w_mass, &w_bias, &w_grav, &w_pos, &w_vel, &w_jac, &w_drift,
+    ] {
+        w.done(name);
+    }
+}
+
+#[test]
+fn paper_arm_matches_pinocchio() {
+    compare("paper_arm");
+}
+
+#[test]
+fn spatial7_matches_pinocchio() {
+    compare("spatial7");
+}
+
+#[test]
+fn tree_matches_pinocchio() {
+    compare("tree");
+}
