@@ -104,6 +104,42 @@ pub enum Error {
         /// What is wrong with it.
         reason: String,
     },
+
+    /// The rigid-contact problem has no consistent solution at this state: the contact matrix
+    /// `m_c = J_c (M+J_m)⁻¹ (J_c − K J_t)ᵀ` is singular or has a non-positive diagonal entry
+    /// (possible with large friction: Painlevé's paradox), or a contact's surface gradient
+    /// vanishes.
+    #[error("contact {contact:?}: {reason}")]
+    InconsistentContact {
+        /// Name of the contact.
+        contact: String,
+        /// What is wrong, with the numbers.
+        reason: String,
+    },
+
+    /// A contact would have to pull (f_n < 0) and the simulation is set to stop on it.
+    #[error("contact {contact:?} would pull at t = {time} s (step {step}): f_n = {force} N < 0")]
+    PullingContact {
+        /// Name of the contact.
+        contact: String,
+        /// Step index.
+        step: usize,
+        /// Simulation time (s).
+        time: f64,
+        /// The normal force (N).
+        force: f64,
+    },
+
+    /// The integrated state (or a quantity derived from it) became NaN or infinite.
+    #[error("non-finite {quantity} at step {step} (t = {time} s)")]
+    NonFiniteState {
+        /// Step index.
+        step: usize,
+        /// Simulation time (s).
+        time: f64,
+        /// Which quantity, e.g. `qd[2]`.
+        quantity: String,
+    },
 }
 
 fn position(line: Option<usize>, column: Option<usize>) -> String {

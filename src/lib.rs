@@ -29,13 +29,22 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod contact;
+pub mod control;
 pub mod dynamics;
 mod error;
+pub mod integrate;
+mod linalg;
 pub mod model;
+pub mod sim;
 pub mod spatial;
+pub mod system;
 
+pub use contact::{Contact, ContactSpec};
 pub use error::{Error, Result};
 pub use model::{Data, Model, PointId};
+pub use sim::{Scenario, Simulation, SimulationResult};
+pub use system::{Actuation, BracedSystem, SystemData, SystemSettings};
 
 /// The README's examples, compiled and run as doctests.
 #[doc = include_str!("../README.md")]

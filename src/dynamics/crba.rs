@@ -91,3 +91,12 @@ fn zero_unrelated(model: &Model, m: &mut DMatrix<f64>) {
         }
     }
 }
+
+/// Gravity torques from the composite inertias of the last [`crba_pass`]:
+/// `g_i = S_iᵀ I^c_i a_g` with `a_g = (0, −g)` (O(s), no extra pass).
+pub(crate) fn gravity_from_composites(model: &Model, data: &Data, out: &mut [f64]) {
+    let ag = crate::spatial::Motion::new(nalgebra::Vector3::zeros(), -model.gravity);
+    for i in 0..model.dof() {
+        out[i] = data.subspaces[i].dot(&data.composite[i].mul_motion(&ag));
+    }
+}

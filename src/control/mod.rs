@@ -1,0 +1,136 @@
+//! Controllers: the [`Controller`] trait, what a controller sees ([`ControlContext`]), and the
+//! simple built-in controllers.
+//!
+//! A controller is called at each sample (zero-order hold) or at every integrator stage
+//! (continuous control) with the state and a context prepared at that state: the reaction
+//! coefficients `a`, `bᵀ` (f_n = a − bᵀτ), M̃, n, g, the contact Jacobians, point kinematics
+//! and the constrained map τ → q̈. It writes the input `u` (length s) in the system's
+//! actuation units: joint torque (N·m), motor current (A) or terminal voltage (V).
+
+mod basic;
+mod motor;
+
+pub use basic::{ConstantInput, GravityCompensation};
+pub use motor::{MotorInversion, VoltageLaw};
+
+use crate::error::Result;
+use crate::model::{Model, PointId};
+use crate::system::{BracedSystem, SystemData};
+use nalgebra::{DMatrix, DVector, Matrix3xX, Vector3};
+
+/// The state a controller acts on.
+#[derive(Clone, Copy, Debug)]
+pub struct State<'a> {
+    /// Time (s).
+    pub t: f64,
+    /// Joint positions (length s).
+    pub q: &'a [f64],
+    /// Joint velocities (length s).
+    pub qd: &'a [f64],
+    /// Motor currents (A, length s): the state in voltage mode, zeros otherwise.
+    pub current: &'a [f64],
+}
+
+/// What a controller can read about the system at the current state (already prepared).
+pub struct ControlContext<'a> {
+    system: &'a BracedSystem,
+    data: &'a mut SystemData,
+}
+
+impl<'a> ControlContext<'a> {
+    /// A context over a system whose data was prepared at the controller's state.
+    pub fn new(system: &'a BracedSystem, data: &'a mut SystemData) -> Self {
+        ControlContext { system, data }
+    }
+
+    /// The braced system.
+    pub fn system(&self) -> &BracedSystem {
+        self.system
+    }
+
+    /// The robot model.
+    pub fn model(&self) -> &Model {
+        self.system.model()
+    }
+
+    /// The prepared system data (all input-independent terms).
+    pub fn data(&self) -> &SystemData {
+        self.data
+    }
+
+    /// `(a, bᵀ)` with `f_n = a − bᵀ τ` (p, p × s).
+    pub fn reaction_coefficients(&self) -> (&DVector<f64>, &DMatrix<f64>) {
+        self.data.reaction_coefficients()
+    }
+
+    /// World position of a point (m).
+    pub fn point_position(&self, point: PointId) -> Vector3<f64> {
+        crate::dynamics::kinematics::cached_point_position(
+            self.model(),
+            self.data.rigid_body(),
+            point,
+        )
+    }
+
+    /// World velocity of a point (m/s).
+    pub fn point_velocity(&self, point: PointId) -> Vector3<f64> {
+        crate::dynamics::kinematics::cached_point_velocity(
+            self.model(),
+            self.data.rigid_body(),
+            point,
+        )
+    }
+
+    /// Drift J̇q̇ of a point (m/s²).
+    pub fn point_drift(&self, point: PointId) -> Vector3<f64> {
+        crate::dynamics::kinematics::cached_point_drift(self.model(), self.data.rigid_body(), point)
+    }
+
+    /// Writes the 3 × s world Jacobian of a point into `out`.
+    pub fn point_jacobian(&self, point: PointId, out: &mut Matrix3xX<f64>) {
+        crate::dynamics::kinematics::cached_point_jacobian(
+            self.model(),
+            self.data.rigid_body(),
+            point,
+            out,
+        )
+    }
+
+    /// The constrained map `q̈ = Q τ + q̈₀` (see [`BracedSystem::constrained_map`]).
+    ///
+    /// # Errors
+    /// Only if the data was not prepared.
+    pub fn constrained_map(&mut self) -> Result<(&DMatrix<f64>, &DVector<f64>)> {
+        self.system.constrained_map(self.data)
+    }
+}
+
+/// A feedback law `u = control(state, context)`.
+///
+/// Implementations must not allocate in `control` if the simulation is to stay allocation-free.
+pub trait Controller: Send {
+    /// Computes the input `u` (length s) in the system's actuation units.
+    ///
+    /// # Errors
+    /// Any; the simulation stops with it.
+    fn control(
+        &mut self,
+        state: &State<'_>,
+        ctx: &mut ControlContext<'_>,
+        u: &mut [f64],
+    ) -> Result<()>;
+
+    /// The motor current this controller asked for in its last call (A), if it computes one
+    /// (voltage-mode controllers). Used to start the currents without an electrical transient.
+    fn desired_current(&self) -> Option<&[f64]> {
+        None
+    }
+
+    /// Names of extra per-sample channels this controller records (targets, errors, ...).
+    fn telemetry_names(&self) -> Vec<String> {
+        Vec::new()
+    }
+
+    /// Writes the extra channels of the last call (length `telemetry_names().len()`).
+    fn telemetry(&self, _out: &mut [f64]) {}
+}

@@ -1,0 +1,122 @@
+//! Turning a desired joint torque into the system's input (current or voltage).
+
+use crate::error::Result;
+use crate::system::{Actuation, BracedSystem};
+use serde::{Deserialize, Serialize};
+
+/// How a voltage-mode controller turns its desired current `i_d = τ_d / K_m` into a voltage.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "law", rename_all = "snake_case", deny_unknown_fields)]
+pub enum VoltageLaw {
+    /// `v = R i_d + K_m q̇`: the steady-state motor model (ignores the inductance).
+    #[default]
+    QuasiStatic,
+    /// `v = R i_d + K_m q̇ + L di_d/dt + k_i (i_d − i)`: compensates the inductance (di_d/dt
+    /// by a backward difference over the sample time) and feeds the current error back with
+    /// gain `current_gain` (V/A).
+    Compensated {
+        /// Current feedback gain k_i (V/A); 0 disables the feedback.
+        current_gain: f64,
+    },
+}
+
+/// Converts desired joint torques into inputs for the system's actuation mode.
+///
+/// Torque mode: `u = τ_d`. Current mode: `u = i_d = τ_d / K_m`. Voltage mode: `u = v` by the
+/// [`VoltageLaw`]; the desired current of the last call is kept for
+/// [`Controller::desired_current`](super::Controller::desired_current).
+#[derive(Clone, Debug)]
+pub struct MotorInversion {
+    law: VoltageLaw,
+    desired: Vec<f64>,
+    /// Desired current at the last distinct call time before the current one.
+    previous: Vec<f64>,
+    previous_t: f64,
+    /// Call time of `desired`.
+    last_t: f64,
+    calls: u8,
+}
+
+impl MotorInversion {
+    /// A converter for `dof` joints.
+    pub fn new(dof: usize, law: VoltageLaw) -> Self {
+        MotorInversion {
+            law,
+            desired: vec![0.0; dof],
+            previous: vec![0.0; dof],
+            previous_t: f64::NAN,
+            last_t: f64::NAN,
+            calls: 0,
+        }
+    }
+
+    /// The voltage law.
+    pub fn law(&self) -> VoltageLaw {
+        self.law
+    }
+
+    /// Forgets the previous desired current (for a new run).
+    pub fn reset(&mut self) {
+        self.calls = 0;
+    }
+
+    /// The desired current of the last conversion (A; zeros in torque mode).
+    pub fn desired_current(&self) -> &[f64] {
+        &self.desired
+    }
+
+    /// Writes the input for torque `tau` at time `t`, velocities `qd` and currents `current`.
+    ///
+    /// # Errors
+    /// Never at present (kept fallible for laws that can fail).
+    pub fn convert(
+        &mut self,
+        system: &BracedSystem,
+        t: f64,
+        qd: &[f64],
+        current: &[f64],
+        tau: &[f64],
+        u: &mut [f64],
+    ) -> Result<()> {
+        let km = system.motor_torque_constants();
+        match system.actuation() {
+            Actuation::Torque => {
+                u.copy_from_slice(tau);
+                self.desired.fill(0.0);
+            }
+            Actuation::Current => {
+                for j in 0..u.len() {
+                    self.desired[j] = tau[j] / km[j];
+                    u[j] = self.desired[j];
+                }
+            }
+            Actuation::Voltage => {
+                // Keep the desired current of the last distinct earlier time for di_d/dt
+                // (continuous control calls several times per step, twice at t + h/2).
+                if self.calls > 0 && t != self.last_t {
+                    self.previous.copy_from_slice(&self.desired);
+                    self.previous_t = self.last_t;
+                    self.calls = 2;
+                }
+                let r = system.resistances();
+                let l = system.inductances();
+                let dt = t - self.previous_t;
+                for j in 0..u.len() {
+                    let id = tau[j] / km[j];
+                    self.desired[j] = id;
+                    let mut v = r[j] * id + km[j] * qd[j];
+                    if let VoltageLaw::Compensated { current_gain } = self.law {
+                        if self.calls >= 2 && dt > 0.0 {
+                            v += l[j] * (id - self.previous[j]) / dt;
+                        }
+                        v += current_gain * (id - current[j]);
+                    }
+                    u[j] = v;
+                }
+                self.last_t = t;
+                self.calls = self.calls.max(1);
+            }
+        }
+        Ok(())
+    }
+}

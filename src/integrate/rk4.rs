@@ -1,0 +1,102 @@
+//! The classic fourth-order Runge–Kutta method with a fixed step.
+//!
+//! ```text
+//! k₁ = f(t, x)            k₂ = f(t + h/2, x + h/2 k₁)
+//! k₃ = f(t + h/2, x + h/2 k₂)   k₄ = f(t + h, x + h k₃)
+//! x(t + h) = x + h/6 (k₁ + 2k₂ + 2k₃ + k₄)         local error O(h⁵), global O(h⁴)
+//! ```
+
+use crate::error::Result;
+
+/// A first-order system `ẋ = f(t, x)` of fixed dimension.
+pub trait OdeSystem {
+    /// Dimension of x.
+    fn dim(&self) -> usize;
+    /// Writes `ẋ = f(t, x)` into `dx`; `stage` is 0–3 within an RK4 step (0 at the step start).
+    ///
+    /// # Errors
+    /// Any; the step is abandoned and `x` left unchanged.
+    fn derivative(&mut self, stage: usize, t: f64, x: &[f64], dx: &mut [f64]) -> Result<()>;
+}
+
+/// RK4 with preallocated stage buffers: [`Rk4::step`] allocates nothing.
+#[derive(Clone, Debug)]
+pub struct Rk4 {
+    k: [Vec<f64>; 4],
+    tmp: Vec<f64>,
+}
+
+impl Rk4 {
+    /// Buffers for systems of dimension `dim`.
+    pub fn new(dim: usize) -> Self {
+        Rk4 {
+            k: std::array::from_fn(|_| vec![0.0; dim]),
+            tmp: vec![0.0; dim],
+        }
+    }
+
+    /// Advances `x` from `t` to `t + h`.
+    ///
+    /// # Errors
+    /// An error of `f`; `x` is then unchanged.
+    pub fn step<F: OdeSystem + ?Sized>(
+        &mut self,
+        f: &mut F,
+        t: f64,
+        h: f64,
+        x: &mut [f64],
+    ) -> Result<()> {
+        let [k1, k2, k3, k4] = &mut self.k;
+        let tmp = &mut self.tmp;
+        f.derivative(0, t, x, k1)?;
+        for i in 0..x.len() {
+            tmp[i] = x[i] + 0.5 * h * k1[i];
+        }
+        f.derivative(1, t + 0.5 * h, tmp, k2)?;
+        for i in 0..x.len() {
+            tmp[i] = x[i] + 0.5 * h * k2[i];
+        }
+        f.derivative(2, t + 0.5 * h, tmp, k3)?;
+        for i in 0..x.len() {
+            tmp[i] = x[i] + h * k3[i];
+        }
+        f.derivative(3, t + h, tmp, k4)?;
+        for i in 0..x.len() {
+            x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    struct Oscillator;
+    impl OdeSystem for Oscillator {
+        fn dim(&self) -> usize {
+            2
+        }
+        fn derivative(&mut self, _s: usize, _t: f64, x: &[f64], dx: &mut [f64]) -> Result<()> {
+            dx[0] = x[1];
+            dx[1] = -x[0];
+            Ok(())
+        }
+    }
+
+    /// Global error of the harmonic oscillator falls ~16× per halving of the step.
+    #[test]
+    fn fourth_order_on_harmonic_oscillator() {
+        let err = |n: usize| {
+            let h = 1.0 / n as f64;
+            let mut x = [1.0, 0.0];
+            let mut rk = Rk4::new(2);
+            for k in 0..n {
+                rk.step(&mut Oscillator, k as f64 * h, h, &mut x).unwrap();
+            }
+            (x[0] - 1f64.cos()).abs() + (x[1] + 1f64.sin()).abs()
+        };
+        let ratio = err(20) / err(40);
+        assert!((14.0..18.0).contains(&ratio), "ratio {ratio}");
+    }
+}

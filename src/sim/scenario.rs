@@ -1,0 +1,248 @@
+//! A whole run as data: model, contacts, actuation, controller, integrator, initial state.
+//!
+//! Scenarios save to and load from TOML or JSON so that a run can be repeated exactly.
+//!
+//! ```toml
+//! name = "hold"
+//! model = "paper_arm"                 # a built-in model, a file path, or an inline table
+//! actuation = "torque"                # "torque" | "current" | "voltage"
+//!
+//! [simulation]
+//! dt = 0.005                          # s
+//! duration = 2.0                      # s
+//! sample = "zero_order_hold"          # or "continuous"
+//! on_pull = "stop"                    # or "continue"
+//!
+//! [system]
+//! friction_regularization = 0.001     # m/s
+//! # baumgarte = { alpha = 40.0, beta = 400.0 }
+//!
+//! [initial]
+//! q = [-0.6283, -1.885, 2.5133, -1.2566]
+//!
+//! [[contacts]]
+//! name = "elbow_on_table"
+//! point = "elbow"
+//! friction = 0.1
+//! surface = { type = "plane", normal = [0.0, 0.0, 1.0], offset = 0.0 }
+//!
+//! [controller]
+//! type = "gravity_compensation"
+//! ```
+
+use super::recorder::SimulationResult;
+use super::simulation::{InitialState, Simulation, SimulationSettings};
+use crate::contact::{Contact, ContactSpec};
+use crate::control::{ConstantInput, Controller, GravityCompensation, VoltageLaw};
+use crate::error::{Error, Result};
+use crate::model::{Format, Model, ModelSpec, parse, read_text, render, write_text};
+use crate::system::{Actuation, BracedSystem, SystemSettings};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Where a scenario's model comes from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum ModelSource {
+    /// `"paper_arm"` (built in) or a path to a model file (relative paths are resolved
+    /// against the scenario file's folder).
+    Name(String),
+    /// The model itself.
+    Inline(Box<ModelSpec>),
+}
+
+impl ModelSource {
+    /// Builds the model (`base` resolves relative paths).
+    ///
+    /// # Errors
+    /// Unknown built-in name or the errors of [`Model::from_file`] / [`Model::new`].
+    pub fn load(&self, base: Option<&Path>) -> Result<Model> {
+        match self {
+            ModelSource::Name(n) if n == "paper_arm" => Ok(Model::paper_arm()),
+            ModelSource::Name(n) => {
+                let path = PathBuf::from(n);
+                let path = match base {
+                    Some(b) if path.is_relative() => b.join(path),
+                    _ => path,
+                };
+                Model::from_file(path)
+            }
+            ModelSource::Inline(spec) => Model::new((**spec).clone()),
+        }
+    }
+}
+
+/// The controller of a scenario.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ControllerSpec {
+    /// A constant input (actuation units).
+    Constant {
+        /// The input (length s).
+        u: Vec<f64>,
+    },
+    /// Gravity compensation `τ = g(q)` (+ `D̃ q̇`).
+    GravityCompensation {
+        /// Also cancel the joint viscous friction.
+        #[serde(default)]
+        compensate_damping: bool,
+        /// Voltage law in voltage mode.
+        #[serde(default)]
+        voltage_law: VoltageLaw,
+    },
+}
+
+impl ControllerSpec {
+    /// Builds the controller for `system`.
+    ///
+    /// # Errors
+    /// Settings that do not fit the system.
+    pub fn build(&self, system: &BracedSystem) -> Result<Box<dyn Controller>> {
+        Ok(match self {
+            ControllerSpec::Constant { u } => {
+                if u.len() != system.dof() {
+                    return Err(Error::DimensionMismatch {
+                        argument: "controller.u",
+                        expected: system.dof(),
+                        actual: u.len(),
+                    });
+                }
+                Box::new(ConstantInput::new(u.clone()))
+            }
+            ControllerSpec::GravityCompensation {
+                compensate_damping,
+                voltage_law,
+            } => Box::new(GravityCompensation::new(
+                system.dof(),
+                *compensate_damping,
+                *voltage_law,
+            )),
+        })
+    }
+}
+
+/// Everything that defines a run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// A name for the run.
+    #[serde(default)]
+    pub name: String,
+    /// The robot.
+    pub model: ModelSource,
+    /// The input type.
+    #[serde(default)]
+    pub actuation: Actuation,
+    /// Step, duration, sampling, pull policy.
+    #[serde(default)]
+    pub simulation: SimulationSettings,
+    /// Friction regularization, Baumgarte, solver.
+    #[serde(default)]
+    pub system: SystemSettings,
+    /// The state at t = 0.
+    pub initial: InitialState,
+    /// Contacts.
+    #[serde(default)]
+    pub contacts: Vec<ContactSpec>,
+    /// The controller.
+    pub controller: ControllerSpec,
+    /// Folder that relative model paths are resolved against (set when loaded from a file).
+    #[serde(skip)]
+    pub base_dir: Option<PathBuf>,
+}
+
+impl Scenario {
+    /// Reads a scenario from TOML text.
+    ///
+    /// # Errors
+    /// [`Error::Parse`] with the position.
+    pub fn from_toml_str(text: &str) -> Result<Scenario> {
+        parse("scenario", "<string>", text, Format::Toml)
+    }
+
+    /// Reads a scenario from JSON text.
+    ///
+    /// # Errors
+    /// [`Error::Parse`] with the position.
+    pub fn from_json_str(text: &str) -> Result<Scenario> {
+        parse("scenario", "<string>", text, Format::Json)
+    }
+
+    /// Reads a scenario file (`.toml` or `.json`).
+    ///
+    /// # Errors
+    /// I/O and parse errors.
+    pub fn from_file(path: impl AsRef<Path>) -> Result<Scenario> {
+        let path = path.as_ref();
+        let format = Format::from_path(path)?;
+        let text = read_text(path)?;
+        let mut sc: Scenario = parse("scenario", &path.display().to_string(), &text, format)?;
+        sc.base_dir = path.parent().map(Path::to_path_buf);
+        Ok(sc)
+    }
+
+    /// The scenario as TOML.
+    ///
+    /// # Errors
+    /// Values TOML cannot hold.
+    pub fn to_toml_string(&self) -> Result<String> {
+        render("scenario", self, Format::Toml)
+    }
+
+    /// The scenario as JSON.
+    ///
+    /// # Errors
+    /// Values JSON cannot hold.
+    pub fn to_json_string(&self) -> Result<String> {
+        render("scenario", self, Format::Json)
+    }
+
+    /// Writes the scenario (`.toml` or `.json` by extension).
+    ///
+    /// # Errors
+    /// I/O errors.
+    pub fn save(&self, path: impl AsRef<Path>) -> Result<()> {
+        let path = path.as_ref();
+        write_text(path, &render("scenario", self, Format::from_path(path)?)?)
+    }
+
+    /// The braced system of this scenario.
+    ///
+    /// # Errors
+    /// Model, contact and actuation errors.
+    pub fn system(&self) -> Result<BracedSystem> {
+        let model = self.model.load(self.base_dir.as_deref())?;
+        let contacts = self
+            .contacts
+            .iter()
+            .map(|c| Contact::new(&model, c))
+            .collect::<Result<Vec<_>>>()?;
+        BracedSystem::with_settings(model, contacts, self.actuation, self.system)
+    }
+
+    /// Builds the simulation, ready to step.
+    ///
+    /// # Errors
+    /// Any set-up error.
+    pub fn build(&self) -> Result<Simulation> {
+        let system = self.system()?;
+        let controller = self.controller.build(&system)?;
+        Simulation::new(system, controller, self.simulation, &self.initial)
+    }
+
+    /// Builds and runs the scenario to the end.
+    ///
+    /// # Errors
+    /// Any set-up or run error (the run's partial results are lost; use [`Scenario::build`] and
+    /// [`Simulation::step`] to keep them).
+    pub fn run(&self) -> Result<SimulationResult> {
+        let mut sim = self.build()?;
+        let start = Instant::now();
+        sim.run()?;
+        let wall = start.elapsed().as_secs_f64();
+        let mut result = sim.into_result();
+        result.wall_time = wall;
+        Ok(result)
+    }
+}

@@ -1,0 +1,575 @@
+//! The simulation loop: RK4 over (q, q̇, i) with a sampled or continuous controller.
+
+use super::recorder::{Event, EventKind, Limit, Recorder, RunInfo, SimulationResult};
+use crate::control::{ControlContext, Controller, State};
+use crate::error::{Error, Result, check_vector};
+use crate::integrate::{OdeSystem, Rk4};
+use crate::system::{Actuation, BracedSystem, SystemData};
+use serde::{Deserialize, Serialize};
+
+/// When the controller is evaluated.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SampleMode {
+    /// At the start of each step, held over the step (a digital controller at the sample rate).
+    #[default]
+    ZeroOrderHold,
+    /// At every RK4 stage (continuous-time control).
+    Continuous,
+}
+
+/// What to do when a contact would have to pull (f_n < 0 at a sample).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PullPolicy {
+    /// Stop with [`Error::PullingContact`].
+    #[default]
+    Stop,
+    /// Record an event and go on with a bilateral contact (as the paper does).
+    Continue,
+}
+
+/// Integrator and run settings.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SimulationSettings {
+    /// Step and sample time h (s), > 0.
+    pub dt: f64,
+    /// Duration (s), ≥ 0; the run takes `round(duration / dt)` steps.
+    pub duration: f64,
+    /// Controller sampling.
+    pub sample: SampleMode,
+    /// Reaction to pulling contacts.
+    pub on_pull: PullPolicy,
+    /// A contact counts as pulling when f_n < −pull_tolerance (N), so that round-off at
+    /// f_n ≈ 0 is not an event. Default 1e-9 N.
+    pub pull_tolerance: f64,
+}
+
+impl Default for SimulationSettings {
+    fn default() -> Self {
+        SimulationSettings {
+            dt: 0.005,
+            duration: 20.0,
+            sample: SampleMode::ZeroOrderHold,
+            on_pull: PullPolicy::Stop,
+            pull_tolerance: 1e-9,
+        }
+    }
+}
+
+impl SimulationSettings {
+    /// Number of steps of a run.
+    pub fn steps(&self) -> usize {
+        (self.duration / self.dt).round() as usize
+    }
+
+    fn check(&self) -> Result<()> {
+        if !(self.dt.is_finite() && self.dt > 0.0) {
+            return Err(Error::invalid_parameter(
+                "dt",
+                format!("must be positive, got {} s", self.dt),
+            ));
+        }
+        if !(self.duration.is_finite() && self.duration >= 0.0) {
+            return Err(Error::invalid_parameter(
+                "duration",
+                format!("must be finite and non-negative, got {} s", self.duration),
+            ));
+        }
+        if !(self.pull_tolerance.is_finite() && self.pull_tolerance >= 0.0) {
+            return Err(Error::invalid_parameter(
+                "pull_tolerance",
+                format!(
+                    "must be finite and non-negative, got {} N",
+                    self.pull_tolerance
+                ),
+            ));
+        }
+        if self.steps() > 500_000_000 {
+            return Err(Error::invalid_parameter("duration", "more than 5e8 steps"));
+        }
+        Ok(())
+    }
+}
+
+/// The initial state of a run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitialState {
+    /// Joint positions (length s).
+    pub q: Vec<f64>,
+    /// Joint velocities (length s); zeros when omitted.
+    #[serde(default)]
+    pub qd: Vec<f64>,
+    /// Motor currents in voltage mode.
+    #[serde(default)]
+    pub current: InitialCurrent,
+}
+
+/// Initial motor currents (voltage mode).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InitialCurrent {
+    /// The current the controller asks for at t = 0 (no electrical transient at the start).
+    #[default]
+    Controller,
+    /// Zero current.
+    Zero,
+    /// Given currents (A, length s).
+    Given(Vec<f64>),
+}
+
+/// A braced system, a controller and an integrator, ready to step.
+///
+/// After [`Simulation::new`] nothing allocates: [`Simulation::step`] works in preallocated
+/// buffers and the recorder has room for the whole run.
+pub struct Simulation {
+    system: BracedSystem,
+    sd: SystemData,
+    controller: Box<dyn Controller>,
+    settings: SimulationSettings,
+    rk4: Rk4,
+    x: Vec<f64>,
+    t: f64,
+    step: usize,
+    steps: usize,
+    shared: Shared,
+    recorder: Recorder,
+    zeros: Vec<f64>,
+    dx: Vec<f64>,
+}
+
+/// Buffers the stage evaluations share.
+struct Shared {
+    u: Vec<f64>,
+    has_prev: bool,
+    tau_end: Vec<f64>,
+    f_n_end: Vec<f64>,
+    stage_forces: Vec<f64>,
+    pulling: Vec<bool>,
+    saturated: Vec<bool>,
+    telemetry: Vec<f64>,
+}
+
+impl Simulation {
+    /// Sets up a run from `initial` (the state at t = 0).
+    ///
+    /// # Errors
+    /// Bad settings, wrong lengths or non-finite initial values, and any error of the first
+    /// evaluation (an inconsistent contact at the initial state, a controller error).
+    pub fn new(
+        system: BracedSystem,
+        controller: Box<dyn Controller>,
+        settings: SimulationSettings,
+        initial: &InitialState,
+    ) -> Result<Simulation> {
+        settings.check()?;
+        let s = system.dof();
+        let p = system.contact_count();
+        check_vector("initial q", &initial.q, s)?;
+        let qd = if initial.qd.is_empty() {
+            vec![0.0; s]
+        } else {
+            initial.qd.clone()
+        };
+        check_vector("initial qd", &qd, s)?;
+        let mut x = vec![0.0; system.state_dim()];
+        x[..s].copy_from_slice(&initial.q);
+        x[s..2 * s].copy_from_slice(&qd);
+        let steps = settings.steps();
+        let telemetry_names = controller.telemetry_names();
+        let info = RunInfo::new(&system, &settings, telemetry_names.clone());
+        let recorder = Recorder::with_capacity(info, steps + 1);
+        let mut sim = Simulation {
+            sd: system.create_data(),
+            rk4: Rk4::new(x.len()),
+            controller,
+            settings,
+            x,
+            t: 0.0,
+            step: 0,
+            steps,
+            shared: Shared {
+                u: vec![0.0; s],
+                has_prev: false,
+                tau_end: vec![0.0; s],
+                f_n_end: vec![f64::NAN; p],
+                stage_forces: vec![0.0; 4 * p],
+                pulling: vec![false; p],
+                saturated: vec![false; s],
+                telemetry: vec![0.0; telemetry_names.len()],
+            },
+            recorder,
+            zeros: vec![0.0; s],
+            dx: vec![0.0; 0],
+            system,
+        };
+        sim.dx = vec![0.0; sim.x.len()];
+        if sim.system.actuation().has_current_state() {
+            let i0 = match &initial.current {
+                InitialCurrent::Zero => vec![0.0; s],
+                InitialCurrent::Given(i) => {
+                    check_vector("initial current", i, s)?;
+                    i.clone()
+                }
+                InitialCurrent::Controller => {
+                    let (q, rest) = sim.x.split_at(s);
+                    let zero = vec![0.0; s];
+                    sim.system.prepare(&mut sim.sd, q, &rest[..s])?;
+                    let state = State {
+                        t: 0.0,
+                        q,
+                        qd: &rest[..s],
+                        current: &zero,
+                    };
+                    let mut ctx = ControlContext::new(&sim.system, &mut sim.sd);
+                    sim.controller
+                        .control(&state, &mut ctx, &mut sim.shared.u)?;
+                    match sim.controller.desired_current() {
+                        Some(i) => {
+                            check_vector("controller's desired current", i, s)?;
+                            i.to_vec()
+                        }
+                        None => zero,
+                    }
+                }
+            };
+            sim.x[2 * s..].copy_from_slice(&i0);
+        }
+        Ok(sim)
+    }
+
+    /// The system.
+    pub fn system(&self) -> &BracedSystem {
+        &self.system
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &SimulationSettings {
+        &self.settings
+    }
+
+    /// Current time (s).
+    pub fn time(&self) -> f64 {
+        self.t
+    }
+
+    /// Steps taken so far.
+    pub fn step_index(&self) -> usize {
+        self.step
+    }
+
+    /// Steps of the whole run.
+    pub fn total_steps(&self) -> usize {
+        self.steps
+    }
+
+    /// Whether the run has taken all its steps.
+    pub fn finished(&self) -> bool {
+        self.step >= self.steps
+    }
+
+    /// The state `(q, q̇, i)` (length 2s, or 3s in voltage mode).
+    pub fn state(&self) -> &[f64] {
+        &self.x
+    }
+
+    /// The input held over the last step (or of the last stage, in continuous mode).
+    pub fn input(&self) -> &[f64] {
+        &self.shared.u
+    }
+
+    /// f_n at the four RK4 stages of the last step (4 × p, stage-major).
+    pub fn stage_forces(&self) -> &[f64] {
+        &self.shared.stage_forces
+    }
+
+    /// The system data of the last evaluation.
+    pub fn system_data(&self) -> &SystemData {
+        &self.sd
+    }
+
+    /// What has been recorded so far.
+    pub fn recorder(&self) -> &Recorder {
+        &self.recorder
+    }
+
+    /// One step: sample (prepare, controller, record), then RK4 to t + h. Allocation-free.
+    ///
+    /// # Errors
+    /// [`Error::NonFiniteState`] naming the step and quantity, [`Error::PullingContact`] under
+    /// [`PullPolicy::Stop`], [`Error::InconsistentContact`], controller errors. After an error
+    /// the state is the one at the start of the failed step.
+    pub fn step(&mut self) -> Result<()> {
+        let h = self.settings.dt;
+        let t = self.t;
+        let mut eval = Evaluator {
+            system: &self.system,
+            sd: &mut self.sd,
+            controller: self.controller.as_mut(),
+            shared: &mut self.shared,
+            recorder: &mut self.recorder,
+            sample: self.settings.sample,
+            on_pull: self.settings.on_pull,
+            pull_tolerance: self.settings.pull_tolerance,
+            step: self.step,
+            zeros: &self.zeros,
+        };
+        self.rk4.step(&mut eval, t, h, &mut self.x)?;
+        self.step += 1;
+        self.t = self.step as f64 * h;
+        if let Some(k) = self.x.iter().position(|v| !v.is_finite()) {
+            return Err(Error::NonFiniteState {
+                step: self.step,
+                time: self.t,
+                quantity: state_name(self.system.dof(), k),
+            });
+        }
+        Ok(())
+    }
+
+    /// Runs to the end, recording every sample and the final state.
+    ///
+    /// # Errors
+    /// As [`Simulation::step`].
+    pub fn run(&mut self) -> Result<()> {
+        self.run_with_progress(0, &mut |_, _| {})
+    }
+
+    /// Runs to the end, calling `progress(step, total)` every `every` steps (never if 0).
+    ///
+    /// # Errors
+    /// As [`Simulation::step`].
+    pub fn run_with_progress(
+        &mut self,
+        every: usize,
+        progress: &mut dyn FnMut(usize, usize),
+    ) -> Result<()> {
+        while !self.finished() {
+            self.step()?;
+            if every > 0 && self.step % every == 0 {
+                progress(self.step, self.steps);
+            }
+        }
+        self.record_final()
+    }
+
+    /// Records the sample at the current (final) time without stepping.
+    fn record_final(&mut self) -> Result<()> {
+        if self.recorder.rows() > self.step {
+            return Ok(());
+        }
+        let mut eval = Evaluator {
+            system: &self.system,
+            sd: &mut self.sd,
+            controller: self.controller.as_mut(),
+            shared: &mut self.shared,
+            recorder: &mut self.recorder,
+            sample: self.settings.sample,
+            on_pull: self.settings.on_pull,
+            pull_tolerance: self.settings.pull_tolerance,
+            step: self.step,
+            zeros: &self.zeros,
+        };
+        eval.derivative(0, self.t, &self.x, &mut self.dx)
+    }
+
+    /// The recorded run (consumes the simulation).
+    pub fn into_result(self) -> SimulationResult {
+        self.recorder.into_result()
+    }
+}
+
+fn state_name(s: usize, k: usize) -> String {
+    match k / s {
+        0 => format!("q[{}]", k % s),
+        1 => format!("qd[{}]", k % s),
+        _ => format!("current[{}]", k % s),
+    }
+}
+
+/// One evaluation of `ẋ = f(t, x)` with the controller.
+struct Evaluator<'a> {
+    system: &'a BracedSystem,
+    sd: &'a mut SystemData,
+    controller: &'a mut dyn Controller,
+    shared: &'a mut Shared,
+    recorder: &'a mut Recorder,
+    sample: SampleMode,
+    on_pull: PullPolicy,
+    pull_tolerance: f64,
+    step: usize,
+    zeros: &'a [f64],
+}
+
+impl Evaluator<'_> {
+    fn nonfinite(&self, t: f64, stage: usize, e: Error) -> Error {
+        match e {
+            Error::NonFinite {
+                argument, index, ..
+            } => Error::NonFiniteState {
+                step: self.step,
+                time: t,
+                quantity: match argument {
+                    "u" => format!("controller output u[{index}] (RK4 stage {stage})"),
+                    a => format!("{a}[{index}] (RK4 stage {stage})"),
+                },
+            },
+            other => other,
+        }
+    }
+
+    /// f_n at the sample with the input held from the previous step.
+    fn held_force(&mut self, current: &[f64]) {
+        let sys = self.system;
+        let sh = &mut *self.shared;
+        if !sh.has_prev {
+            sh.f_n_end.fill(f64::NAN);
+            return;
+        }
+        let km = sys.motor_torque_constants();
+        for j in 0..sh.tau_end.len() {
+            sh.tau_end[j] = match sys.actuation() {
+                Actuation::Torque => sh.u[j],
+                Actuation::Current => {
+                    let lim = sys.current_limits()[j];
+                    km[j] * sh.u[j].clamp(-lim, lim)
+                }
+                Actuation::Voltage => km[j] * current[j],
+            };
+        }
+        let (a, bt) = self.sd.reaction_coefficients();
+        for c in 0..sh.f_n_end.len() {
+            sh.f_n_end[c] = a[c]
+                - (0..sh.tau_end.len())
+                    .map(|j| bt[(c, j)] * sh.tau_end[j])
+                    .sum::<f64>();
+        }
+    }
+
+    fn events(&mut self, t: f64) -> Result<()> {
+        let sys = self.system;
+        let f_n = self.sd.normal_forces();
+        for (c, contact) in sys.contacts().iter().enumerate() {
+            let pulling = f_n[c] < -self.pull_tolerance;
+            if pulling && self.on_pull == PullPolicy::Stop {
+                return Err(Error::PullingContact {
+                    contact: contact.name().to_string(),
+                    step: self.step,
+                    time: t,
+                    force: f_n[c],
+                });
+            }
+            if pulling != self.shared.pulling[c] {
+                self.shared.pulling[c] = pulling;
+                let kind = if pulling {
+                    EventKind::PullStart {
+                        contact: c,
+                        force: f_n[c],
+                    }
+                } else {
+                    EventKind::PullEnd { contact: c }
+                };
+                self.recorder.event(Event {
+                    step: self.step,
+                    time: t,
+                    kind,
+                });
+            }
+        }
+        let limit = if sys.actuation() == Actuation::Voltage {
+            Limit::Voltage
+        } else {
+            Limit::Current
+        };
+        for (j, &sat) in self.sd.saturated().iter().enumerate() {
+            if sat != self.shared.saturated[j] {
+                self.shared.saturated[j] = sat;
+                let kind = if sat {
+                    EventKind::SaturationStart { joint: j, limit }
+                } else {
+                    EventKind::SaturationEnd { joint: j, limit }
+                };
+                self.recorder.event(Event {
+                    step: self.step,
+                    time: t,
+                    kind,
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+impl OdeSystem for Evaluator<'_> {
+    fn dim(&self) -> usize {
+        self.system.state_dim()
+    }
+
+    fn derivative(&mut self, stage: usize, t: f64, x: &[f64], dx: &mut [f64]) -> Result<()> {
+        let s = self.system.dof();
+        let (q, rest) = x.split_at(s);
+        let (qd, rest) = rest.split_at(s);
+        let voltage = self.system.actuation().has_current_state();
+        let zeros = self.zeros;
+        let current: &[f64] = if voltage { &rest[..s] } else { zeros };
+        self.system
+            .prepare(self.sd, q, qd)
+            .map_err(|e| self.nonfinite(t, stage, e))?;
+        let sample = stage == 0;
+        if sample {
+            self.held_force(current);
+        }
+        if sample || self.sample == SampleMode::Continuous {
+            let state = State { t, q, qd, current };
+            let mut ctx = ControlContext::new(self.system, self.sd);
+            self.controller
+                .control(&state, &mut ctx, &mut self.shared.u)?;
+            if sample {
+                self.shared.has_prev = true;
+            }
+        }
+        let cur = if voltage { Some(current) } else { None };
+        self.system
+            .solve(self.sd, &self.shared.u, cur)
+            .map_err(|e| self.nonfinite(t, stage, e))?;
+        let p = self.system.contact_count();
+        self.shared.stage_forces[stage * p..(stage + 1) * p]
+            .copy_from_slice(self.sd.normal_forces().as_slice());
+        dx[..s].copy_from_slice(qd);
+        dx[s..2 * s].copy_from_slice(self.sd.qdd().as_slice());
+        if voltage {
+            dx[2 * s..].copy_from_slice(self.sd.current_rates().as_slice());
+        }
+        if let Some(k) = dx.iter().position(|v| !v.is_finite()) {
+            let what = match k / s {
+                0 => "qd",
+                1 => "qdd",
+                _ => "di/dt",
+            };
+            return Err(Error::NonFiniteState {
+                step: self.step,
+                time: t,
+                quantity: format!("{what}[{}] (RK4 stage {stage})", k % s),
+            });
+        }
+        if sample {
+            if !self.shared.f_n_end.first().is_none_or(|f| f.is_finite()) {
+                self.shared
+                    .f_n_end
+                    .copy_from_slice(self.sd.normal_forces().as_slice());
+            }
+            self.events(t)?;
+            self.controller.telemetry(&mut self.shared.telemetry);
+            self.recorder.record(
+                t,
+                self.system,
+                self.sd,
+                &self.shared.f_n_end,
+                &self.shared.telemetry,
+            );
+        }
+        Ok(())
+    }
+}
