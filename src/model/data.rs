@@ -81,7 +81,7 @@ impl Data {
         &self.jacobian
     }
 
-    /// Checks that this `Data` was made for `model`.
+    /// Checks that this `Data` fits `model` (same number of joints: the buffers depend on nothing else).
     pub(crate) fn check_model(&self, model: &Model) -> Result<()> {
         if self.dof != model.dof() {
             return Err(Error::DimensionMismatch {

@@ -39,27 +39,47 @@ pub(crate) fn parse<T: DeserializeOwned>(
     text: &str,
     format: Format,
 ) -> Result<T> {
-    match format {
-        Format::Toml => toml::from_str(text).map_err(|e| {
-            let (line, column) = e
-                .span()
-                .map(|s| line_col(text, s.start))
-                .map_or((None, None), |(l, c)| (Some(l), Some(c)));
-            Error::Parse {
-                what,
-                source_name: source_name.to_string(),
-                line,
-                column,
-                message: e.message().trim().to_string(),
-            }
-        }),
-        Format::Json => serde_json::from_str(text).map_err(|e| Error::Parse {
+    let fail = |path: String, line: Option<usize>, column: Option<usize>, message: String| {
+        let message = if path.is_empty() || path == "." {
+            message
+        } else {
+            format!("{path}: {message}")
+        };
+        Error::Parse {
             what,
             source_name: source_name.to_string(),
-            line: (e.line() > 0).then_some(e.line()),
-            column: (e.column() > 0).then_some(e.column()),
-            message: strip_json_position(&e.to_string()),
-        }),
+            line,
+            column,
+            message,
+        }
+    };
+    match format {
+        Format::Toml => {
+            let de = toml::de::Deserializer::parse(text).map_err(|e| {
+                let (l, c) = e.span().map(|s| line_col(text, s.start)).unzip();
+                fail(String::new(), l, c, e.message().trim().to_string())
+            })?;
+            serde_path_to_error::deserialize(de).map_err(|e| {
+                let path = e.path().to_string();
+                let inner = e.into_inner();
+                let (l, c) = inner.span().map(|s| line_col(text, s.start)).unzip();
+                fail(path, l, c, inner.message().trim().to_string())
+            })
+        }
+        Format::Json => {
+            let json_fail = |path: String, e: serde_json::Error| {
+                let line = (e.line() > 0).then_some(e.line());
+                let column = (e.column() > 0).then_some(e.column());
+                fail(path, line, column, strip_json_position(&e.to_string()))
+            };
+            let mut de = serde_json::Deserializer::from_str(text);
+            let value = serde_path_to_error::deserialize(&mut de).map_err(|e| {
+                let path = e.path().to_string();
+                json_fail(path, e.into_inner())
+            })?;
+            de.end().map_err(|e| json_fail(String::new(), e))?;
+            Ok(value)
+        }
     }
 }
 

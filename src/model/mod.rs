@@ -305,14 +305,14 @@ impl Model {
             })
     }
 
-    /// The name of a point.
-    pub fn point_name(&self, id: PointId) -> &str {
-        &self.spec.points[id.0].name
+    /// The name of a point (`None` for an id out of range).
+    pub fn point_name(&self, id: PointId) -> Option<&str> {
+        self.spec.points.get(id.0).map(|p| p.name.as_str())
     }
 
-    /// The link a point is fixed on.
-    pub fn point_link(&self, id: PointId) -> usize {
-        self.point_links[id.0]
+    /// The link a point is fixed on (`None` for an id out of range).
+    pub fn point_link(&self, id: PointId) -> Option<usize> {
+        self.point_links.get(id.0).copied()
     }
 
     /// Allocates the work buffers for this model.

@@ -55,10 +55,10 @@ pub enum JointType {
 #[serde(deny_unknown_fields)]
 pub struct Origin {
     /// Translation (m).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "de_finite3")]
     pub xyz: [f64; 3],
     /// Roll, pitch, yaw (rad), `R = Rz(yaw)·Ry(pitch)·Rx(roll)`.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "de_finite3")]
     pub rpy: [f64; 3],
 }
 
@@ -81,23 +81,36 @@ pub struct Limits {
 #[serde(deny_unknown_fields)]
 pub struct DcMotor {
     /// Torque constant K (N·m/A), equal to the back-EMF constant (V·s/rad). > 0.
+    #[serde(deserialize_with = "de_positive")]
     pub torque_constant: f64,
     /// Armature resistance R (Ω). > 0.
+    #[serde(deserialize_with = "de_positive")]
     pub resistance: f64,
     /// Armature inductance L (H). ≥ 0 (voltage drive needs > 0).
+    #[serde(deserialize_with = "de_nonnegative")]
     pub inductance: f64,
     /// Rotor inertia I_m (kg·m²). ≥ 0.
+    #[serde(deserialize_with = "de_nonnegative")]
     pub rotor_inertia: f64,
     /// Gear ratio k (motor side / joint side). > 0.
+    #[serde(deserialize_with = "de_positive")]
     pub gear_ratio: f64,
     /// Viscous friction of the motor and gear d_m on the motor side (N·m·s/rad). ≥ 0.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "de_nonnegative")]
     pub gear_damping: f64,
     /// Optional saturation of the terminal voltage |v| ≤ limit (V).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "de_limit"
+    )]
     pub voltage_limit: Option<f64>,
     /// Optional saturation of the armature current |i| ≤ limit (A).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "de_limit"
+    )]
     pub current_limit: Option<f64>,
 }
 
@@ -120,23 +133,17 @@ impl DcMotor {
     /// Checks the constants; `Err((field, reason))` names the first bad one.
     pub(crate) fn check(&self) -> Result<(), (String, String)> {
         let fields = [
-            ("torque_constant", self.torque_constant, true),
-            ("resistance", self.resistance, true),
-            ("inductance", self.inductance, false),
-            ("rotor_inertia", self.rotor_inertia, false),
-            ("gear_ratio", self.gear_ratio, true),
-            ("gear_damping", self.gear_damping, false),
+            ("torque_constant", positive(self.torque_constant)),
+            ("resistance", positive(self.resistance)),
+            ("inductance", nonnegative(self.inductance)),
+            ("rotor_inertia", nonnegative(self.rotor_inertia)),
+            ("gear_ratio", positive(self.gear_ratio)),
+            ("gear_damping", nonnegative(self.gear_damping)),
+            ("voltage_limit", limit(&self.voltage_limit)),
+            ("current_limit", limit(&self.current_limit)),
         ];
-        for (name, value, strict) in fields {
-            check_nonneg(name, value, strict)?;
-        }
-        for (name, limit) in [
-            ("voltage_limit", self.voltage_limit),
-            ("current_limit", self.current_limit),
-        ] {
-            if let Some(v) = limit {
-                check_nonneg(name, v, true)?;
-            }
+        for (name, check) in fields {
+            check.map_err(|r| (name.to_string(), r))?;
         }
         Ok(())
     }
@@ -150,15 +157,20 @@ pub struct Joint {
     #[serde(rename = "type")]
     pub kind: JointType,
     /// Axis in the joint frame (any non-zero length; normalized when the model is built).
+    #[serde(deserialize_with = "de_axis")]
     pub axis: [f64; 3],
     /// Joint frame in the parent link's frame.
     #[serde(default)]
     pub origin: Origin,
     /// Viscous joint friction D_i (N·m·s/rad or N·s/m). ≥ 0.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "de_nonnegative")]
     pub damping: f64,
     /// Optional position limits.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "de_limits"
+    )]
     pub limits: Option<Limits>,
     /// Optional DC motor driving this joint.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -187,33 +199,12 @@ impl Joint {
     }
 
     pub(crate) fn check(&self) -> Result<(), (String, String)> {
-        if self.axis.iter().any(|v| !v.is_finite()) {
-            return Err((
-                "axis".into(),
-                format!("must be finite, got {:?}", self.axis),
-            ));
-        }
-        let n = self.axis.iter().map(|v| v * v).sum::<f64>().sqrt();
-        if n < 1e-12 {
-            return Err((
-                "axis".into(),
-                format!("must be non-zero, got {:?}", self.axis),
-            ));
-        }
-        check_finite_array("origin.xyz", &self.origin.xyz)?;
-        check_finite_array("origin.rpy", &self.origin.rpy)?;
-        check_nonneg("damping", self.damping, false)?;
-        if let Some(l) = &self.limits {
-            if !l.lower.is_finite() || !l.upper.is_finite() {
-                return Err(("limits".into(), format!("must be finite, got {l:?}")));
-            }
-            if l.lower >= l.upper {
-                return Err((
-                    "limits".into(),
-                    format!("lower ({}) must be below upper ({})", l.lower, l.upper),
-                ));
-            }
-        }
+        let at = |f: &'static str| move |r: String| (f.to_string(), r);
+        axis(&self.axis).map_err(at("axis"))?;
+        finite3(&self.origin.xyz).map_err(at("origin.xyz"))?;
+        finite3(&self.origin.rpy).map_err(at("origin.rpy"))?;
+        nonnegative(self.damping).map_err(at("damping"))?;
+        limits(&self.limits).map_err(at("limits"))?;
         if let Some(m) = &self.motor {
             m.check().map_err(|(f, r)| (format!("motor.{f}"), r))?;
         }
@@ -268,44 +259,23 @@ impl Inertia {
 #[serde(deny_unknown_fields)]
 pub struct Inertial {
     /// Mass (kg), > 0.
+    #[serde(deserialize_with = "de_positive")]
     pub mass: f64,
     /// Centre of mass in the link frame (m).
+    #[serde(deserialize_with = "de_finite3")]
     pub com: [f64; 3],
     /// Inertia about the centre of mass, link axes (kg·m²): symmetric positive semi-definite and
     /// satisfying the triangle inequality of principal moments.
+    #[serde(deserialize_with = "de_inertia")]
     pub inertia: Inertia,
 }
 
 impl Inertial {
     pub(crate) fn check(&self) -> Result<(), (String, String)> {
-        check_nonneg("mass", self.mass, true)?;
-        check_finite_array("com", &self.com)?;
-        let i = &self.inertia;
-        check_finite_array("inertia", &[i.ixx, i.iyy, i.izz, i.ixy, i.ixz, i.iyz])?;
-        let m = i.matrix();
-        let scale = m.abs().max().max(f64::MIN_POSITIVE);
-        let tol = 1e-9 * scale;
-        let mut ev = nalgebra::SymmetricEigen::new(m).eigenvalues;
-        ev.as_mut_slice().sort_by(|a, b| a.total_cmp(b));
-        if ev[0] < -tol {
-            return Err((
-                "inertia".into(),
-                format!(
-                    "must be positive semi-definite; principal moments are {:.6e}, {:.6e}, {:.6e} kg·m²",
-                    ev[0], ev[1], ev[2]
-                ),
-            ));
-        }
-        if ev[0] + ev[1] < ev[2] - tol {
-            return Err((
-                "inertia".into(),
-                format!(
-                    "principal moments {:.6e}, {:.6e}, {:.6e} kg·m² break the triangle inequality \
-                     (the two smaller must sum to at least the largest)",
-                    ev[0], ev[1], ev[2]
-                ),
-            ));
-        }
+        let at = |f: &'static str| move |r: String| (f.to_string(), r);
+        positive(self.mass).map_err(at("mass"))?;
+        finite3(&self.com).map_err(at("com"))?;
+        inertia(&self.inertia).map_err(at("inertia"))?;
         Ok(())
     }
 }
@@ -321,10 +291,8 @@ pub struct Link {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub parent: Option<String>,
     /// The joint between the parent and this link.
-    #[serde(deserialize_with = "checked_joint")]
     pub joint: Joint,
     /// Mass properties.
-    #[serde(deserialize_with = "checked_inertial")]
     pub inertial: Inertial,
 }
 
@@ -337,6 +305,7 @@ pub struct Point {
     /// The link it is fixed on.
     pub link: String,
     /// Position in the link frame (m).
+    #[serde(deserialize_with = "de_finite3")]
     pub position: [f64; 3],
 }
 
@@ -348,7 +317,7 @@ pub struct ModelSpec {
     #[serde(default)]
     pub name: String,
     /// Gravity acceleration in the world frame (m/s²).
-    #[serde(default = "default_gravity")]
+    #[serde(default = "default_gravity", deserialize_with = "de_finite3")]
     pub gravity: [f64; 3],
     /// Links, parents before children.
     pub links: Vec<Link>,
@@ -362,36 +331,103 @@ pub fn default_gravity() -> [f64; 3] {
     [0.0, 0.0, -9.81]
 }
 
-fn checked_joint<'de, D: Deserializer<'de>>(d: D) -> Result<Joint, D::Error> {
-    let j = Joint::deserialize(d)?;
-    j.check()
-        .map_err(|(f, r)| serde::de::Error::custom(format!("joint.{f}: {r}")))?;
-    Ok(j)
-}
+// Checks shared by `Model::new` and the file readers. Each returns the reason a value is bad.
 
-fn checked_inertial<'de, D: Deserializer<'de>>(d: D) -> Result<Inertial, D::Error> {
-    let i = Inertial::deserialize(d)?;
-    i.check()
-        .map_err(|(f, r)| serde::de::Error::custom(format!("inertial.{f}: {r}")))?;
-    Ok(i)
-}
-
-fn check_nonneg(name: &'static str, v: f64, strict: bool) -> Result<(), (String, String)> {
+fn positive(v: f64) -> Result<(), String> {
     if !v.is_finite() {
-        return Err((name.into(), format!("must be finite, got {v}")));
+        Err(format!("must be finite, got {v}"))
+    } else if v <= 0.0 {
+        Err(format!("must be positive, got {v}"))
+    } else {
+        Ok(())
     }
-    if strict && v <= 0.0 {
-        return Err((name.into(), format!("must be positive, got {v}")));
+}
+
+fn nonnegative(v: f64) -> Result<(), String> {
+    if !v.is_finite() {
+        Err(format!("must be finite, got {v}"))
+    } else if v < 0.0 {
+        Err(format!("must not be negative, got {v}"))
+    } else {
+        Ok(())
     }
-    if !strict && v < 0.0 {
-        return Err((name.into(), format!("must not be negative, got {v}")));
+}
+
+fn limit(v: &Option<f64>) -> Result<(), String> {
+    v.map_or(Ok(()), positive)
+}
+
+pub(crate) fn finite3(v: &[f64; 3]) -> Result<(), String> {
+    if v.iter().all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(format!("must be finite, got {v:?}"))
+    }
+}
+
+fn axis(v: &[f64; 3]) -> Result<(), String> {
+    finite3(v)?;
+    if v.iter().map(|x| x * x).sum::<f64>().sqrt() < 1e-12 {
+        return Err(format!("must be non-zero, got {v:?}"));
     }
     Ok(())
 }
 
-fn check_finite_array(name: &'static str, v: &[f64]) -> Result<(), (String, String)> {
-    if v.iter().any(|x| !x.is_finite()) {
-        return Err((name.into(), format!("must be finite, got {v:?}")));
+fn limits(l: &Option<Limits>) -> Result<(), String> {
+    let Some(l) = l else { return Ok(()) };
+    if !l.lower.is_finite() || !l.upper.is_finite() {
+        return Err(format!("must be finite, got {l:?}"));
+    }
+    if l.lower >= l.upper {
+        return Err(format!(
+            "lower ({}) must be below upper ({})",
+            l.lower, l.upper
+        ));
     }
     Ok(())
 }
+
+fn inertia(i: &Inertia) -> Result<(), String> {
+    let entries = [i.ixx, i.iyy, i.izz, i.ixy, i.ixz, i.iyz];
+    if entries.iter().any(|x| !x.is_finite()) {
+        return Err(format!("must be finite, got {i:?}"));
+    }
+    let m = i.matrix();
+    let tol = 1e-9 * m.abs().max().max(f64::MIN_POSITIVE);
+    let mut ev = nalgebra::SymmetricEigen::new(m).eigenvalues;
+    ev.as_mut_slice().sort_by(|a, b| a.total_cmp(b));
+    if ev[0] < -tol {
+        return Err(format!(
+            "must be positive semi-definite; principal moments are {:.6e}, {:.6e}, {:.6e} kg·m²",
+            ev[0], ev[1], ev[2]
+        ));
+    }
+    if ev[0] + ev[1] < ev[2] - tol {
+        return Err(format!(
+            "principal moments {:.6e}, {:.6e}, {:.6e} kg·m² break the triangle inequality \
+             (the two smaller must sum to at least the largest)",
+            ev[0], ev[1], ev[2]
+        ));
+    }
+    Ok(())
+}
+
+/// Defines a serde `deserialize_with` function that applies a check, so that a file reader
+/// reports a bad value at its own line and column.
+macro_rules! checked {
+    ($name:ident, $ty:ty, $check:expr) => {
+        fn $name<'de, D: Deserializer<'de>>(d: D) -> Result<$ty, D::Error> {
+            let v = <$ty>::deserialize(d)?;
+            ($check)(&v).map_err(serde::de::Error::custom)?;
+            Ok(v)
+        }
+    };
+}
+
+checked!(de_positive, f64, |v: &f64| positive(*v));
+checked!(de_nonnegative, f64, |v: &f64| nonnegative(*v));
+checked!(de_limit, Option<f64>, limit);
+checked!(de_finite3, [f64; 3], finite3);
+checked!(de_axis, [f64; 3], axis);
+checked!(de_limits, Option<Limits>, limits);
+checked!(de_inertia, Inertia, inertia);
