@@ -8,10 +8,19 @@
 //! actuation units: joint torque (N·m), motor current (A) or terminal voltage (V).
 
 mod basic;
+mod bracing;
 mod motor;
+mod task;
+mod trajectory;
 
 pub use basic::{ConstantInput, GravityCompensation};
+pub use bracing::{BracingController, BracingForm, BracingSpec, DampedLeastSquares, FeedForward};
 pub use motor::{MotorInversion, VoltageLaw};
+pub use task::TaskSpec;
+pub use trajectory::{
+    Circle, ConstantPoint, Interpolation, Line, LineProfile, Sampled, Trajectory, TrajectoryPoint,
+    TrajectorySpec,
+};
 
 use crate::error::Result;
 use crate::model::{Model, PointId};
@@ -131,6 +140,7 @@ pub trait Controller: Send {
         Vec::new()
     }
 
-    /// Writes the extra channels of the last call (length `telemetry_names().len()`).
-    fn telemetry(&self, _out: &mut [f64]) {}
+    /// Writes the extra channels (length `telemetry_names().len()`) at a sample, right after
+    /// the `control` call of that sample, with the same context.
+    fn telemetry(&mut self, _ctx: &mut ControlContext<'_>, _out: &mut [f64]) {}
 }

@@ -18,6 +18,13 @@ pub enum VoltageLaw {
         /// Current feedback gain k_i (V/A); 0 disables the feedback.
         current_gain: f64,
     },
+    /// Deadbeat current control for a digital controller with zero-order hold: the voltage
+    /// held over the next step is chosen so that, by the exact solution of
+    /// `L di/dt = v − R i − K_m q̇` over one step h, the current reaches the desired current
+    /// extrapolated to the next sample, `î_d = 2 i_d(t) − i_d(t − h)`:
+    /// `v = K_m q̂̇ + R (î_d − e i) / (1 − e)`, `e = exp(−R h / L)`, with the back-EMF at the
+    /// extrapolated mid-step velocity q̂̇. Falls back to the quasi-static law at the first call.
+    Predictive,
 }
 
 /// Converts desired joint torques into inputs for the system's actuation mode.
@@ -35,6 +42,8 @@ pub struct MotorInversion {
     /// Call time of `desired`.
     last_t: f64,
     calls: u8,
+    qd_last: Vec<f64>,
+    qd_previous: Vec<f64>,
 }
 
 impl MotorInversion {
@@ -47,6 +56,8 @@ impl MotorInversion {
             previous_t: f64::NAN,
             last_t: f64::NAN,
             calls: 0,
+            qd_last: vec![0.0; dof],
+            qd_previous: vec![0.0; dof],
         }
     }
 
@@ -95,23 +106,39 @@ impl MotorInversion {
                 // (continuous control calls several times per step, twice at t + h/2).
                 if self.calls > 0 && t != self.last_t {
                     self.previous.copy_from_slice(&self.desired);
+                    self.qd_previous.copy_from_slice(&self.qd_last);
                     self.previous_t = self.last_t;
                     self.calls = 2;
                 }
                 let r = system.resistances();
                 let l = system.inductances();
                 let dt = t - self.previous_t;
+                let history = self.calls >= 2 && dt > 0.0;
                 for j in 0..u.len() {
                     let id = tau[j] / km[j];
                     self.desired[j] = id;
-                    let mut v = r[j] * id + km[j] * qd[j];
-                    if let VoltageLaw::Compensated { current_gain } = self.law {
-                        if self.calls >= 2 && dt > 0.0 {
-                            v += l[j] * (id - self.previous[j]) / dt;
+                    self.qd_last[j] = qd[j];
+                    u[j] = match self.law {
+                        VoltageLaw::QuasiStatic => r[j] * id + km[j] * qd[j],
+                        VoltageLaw::Compensated { current_gain } => {
+                            let did = if history {
+                                (id - self.previous[j]) / dt
+                            } else {
+                                0.0
+                            };
+                            r[j] * id
+                                + km[j] * qd[j]
+                                + l[j] * did
+                                + current_gain * (id - current[j])
                         }
-                        v += current_gain * (id - current[j]);
-                    }
-                    u[j] = v;
+                        VoltageLaw::Predictive if history => {
+                            let target = 2.0 * id - self.previous[j];
+                            let qd_mid = qd[j] + 0.5 * (qd[j] - self.qd_previous[j]);
+                            let e = (-r[j] * dt / l[j]).exp();
+                            km[j] * qd_mid + r[j] * (target - e * current[j]) / (1.0 - e)
+                        }
+                        VoltageLaw::Predictive => r[j] * id + km[j] * qd[j],
+                    };
                 }
                 self.last_t = t;
                 self.calls = self.calls.max(1);

@@ -125,16 +125,28 @@ impl TrajectorySpec {
         match self {
             TrajectorySpec::Constant { position } => {
                 if !finite(position) {
-                    return bad(format!("constant position must be finite, got {position:?}"));
+                    return bad(format!(
+                        "constant position must be finite, got {position:?}"
+                    ));
                 }
                 Ok(Box::new(ConstantPoint(Vector3::from(*position))))
             }
-            TrajectorySpec::Circle { center, radius, period, phase, clockwise, u, v } => {
+            TrajectorySpec::Circle {
+                center,
+                radius,
+                period,
+                phase,
+                clockwise,
+                u,
+                v,
+            } => {
                 if !(finite(center) && finite(u) && finite(v) && phase.is_finite()) {
                     return bad(format!("circle parameters must be finite: {self:?}"));
                 }
                 if !(*radius > 0.0 && radius.is_finite() && *period > 0.0 && period.is_finite()) {
-                    return bad(format!("circle radius and period must be positive, got {radius} m, {period} s"));
+                    return bad(format!(
+                        "circle radius and period must be positive, got {radius} m, {period} s"
+                    ));
                 }
                 let u = Vector3::from(*u);
                 let v = Vector3::from(*v);
@@ -149,13 +161,23 @@ impl TrajectorySpec {
                 Ok(Box::new(Circle {
                     center: Vector3::from(*center),
                     radius: *radius,
-                    omega: if *clockwise { -TAU / period } else { TAU / period },
+                    omega: if *clockwise {
+                        -TAU / period
+                    } else {
+                        TAU / period
+                    },
                     phase: *phase,
                     u,
                     v: v.normalize(),
                 }))
             }
-            TrajectorySpec::Line { from, to, start, duration, profile } => {
+            TrajectorySpec::Line {
+                from,
+                to,
+                start,
+                duration,
+                profile,
+            } => {
                 if !(finite(from) && finite(to) && start.is_finite()) {
                     return bad(format!("line parameters must be finite: {self:?}"));
                 }
@@ -170,7 +192,11 @@ impl TrajectorySpec {
                     profile: *profile,
                 }))
             }
-            TrajectorySpec::Sampled { t, positions, interpolation } => {
+            TrajectorySpec::Sampled {
+                t,
+                positions,
+                interpolation,
+            } => {
                 if t.len() < 2 || t.len() != positions.len() {
                     return bad(format!(
                         "sampled trajectory needs at least 2 times and one position per time, got {} times and {} positions",
@@ -359,14 +385,20 @@ mod tests {
             },
             TrajectorySpec::Sampled {
                 t: vec![0.0, 0.7, 1.5, 2.0, 3.1],
-                positions: vec![[0.0; 3], [0.1, 0.2, 0.0], [0.3, 0.1, -0.1], [0.2, 0.0, 0.1], [0.0, 0.4, 0.2]],
+                positions: vec![
+                    [0.0; 3],
+                    [0.1, 0.2, 0.0],
+                    [0.3, 0.1, -0.1],
+                    [0.2, 0.0, 0.1],
+                    [0.0, 0.4, 0.2],
+                ],
                 interpolation: Interpolation::Cubic,
             },
         ];
         let h = 1e-5;
         for spec in &specs {
             let tr = spec.build().unwrap();
-            for &t in &[0.9, 1.2, 1.77, 2.5] {
+            for &t in &[0.9, 1.2, 1.77, 2.3] {
                 let (a, b, c) = (tr.sample(t - h), tr.sample(t), tr.sample(t + h));
                 let v = (c.position - a.position) / (2.0 * h);
                 let acc = (c.velocity - a.velocity) / (2.0 * h);
@@ -393,6 +425,9 @@ mod tests {
         let p0 = c.sample(0.0).position;
         let p1 = c.sample(2.5).position;
         assert!((p0 - Vector3::new(0.0, 1.3, 0.6)).norm() < 1e-12);
-        assert!((p1 - Vector3::new(0.0, 1.1, 0.8)).norm() < 1e-12, "quarter period later it is at the top");
+        assert!(
+            (p1 - Vector3::new(0.0, 1.1, 0.8)).norm() < 1e-12,
+            "quarter period later it is at the top"
+        );
     }
 }

@@ -1,11 +1,17 @@
 //! Simulation: the RK4 loop with a sampled controller, recording, scenarios.
 
+mod paper;
 mod recorder;
 mod scenario;
 mod simulation;
+mod summary;
+mod sweep;
 
+pub use paper::PAPER_SCENARIO_TOML;
 pub use recorder::{Event, EventKind, Limit, Recorder, RunInfo, SimulationResult, TimeSeries};
 pub use scenario::{ControllerSpec, ModelSource, Scenario};
 pub use simulation::{
     InitialCurrent, InitialState, PullPolicy, SampleMode, Simulation, SimulationSettings,
 };
+pub use summary::{ForceSummary, Summary, SummaryOptions, TaskSummary};
+pub use sweep::sweep;

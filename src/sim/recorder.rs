@@ -271,6 +271,7 @@ impl Recorder {
 
     pub(crate) fn into_result(self) -> SimulationResult {
         SimulationResult {
+            name: String::new(),
             info: self.info,
             series: self.series,
             events: self.events,
@@ -284,6 +285,9 @@ impl Recorder {
 /// A finished (or stopped) run: its description, time series and events.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SimulationResult {
+    /// Name of the scenario (empty when run without one).
+    #[serde(default)]
+    pub name: String,
     /// What was run.
     pub info: RunInfo,
     /// The time series.

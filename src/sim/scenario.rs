@@ -14,7 +14,7 @@
 //! on_pull = "stop"                    # or "continue"
 //!
 //! [system]
-//! friction_regularization = 0.001     # m/s
+//! friction_regularization = 0.01      # m/s
 //! # baumgarte = { alpha = 40.0, beta = 400.0 }
 //!
 //! [initial]
@@ -33,7 +33,9 @@
 use super::recorder::SimulationResult;
 use super::simulation::{InitialState, Simulation, SimulationSettings};
 use crate::contact::{Contact, ContactSpec};
-use crate::control::{ConstantInput, Controller, GravityCompensation, VoltageLaw};
+use crate::control::{
+    BracingController, BracingSpec, ConstantInput, Controller, GravityCompensation, VoltageLaw,
+};
 use crate::error::{Error, Result};
 use crate::model::{Format, Model, ModelSpec, parse, read_text, render, write_text};
 use crate::system::{Actuation, BracedSystem, SystemSettings};
@@ -91,6 +93,8 @@ pub enum ControllerSpec {
         #[serde(default)]
         voltage_law: VoltageLaw,
     },
+    /// The bracing position/force controller.
+    Bracing(BracingSpec),
 }
 
 impl ControllerSpec {
@@ -118,6 +122,7 @@ impl ControllerSpec {
                 *compensate_damping,
                 *voltage_law,
             )),
+            ControllerSpec::Bracing(spec) => Box::new(BracingController::new(system, spec)?),
         })
     }
 }
@@ -243,6 +248,7 @@ impl Scenario {
         let wall = start.elapsed().as_secs_f64();
         let mut result = sim.into_result();
         result.wall_time = wall;
+        result.name = self.name.clone();
         Ok(result)
     }
 }

@@ -561,7 +561,9 @@ impl OdeSystem for Evaluator<'_> {
                     .copy_from_slice(self.sd.normal_forces().as_slice());
             }
             self.events(t)?;
-            self.controller.telemetry(&mut self.shared.telemetry);
+            let mut ctx = ControlContext::new(self.system, self.sd);
+            self.controller
+                .telemetry(&mut ctx, &mut self.shared.telemetry);
             self.recorder.record(
                 t,
                 self.system,

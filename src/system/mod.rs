@@ -113,9 +113,12 @@ impl Default for Baumgarte {
 pub struct SystemSettings {
     /// Sliding-speed regularization ε of the friction direction (m/s): `t̂ = ṙ_t/√(|ṙ_t|² + ε²)`.
     ///
-    /// Default 1e-3 m/s. Below ε, friction acts as viscous damping of `K f_n / ε` N·s/m at the
-    /// point; an explicit integrator needs `h K f_n / (ε m_eff) ≲ 2.8`, so a smaller ε needs a
-    /// smaller step.
+    /// Default 0.01 m/s. Below ε, friction acts as viscous damping `c = K f_n / ε` (N·s/m) at
+    /// the point, and explicit RK4 is stable only for `h c / m_eff ≲ 2.8` (m_eff: the point's
+    /// effective mass along the surface). For the paper's arm (K = 0.1, f_n = 30 N, h = 5 ms)
+    /// ε = 1e-3 m/s breaks that bound: the stick phases chatter numerically and the force
+    /// tracking in voltage mode degrades about tenfold; 0.01 m/s keeps `h c ≈ 1.5 kg`. A smaller
+    /// ε needs a proportionally smaller step.
     pub friction_regularization: f64,
     /// Optional Baumgarte stabilization (off by default, as in the paper).
     pub baumgarte: Option<Baumgarte>,
@@ -126,7 +129,7 @@ pub struct SystemSettings {
 impl Default for SystemSettings {
     fn default() -> Self {
         SystemSettings {
-            friction_regularization: 1e-3,
+            friction_regularization: 1e-2,
             baumgarte: None,
             solver: Solver::Structured,
         }

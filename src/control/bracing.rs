@@ -1,0 +1,639 @@
+//! The bracing position/force controller (paper section 3) and its corrected forms.
+//!
+//! With the reaction coefficients `f_n = a − bᵀτ` (p contacts, s joints), the force part
+//!
+//! ```text
+//! τ_f = (bᵀ)⁺ (a − f_nd),   (bᵀ)⁺ = b (bᵀ b)⁻¹            (s × p)
+//! M₁  = I − (bᵀ)⁺ bᵀ                                     (s × s, projector onto null(bᵀ))
+//! ```
+//! gives `f_n = f_nd` exactly whatever is added in `range(M₁)`. The motion tasks (a named point
+//! following a trajectory on chosen directions S) are added in one of three forms:
+//!
+//! - [`BracingForm::Paper`], eqs. (42)–(45) as printed:
+//!   `τ = τ_f + M₁M₁⁺Δτ₁ + M₁M₂Δτ₂`, `M₂ = I − M₁⁺M₁`, `Δτ_k = (SJ_k)ᵀ(K_p e_k + K_d ė_k)`.
+//!   M₁ is a symmetric idempotent matrix, so `M₁⁺ = M₁` (used here), `M₂ = I − M₁` and
+//!   `M₁M₂ = M₁ − M₁² = 0`: **the second task (the elbow) has no effect**. Kept to reproduce the
+//!   paper.
+//! - [`BracingForm::Priority`]: force first, then each task in the null space of everything
+//!   above it, with the same Jacobian-transpose PD terms. The projector of task k+1 is the null
+//!   space of both bᵀ and the map from τ to task-k acceleration of the *constrained* system,
+//!   `A_k = S_k J_k Q` with `q̈ = Qτ + q̈₀` ([`BracedSystem::constrained_map`](crate::BracedSystem::constrained_map)):
+//!   `N₀ = M₁`, `B_k = A_k N_k`, `N_{k+1} = N_k − B_kᵀ(B_kB_kᵀ + λ_k²)⁻¹B_k`, `τ = τ_f + Σ N_k Δτ_k`.
+//!   A lower task then changes neither f_n nor the instantaneous acceleration of the tasks above
+//!   (the dynamically consistent null space of Khatib 1987, "A unified approach for motion and
+//!   force control of robot manipulators: the operational space formulation", IEEE J. Robotics
+//!   and Automation 3(1), here taken on the constrained dynamics).
+//! - [`BracingForm::InverseDynamics`] (beyond the paper): computed torque on the constrained
+//!   system. Each task asks for `S ẍ* = S(r̈_d + K_d ė + K_p e)`; with `y_k = S ẍ* − S(J q̈₀ + J̇q̇)
+//!   − A_k τ` the task torque is `δ_k = B_kᵀ(B_kB_kᵀ + λ_k²)⁻¹ y_k` (damped least squares, so it
+//!   stays bounded near singular configurations such as links 3–4 aligned), added in order of
+//!   priority with the same projectors. Gains are then accelerations: K_p in 1/s², K_d in 1/s.
+//!
+//! Damping (Nakamura & Hanafusa 1986; Chiaverini 1997): with σ the smallest singular value of
+//! `B_k`, `λ_k² = λ_max² (1 − (σ/ε)²)` when σ < ε, else 0 ([`DampedLeastSquares`]).
+//!
+//! Optional null-space feed-forward (paper forms; item 7 of the shared README):
+//! `τ_ff = M₁ (g(q) − J_cᵀ f_nd)` ([`FeedForward::Gravity`]) or `M₁ (n(q, q̇) − J_cᵀ f_nd)` with
+//! the Coriolis and viscous terms as well ([`FeedForward::Full`]); projected by M₁ so that f_n
+//! stays exact. At rest, `τ_f + τ_ff = g − J_cᵀ f_nd`: the static torque that holds the arm
+//! with the contact pushing f_nd.
+//!
+//! The torque is finally converted to the actuation's input by [`MotorInversion`].
+
+use super::task::{Task, TaskSpec};
+use super::{ControlContext, Controller, MotorInversion, State, VoltageLaw};
+use crate::error::{Error, Result};
+use crate::linalg::{view, view_mut};
+use crate::system::BracedSystem;
+use faer::Par;
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::linalg::cholesky::llt;
+use faer::linalg::evd;
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+
+/// How the motion tasks are combined with the force part.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BracingForm {
+    /// Eqs. (42)–(45) as printed (the second task vanishes).
+    #[default]
+    Paper,
+    /// Force, then tasks in strict priority (Jacobian-transpose PD).
+    Priority,
+    /// Computed torque on the constrained system, tasks in priority, damped least squares.
+    InverseDynamics,
+}
+
+/// Null-space feed-forward of the Jacobian-transpose forms.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FeedForward {
+    /// None (the paper).
+    #[default]
+    None,
+    /// `M₁ (g − J_cᵀ f_nd)`.
+    Gravity,
+    /// `M₁ (h + g + D̃q̇ − J_cᵀ f_nd)`.
+    Full,
+}
+
+/// Damped least squares settings (see the module docs).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DampedLeastSquares {
+    /// Largest damping λ_max (same units as the singular values of B_k).
+    pub lambda_max: f64,
+    /// Singular value ε below which damping starts.
+    pub threshold: f64,
+}
+
+impl Default for DampedLeastSquares {
+    /// λ_max = 0.5, ε = 0.5: the paper arm's task maps have singular values of order 1–10
+    /// away from singular configurations.
+    fn default() -> Self {
+        DampedLeastSquares {
+            lambda_max: 0.5,
+            threshold: 0.5,
+        }
+    }
+}
+
+/// The bracing controller as written in scenario files (`[controller] type = "bracing"`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BracingSpec {
+    /// Which form.
+    #[serde(default)]
+    pub form: BracingForm,
+    /// Desired normal force per contact f_nd (N, length p).
+    pub force_target: Vec<f64>,
+    /// Motion tasks in priority order (the paper: hand, then elbow).
+    pub tasks: Vec<TaskSpec>,
+    /// Null-space feed-forward (paper and priority forms).
+    #[serde(default)]
+    pub feedforward: FeedForward,
+    /// Damped least squares (priority and inverse-dynamics forms).
+    #[serde(default)]
+    pub damping: DampedLeastSquares,
+    /// Joint-velocity damping (N·m·s/rad) in the null space left after all tasks
+    /// (priority and inverse-dynamics forms); 0 by default.
+    #[serde(default)]
+    pub null_damping: f64,
+    /// Torque → voltage law in voltage mode.
+    #[serde(default)]
+    pub voltage_law: VoltageLaw,
+}
+
+/// The bracing position/force controller (see the module docs).
+pub struct BracingController {
+    form: BracingForm,
+    f_nd: DVector<f64>,
+    tasks: Vec<Task>,
+    feedforward: FeedForward,
+    dls: DampedLeastSquares,
+    null_damping: f64,
+    motor: MotorInversion,
+    // Work buffers.
+    gb: DMatrix<f64>,
+    kmat: DMatrix<f64>,
+    m1: DMatrix<f64>,
+    nproj: DMatrix<f64>,
+    tau: DVector<f64>,
+    tau_f: DVector<f64>,
+    dtau: DVector<f64>,
+    tmp: DVector<f64>,
+    qdd0: DVector<f64>,
+    a_k: Vec<DMatrix<f64>>,
+    b_k: Vec<DMatrix<f64>>,
+    x_k: Vec<DMatrix<f64>>,
+    gram: Vec<DMatrix<f64>>,
+    y_k: Vec<DVector<f64>>,
+    eig: Vec<f64>,
+    sigma: Vec<f64>,
+    lambda2: Vec<f64>,
+    stack: MemBuffer,
+    // Telemetry.
+    cnull: DMatrix<f64>,
+    stacked: DMatrix<f64>,
+    stacked_tmp: DMatrix<f64>,
+    stacked_gram: DMatrix<f64>,
+    jc_gram: DMatrix<f64>,
+    jc_tmp: DMatrix<f64>,
+    sigma_tasks: f64,
+    contact_names: Vec<String>,
+}
+
+impl BracingController {
+    /// Builds the controller for `system`.
+    ///
+    /// # Errors
+    /// Force targets of the wrong length or not finite, unknown task points, bad gains or
+    /// axes, the paper form with other than two tasks, a feed-forward with the
+    /// inverse-dynamics form, bad damping settings.
+    pub fn new(system: &BracedSystem, spec: &BracingSpec) -> Result<Self> {
+        let model = system.model();
+        let (s, p) = (system.dof(), system.contact_count());
+        if spec.force_target.len() != p {
+            return Err(Error::DimensionMismatch {
+                argument: "controller.force_target",
+                expected: p,
+                actual: spec.force_target.len(),
+            });
+        }
+        if let Some(f) = spec.force_target.iter().find(|f| !f.is_finite()) {
+            return Err(Error::invalid_parameter(
+                "controller.force_target",
+                format!("must be finite, got {f}"),
+            ));
+        }
+        if spec.form == BracingForm::Paper && spec.tasks.len() != 2 {
+            return Err(Error::invalid_parameter(
+                "controller.tasks",
+                format!(
+                    "the paper form takes exactly two tasks (hand, elbow), got {}",
+                    spec.tasks.len()
+                ),
+            ));
+        }
+        if spec.form == BracingForm::InverseDynamics && spec.feedforward != FeedForward::None {
+            return Err(Error::invalid_parameter(
+                "controller.feedforward",
+                "the inverse-dynamics form compensates the dynamics itself; use feedforward = \"none\"",
+            ));
+        }
+        let d = spec.damping;
+        if !(d.lambda_max.is_finite()
+            && d.lambda_max >= 0.0
+            && d.threshold.is_finite()
+            && d.threshold >= 0.0)
+        {
+            return Err(Error::invalid_parameter(
+                "controller.damping",
+                format!("must be finite and non-negative, got {d:?}"),
+            ));
+        }
+        if !(spec.null_damping.is_finite() && spec.null_damping >= 0.0) {
+            return Err(Error::invalid_parameter(
+                "controller.null_damping",
+                format!("must be finite and non-negative, got {}", spec.null_damping),
+            ));
+        }
+        let tasks = spec
+            .tasks
+            .iter()
+            .enumerate()
+            .map(|(i, t)| Task::new(model, t, i))
+            .collect::<Result<Vec<_>>>()?;
+        let dims: Vec<usize> = tasks.iter().map(Task::dim).collect();
+        let mtot: usize = dims.iter().sum();
+        let mmax = dims
+            .iter()
+            .copied()
+            .max()
+            .unwrap_or(1)
+            .max(p)
+            .max(mtot)
+            .max(1);
+        let par = Par::Seq;
+        let req = StackReq::any_of(&[
+            llt::factor::cholesky_in_place_scratch::<f64>(mmax, par, Default::default()),
+            llt::solve::solve_in_place_scratch::<f64>(mmax, s.max(1), par),
+            evd::self_adjoint_evd_scratch::<f64>(
+                mmax,
+                evd::ComputeEigenvectors::No,
+                par,
+                Default::default(),
+            ),
+        ]);
+        Ok(BracingController {
+            form: spec.form,
+            f_nd: DVector::from_column_slice(&spec.force_target),
+            feedforward: spec.feedforward,
+            dls: d,
+            null_damping: spec.null_damping,
+            motor: MotorInversion::new(s, spec.voltage_law),
+            gb: DMatrix::zeros(p, p),
+            kmat: DMatrix::zeros(p, s),
+            m1: DMatrix::zeros(s, s),
+            nproj: DMatrix::zeros(s, s),
+            tau: DVector::zeros(s),
+            tau_f: DVector::zeros(s),
+            dtau: DVector::zeros(s),
+            tmp: DVector::zeros(s),
+            qdd0: DVector::zeros(s),
+            a_k: dims.iter().map(|&m| DMatrix::zeros(m, s)).collect(),
+            b_k: dims.iter().map(|&m| DMatrix::zeros(m, s)).collect(),
+            x_k: dims.iter().map(|&m| DMatrix::zeros(m, s)).collect(),
+            gram: dims.iter().map(|&m| DMatrix::zeros(m, m)).collect(),
+            y_k: dims.iter().map(|&m| DVector::zeros(m)).collect(),
+            eig: vec![0.0; mmax],
+            sigma: vec![f64::NAN; tasks.len()],
+            lambda2: vec![0.0; tasks.len()],
+            stack: MemBuffer::new(req),
+            cnull: DMatrix::zeros(s, s),
+            stacked: DMatrix::zeros(mtot, s),
+            stacked_tmp: DMatrix::zeros(mtot, s),
+            stacked_gram: DMatrix::zeros(mtot, mtot),
+            jc_gram: DMatrix::zeros(p, p),
+            jc_tmp: DMatrix::zeros(p, s),
+            sigma_tasks: f64::NAN,
+            contact_names: system
+                .contacts()
+                .iter()
+                .map(|c| c.name().to_string())
+                .collect(),
+            tasks,
+        })
+    }
+
+    /// The form.
+    pub fn form(&self) -> BracingForm {
+        self.form
+    }
+
+    /// The joint torque of the last call (N·m, length s), before conversion to the input.
+    pub fn torque(&self) -> &DVector<f64> {
+        &self.tau
+    }
+
+    /// The projector M₁ of the last call (s × s).
+    pub fn force_null_projector(&self) -> &DMatrix<f64> {
+        &self.m1
+    }
+
+    /// Smallest singular value σ of each task map B_k in the last call (NaN for the paper form).
+    pub fn task_singular_values(&self) -> &[f64] {
+        &self.sigma
+    }
+
+    /// Computes τ_f and M₁ from (a, bᵀ).
+    fn force_part(&mut self, ctx: &ControlContext<'_>) -> Result<()> {
+        let (a, bt) = ctx.reaction_coefficients();
+        let p = bt.nrows();
+        self.m1.fill_with_identity();
+        self.tau_f.fill(0.0);
+        if p == 0 {
+            return Ok(());
+        }
+        // G = bᵀ b (p × p), K = G⁻¹ bᵀ (p × s), τ_f = Kᵀ (a − f_nd), M₁ = I − bᵀᵀ K.
+        self.gb.gemm(1.0, bt, &bt.transpose(), 0.0);
+        if let Err(e) = llt::factor::cholesky_in_place(
+            view_mut(&mut self.gb),
+            Default::default(),
+            Par::Seq,
+            MemStack::new(&mut self.stack),
+            Default::default(),
+        ) {
+            return Err(Error::InconsistentContact {
+                contact: ctx.system().contacts()[0].name().to_string(),
+                reason: format!(
+                    "bᵀb is singular ({e:?}): the contact forces cannot be set independently"
+                ),
+            });
+        }
+        self.kmat.copy_from(bt);
+        llt::solve::solve_in_place(
+            view(&self.gb),
+            view_mut(&mut self.kmat),
+            Par::Seq,
+            MemStack::new(&mut self.stack),
+        );
+        for c in 0..p {
+            let w = a[c] - self.f_nd[c];
+            for j in 0..self.tau_f.len() {
+                self.tau_f[j] += self.kmat[(c, j)] * w;
+            }
+        }
+        self.m1.gemm(-1.0, &bt.transpose(), &self.kmat, 1.0);
+        Ok(())
+    }
+
+    /// Damped least squares on task k: fills `gram[k] = B Bᵀ + λ²I` factored, `sigma[k]`,
+    /// `lambda2[k]`, and `x_k[k] = (B Bᵀ + λ²)⁻¹ B`.
+    fn dls(&mut self, k: usize) -> Result<()> {
+        let b = &self.b_k[k];
+        let g = &mut self.gram[k];
+        let m = g.nrows();
+        g.gemm(1.0, b, &b.transpose(), 0.0);
+        let eig = &mut self.eig[..m];
+        evd::self_adjoint_evd(
+            view(g),
+            faer::diag::DiagMut::from_slice_mut(eig),
+            None,
+            Par::Seq,
+            MemStack::new(&mut self.stack),
+            Default::default(),
+        )
+        .map_err(|e| {
+            Error::invalid_parameter(
+                "controller",
+                format!("eigenvalues of a task map did not converge: {e:?}"),
+            )
+        })?;
+        let smin = eig
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min)
+            .max(0.0)
+            .sqrt();
+        let (lmax, eps) = (self.dls.lambda_max, self.dls.threshold);
+        let l2 = if smin < eps && eps > 0.0 {
+            lmax * lmax * (1.0 - (smin / eps).powi(2))
+        } else {
+            0.0
+        };
+        self.sigma[k] = smin;
+        self.lambda2[k] = l2;
+        // A vanishing task map with no damping: nothing can be done for this task.
+        let floor = 1e-12 * (1.0 + g.amax());
+        for i in 0..m {
+            g[(i, i)] += l2.max(floor);
+        }
+        llt::factor::cholesky_in_place(
+            view_mut(g),
+            Default::default(),
+            Par::Seq,
+            MemStack::new(&mut self.stack),
+            Default::default(),
+        )
+        .map_err(|e| {
+            Error::invalid_parameter(
+                "controller",
+                format!(
+                    "task {} Gram matrix is not positive definite: {e:?}",
+                    self.tasks[k].name
+                ),
+            )
+        })?;
+        self.x_k[k].copy_from(b);
+        llt::solve::solve_in_place(
+            view(g),
+            view_mut(&mut self.x_k[k]),
+            Par::Seq,
+            MemStack::new(&mut self.stack),
+        );
+        Ok(())
+    }
+
+    /// `N ← N − Bᵀ X` with `X = (BBᵀ + λ²)⁻¹B` of task k.
+    fn shrink_null_space(&mut self, k: usize) {
+        self.nproj
+            .gemm(-1.0, &self.b_k[k].transpose(), &self.x_k[k], 1.0);
+    }
+
+    fn feedforward_torque(&mut self, ctx: &ControlContext<'_>) {
+        let data = ctx.data();
+        let base = match self.feedforward {
+            FeedForward::None => return,
+            FeedForward::Gravity => data.gravity_torques(),
+            FeedForward::Full => data.nonlinear_effects(),
+        };
+        self.tmp.copy_from(base);
+        self.tmp
+            .gemv_tr(-1.0, data.contact_jacobian(), &self.f_nd, 1.0);
+        self.tau.gemv(1.0, &self.m1, &self.tmp, 1.0);
+    }
+
+    fn paper(&mut self, ctx: &ControlContext<'_>) {
+        // τ = τ_f + M₁M₁⁺Δτ₁ + M₁M₂Δτ₂ with M₁⁺ = M₁ (symmetric idempotent), M₂ = I − M₁⁺M₁.
+        self.tau.copy_from(&self.tau_f);
+        self.feedforward_torque(ctx);
+        self.tasks[0].pd_torque(&mut self.dtau);
+        self.tmp.gemv(1.0, &self.m1, &self.dtau, 0.0); // M₁⁺ Δτ₁
+        self.tau.gemv(1.0, &self.m1, &self.tmp, 1.0); // + M₁ M₁⁺ Δτ₁
+        self.tasks[1].pd_torque(&mut self.dtau);
+        // M₂ Δτ₂ = Δτ₂ − M₁⁺(M₁ Δτ₂)
+        self.qdd0.gemv(1.0, &self.m1, &self.dtau, 0.0);
+        self.tmp.copy_from(&self.dtau);
+        self.tmp.gemv(-1.0, &self.m1, &self.qdd0, 1.0);
+        self.tau.gemv(1.0, &self.m1, &self.tmp, 1.0); // + M₁ M₂ Δτ₂ (= 0 up to rounding)
+    }
+
+    fn prioritized(&mut self, state: &State<'_>, ctx: &mut ControlContext<'_>) -> Result<()> {
+        let inverse_dynamics = self.form == BracingForm::InverseDynamics;
+        let (q_map, qdd0) = ctx.constrained_map()?;
+        self.qdd0.copy_from(qdd0);
+        for k in 0..self.tasks.len() {
+            self.a_k[k].gemm(1.0, &self.tasks[k].js, q_map, 0.0);
+        }
+        self.tau.copy_from(&self.tau_f);
+        if !inverse_dynamics {
+            self.feedforward_torque(ctx);
+        }
+        self.nproj.copy_from(&self.m1);
+        for k in 0..self.tasks.len() {
+            self.b_k[k].gemm(1.0, &self.a_k[k], &self.nproj, 0.0);
+            self.dls(k)?;
+            if inverse_dynamics {
+                // y = S ẍ* − S J̇q̇ − S J q̈₀ − A τ
+                let task = &self.tasks[k];
+                let y = &mut self.y_k[k];
+                task.desired_acceleration(y);
+                y.gemv(-1.0, &task.js, &self.qdd0, 1.0);
+                y.gemv(-1.0, &self.a_k[k], &self.tau, 1.0);
+                // δ = Bᵀ (BBᵀ + λ²)⁻¹ y = Xᵀ y (X = (BBᵀ + λ²)⁻¹ B, G symmetric)
+                self.tau.gemv_tr(1.0, &self.x_k[k], y, 1.0);
+            } else {
+                self.tasks[k].pd_torque(&mut self.dtau);
+                self.tau.gemv(1.0, &self.nproj, &self.dtau, 1.0);
+            }
+            self.shrink_null_space(k);
+        }
+        if self.null_damping > 0.0 {
+            for j in 0..self.tmp.len() {
+                self.tmp[j] = -self.null_damping * state.qd[j];
+            }
+            self.tau.gemv(1.0, &self.nproj, &self.tmp, 1.0);
+        }
+        Ok(())
+    }
+
+    /// σ_min of the stacked task Jacobians restricted to the constraint's null space (m/rad):
+    /// zero when the tasks cannot all be moved while the contacts hold (e.g. links 3–4 aligned
+    /// with the elbow held on the table).
+    fn task_manipulability(&mut self, ctx: &ControlContext<'_>) -> f64 {
+        let jc = ctx.data().contact_jacobian();
+        let p = jc.nrows();
+        let mut row = 0;
+        for t in &self.tasks {
+            self.stacked
+                .view_mut((row, 0), (t.dim(), t.js.ncols()))
+                .copy_from(&t.js);
+            row += t.dim();
+        }
+        self.cnull.fill_with_identity();
+        if p > 0 {
+            self.jc_gram.gemm(1.0, jc, &jc.transpose(), 0.0);
+            if llt::factor::cholesky_in_place(
+                view_mut(&mut self.jc_gram),
+                Default::default(),
+                Par::Seq,
+                MemStack::new(&mut self.stack),
+                Default::default(),
+            )
+            .is_err()
+            {
+                return f64::NAN;
+            }
+            self.jc_tmp.copy_from(jc);
+            llt::solve::solve_in_place(
+                view(&self.jc_gram),
+                view_mut(&mut self.jc_tmp),
+                Par::Seq,
+                MemStack::new(&mut self.stack),
+            );
+            self.cnull.gemm(-1.0, &jc.transpose(), &self.jc_tmp, 1.0);
+        }
+        self.stacked_tmp.gemm(1.0, &self.stacked, &self.cnull, 0.0);
+        self.stacked_gram
+            .gemm(1.0, &self.stacked_tmp, &self.stacked.transpose(), 0.0);
+        let m = self.stacked_gram.nrows();
+        if m == 0 {
+            return f64::NAN;
+        }
+        let eig = &mut self.eig[..m];
+        match evd::self_adjoint_evd(
+            view(&self.stacked_gram),
+            faer::diag::DiagMut::from_slice_mut(eig),
+            None,
+            Par::Seq,
+            MemStack::new(&mut self.stack),
+            Default::default(),
+        ) {
+            Ok(()) => eig
+                .iter()
+                .copied()
+                .fold(f64::INFINITY, f64::min)
+                .max(0.0)
+                .sqrt(),
+            Err(_) => f64::NAN,
+        }
+    }
+}
+
+impl Controller for BracingController {
+    fn control(
+        &mut self,
+        state: &State<'_>,
+        ctx: &mut ControlContext<'_>,
+        u: &mut [f64],
+    ) -> Result<()> {
+        for t in &mut self.tasks {
+            t.update(state.t, ctx);
+        }
+        self.force_part(ctx)?;
+        match self.form {
+            BracingForm::Paper => self.paper(ctx),
+            BracingForm::Priority | BracingForm::InverseDynamics => self.prioritized(state, ctx)?,
+        }
+        self.motor.convert(
+            ctx.system(),
+            state.t,
+            state.qd,
+            state.current,
+            self.tau.as_slice(),
+            u,
+        )
+    }
+
+    fn desired_current(&self) -> Option<&[f64]> {
+        Some(self.motor.desired_current())
+    }
+
+    fn telemetry_names(&self) -> Vec<String> {
+        let mut names = Vec::new();
+        for t in &self.tasks {
+            for a in ["x", "y", "z"] {
+                names.push(format!("{}_target_{a}", t.name));
+            }
+            names.push(format!("{}_error", t.name));
+        }
+        for t in &self.tasks {
+            names.push(format!("{}_sigma", t.name));
+        }
+        names.push("task_manipulability".into());
+        for c in &self.contact_names {
+            names.push(format!("f_nd_{c}"));
+        }
+        for j in 0..self.tau.len() {
+            names.push(format!("tau_cmd_{j}"));
+        }
+        names
+    }
+
+    fn telemetry(&mut self, ctx: &mut ControlContext<'_>, out: &mut [f64]) {
+        self.sigma_tasks = self.task_manipulability(ctx);
+        let mut k = 0;
+        for t in &self.tasks {
+            out[k..k + 3].copy_from_slice(t.target.as_slice());
+            out[k + 3] = t.error_norm();
+            k += 4;
+        }
+        for &s in &self.sigma {
+            out[k] = s;
+            k += 1;
+        }
+        out[k] = self.sigma_tasks;
+        k += 1;
+        for c in 0..self.f_nd.len() {
+            out[k] = self.f_nd[c];
+            k += 1;
+        }
+        out[k..k + self.tau.len()].copy_from_slice(self.tau.as_slice());
+    }
+}
+
+impl std::fmt::Debug for BracingController {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("BracingController")
+            .field("form", &self.form)
+            .field("force_target", &self.f_nd.as_slice())
+            .field(
+                "tasks",
+                &self.tasks.iter().map(|t| &t.name).collect::<Vec<_>>(),
+            )
+            .field("feedforward", &self.feedforward)
+            .finish_non_exhaustive()
+    }
+}

@@ -1,0 +1,267 @@
+//! The figures that describe a run: force tracking, task errors, residuals, events, speed.
+
+use super::recorder::{EventKind, SimulationResult};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// Windows over which the summary averages (the last seconds of the run).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SummaryOptions {
+    /// Task errors: RMS and max over the last `position_window` seconds (10 s by default).
+    pub position_window: f64,
+    /// Force errors: RMS over the last `force_window` seconds (15 s by default).
+    pub force_window: f64,
+}
+
+impl Default for SummaryOptions {
+    fn default() -> Self {
+        SummaryOptions {
+            position_window: 10.0,
+            force_window: 15.0,
+        }
+    }
+}
+
+/// Force tracking of one contact (N).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ForceSummary {
+    /// Contact name.
+    pub contact: String,
+    /// Target f_nd (N), from the controller's `f_nd_<contact>` telemetry.
+    pub target: f64,
+    /// max |f_n − f_nd| at the samples, whole run.
+    pub sample_max: f64,
+    /// RMS of f_n − f_nd at the samples, over the force window.
+    pub sample_rms: f64,
+    /// max |f_n − f_nd| at the end of each step with the input still held (inside the steps).
+    pub held_max: f64,
+    /// RMS of the held-input error over the force window.
+    pub held_rms: f64,
+    /// max |f_n − f_nd| at the samples over the force window.
+    pub window_max: f64,
+    /// Smallest f_n at the samples.
+    pub min_force: f64,
+}
+
+/// Tracking of one motion task (m).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TaskSummary {
+    /// The task's point.
+    pub point: String,
+    /// |S(r_d − r)| at the end.
+    pub final_error: f64,
+    /// RMS of |S(r_d − r)| over the position window.
+    pub rms: f64,
+    /// Max of |S(r_d − r)| over the position window.
+    pub window_max: f64,
+    /// Max over the whole run.
+    pub max: f64,
+}
+
+/// The figures of a run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// Scenario name.
+    pub name: String,
+    /// Simulated time (s).
+    pub duration: f64,
+    /// Samples.
+    pub samples: usize,
+    /// Actuation mode and sampling, as text.
+    pub mode: String,
+    /// Friction coefficients.
+    pub friction: Vec<f64>,
+    /// Per contact with a force target.
+    pub forces: Vec<ForceSummary>,
+    /// Per motion task (in the controller's order).
+    pub tasks: Vec<TaskSummary>,
+    /// max |C(q)| (m).
+    pub residual_max: f64,
+    /// max |Ċ| (m/s).
+    pub residual_rate_max: f64,
+    /// Smallest task manipulability (σ_min of the stacked task Jacobians on the constraint's
+    /// null space, m/rad) and when, if the controller records it.
+    pub closest_singularity: Option<(f64, f64)>,
+    /// Number of samples with a pulling contact.
+    pub pull_events: usize,
+    /// Number of saturation onsets.
+    pub saturation_events: usize,
+    /// Wall-clock time (s).
+    pub wall_time: f64,
+    /// Simulated seconds per wall-clock second.
+    pub real_time_factor: f64,
+}
+
+fn rms(v: impl Iterator<Item = f64>) -> f64 {
+    let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x * x, n + 1));
+    if n == 0 {
+        f64::NAN
+    } else {
+        (s / n as f64).sqrt()
+    }
+}
+
+fn max_abs(v: impl Iterator<Item = f64>) -> f64 {
+    v.fold(0.0f64, |m, x| m.max(x.abs()))
+}
+
+impl Summary {
+    /// Summarizes a result with the default windows.
+    pub fn new(result: &SimulationResult) -> Self {
+        Self::with_options(result, &SummaryOptions::default())
+    }
+
+    /// Summarizes a result.
+    pub fn with_options(result: &SimulationResult, options: &SummaryOptions) -> Self {
+        let info = &result.info;
+        let ts = &result.series;
+        let n = result.rows;
+        let p = info.contacts.len();
+        let nt = info.telemetry.len();
+        let end = ts.t.last().copied().unwrap_or(0.0);
+        let in_window = |k: usize, w: f64| ts.t[k] >= end - w - 1e-9;
+        let tel = |name: &str| info.telemetry.iter().position(|t| t == name);
+        let mut forces = Vec::new();
+        for (c, contact) in info.contacts.iter().enumerate() {
+            let Some(ti) = tel(&format!("f_nd_{contact}")) else {
+                continue;
+            };
+            let target = if n > 0 { ts.telemetry[ti] } else { f64::NAN };
+            let err = |series: &[f64], k: usize| series[k * p + c] - ts.telemetry[k * nt + ti];
+            let window = |k: &usize| in_window(*k, options.force_window);
+            forces.push(ForceSummary {
+                contact: contact.clone(),
+                target,
+                sample_max: max_abs((0..n).map(|k| err(&ts.f_n, k))),
+                sample_rms: rms((0..n).filter(window).map(|k| err(&ts.f_n, k))),
+                held_max: max_abs((1..n).map(|k| err(&ts.f_n_held, k))),
+                held_rms: rms((1..n).filter(window).map(|k| err(&ts.f_n_held, k))),
+                window_max: max_abs((0..n).filter(window).map(|k| err(&ts.f_n, k))),
+                min_force: (0..n)
+                    .map(|k| ts.f_n[k * p + c])
+                    .fold(f64::INFINITY, f64::min),
+            });
+        }
+        let mut tasks = Vec::new();
+        for name in &info.telemetry {
+            let Some(point) = name.strip_suffix("_error") else {
+                continue;
+            };
+            let ti = tel(name).unwrap_or(0);
+            let e = |k: usize| ts.telemetry[k * nt + ti];
+            let window = |k: &usize| in_window(*k, options.position_window);
+            tasks.push(TaskSummary {
+                point: point.to_string(),
+                final_error: if n > 0 { e(n - 1) } else { f64::NAN },
+                rms: rms((0..n).filter(window).map(e)),
+                window_max: max_abs((0..n).filter(window).map(e)),
+                max: max_abs((0..n).map(e)),
+            });
+        }
+        let closest_singularity = tel("task_manipulability").and_then(|ti| {
+            (0..n)
+                .map(|k| (ts.telemetry[k * nt + ti], ts.t[k]))
+                .filter(|(v, _)| v.is_finite())
+                .min_by(|a, b| a.0.total_cmp(&b.0))
+        });
+        let pulls = result
+            .events
+            .iter()
+            .filter(|e| matches!(e.kind, EventKind::PullStart { .. }))
+            .count();
+        let saturations = result
+            .events
+            .iter()
+            .filter(|e| matches!(e.kind, EventKind::SaturationStart { .. }))
+            .count();
+        Summary {
+            name: result.name.clone(),
+            duration: end,
+            samples: n,
+            mode: format!(
+                "{} actuation, {}",
+                info.actuation.as_str(),
+                match info.sample {
+                    super::SampleMode::ZeroOrderHold => "zero-order hold",
+                    super::SampleMode::Continuous => "continuous control",
+                }
+            ),
+            friction: info.friction.clone(),
+            forces,
+            tasks,
+            residual_max: max_abs(ts.residual.iter().copied()),
+            residual_rate_max: max_abs(ts.residual_rate.iter().copied()),
+            closest_singularity,
+            pull_events: pulls,
+            saturation_events: saturations,
+            wall_time: result.wall_time,
+            real_time_factor: if result.wall_time > 0.0 {
+                end / result.wall_time
+            } else {
+                f64::NAN
+            },
+        }
+    }
+}
+
+impl fmt::Display for Summary {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let mm = |v: f64| v * 1e3;
+        writeln!(
+            f,
+            "run {:?}: {:.3} s simulated, {} samples, {}, friction K = {:?}",
+            self.name, self.duration, self.samples, self.mode, self.friction
+        )?;
+        for c in &self.forces {
+            writeln!(
+                f,
+                "  force at {:<18} target {:.3} N, smallest f_n {:.4} N",
+                c.contact, c.target, c.min_force
+            )?;
+            writeln!(
+                f,
+                "    at the samples      max |e| {:.3e} N   RMS (window) {:.3e} N   max (window) {:.3e} N",
+                c.sample_max, c.sample_rms, c.window_max
+            )?;
+            writeln!(
+                f,
+                "    inside the steps    max |e| {:.3e} N   RMS (window) {:.3e} N   (end of step, input held)",
+                c.held_max, c.held_rms
+            )?;
+        }
+        for t in &self.tasks {
+            writeln!(
+                f,
+                "  {:<8} error  final {:8.3} mm   RMS (window) {:8.3} mm   max (window) {:8.3} mm   max {:8.3} mm",
+                t.point,
+                mm(t.final_error),
+                mm(t.rms),
+                mm(t.window_max),
+                mm(t.max)
+            )?;
+        }
+        writeln!(
+            f,
+            "  constraint residual  max |C| {:.3e} m   max |dC/dt| {:.3e} m/s",
+            self.residual_max, self.residual_rate_max
+        )?;
+        if let Some((v, t)) = self.closest_singularity {
+            writeln!(
+                f,
+                "  closest approach to a task singularity: manipulability {v:.4} m/rad at t = {t:.3} s"
+            )?;
+        }
+        writeln!(
+            f,
+            "  events: {} pulling-contact onsets, {} saturation onsets",
+            self.pull_events, self.saturation_events
+        )?;
+        write!(
+            f,
+            "  wall time {:.2} ms, real-time factor {:.0}x",
+            self.wall_time * 1e3,
+            self.real_time_factor
+        )
+    }
+}
