@@ -24,12 +24,14 @@ cargo clippy --workspace --all-targets --release -- -D warnings
 
 step "Pinocchio reference values (live)"
 "$venv/bin/python" tests/oracle/pinocchio_dynamics.py target/pinocchio
+"$venv/bin/python" tests/oracle/pinocchio_constrained.py target/pinocchio
 
 step "cargo test"
 BRACING_PINOCCHIO_DIR="$root/target/pinocchio" cargo test --release
 
 step "examples"
-cargo run --release --example paper
+cargo run --release --example paper -- --out target/example-out
+cargo run --release --example decoupling
 
 echo
 echo "all checks passed"
