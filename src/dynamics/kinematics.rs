@@ -16,7 +16,7 @@
 use crate::error::{Result, check_vector};
 use crate::model::{Data, JointMotion, Model, PointId};
 use crate::spatial::{Motion, Pose, SpatialInertia};
-use nalgebra::{Matrix3xX, Rotation3, Unit, Vector3};
+use nalgebra::{Matrix3, Matrix3xX, Rotation3, Unit, Vector3};
 
 /// Computes every link's world pose, joint motion subspace and world spatial inertia.
 ///
@@ -122,14 +122,28 @@ pub(crate) fn update_positions(model: &Model, data: &mut Data, q: &[f64]) {
             Some(p) => data.poses[p],
             None => Pose::IDENTITY,
         };
-        let joint_frame = parent.compose(&model.placements[i]);
+        let placement = &model.placements[i];
+        let joint_frame = Pose {
+            rotation: if model.placement_rotated[i] {
+                parent.rotation * placement.rotation
+            } else {
+                parent.rotation
+            },
+            translation: parent.rotation * placement.translation + parent.translation,
+        };
         let (pose, subspace) = match model.motions[i] {
-            JointMotion::Revolute(a) => {
-                let rot = Rotation3::from_axis_angle(&Unit::new_unchecked(a), q[i]);
-                let aw = joint_frame.rotation * a;
+            JointMotion::Revolute { axis, aligned } => {
+                let rotation = match aligned {
+                    Some((k, sign)) => rotate_about_axis(&joint_frame.rotation, k, sign * q[i]),
+                    None => {
+                        joint_frame.rotation
+                            * Rotation3::from_axis_angle(&Unit::new_unchecked(axis), q[i]).matrix()
+                    }
+                };
+                let aw = joint_frame.rotation * axis;
                 (
                     Pose {
-                        rotation: joint_frame.rotation * rot.matrix(),
+                        rotation,
                         translation: joint_frame.translation,
                     },
                     Motion::new(aw, joint_frame.translation.cross(&aw)),
@@ -147,11 +161,55 @@ pub(crate) fn update_positions(model: &Model, data: &mut Data, q: &[f64]) {
             }
         };
         let com = pose.transform_point(&model.coms[i]);
-        let ic = pose.rotation * model.inertias[i] * pose.rotation.transpose();
+        let ic = congruence(
+            &pose.rotation,
+            &model.inertias[i],
+            model.inertia_diagonal[i],
+        );
         data.inertias[i] = SpatialInertia::from_com(model.masses[i], &com, &ic);
         data.poses[i] = pose;
         data.subspaces[i] = subspace;
     }
+}
+
+/// `R · Rot(e_k, θ)`: a rotation about a coordinate axis mixes two columns of R.
+#[inline]
+fn rotate_about_axis(r: &Matrix3<f64>, k: usize, theta: f64) -> Matrix3<f64> {
+    let (s, c) = theta.sin_cos();
+    // Columns (a, b) rotate as a' = c a + s b, b' = −s a + c b, with (a, b) = (e_y, e_z),
+    // (e_z, e_x) or (e_x, e_y) for k = x, y, z.
+    let (ia, ib) = [(1, 2), (2, 0), (0, 1)][k];
+    let (a, b) = (r.column(ia).into_owned(), r.column(ib).into_owned());
+    let mut out = *r;
+    out.set_column(ia, &(a * c + b * s));
+    out.set_column(ib, &(b * c - a * s));
+    out
+}
+
+/// `R I Rᵀ` for symmetric I (only the upper triangle is computed).
+#[inline]
+fn congruence(r: &Matrix3<f64>, i: &Matrix3<f64>, diagonal: bool) -> Matrix3<f64> {
+    let t = if diagonal {
+        let mut t = *r;
+        for k in 0..3 {
+            let d = i[(k, k)];
+            t[(0, k)] *= d;
+            t[(1, k)] *= d;
+            t[(2, k)] *= d;
+        }
+        t
+    } else {
+        r * i
+    };
+    let mut out = Matrix3::zeros();
+    for a in 0..3 {
+        for b in a..3 {
+            let v = t[(a, 0)] * r[(b, 0)] + t[(a, 1)] * r[(b, 1)] + t[(a, 2)] * r[(b, 2)];
+            out[(a, b)] = v;
+            out[(b, a)] = v;
+        }
+    }
+    out
 }
 
 /// Velocity pass (no checks; positions must be current).

@@ -34,8 +34,11 @@ pub struct PointId(pub usize);
 /// Motion of a joint, compiled from its [`Joint`] description.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) enum JointMotion {
-    /// Rotation about a unit axis (joint frame).
-    Revolute(Vector3<f64>),
+    /// Rotation about a unit axis (joint frame); `aligned` = (k, ±1) when the axis is ±e_k.
+    Revolute {
+        axis: Vector3<f64>,
+        aligned: Option<(usize, f64)>,
+    },
     /// Translation along a unit axis (joint frame).
     Prismatic(Vector3<f64>),
 }
@@ -49,7 +52,11 @@ pub struct Model {
     spec: ModelSpec,
     pub(crate) parents: Vec<Option<usize>>,
     pub(crate) placements: Vec<Pose>,
+    /// Whether a placement has a non-identity rotation.
+    pub(crate) placement_rotated: Vec<bool>,
     pub(crate) motions: Vec<JointMotion>,
+    /// Whether a link's inertia about its COM is diagonal in the link frame.
+    pub(crate) inertia_diagonal: Vec<bool>,
     pub(crate) masses: Vec<f64>,
     pub(crate) coms: Vec<Vector3<f64>>,
     pub(crate) inertias: Vec<Matrix3<f64>>,
@@ -102,7 +109,9 @@ impl Model {
         let n = spec.links.len();
         let mut parents = Vec::with_capacity(n);
         let mut placements = Vec::with_capacity(n);
+        let mut placement_rotated = Vec::with_capacity(n);
         let mut motions = Vec::with_capacity(n);
+        let mut inertia_diagonal = Vec::with_capacity(n);
         let mut masses = Vec::with_capacity(n);
         let mut coms = Vec::with_capacity(n);
         let mut inertias = Vec::with_capacity(n);
@@ -155,11 +164,18 @@ impl Model {
                 rotation: *Rotation3::from_euler_angles(o.rpy[0], o.rpy[1], o.rpy[2]).matrix(),
                 translation: Vector3::from(o.xyz),
             });
+            placement_rotated.push(o.rpy != [0.0; 3]);
             let axis = Vector3::from(link.joint.axis).normalize();
+            let aligned = (0..3).find_map(|k| {
+                let others_zero = (0..3).all(|j| j == k || axis[j] == 0.0);
+                (others_zero && axis[k].abs() == 1.0).then_some((k, axis[k]))
+            });
             motions.push(match link.joint.kind {
-                JointType::Revolute => JointMotion::Revolute(axis),
+                JointType::Revolute => JointMotion::Revolute { axis, aligned },
                 JointType::Prismatic => JointMotion::Prismatic(axis),
             });
+            let t = &link.inertial.inertia;
+            inertia_diagonal.push(t.ixy == 0.0 && t.ixz == 0.0 && t.iyz == 0.0);
             parents.push(parent);
             masses.push(link.inertial.mass);
             coms.push(Vector3::from(link.inertial.com));
@@ -200,7 +216,9 @@ impl Model {
             spec,
             parents,
             placements,
+            placement_rotated,
             motions,
+            inertia_diagonal,
             masses,
             coms,
             inertias,

@@ -19,6 +19,7 @@ pub struct SystemData {
     // Prepared (input-independent) terms.
     pub(crate) mass: DMatrix<f64>,
     pub(crate) chol: DMatrix<f64>,
+    pub(crate) factor: super::factor::MassFactor,
     pub(crate) nle: DVector<f64>,
     pub(crate) gravity: DVector<f64>,
     pub(crate) jp: Matrix3xX<f64>,
@@ -47,7 +48,6 @@ pub struct SystemData {
     pub(crate) f_t: DVector<f64>,
     pub(crate) di_dt: DVector<f64>,
     pub(crate) saturated: Vec<bool>,
-    pub(crate) rhs: DVector<f64>,
     // General (LU) path.
     pub(crate) aug: DMatrix<f64>,
     pub(crate) aug_rhs: DVector<f64>,
@@ -97,6 +97,7 @@ impl SystemData {
             qd: DVector::zeros(s),
             mass: DMatrix::zeros(s, s),
             chol: DMatrix::zeros(s, s),
+            factor: super::factor::MassFactor::Empty,
             nle: DVector::zeros(s),
             gravity: DVector::zeros(s),
             jp: Matrix3xX::zeros(s),
@@ -124,7 +125,6 @@ impl SystemData {
             f_t: DVector::zeros(p),
             di_dt: DVector::zeros(s),
             saturated: vec![false; s],
-            rhs: DVector::zeros(s),
             aug: DMatrix::zeros(n, n),
             aug_rhs: DVector::zeros(n),
             aug_lu: DMatrix::zeros(n, n),

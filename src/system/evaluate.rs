@@ -1,5 +1,6 @@
 //! Evaluation of the braced system: the input-independent part (`prepare`) and the solve.
 
+use super::factor::MassFactor;
 use super::{Actuation, BracedSystem, Solver, SystemData};
 use crate::dynamics::crba::{crba_pass, gravity_from_composites};
 use crate::dynamics::kinematics::{
@@ -11,7 +12,7 @@ use crate::error::{Error, Result, check_vector};
 use crate::linalg::{col_mut, view, view_mut};
 use faer::Par;
 use faer::dyn_stack::MemStack;
-use faer::linalg::{cholesky::llt, lu::partial_pivoting as plu};
+use faer::linalg::lu::partial_pivoting as plu;
 use nalgebra::DVector;
 
 impl BracedSystem {
@@ -126,12 +127,7 @@ impl BracedSystem {
         }
         if !sd.cmap_valid {
             sd.minv.fill_with_identity();
-            llt::solve::solve_in_place(
-                view(&sd.chol),
-                view_mut(&mut sd.minv),
-                Par::Seq,
-                MemStack::new(&mut sd.stack),
-            );
+            sd.factor.solve_mut(&sd.chol, &mut sd.minv, &mut sd.stack);
             sd.cmap.copy_from(&sd.minv);
             sd.cmap_offset.gemv(-1.0, &sd.minv, &sd.nle, 0.0);
             if sd.p > 0 {
@@ -209,48 +205,36 @@ impl BracedSystem {
 
     /// Cholesky of M̃, `X = M̃⁻¹J_cᵀ`, `Y = M̃⁻¹Wᵀ`, `m_c = J_c Y`, and `a`, `bᵀ`.
     fn factor(&self, sd: &mut SystemData) -> Result<()> {
-        sd.chol.copy_from(&sd.mass);
-        if let Err(e) = llt::factor::cholesky_in_place(
-            view_mut(&mut sd.chol),
-            Default::default(),
-            Par::Seq,
-            MemStack::new(&mut sd.stack),
-            Default::default(),
-        ) {
-            return Err(Error::invalid_parameter(
-                "mass matrix",
-                format!(
-                    "M + J_m is not positive definite at this configuration ({e:?}): a joint moves no inertia"
-                ),
-            ));
-        }
-        let p = sd.p;
+        sd.factor = match MassFactor::factor(&sd.mass, &mut sd.chol, &mut sd.stack) {
+            Some(f) => f,
+            None => {
+                return Err(Error::invalid_parameter(
+                    "mass matrix",
+                    "M + J_m is not positive definite at this configuration: a joint moves no inertia",
+                ));
+            }
+        };
+        let (s, p) = (sd.s, sd.p);
         if p == 0 {
             return Ok(());
         }
         sd.x.tr_copy_from(&sd.jc);
-        llt::solve::solve_in_place(
-            view(&sd.chol),
-            view_mut(&mut sd.x),
-            Par::Seq,
-            MemStack::new(&mut sd.stack),
-        );
+        sd.factor.solve_mut(&sd.chol, &mut sd.x, &mut sd.stack);
         if self.contacts().iter().any(|c| c.friction() != 0.0) {
             sd.y.tr_copy_from(&sd.w);
-            llt::solve::solve_in_place(
-                view(&sd.chol),
-                view_mut(&mut sd.y),
-                Par::Seq,
-                MemStack::new(&mut sd.stack),
-            );
+            sd.factor.solve_mut(&sd.chol, &mut sd.y, &mut sd.stack);
         } else {
             sd.y.copy_from(&sd.x);
         }
-        sd.mc.gemm(1.0, &sd.jc, &sd.y, 0.0);
+        for i in 0..p {
+            for k in 0..p {
+                sd.mc[(i, k)] = (0..s).map(|j| sd.jc[(i, j)] * sd.y[(j, k)]).sum();
+            }
+        }
         for (i, c) in self.contacts().iter().enumerate() {
             // The frictionless value J_c,i M̃⁻¹ J_c,iᵀ > 0 unless the point cannot move along n̂.
-            let frictionless: f64 = (0..sd.s).map(|j| sd.jc[(i, j)] * sd.x[(j, i)]).sum();
-            let scale = sd.jc.row(i).norm_squared();
+            let frictionless: f64 = (0..s).map(|j| sd.jc[(i, j)] * sd.x[(j, i)]).sum();
+            let scale: f64 = (0..s).map(|j| sd.jc[(i, j)].powi(2)).sum();
             if !(frictionless > 1e-12 * scale.max(1e-300)) {
                 return Err(Error::InconsistentContact {
                     contact: c.name().to_string(),
@@ -273,13 +257,18 @@ impl BracedSystem {
             }
         }
         // a = m_c⁻¹ (γ + Xᵀ n),  bᵀ = m_c⁻¹ Xᵀ.
-        sd.a.copy_from(&sd.gamma);
-        sd.a.gemv_tr(1.0, &sd.x, &sd.nle, 1.0);
-        sd.bt.tr_copy_from(&sd.x);
+        for i in 0..p {
+            sd.a[i] = sd.gamma[i] + (0..s).map(|j| sd.x[(j, i)] * sd.nle[j]).sum::<f64>();
+            for j in 0..s {
+                sd.bt[(i, j)] = sd.x[(j, i)];
+            }
+        }
         if p == 1 {
-            let m = sd.mc[(0, 0)];
-            sd.a[0] /= m;
-            sd.bt.scale_mut(1.0 / m);
+            let inv = 1.0 / sd.mc[(0, 0)];
+            sd.a[0] *= inv;
+            for j in 0..s {
+                sd.bt[(0, j)] *= inv;
+            }
             return Ok(());
         }
         sd.mc_lu.copy_from(&sd.mc);
@@ -369,20 +358,15 @@ impl BracedSystem {
 
     /// `f_n = a − bᵀτ`, `q̈ = M̃⁻¹(τ − n + Wᵀ f_n)`.
     fn solve_structured(&self, sd: &mut SystemData) {
-        sd.rhs.copy_from(&sd.tau);
-        sd.rhs -= &sd.nle;
-        if sd.p > 0 {
-            sd.f_n.copy_from(&sd.a);
-            sd.f_n.gemv(-1.0, &sd.bt, &sd.tau, 1.0);
-            sd.rhs.gemv_tr(1.0, &sd.w, &sd.f_n, 1.0);
+        let (s, p) = (sd.s, sd.p);
+        for i in 0..p {
+            sd.f_n[i] = sd.a[i] - (0..s).map(|j| sd.bt[(i, j)] * sd.tau[j]).sum::<f64>();
         }
-        sd.qdd.copy_from(&sd.rhs);
-        llt::solve::solve_in_place(
-            view(&sd.chol),
-            col_mut(&mut sd.qdd),
-            Par::Seq,
-            MemStack::new(&mut sd.stack),
-        );
+        for j in 0..s {
+            sd.qdd[j] =
+                sd.tau[j] - sd.nle[j] + (0..p).map(|i| sd.w[(i, j)] * sd.f_n[i]).sum::<f64>();
+        }
+        sd.factor.solve_mut(&sd.chol, &mut sd.qdd, &mut sd.stack);
         if self.actuation().has_current_state() {
             for j in 0..sd.s {
                 sd.di_dt[j] =

@@ -26,6 +26,7 @@
 
 mod data;
 mod evaluate;
+mod factor;
 mod general;
 
 pub use data::SystemData;

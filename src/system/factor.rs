@@ -1,0 +1,107 @@
+//! The Cholesky factor of `M̃ = M + J_m`, sized for speed.
+//!
+//! For arms of up to 8 joints the factor is nalgebra's fixed-size Cholesky (unrolled, on the
+//! stack); larger arms use faer's in-place Cholesky with a preallocated `MemStack`. On the paper
+//! arm the fixed-size path factors and solves in a fraction of the time of faer's general
+//! kernels, whose dispatch dominates at 4 × 4 (see `benches/system.rs`).
+
+use crate::linalg::{view, view_mut};
+use faer::Par;
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::cholesky::llt;
+use nalgebra::{
+    Cholesky, Const, DMatrix, DefaultAllocator, Dim, Dyn, OMatrix, allocator::Allocator,
+};
+
+macro_rules! fixed_sizes {
+    ($($n:literal => $var:ident),* $(,)?) => {
+        /// A factored `M̃`.
+        #[derive(Clone, Debug)]
+        pub(crate) enum MassFactor {
+            $(
+                #[doc = concat!("Fixed-size ", stringify!($n), " × ", stringify!($n), ".")]
+                $var(Cholesky<f64, Const<$n>>),
+            )*
+            /// faer's factor, stored in the dense buffer.
+            Dense,
+            /// Not factored yet.
+            Empty,
+        }
+
+        impl MassFactor {
+            /// Factors `m` (s × s, symmetric). `dense` (s × s) and `stack` are used for s > 8.
+            /// Returns `None` when `m` is not positive definite.
+            pub(crate) fn factor(m: &DMatrix<f64>, dense: &mut DMatrix<f64>, stack: &mut MemBuffer) -> Option<Self> {
+                match m.nrows() {
+                    $($n => Cholesky::new(m.fixed_view::<$n, $n>(0, 0).into_owned()).map(MassFactor::$var),)*
+                    _ => {
+                        dense.copy_from(m);
+                        llt::factor::cholesky_in_place(
+                            view_mut(dense),
+                            Default::default(),
+                            Par::Seq,
+                            MemStack::new(stack),
+                            Default::default(),
+                        )
+                        .ok()
+                        .map(|_| MassFactor::Dense)
+                    }
+                }
+            }
+
+            /// Overwrites `b` (s × c) with `M̃⁻¹ b`.
+            pub(crate) fn solve_mut<C: Dim>(&self, dense: &DMatrix<f64>, b: &mut OMatrix<f64, Dyn, C>, stack: &mut MemBuffer)
+            where
+                DefaultAllocator: Allocator<Dyn, C>,
+            {
+                match self {
+                    $(MassFactor::$var(ch) => ch.solve_mut(b),)*
+                    MassFactor::Dense => {
+                        let (r, c) = b.shape();
+                        let bm = faer::MatMut::from_column_major_slice_mut(b.as_mut_slice(), r, c);
+                        llt::solve::solve_in_place(view(dense), bm, Par::Seq, MemStack::new(stack));
+                    }
+                    MassFactor::Empty => {}
+                }
+            }
+        }
+    };
+}
+
+fixed_sizes!(1 => S1, 2 => S2, 3 => S3, 4 => S4, 5 => S5, 6 => S6, 7 => S7, 8 => S8);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use faer::dyn_stack::StackReq;
+
+    /// Both paths (fixed-size and faer) solve SPD systems of every size to round-off.
+    #[test]
+    fn solves_spd_systems_of_all_sizes() {
+        for n in 1..=11 {
+            let mut a = DMatrix::<f64>::zeros(n, n);
+            for i in 0..n {
+                for j in 0..n {
+                    a[(i, j)] =
+                        1.0 / (1.0 + (i as f64 - j as f64).abs()) + 0.1 * ((i * j) % 3) as f64;
+                }
+            }
+            let a = &a * a.transpose() + DMatrix::identity(n, n);
+            let x = DMatrix::from_fn(n, 2, |i, j| (i as f64 - 1.5 * j as f64).sin());
+            let mut b = &a * &x;
+            let mut dense = DMatrix::zeros(n, n);
+            let req = StackReq::any_of(&[
+                llt::factor::cholesky_in_place_scratch::<f64>(n, Par::Seq, Default::default()),
+                llt::solve::solve_in_place_scratch::<f64>(n, 2, Par::Seq),
+            ]);
+            let mut stack = MemBuffer::new(req);
+            let f = MassFactor::factor(&a, &mut dense, &mut stack).unwrap();
+            f.solve_mut(&dense, &mut b, &mut stack);
+            assert!((b - x).amax() < 1e-12, "n = {n}");
+        }
+        let not_pd = DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 1.0]);
+        let mut dense = DMatrix::zeros(2, 2);
+        let mut stack = MemBuffer::new(StackReq::EMPTY);
+        assert!(MassFactor::factor(&not_pd, &mut dense, &mut stack).is_none());
+    }
+}
