@@ -104,7 +104,7 @@ impl MotorInversion {
             Actuation::Voltage => {
                 // Keep the desired current of the last distinct earlier time for di_d/dt
                 // (continuous control calls several times per step, twice at t + h/2).
-                if self.calls > 0 && t != self.last_t {
+                if self.calls > 0 && !same_time(t, self.last_t) {
                     self.previous.copy_from_slice(&self.desired);
                     self.qd_previous.copy_from_slice(&self.qd_last);
                     self.previous_t = self.last_t;
@@ -146,4 +146,10 @@ impl MotorInversion {
         }
         Ok(())
     }
+}
+
+/// Whether two call times are the same instant (continuous control calls twice at t + h/2,
+/// and times computed as `t + h` and `(k + 1) h` may differ in the last bit).
+fn same_time(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1.0)
 }

@@ -46,6 +46,22 @@ impl Rk4 {
         h: f64,
         x: &mut [f64],
     ) -> Result<()> {
+        self.step_to(f, t, t + h, x)
+    }
+
+    /// Advances `x` from `t` to `t1`; the last stage is evaluated at exactly `t1`, so that a
+    /// caller computing sample times as `k h` sees the same time at the next step's start.
+    ///
+    /// # Errors
+    /// An error of `f`; `x` is then unchanged.
+    pub fn step_to<F: OdeSystem + ?Sized>(
+        &mut self,
+        f: &mut F,
+        t: f64,
+        t1: f64,
+        x: &mut [f64],
+    ) -> Result<()> {
+        let h = t1 - t;
         let [k1, k2, k3, k4] = &mut self.k;
         let tmp = &mut self.tmp;
         f.derivative(0, t, x, k1)?;
@@ -60,7 +76,7 @@ impl Rk4 {
         for i in 0..x.len() {
             tmp[i] = x[i] + h * k3[i];
         }
-        f.derivative(3, t + h, tmp, k4)?;
+        f.derivative(3, t1, tmp, k4)?;
         for i in 0..x.len() {
             x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
         }

@@ -4,19 +4,10 @@ use super::simulation::{SampleMode, SimulationSettings};
 use crate::dynamics::kinematics::{cached_point_position, cached_point_velocity};
 use crate::error::{Error, Result};
 use crate::model::PointId;
+pub use crate::system::Limit;
 use crate::system::{Actuation, BracedSystem, Solver, SystemData};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
-
-/// Which motor limit was hit.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Limit {
-    /// The voltage limit.
-    Voltage,
-    /// The current limit.
-    Current,
-}
 
 /// Something that happened during a run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -141,7 +132,8 @@ pub struct TimeSeries {
     /// Normal forces at the sample with this sample's input (N, rows × p).
     pub f_n: Vec<f64>,
     /// Normal forces at the sample with the previous step's input still held, i.e. at the end
-    /// of the previous step (N, rows × p; equal to `f_n` at the first sample).
+    /// of the previous step under zero-order hold (N, rows × p; equal to `f_n` at the first
+    /// sample and under continuous control, where nothing is held).
     pub f_n_held: Vec<f64>,
     /// Friction magnitudes K f_n (N, rows × p).
     pub f_t: Vec<f64>,
@@ -223,6 +215,46 @@ impl Recorder {
     /// Events so far.
     pub fn events(&self) -> &[Event] {
         &self.events
+    }
+
+    /// Drops samples beyond the first `rows` (and the events after them); never allocates.
+    pub(crate) fn truncate(&mut self, rows: usize) {
+        if self.rows <= rows {
+            return;
+        }
+        let info = &self.info;
+        let (s, p, np, nt) = (
+            info.dof,
+            info.contacts.len(),
+            info.points.len(),
+            info.telemetry.len(),
+        );
+        let ts = &mut self.series;
+        ts.t.truncate(rows);
+        for v in [
+            &mut ts.q,
+            &mut ts.qd,
+            &mut ts.current,
+            &mut ts.input,
+            &mut ts.tau,
+        ] {
+            v.truncate(rows * s);
+        }
+        for v in [
+            &mut ts.f_n,
+            &mut ts.f_n_held,
+            &mut ts.f_t,
+            &mut ts.residual,
+            &mut ts.residual_rate,
+            &mut ts.sliding_speed,
+        ] {
+            v.truncate(rows * p);
+        }
+        ts.point_position.truncate(rows * 3 * np);
+        ts.point_velocity.truncate(rows * 3 * np);
+        ts.telemetry.truncate(rows * nt);
+        self.events.retain(|e| e.step < rows);
+        self.rows = rows;
     }
 
     pub(crate) fn event(&mut self, e: Event) {

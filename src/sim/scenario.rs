@@ -127,8 +127,8 @@ impl ControllerSpec {
     }
 }
 
-/// Everything that defines a run.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// Everything that defines a run. Equality ignores `base_dir` (where the file was read from).
+#[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Scenario {
     /// A name for the run.
@@ -155,6 +155,19 @@ pub struct Scenario {
     /// Folder that relative model paths are resolved against (set when loaded from a file).
     #[serde(skip)]
     pub base_dir: Option<PathBuf>,
+}
+
+impl PartialEq for Scenario {
+    fn eq(&self, o: &Self) -> bool {
+        self.name == o.name
+            && self.model == o.model
+            && self.actuation == o.actuation
+            && self.simulation == o.simulation
+            && self.system == o.system
+            && self.initial == o.initial
+            && self.contacts == o.contacts
+            && self.controller == o.controller
+    }
 }
 
 impl Scenario {

@@ -1,6 +1,6 @@
 //! The simulation loop: RK4 over (q, q̇, i) with a sampled or continuous controller.
 
-use super::recorder::{Event, EventKind, Limit, Recorder, RunInfo, SimulationResult};
+use super::recorder::{Event, EventKind, Recorder, RunInfo, SimulationResult};
 use crate::control::{ControlContext, Controller, State};
 use crate::error::{Error, Result, check_vector};
 use crate::integrate::{OdeSystem, Rk4};
@@ -138,6 +138,7 @@ pub struct Simulation {
     recorder: Recorder,
     zeros: Vec<f64>,
     dx: Vec<f64>,
+    x_start: Vec<f64>,
 }
 
 /// Buffers the stage evaluations share.
@@ -148,7 +149,7 @@ struct Shared {
     f_n_end: Vec<f64>,
     stage_forces: Vec<f64>,
     pulling: Vec<bool>,
-    saturated: Vec<bool>,
+    saturated: Vec<Option<crate::system::Limit>>,
     telemetry: Vec<f64>,
 }
 
@@ -197,15 +198,17 @@ impl Simulation {
                 f_n_end: vec![f64::NAN; p],
                 stage_forces: vec![0.0; 4 * p],
                 pulling: vec![false; p],
-                saturated: vec![false; s],
+                saturated: vec![None; s],
                 telemetry: vec![0.0; telemetry_names.len()],
             },
             recorder,
             zeros: vec![0.0; s],
             dx: vec![0.0; 0],
+            x_start: Vec::new(),
             system,
         };
         sim.dx = vec![0.0; sim.x.len()];
+        sim.x_start = sim.x.clone();
         if sim.system.actuation().has_current_state() {
             let i0 = match &initial.current {
                 InitialCurrent::Zero => vec![0.0; s],
@@ -302,8 +305,20 @@ impl Simulation {
     /// [`PullPolicy::Stop`], [`Error::InconsistentContact`], controller errors. After an error
     /// the state is the one at the start of the failed step.
     pub fn step(&mut self) -> Result<()> {
+        if self.finished() {
+            return Err(Error::invalid_parameter(
+                "simulation",
+                format!(
+                    "the run has taken all its {} steps (t = {} s)",
+                    self.steps, self.t
+                ),
+            ));
+        }
         let h = self.settings.dt;
         let t = self.t;
+        // A step that failed after recording its sample is retried without a duplicate row.
+        self.recorder.truncate(self.step);
+        self.x_start.copy_from_slice(&self.x);
         let mut eval = Evaluator {
             system: &self.system,
             sd: &mut self.sd,
@@ -316,17 +331,32 @@ impl Simulation {
             step: self.step,
             zeros: &self.zeros,
         };
-        self.rk4.step(&mut eval, t, h, &mut self.x)?;
-        self.step += 1;
-        self.t = self.step as f64 * h;
+        let t1 = (self.step + 1) as f64 * h;
+        self.rk4.step_to(&mut eval, t, t1, &mut self.x)?;
         if let Some(k) = self.x.iter().position(|v| !v.is_finite()) {
+            self.x.copy_from_slice(&self.x_start);
             return Err(Error::NonFiniteState {
-                step: self.step,
-                time: self.t,
+                step: self.step + 1,
+                time: t1,
                 quantity: state_name(self.system.dof(), k),
             });
         }
+        self.clamp_currents();
+        self.step += 1;
+        self.t = t1;
         Ok(())
+    }
+
+    /// Holds the current states within their limits (voltage mode): the evaluation stops
+    /// di/dt at a limit, but a step can still carry the current slightly past it.
+    fn clamp_currents(&mut self) {
+        if !self.system.actuation().has_current_state() {
+            return;
+        }
+        let s = self.system.dof();
+        for (i, lim) in self.x[2 * s..].iter_mut().zip(self.system.current_limits()) {
+            *i = i.clamp(-lim, *lim);
+        }
     }
 
     /// Runs to the end, recording every sample and the final state.
@@ -478,23 +508,24 @@ impl Evaluator<'_> {
                 });
             }
         }
-        let limit = if sys.actuation() == Actuation::Voltage {
-            Limit::Voltage
-        } else {
-            Limit::Current
-        };
         for (j, &sat) in self.sd.saturated().iter().enumerate() {
-            if sat != self.shared.saturated[j] {
-                self.shared.saturated[j] = sat;
-                let kind = if sat {
-                    EventKind::SaturationStart { joint: j, limit }
-                } else {
-                    EventKind::SaturationEnd { joint: j, limit }
-                };
+            let before = self.shared.saturated[j];
+            if sat == before {
+                continue;
+            }
+            self.shared.saturated[j] = sat;
+            if let Some(limit) = before {
                 self.recorder.event(Event {
                     step: self.step,
                     time: t,
-                    kind,
+                    kind: EventKind::SaturationEnd { joint: j, limit },
+                });
+            }
+            if let Some(limit) = sat {
+                self.recorder.event(Event {
+                    step: self.step,
+                    time: t,
+                    kind: EventKind::SaturationStart { joint: j, limit },
                 });
             }
         }
@@ -555,7 +586,9 @@ impl OdeSystem for Evaluator<'_> {
             });
         }
         if sample {
-            if !self.shared.f_n_end.first().is_none_or(|f| f.is_finite()) {
+            if self.sample == SampleMode::Continuous
+                || !self.shared.f_n_end.first().is_none_or(|f| f.is_finite())
+            {
                 self.shared
                     .f_n_end
                     .copy_from_slice(self.sd.normal_forces().as_slice());

@@ -11,6 +11,7 @@ use nalgebra::{DMatrix, DVector, Matrix3xX};
 ///
 /// Sizes: s joints, p contacts, n = [`BracedSystem::augmented_dim`].
 pub struct SystemData {
+    pub(crate) system_id: u64,
     pub(crate) data: Data,
     pub(crate) s: usize,
     pub(crate) p: usize,
@@ -47,7 +48,7 @@ pub struct SystemData {
     pub(crate) f_n: DVector<f64>,
     pub(crate) f_t: DVector<f64>,
     pub(crate) di_dt: DVector<f64>,
-    pub(crate) saturated: Vec<bool>,
+    pub(crate) saturated: Vec<Option<super::Limit>>,
     // General (LU) path.
     pub(crate) aug: DMatrix<f64>,
     pub(crate) aug_rhs: DVector<f64>,
@@ -90,6 +91,7 @@ impl SystemData {
             plu::solve::solve_in_place_scratch::<usize, f64>(n, 1, par),
         ]);
         SystemData {
+            system_id: system.id,
             data: system.model().create_data(),
             s,
             p,
@@ -124,7 +126,7 @@ impl SystemData {
             f_n: DVector::zeros(p),
             f_t: DVector::zeros(p),
             di_dt: DVector::zeros(s),
-            saturated: vec![false; s],
+            saturated: vec![None; s],
             aug: DMatrix::zeros(n, n),
             aug_rhs: DVector::zeros(n),
             aug_lu: DMatrix::zeros(n, n),
@@ -176,8 +178,9 @@ impl SystemData {
         &self.input
     }
 
-    /// Which joints hit a voltage or current limit in the last solve.
-    pub fn saturated(&self) -> &[bool] {
+    /// Per joint, the motor limit that clipped the input or held the current in the last
+    /// solve (`None` where no limit was active).
+    pub fn saturated(&self) -> &[Option<super::Limit>] {
         &self.saturated
     }
 

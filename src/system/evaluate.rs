@@ -1,7 +1,7 @@
 //! Evaluation of the braced system: the input-independent part (`prepare`) and the solve.
 
 use super::factor::MassFactor;
-use super::{Actuation, BracedSystem, Solver, SystemData};
+use super::{Actuation, BracedSystem, Limit, Solver, SystemData};
 use crate::dynamics::crba::{crba_pass, gravity_from_composites};
 use crate::dynamics::kinematics::{
     cached_point_drift, cached_point_jacobian, cached_point_position, cached_point_velocity,
@@ -28,11 +28,11 @@ impl BracedSystem {
     /// is not positive definite.
     pub fn prepare(&self, sd: &mut SystemData, q: &[f64], qd: &[f64]) -> Result<()> {
         self.check_data(sd)?;
+        sd.prepared = false;
+        sd.cmap_valid = false;
         let s = self.dof();
         check_vector("q", q, s)?;
         check_vector("qd", qd, s)?;
-        sd.prepared = false;
-        sd.cmap_valid = false;
         sd.q.as_mut_slice().copy_from_slice(q);
         sd.qd.as_mut_slice().copy_from_slice(qd);
         let model = self.model();
@@ -140,6 +140,12 @@ impl BracedSystem {
     }
 
     pub(crate) fn check_data(&self, sd: &SystemData) -> Result<()> {
+        if sd.system_id != self.id {
+            return Err(Error::invalid_parameter(
+                "system data",
+                "these buffers were made by another BracedSystem; use this system's create_data()",
+            ));
+        }
         if sd.s != self.dof()
             || sd.p != self.contact_count()
             || sd.aug.nrows() != self.augmented_dim()
@@ -318,7 +324,7 @@ impl BracedSystem {
     fn apply_input(&self, sd: &mut SystemData, u: &[f64], current: Option<&[f64]>) -> Result<()> {
         let s = self.dof();
         check_vector("u", u, s)?;
-        sd.saturated.fill(false);
+        sd.saturated.fill(None);
         match self.actuation() {
             Actuation::Torque => {
                 sd.input.as_mut_slice().copy_from_slice(u);
@@ -329,7 +335,7 @@ impl BracedSystem {
                 for j in 0..s {
                     let lim = self.current_limit[j];
                     let i = u[j].clamp(-lim, lim);
-                    sd.saturated[j] = i != u[j];
+                    sd.saturated[j] = (i != u[j]).then_some(Limit::Current);
                     sd.input[j] = i;
                     sd.current[j] = i;
                     sd.tau[j] = self.km[j] * i;
@@ -346,7 +352,7 @@ impl BracedSystem {
                 for j in 0..s {
                     let lim = self.voltage_limit[j];
                     let v = u[j].clamp(-lim, lim);
-                    sd.saturated[j] = v != u[j];
+                    sd.saturated[j] = (v != u[j]).then_some(Limit::Voltage);
                     sd.input[j] = v;
                     sd.current[j] = i[j];
                     sd.tau[j] = self.km[j] * i[j];
@@ -388,7 +394,7 @@ impl BracedSystem {
                 let i = sd.current[j];
                 if (i >= lim && sd.di_dt[j] > 0.0) || (i <= -lim && sd.di_dt[j] < 0.0) {
                     sd.di_dt[j] = 0.0;
-                    sd.saturated[j] = true;
+                    sd.saturated[j] = Some(Limit::Current);
                 }
             }
         } else {

@@ -70,6 +70,16 @@ impl Actuation {
     }
 }
 
+/// Which motor limit clipped an input or held a current.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Limit {
+    /// The voltage limit.
+    Voltage,
+    /// The current limit.
+    Current,
+}
+
 /// Which linear solver evaluates the augmented system.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -140,6 +150,8 @@ impl Default for SystemSettings {
 /// A model with contacts and an actuation mode: everything needed to evaluate the dynamics.
 #[derive(Clone, Debug)]
 pub struct BracedSystem {
+    /// Identifies the system (and its clones) so that data made for another one is refused.
+    pub(crate) id: u64,
     model: Model,
     contacts: Vec<Contact>,
     actuation: Actuation,
@@ -242,7 +254,9 @@ impl BracedSystem {
                 current_limit[j] = m.current_limit.unwrap_or(f64::INFINITY);
             }
         }
+        static NEXT_ID: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
         Ok(BracedSystem {
+            id: NEXT_ID.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
             model,
             contacts,
             actuation,
