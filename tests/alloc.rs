@@ -6,9 +6,10 @@
 
 mod support;
 
-use bracing::control::{Controller, GravityCompensation, VoltageLaw};
+use bracing::control::{BracingForm, Controller, FeedForward, GravityCompensation, VoltageLaw};
 use bracing::dynamics;
 use bracing::model::PAPER_INITIAL_Q;
+use bracing::sim::{ControllerSpec, Scenario};
 use bracing::sim::{InitialCurrent, InitialState, SampleMode};
 use bracing::system::{Baumgarte, Solver};
 use bracing::{Actuation, BracedSystem, Contact, ContactSpec, Model, Simulation, SystemSettings};
@@ -157,12 +158,9 @@ fn stepping_and_kernels_do_not_allocate() {
         for mode in modes {
             for sample in samples {
                 for (variant, settings_) in variants {
-                    // The compensated voltage law under continuous control hits a src bug
-                    // (see tests/simulation.rs, `continuous_voltage_control_with_compensated_law`);
-                    // use the quasi-static law there.
                     let law = match sample {
                         SampleMode::ZeroOrderHold => VoltageLaw::Compensated { current_gain: 1.0 },
-                        SampleMode::Continuous => VoltageLaw::QuasiStatic,
+                        SampleMode::Continuous => VoltageLaw::Predictive,
                     };
                     let controllers: Vec<(&str, Box<dyn Controller>)> = vec![
                         (
@@ -193,6 +191,50 @@ fn stepping_and_kernels_do_not_allocate() {
         }
     }
     eprintln!("{cases} simulation cases");
+
+    // The bracing controller of the paper scenario, every form, actuation and sampling.
+    for form in [
+        BracingForm::Paper,
+        BracingForm::Priority,
+        BracingForm::InverseDynamics,
+    ] {
+        for mode in modes {
+            for sample in samples {
+                let mut sc = Scenario::paper();
+                sc.actuation = mode;
+                sc.simulation.sample = sample;
+                sc.simulation.duration = 1.5;
+                if let ControllerSpec::Bracing(b) = &mut sc.controller {
+                    b.form = form;
+                    b.feedforward = if form == BracingForm::InverseDynamics {
+                        FeedForward::None
+                    } else {
+                        FeedForward::Full
+                    };
+                    b.null_damping = 0.5;
+                }
+                let mut sim = sc.build().unwrap();
+                for _ in 0..5 {
+                    sim.step().unwrap();
+                }
+                let (steps, ()) = count(|| {
+                    for _ in 0..200 {
+                        sim.step().unwrap();
+                    }
+                });
+                let (rest, ()) = count(|| sim.run().unwrap());
+                let what = format!("paper scenario, {form:?}, {}, {sample:?}", mode.as_str());
+                eprintln!(
+                    "{what}: {steps} allocations in 200 steps, {rest} in the rest of the run"
+                );
+                if steps != 0 || rest != 0 {
+                    failures.push(what);
+                }
+                cases += 1;
+            }
+        }
+    }
+    eprintln!("{cases} cases with the paper scenario included");
 
     // Negative control: a controller that allocates on every call is caught.
     let (steps, _) = stepping_allocations(

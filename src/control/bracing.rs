@@ -43,10 +43,10 @@
 use super::task::{Task, TaskSpec};
 use super::{ControlContext, Controller, MotorInversion, State, VoltageLaw};
 use crate::error::{Error, Result};
-use crate::linalg::{view, view_mut};
+use crate::linalg::{SpdFactor, smallest_eigenvalue};
 use crate::system::BracedSystem;
 use faer::Par;
-use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::dyn_stack::{MemBuffer, StackReq};
 use faer::linalg::cholesky::llt;
 use faer::linalg::evd;
 use nalgebra::{DMatrix, DVector};
@@ -136,6 +136,8 @@ pub struct BracingController {
     motor: MotorInversion,
     // Work buffers.
     gb: DMatrix<f64>,
+    gb_dense: DMatrix<f64>,
+    gb_factor: SpdFactor,
     kmat: DMatrix<f64>,
     m1: DMatrix<f64>,
     nproj: DMatrix<f64>,
@@ -148,18 +150,19 @@ pub struct BracingController {
     b_k: Vec<DMatrix<f64>>,
     x_k: Vec<DMatrix<f64>>,
     gram: Vec<DMatrix<f64>>,
+    gram_dense: Vec<DMatrix<f64>>,
     y_k: Vec<DVector<f64>>,
     eig: Vec<f64>,
     sigma: Vec<f64>,
     lambda2: Vec<f64>,
     stack: MemBuffer,
     // Telemetry.
-    cnull: DMatrix<f64>,
     stacked: DMatrix<f64>,
-    stacked_tmp: DMatrix<f64>,
     stacked_gram: DMatrix<f64>,
     jc_gram: DMatrix<f64>,
-    jc_tmp: DMatrix<f64>,
+    jc_dense: DMatrix<f64>,
+    vmat: DMatrix<f64>,
+    vtmp: DMatrix<f64>,
     sigma_tasks: f64,
     contact_names: Vec<String>,
 }
@@ -254,6 +257,8 @@ impl BracingController {
             null_damping: spec.null_damping,
             motor: MotorInversion::new(s, spec.voltage_law),
             gb: DMatrix::zeros(p, p),
+            gb_dense: DMatrix::zeros(p, p),
+            gb_factor: SpdFactor::Empty,
             kmat: DMatrix::zeros(p, s),
             m1: DMatrix::zeros(s, s),
             nproj: DMatrix::zeros(s, s),
@@ -266,17 +271,18 @@ impl BracingController {
             b_k: dims.iter().map(|&m| DMatrix::zeros(m, s)).collect(),
             x_k: dims.iter().map(|&m| DMatrix::zeros(m, s)).collect(),
             gram: dims.iter().map(|&m| DMatrix::zeros(m, m)).collect(),
+            gram_dense: dims.iter().map(|&m| DMatrix::zeros(m, m)).collect(),
             y_k: dims.iter().map(|&m| DVector::zeros(m)).collect(),
             eig: vec![0.0; mmax],
             sigma: vec![f64::NAN; tasks.len()],
             lambda2: vec![0.0; tasks.len()],
             stack: MemBuffer::new(req),
-            cnull: DMatrix::zeros(s, s),
             stacked: DMatrix::zeros(mtot, s),
-            stacked_tmp: DMatrix::zeros(mtot, s),
             stacked_gram: DMatrix::zeros(mtot, mtot),
             jc_gram: DMatrix::zeros(p, p),
-            jc_tmp: DMatrix::zeros(p, s),
+            jc_dense: DMatrix::zeros(p, p),
+            vmat: DMatrix::zeros(p, mtot),
+            vtmp: DMatrix::zeros(p, mtot),
             sigma_tasks: f64::NAN,
             contact_names: system
                 .contacts()
@@ -316,65 +322,39 @@ impl BracingController {
         if p == 0 {
             return Ok(());
         }
-        // G = bᵀ b (p × p), K = G⁻¹ bᵀ (p × s), τ_f = Kᵀ (a − f_nd), M₁ = I − bᵀᵀ K.
-        self.gb.gemm(1.0, bt, &bt.transpose(), 0.0);
-        if let Err(e) = llt::factor::cholesky_in_place(
-            view_mut(&mut self.gb),
-            Default::default(),
-            Par::Seq,
-            MemStack::new(&mut self.stack),
-            Default::default(),
-        ) {
-            return Err(Error::InconsistentContact {
-                contact: ctx.system().contacts()[0].name().to_string(),
-                reason: format!(
-                    "bᵀb is singular ({e:?}): the contact forces cannot be set independently"
-                ),
-            });
-        }
+        // G = bᵀ b (p × p), K = G⁻¹ bᵀ (p × s), τ_f = Kᵀ (a − f_nd), M₁ = I − b K.
+        mul_abt(&mut self.gb, bt, bt);
+        self.gb_factor = match SpdFactor::factor(&self.gb, &mut self.gb_dense, &mut self.stack) {
+            Some(f) => f,
+            None => {
+                return Err(Error::InconsistentContact {
+                    contact: ctx.system().contacts()[0].name().to_string(),
+                    reason: "bᵀb is singular: the contact forces cannot be set independently"
+                        .into(),
+                });
+            }
+        };
         self.kmat.copy_from(bt);
-        llt::solve::solve_in_place(
-            view(&self.gb),
-            view_mut(&mut self.kmat),
-            Par::Seq,
-            MemStack::new(&mut self.stack),
-        );
+        self.gb_factor
+            .solve_mut(&self.gb_dense, &mut self.kmat, &mut self.stack);
         for c in 0..p {
             let w = a[c] - self.f_nd[c];
             for j in 0..self.tau_f.len() {
                 self.tau_f[j] += self.kmat[(c, j)] * w;
             }
         }
-        self.m1.gemm(-1.0, &bt.transpose(), &self.kmat, 1.0);
+        self.m1.gemm_tr(-1.0, bt, &self.kmat, 1.0);
         Ok(())
     }
 
-    /// Damped least squares on task k: fills `gram[k] = B Bᵀ + λ²I` factored, `sigma[k]`,
+    /// Damped least squares on task k: `sigma[k]` (smallest singular value of B_k),
     /// `lambda2[k]`, and `x_k[k] = (B Bᵀ + λ²)⁻¹ B`.
     fn dls(&mut self, k: usize) -> Result<()> {
         let b = &self.b_k[k];
         let g = &mut self.gram[k];
         let m = g.nrows();
-        g.gemm(1.0, b, &b.transpose(), 0.0);
-        let eig = &mut self.eig[..m];
-        evd::self_adjoint_evd(
-            view(g),
-            faer::diag::DiagMut::from_slice_mut(eig),
-            None,
-            Par::Seq,
-            MemStack::new(&mut self.stack),
-            Default::default(),
-        )
-        .map_err(|e| {
-            Error::invalid_parameter(
-                "controller",
-                format!("eigenvalues of a task map did not converge: {e:?}"),
-            )
-        })?;
-        let smin = eig
-            .iter()
-            .copied()
-            .fold(f64::INFINITY, f64::min)
+        mul_abt(g, b, b);
+        let smin = smallest_eigenvalue(g, &mut self.eig, &mut self.stack)
             .max(0.0)
             .sqrt();
         let (lmax, eps) = (self.dls.lambda_max, self.dls.threshold);
@@ -385,41 +365,29 @@ impl BracingController {
         };
         self.sigma[k] = smin;
         self.lambda2[k] = l2;
-        // A vanishing task map with no damping: nothing can be done for this task.
-        let floor = 1e-12 * (1.0 + g.amax());
+        // Without damping a vanishing task map would make the Gram matrix singular; a
+        // round-off-sized floor keeps the factorization defined without changing the result.
+        let floor = f64::EPSILON * (1.0 + g.amax());
         for i in 0..m {
             g[(i, i)] += l2.max(floor);
         }
-        llt::factor::cholesky_in_place(
-            view_mut(g),
-            Default::default(),
-            Par::Seq,
-            MemStack::new(&mut self.stack),
-            Default::default(),
-        )
-        .map_err(|e| {
-            Error::invalid_parameter(
+        let Some(f) = SpdFactor::factor(g, &mut self.gram_dense[k], &mut self.stack) else {
+            return Err(Error::invalid_parameter(
                 "controller",
                 format!(
-                    "task {} Gram matrix is not positive definite: {e:?}",
+                    "the Gram matrix of task {:?} is not positive definite",
                     self.tasks[k].name
                 ),
-            )
-        })?;
+            ));
+        };
         self.x_k[k].copy_from(b);
-        llt::solve::solve_in_place(
-            view(g),
-            view_mut(&mut self.x_k[k]),
-            Par::Seq,
-            MemStack::new(&mut self.stack),
-        );
+        f.solve_mut(&self.gram_dense[k], &mut self.x_k[k], &mut self.stack);
         Ok(())
     }
 
     /// `N ← N − Bᵀ X` with `X = (BBᵀ + λ²)⁻¹B` of task k.
     fn shrink_null_space(&mut self, k: usize) {
-        self.nproj
-            .gemm(-1.0, &self.b_k[k].transpose(), &self.x_k[k], 1.0);
+        self.nproj.gemm_tr(-1.0, &self.b_k[k], &self.x_k[k], 1.0);
     }
 
     fn feedforward_torque(&mut self, ctx: &ControlContext<'_>) {
@@ -491,7 +459,8 @@ impl BracingController {
 
     /// σ_min of the stacked task Jacobians restricted to the constraint's null space (m/rad):
     /// zero when the tasks cannot all be moved while the contacts hold (e.g. links 3–4 aligned
-    /// with the elbow held on the table).
+    /// with the elbow held on the table). With J the stacked task rows and P the projector onto
+    /// null(J_c): `J P Jᵀ = J Jᵀ − V (J_c J_cᵀ)⁻¹ Vᵀ`, `V = J J_cᵀ`.
     fn task_manipulability(&mut self, ctx: &ControlContext<'_>) -> f64 {
         let jc = ctx.data().contact_jacobian();
         let p = jc.nrows();
@@ -502,52 +471,32 @@ impl BracingController {
                 .copy_from(&t.js);
             row += t.dim();
         }
-        self.cnull.fill_with_identity();
-        if p > 0 {
-            self.jc_gram.gemm(1.0, jc, &jc.transpose(), 0.0);
-            if llt::factor::cholesky_in_place(
-                view_mut(&mut self.jc_gram),
-                Default::default(),
-                Par::Seq,
-                MemStack::new(&mut self.stack),
-                Default::default(),
-            )
-            .is_err()
-            {
-                return f64::NAN;
-            }
-            self.jc_tmp.copy_from(jc);
-            llt::solve::solve_in_place(
-                view(&self.jc_gram),
-                view_mut(&mut self.jc_tmp),
-                Par::Seq,
-                MemStack::new(&mut self.stack),
-            );
-            self.cnull.gemm(-1.0, &jc.transpose(), &self.jc_tmp, 1.0);
-        }
-        self.stacked_tmp.gemm(1.0, &self.stacked, &self.cnull, 0.0);
-        self.stacked_gram
-            .gemm(1.0, &self.stacked_tmp, &self.stacked.transpose(), 0.0);
-        let m = self.stacked_gram.nrows();
-        if m == 0 {
+        if row == 0 {
             return f64::NAN;
         }
-        let eig = &mut self.eig[..m];
-        match evd::self_adjoint_evd(
-            view(&self.stacked_gram),
-            faer::diag::DiagMut::from_slice_mut(eig),
-            None,
-            Par::Seq,
-            MemStack::new(&mut self.stack),
-            Default::default(),
-        ) {
-            Ok(()) => eig
-                .iter()
-                .copied()
-                .fold(f64::INFINITY, f64::min)
-                .max(0.0)
-                .sqrt(),
-            Err(_) => f64::NAN,
+        mul_abt(&mut self.stacked_gram, &self.stacked, &self.stacked);
+        if p > 0 {
+            mul_abt(&mut self.jc_gram, jc, jc);
+            let Some(f) = SpdFactor::factor(&self.jc_gram, &mut self.jc_dense, &mut self.stack)
+            else {
+                return f64::NAN;
+            };
+            mul_abt(&mut self.vmat, jc, &self.stacked); // Vᵀ (p × m)
+            self.vtmp.copy_from(&self.vmat);
+            f.solve_mut(&self.jc_dense, &mut self.vtmp, &mut self.stack); // (J_c J_cᵀ)⁻¹ Vᵀ
+            self.stacked_gram.gemm_tr(-1.0, &self.vmat, &self.vtmp, 1.0);
+        }
+        smallest_eigenvalue(&self.stacked_gram, &mut self.eig, &mut self.stack)
+            .max(0.0)
+            .sqrt()
+    }
+}
+
+/// `out = a bᵀ` without temporaries (a: m × k, b: n × k, out: m × n).
+fn mul_abt(out: &mut DMatrix<f64>, a: &DMatrix<f64>, b: &DMatrix<f64>) {
+    for i in 0..a.nrows() {
+        for j in 0..b.nrows() {
+            out[(i, j)] = (0..a.ncols()).map(|k| a[(i, k)] * b[(j, k)]).sum();
         }
     }
 }

@@ -98,7 +98,12 @@ impl Task {
             axes,
             kp: spec.kp,
             kd: spec.kd,
-            trajectory: spec.trajectory.build()?,
+            trajectory: spec.trajectory.build().map_err(|e| match e {
+                Error::InvalidParameter { reason, .. } => {
+                    Error::invalid_parameter(what("trajectory"), reason)
+                }
+                other => other,
+            })?,
             js: DMatrix::zeros(m, s),
             e: DVector::zeros(m),
             ed: DVector::zeros(m),

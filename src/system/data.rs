@@ -20,7 +20,7 @@ pub struct SystemData {
     // Prepared (input-independent) terms.
     pub(crate) mass: DMatrix<f64>,
     pub(crate) chol: DMatrix<f64>,
-    pub(crate) factor: super::factor::MassFactor,
+    pub(crate) factor: crate::linalg::SpdFactor,
     pub(crate) nle: DVector<f64>,
     pub(crate) gravity: DVector<f64>,
     pub(crate) jp: Matrix3xX<f64>,
@@ -99,7 +99,7 @@ impl SystemData {
             qd: DVector::zeros(s),
             mass: DMatrix::zeros(s, s),
             chol: DMatrix::zeros(s, s),
-            factor: super::factor::MassFactor::Empty,
+            factor: crate::linalg::SpdFactor::Empty,
             nle: DVector::zeros(s),
             gravity: DVector::zeros(s),
             jp: Matrix3xX::zeros(s),

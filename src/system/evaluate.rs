@@ -1,6 +1,5 @@
 //! Evaluation of the braced system: the input-independent part (`prepare`) and the solve.
 
-use super::factor::MassFactor;
 use super::{Actuation, BracedSystem, Limit, Solver, SystemData};
 use crate::dynamics::crba::{crba_pass, gravity_from_composites};
 use crate::dynamics::kinematics::{
@@ -9,6 +8,7 @@ use crate::dynamics::kinematics::{
 };
 use crate::dynamics::rnea::rnea_pass;
 use crate::error::{Error, Result, check_vector};
+use crate::linalg::SpdFactor;
 use crate::linalg::{col_mut, view, view_mut};
 use faer::Par;
 use faer::dyn_stack::MemStack;
@@ -211,7 +211,7 @@ impl BracedSystem {
 
     /// Cholesky of M̃, `X = M̃⁻¹J_cᵀ`, `Y = M̃⁻¹Wᵀ`, `m_c = J_c Y`, and `a`, `bᵀ`.
     fn factor(&self, sd: &mut SystemData) -> Result<()> {
-        sd.factor = match MassFactor::factor(&sd.mass, &mut sd.chol, &mut sd.stack) {
+        sd.factor = match SpdFactor::factor(&sd.mass, &mut sd.chol, &mut sd.stack) {
             Some(f) => f,
             None => {
                 return Err(Error::invalid_parameter(

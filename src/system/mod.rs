@@ -26,7 +26,6 @@
 
 mod data;
 mod evaluate;
-mod factor;
 mod general;
 
 pub use data::SystemData;

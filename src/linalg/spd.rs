@@ -1,11 +1,13 @@
-//! The Cholesky factor of `M̃ = M + J_m`, sized for speed.
+//! Cholesky factors of small symmetric positive definite matrices, sized for speed: M̃ = M + J_m,
+//! the controller's bᵀb and task Gram matrices.
 //!
-//! For arms of up to 8 joints the factor is nalgebra's fixed-size Cholesky (unrolled, on the
-//! stack); larger arms use faer's in-place Cholesky with a preallocated `MemStack`. On the paper
-//! arm the fixed-size path factors and solves in a fraction of the time of faer's general
-//! kernels, whose dispatch dominates at 4 × 4 (see `benches/system.rs`).
+//! Up to 8 × 8 the factor is nalgebra's fixed-size Cholesky (unrolled, on the stack); larger
+//! matrices use faer's in-place Cholesky with a preallocated `MemStack`. At 4 × 4 the fixed-size
+//! path factors and solves in a fraction of the time of faer's general kernels, whose dispatch
+//! dominates at that size (measured with callgrind: about 450 instructions per faer triangular
+//! solve of a 4 × 4, against a few dozen).
 
-use crate::linalg::{view, view_mut};
+use super::{view, view_mut};
 use faer::Par;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt;
@@ -15,9 +17,9 @@ use nalgebra::{
 
 macro_rules! fixed_sizes {
     ($($n:literal => $var:ident),* $(,)?) => {
-        /// A factored `M̃`.
+        /// A factored symmetric positive definite matrix.
         #[derive(Clone, Debug)]
-        pub(crate) enum MassFactor {
+        pub(crate) enum SpdFactor {
             $(
                 #[doc = concat!("Fixed-size ", stringify!($n), " × ", stringify!($n), ".")]
                 $var(Cholesky<f64, Const<$n>>),
@@ -28,12 +30,12 @@ macro_rules! fixed_sizes {
             Empty,
         }
 
-        impl MassFactor {
-            /// Factors `m` (s × s, symmetric). `dense` (s × s) and `stack` are used for s > 8.
+        impl SpdFactor {
+            /// Factors `m` (n × n, symmetric). `dense` (n × n) and `stack` are used for n > 8.
             /// Returns `None` when `m` is not positive definite.
             pub(crate) fn factor(m: &DMatrix<f64>, dense: &mut DMatrix<f64>, stack: &mut MemBuffer) -> Option<Self> {
                 match m.nrows() {
-                    $($n => Cholesky::new(m.fixed_view::<$n, $n>(0, 0).into_owned()).map(MassFactor::$var),)*
+                    $($n => Cholesky::new(m.fixed_view::<$n, $n>(0, 0).into_owned()).map(SpdFactor::$var),)*
                     _ => {
                         dense.copy_from(m);
                         llt::factor::cholesky_in_place(
@@ -44,24 +46,24 @@ macro_rules! fixed_sizes {
                             Default::default(),
                         )
                         .ok()
-                        .map(|_| MassFactor::Dense)
+                        .map(|_| SpdFactor::Dense)
                     }
                 }
             }
 
-            /// Overwrites `b` (s × c) with `M̃⁻¹ b`.
+            /// Overwrites `b` (n × c) with `m⁻¹ b`.
             pub(crate) fn solve_mut<C: Dim>(&self, dense: &DMatrix<f64>, b: &mut OMatrix<f64, Dyn, C>, stack: &mut MemBuffer)
             where
                 DefaultAllocator: Allocator<Dyn, C>,
             {
                 match self {
-                    $(MassFactor::$var(ch) => ch.solve_mut(b),)*
-                    MassFactor::Dense => {
+                    $(SpdFactor::$var(ch) => ch.solve_mut(b),)*
+                    SpdFactor::Dense => {
                         let (r, c) = b.shape();
                         let bm = faer::MatMut::from_column_major_slice_mut(b.as_mut_slice(), r, c);
                         llt::solve::solve_in_place(view(dense), bm, Par::Seq, MemStack::new(stack));
                     }
-                    MassFactor::Empty => {}
+                    SpdFactor::Empty => {}
                 }
             }
         }
@@ -95,13 +97,13 @@ mod tests {
                 llt::solve::solve_in_place_scratch::<f64>(n, 2, Par::Seq),
             ]);
             let mut stack = MemBuffer::new(req);
-            let f = MassFactor::factor(&a, &mut dense, &mut stack).unwrap();
+            let f = SpdFactor::factor(&a, &mut dense, &mut stack).unwrap();
             f.solve_mut(&dense, &mut b, &mut stack);
             assert!((b - x).amax() < 1e-12, "n = {n}");
         }
         let not_pd = DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 1.0]);
         let mut dense = DMatrix::zeros(2, 2);
         let mut stack = MemBuffer::new(StackReq::EMPTY);
-        assert!(MassFactor::factor(&not_pd, &mut dense, &mut stack).is_none());
+        assert!(SpdFactor::factor(&not_pd, &mut dense, &mut stack).is_none());
     }
 }

@@ -1,0 +1,93 @@
+//! Linear algebra helpers: zero-copy faer views of nalgebra buffers, small SPD factors and
+//! eigenvalues.
+
+mod spd;
+
+pub(crate) use spd::SpdFactor;
+
+use faer::{MatMut, MatRef};
+use nalgebra::{DMatrix, DVector};
+
+/// A faer view of an nalgebra matrix.
+#[inline]
+pub(crate) fn view(m: &DMatrix<f64>) -> MatRef<'_, f64> {
+    MatRef::from_column_major_slice(m.as_slice(), m.nrows(), m.ncols())
+}
+
+/// A mutable faer view of an nalgebra matrix.
+#[inline]
+pub(crate) fn view_mut(m: &mut DMatrix<f64>) -> MatMut<'_, f64> {
+    let (r, c) = m.shape();
+    MatMut::from_column_major_slice_mut(m.as_mut_slice(), r, c)
+}
+
+/// A mutable faer view of an nalgebra vector as an n × 1 matrix.
+#[inline]
+pub(crate) fn col_mut(v: &mut DVector<f64>) -> MatMut<'_, f64> {
+    let n = v.len();
+    MatMut::from_column_major_slice_mut(v.as_mut_slice(), n, 1)
+}
+
+/// Smallest eigenvalue of a small symmetric matrix `g` (m × m): closed form for m ≤ 2,
+/// nalgebra's fixed-size symmetric eigensolver for m = 3, faer's for larger m (with `stack`,
+/// which must hold `faer::linalg::evd::self_adjoint_evd_scratch(m, No)`). `eig` needs m entries.
+pub(crate) fn smallest_eigenvalue(
+    g: &DMatrix<f64>,
+    eig: &mut [f64],
+    stack: &mut faer::dyn_stack::MemBuffer,
+) -> f64 {
+    match g.nrows() {
+        0 => f64::NAN,
+        1 => g[(0, 0)],
+        2 => {
+            let (a, b, c) = (g[(0, 0)], g[(0, 1)], g[(1, 1)]);
+            0.5 * (a + c) - (0.25 * (a - c) * (a - c) + b * b).sqrt()
+        }
+        3 => nalgebra::SymmetricEigen::new(g.fixed_view::<3, 3>(0, 0).into_owned())
+            .eigenvalues
+            .min(),
+        m => {
+            let eig = &mut eig[..m];
+            match faer::linalg::evd::self_adjoint_evd(
+                view(g),
+                faer::diag::DiagMut::from_slice_mut(eig),
+                None,
+                faer::Par::Seq,
+                faer::dyn_stack::MemStack::new(stack),
+                Default::default(),
+            ) {
+                Ok(()) => eig.iter().copied().fold(f64::INFINITY, f64::min),
+                Err(_) => f64::NAN,
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn smallest_eigenvalue_matches_a_full_eigensolver() {
+        for m in 1..=6 {
+            let a = DMatrix::from_fn(m, m, |i, j| {
+                ((i * 7 + j * 3) % 5) as f64 - 1.7 + if i == j { 3.0 } else { 0.0 }
+            });
+            let g = &a * a.transpose();
+            let reference = nalgebra::SymmetricEigen::new(g.clone()).eigenvalues.min();
+            let req = faer::linalg::evd::self_adjoint_evd_scratch::<f64>(
+                m,
+                faer::linalg::evd::ComputeEigenvectors::No,
+                faer::Par::Seq,
+                Default::default(),
+            );
+            let mut stack = faer::dyn_stack::MemBuffer::new(req);
+            let mut eig = vec![0.0; m];
+            let got = smallest_eigenvalue(&g, &mut eig, &mut stack);
+            assert!(
+                (got - reference).abs() < 1e-10 * g.amax(),
+                "m = {m}: {got} vs {reference}"
+            );
+        }
+    }
+}
