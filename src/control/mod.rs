@@ -105,6 +105,20 @@ impl<'a> ControlContext<'a> {
         )
     }
 
+    /// Position, velocity and drift of a point, and its Jacobian into `jac` (one pass).
+    pub fn point_terms(
+        &self,
+        point: PointId,
+        jac: &mut Matrix3xX<f64>,
+    ) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+        crate::dynamics::kinematics::cached_point_terms(
+            self.model(),
+            self.data.rigid_body(),
+            point,
+            jac,
+        )
+    }
+
     /// The constrained map `q̈ = Q τ + q̈₀` (see [`BracedSystem::constrained_map`]).
     ///
     /// # Errors

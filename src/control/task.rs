@@ -123,10 +123,7 @@ impl Task {
     pub(crate) fn update(&mut self, t: f64, ctx: &super::ControlContext<'_>) {
         let d = self.trajectory.sample(t);
         self.target = d.position;
-        let r = ctx.point_position(self.point);
-        let v = ctx.point_velocity(self.point);
-        let drift = ctx.point_drift(self.point);
-        ctx.point_jacobian(self.point, &mut self.jp);
+        let (r, v, drift) = ctx.point_terms(self.point, &mut self.jp);
         for (k, a) in self.axes.iter().enumerate() {
             self.e[k] = a.dot(&(d.position - r));
             self.ed[k] = a.dot(&(d.velocity - v));

@@ -93,10 +93,13 @@ fn zero_unrelated(model: &Model, m: &mut DMatrix<f64>) {
 }
 
 /// Gravity torques from the composite inertias of the last [`crba_pass`]:
-/// `g_i = S_iᵀ I^c_i a_g` with `a_g = (0, −g)` (O(s), no extra pass).
+/// `g_i = S_iᵀ I^c_i a_g` with `a_g = (0, −g)`. With `I^c a_g = (h × a, m a)` (h the
+/// composite first moment) this is `ω_i · (h_i × a) + m_i v_i · a`: O(s), no extra pass.
 pub(crate) fn gravity_from_composites(model: &Model, data: &Data, out: &mut [f64]) {
-    let ag = crate::spatial::Motion::new(nalgebra::Vector3::zeros(), -model.gravity);
+    let a = -model.gravity;
     for i in 0..model.dof() {
-        out[i] = data.subspaces[i].dot(&data.composite[i].mul_motion(&ag));
+        let c = &data.composite[i];
+        let s = &data.subspaces[i];
+        out[i] = s.angular.dot(&c.first_moment.cross(&a)) + c.mass * s.linear.dot(&a);
     }
 }

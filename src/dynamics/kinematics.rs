@@ -244,6 +244,28 @@ pub(crate) fn cached_point_drift(model: &Model, data: &Data, point: PointId) -> 
     c.linear_at(&r) + v.angular.cross(&v.linear_at(&r))
 }
 
+/// Position, velocity and drift of a point at once, and its Jacobian into `jac`
+/// (one position evaluation instead of four).
+pub(crate) fn cached_point_terms(
+    model: &Model,
+    data: &Data,
+    point: PointId,
+    jac: &mut Matrix3xX<f64>,
+) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+    let k = model.point_links[point.0];
+    let r = data.poses[k].transform_point(&model.point_offsets[point.0]);
+    let v = &data.velocities[k];
+    let rd = v.linear_at(&r);
+    let drift = data.bias_accelerations[k].linear_at(&r) + v.angular.cross(&rd);
+    jac.fill(0.0);
+    let mut j = Some(k);
+    while let Some(i) = j {
+        jac.set_column(i, &data.subspaces[i].linear_at(&r));
+        j = model.parents[i];
+    }
+    (r, rd, drift)
+}
+
 /// Writes the point Jacobian into `out` (3 × s); columns outside the point's support are zero.
 pub(crate) fn cached_point_jacobian(
     model: &Model,

@@ -113,10 +113,15 @@ pub(crate) fn rnea_pass(model: &Model, data: &mut Data, qdd: Option<&[f64]>, gra
                 data.accelerations[i] = up + data.subspaces[i].scale(qdd[i]);
             }
         }
-        None => data.accelerations.fill(Motion::ZERO),
+        None => {}
     }
     for i in 0..n {
-        let a = data.accelerations[i] + data.bias_accelerations[i] + ag;
+        let c = data.bias_accelerations[i] + ag;
+        let a = if qdd.is_some() {
+            data.accelerations[i] + c
+        } else {
+            c
+        };
         let inertia = &data.inertias[i];
         let v = &data.velocities[i];
         data.accelerations[i] = a;

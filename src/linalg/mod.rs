@@ -28,9 +28,11 @@ pub(crate) fn col_mut(v: &mut DVector<f64>) -> MatMut<'_, f64> {
     MatMut::from_column_major_slice_mut(v.as_mut_slice(), n, 1)
 }
 
-/// Smallest eigenvalue of a small symmetric matrix `g` (m × m): closed form for m ≤ 2,
-/// nalgebra's fixed-size symmetric eigensolver for m = 3, faer's for larger m (with `stack`,
-/// which must hold `faer::linalg::evd::self_adjoint_evd_scratch(m, No)`). `eig` needs m entries.
+/// Smallest eigenvalue of a small symmetric matrix `g` (m × m): closed form for m ≤ 3 (the
+/// trigonometric solution of the characteristic cubic for m = 3; absolute error of order
+/// ε·max|g|, enough for damping and singularity measures), faer's eigensolver for larger m (with
+/// `stack`, which must hold `faer::linalg::evd::self_adjoint_evd_scratch(m, No)`). `eig` needs
+/// m entries.
 pub(crate) fn smallest_eigenvalue(
     g: &DMatrix<f64>,
     eig: &mut [f64],
@@ -43,9 +45,7 @@ pub(crate) fn smallest_eigenvalue(
             let (a, b, c) = (g[(0, 0)], g[(0, 1)], g[(1, 1)]);
             0.5 * (a + c) - (0.25 * (a - c) * (a - c) + b * b).sqrt()
         }
-        3 => nalgebra::SymmetricEigen::new(g.fixed_view::<3, 3>(0, 0).into_owned())
-            .eigenvalues
-            .min(),
+        3 => smallest_eigenvalue_3(g),
         m => {
             let eig = &mut eig[..m];
             match faer::linalg::evd::self_adjoint_evd(
@@ -61,6 +61,26 @@ pub(crate) fn smallest_eigenvalue(
             }
         }
     }
+}
+
+/// Smallest eigenvalue of a symmetric 3 × 3 matrix (Smith 1961, "Eigenvalues of a symmetric
+/// 3 × 3 matrix", Comm. ACM 4(4)).
+fn smallest_eigenvalue_3(g: &DMatrix<f64>) -> f64 {
+    let (a, b, c) = (g[(0, 0)], g[(1, 1)], g[(2, 2)]);
+    let (d, e, f) = (g[(0, 1)], g[(0, 2)], g[(1, 2)]);
+    let off = d * d + e * e + f * f;
+    let q = (a + b + c) / 3.0;
+    let (a1, b1, c1) = (a - q, b - q, c - q);
+    let p2 = a1 * a1 + b1 * b1 + c1 * c1 + 2.0 * off;
+    if p2 <= f64::MIN_POSITIVE {
+        return q;
+    }
+    let p = (p2 / 6.0).sqrt();
+    // det((g − q I) / p) / 2, clamped to the cosine's range against round-off.
+    let det = a1 * (b1 * c1 - f * f) - d * (d * c1 - f * e) + e * (d * f - b1 * e);
+    let r = (det / (2.0 * p * p * p)).clamp(-1.0, 1.0);
+    let phi = r.acos() / 3.0;
+    q + 2.0 * p * (phi + 2.0 * std::f64::consts::FRAC_PI_3).cos()
 }
 
 #[cfg(test)]

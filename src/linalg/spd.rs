@@ -51,6 +51,27 @@ macro_rules! fixed_sizes {
                 }
             }
 
+            /// Factors `m` into `self`, reusing the variant's storage when the size matches
+            /// (no copy of the whole enum). Returns `false` when `m` is not positive definite.
+            pub(crate) fn refactor(&mut self, m: &DMatrix<f64>, dense: &mut DMatrix<f64>, stack: &mut MemBuffer) -> bool {
+                match (m.nrows(), &mut *self) {
+                    $(($n, SpdFactor::$var(ch)) => match Cholesky::new(m.fixed_view::<$n, $n>(0, 0).into_owned()) {
+                        Some(c) => {
+                            *ch = c;
+                            true
+                        }
+                        None => false,
+                    },)*
+                    _ => match SpdFactor::factor(m, dense, stack) {
+                        Some(f) => {
+                            *self = f;
+                            true
+                        }
+                        None => false,
+                    },
+                }
+            }
+
             /// Overwrites `b` (n × c) with `m⁻¹ b`.
             pub(crate) fn solve_mut<C: Dim>(&self, dense: &DMatrix<f64>, b: &mut OMatrix<f64, Dyn, C>, stack: &mut MemBuffer)
             where

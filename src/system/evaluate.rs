@@ -2,13 +2,9 @@
 
 use super::{Actuation, BracedSystem, Limit, Solver, SystemData};
 use crate::dynamics::crba::{crba_pass, gravity_from_composites};
-use crate::dynamics::kinematics::{
-    cached_point_drift, cached_point_jacobian, cached_point_position, cached_point_velocity,
-    update_positions, update_velocities,
-};
+use crate::dynamics::kinematics::{cached_point_terms, update_positions, update_velocities};
 use crate::dynamics::rnea::rnea_pass;
 use crate::error::{Error, Result, check_vector};
-use crate::linalg::SpdFactor;
 use crate::linalg::{col_mut, view, view_mut};
 use faer::Par;
 use faer::dyn_stack::MemStack;
@@ -165,10 +161,7 @@ impl BracedSystem {
         let baumgarte = self.settings().baumgarte;
         for (i, c) in self.contacts().iter().enumerate() {
             let id = c.point();
-            cached_point_jacobian(model, &sd.data, id, &mut sd.jp);
-            let r = cached_point_position(model, &sd.data, id);
-            let rd = cached_point_velocity(model, &sd.data, id);
-            let drift = cached_point_drift(model, &sd.data, id);
+            let (r, rd, drift) = cached_point_terms(model, &sd.data, id, &mut sd.jp);
             let surface = c.surface();
             let g = surface.gradient(&r);
             let gn = g.norm();
@@ -211,15 +204,12 @@ impl BracedSystem {
 
     /// Cholesky of M̃, `X = M̃⁻¹J_cᵀ`, `Y = M̃⁻¹Wᵀ`, `m_c = J_c Y`, and `a`, `bᵀ`.
     fn factor(&self, sd: &mut SystemData) -> Result<()> {
-        sd.factor = match SpdFactor::factor(&sd.mass, &mut sd.chol, &mut sd.stack) {
-            Some(f) => f,
-            None => {
-                return Err(Error::invalid_parameter(
-                    "mass matrix",
-                    "M + J_m is not positive definite at this configuration: a joint moves no inertia",
-                ));
-            }
-        };
+        if !sd.factor.refactor(&sd.mass, &mut sd.chol, &mut sd.stack) {
+            return Err(Error::invalid_parameter(
+                "mass matrix",
+                "M + J_m is not positive definite at this configuration: a joint moves no inertia",
+            ));
+        }
         let (s, p) = (sd.s, sd.p);
         if p == 0 {
             return Ok(());
