@@ -106,14 +106,11 @@ pub(crate) fn rnea_pass(model: &Model, data: &mut Data, qdd: Option<&[f64]>, gra
         Motion::ZERO
     };
     // In world coordinates a_i = a_g + c_i + u_i with u_i = u_λ + S_i q̈_i.
-    match qdd {
-        Some(qdd) => {
-            for i in 0..n {
-                let up = model.parents[i].map_or(Motion::ZERO, |p| data.accelerations[p]);
-                data.accelerations[i] = up + data.subspaces[i].scale(qdd[i]);
-            }
+    if let Some(qdd) = qdd {
+        for i in 0..n {
+            let up = model.parents[i].map_or(Motion::ZERO, |p| data.accelerations[p]);
+            data.accelerations[i] = up + data.subspaces[i].scale(qdd[i]);
         }
-        None => {}
     }
     for i in 0..n {
         let c = data.bias_accelerations[i] + ag;
