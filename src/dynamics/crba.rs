@@ -61,12 +61,7 @@ pub(crate) fn crba_pass(model: &Model, data: &mut Data) {
         }
     }
     // Entries of joints on different branches of a tree are zero.
-    if model
-        .parents
-        .iter()
-        .enumerate()
-        .any(|(i, p)| i > 0 && *p != Some(i - 1))
-    {
+    if !model.is_chain {
         zero_unrelated(model, &mut data.mass_matrix);
     }
 }

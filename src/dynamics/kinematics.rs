@@ -16,7 +16,7 @@
 use crate::error::{Result, check_vector};
 use crate::model::{Data, JointMotion, Model, PointId};
 use crate::spatial::{Motion, Pose, SpatialInertia};
-use nalgebra::{Matrix3, Matrix3xX, Rotation3, Unit, Vector3};
+use nalgebra::{Matrix3, Matrix3xX, Vector3};
 
 /// Computes every link's world pose, joint motion subspace and world spatial inertia.
 ///
@@ -28,6 +28,20 @@ pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) -> Result<(
     data.check_model(model)?;
     check_vector("q", q, model.dof())?;
     update_positions(model, data, q);
+    Ok(())
+}
+
+/// Poses and joint subspaces only (what the point functions need), with checks.
+fn poses(model: &Model, data: &mut Data, q: &[f64], qd: Option<&[f64]>) -> Result<()> {
+    data.check_model(model)?;
+    check_vector("q", q, model.dof())?;
+    if let Some(qd) = qd {
+        check_vector("qd", qd, model.dof())?;
+    }
+    update_poses(model, data, q);
+    if let Some(qd) = qd {
+        update_velocities(model, data, qd);
+    }
     Ok(())
 }
 
@@ -57,7 +71,7 @@ pub fn point_position(
     point: PointId,
 ) -> Result<Vector3<f64>> {
     model.check_point(point)?;
-    forward_kinematics(model, data, q)?;
+    poses(model, data, q, None)?;
     Ok(cached_point_position(model, data, point))
 }
 
@@ -73,7 +87,7 @@ pub fn point_velocity(
     point: PointId,
 ) -> Result<Vector3<f64>> {
     model.check_point(point)?;
-    forward_velocity(model, data, q, qd)?;
+    poses(model, data, q, Some(qd))?;
     Ok(cached_point_velocity(model, data, point))
 }
 
@@ -90,7 +104,7 @@ pub fn point_jacobian<'d>(
     point: PointId,
 ) -> Result<&'d Matrix3xX<f64>> {
     model.check_point(point)?;
-    forward_kinematics(model, data, q)?;
+    poses(model, data, q, None)?;
     let mut jac = std::mem::take(&mut data.jacobian);
     cached_point_jacobian(model, data, point, &mut jac);
     data.jacobian = jac;
@@ -111,64 +125,87 @@ pub fn point_drift(
     point: PointId,
 ) -> Result<Vector3<f64>> {
     model.check_point(point)?;
-    forward_velocity(model, data, q, qd)?;
+    poses(model, data, q, Some(qd))?;
     Ok(cached_point_drift(model, data, point))
 }
 
-/// Positions pass (no checks).
+/// Positions pass (no checks): poses, joint subspaces and world inertias.
 pub(crate) fn update_positions(model: &Model, data: &mut Data, q: &[f64]) {
+    update_poses(model, data, q);
+    update_inertias(model, data);
+}
+
+/// Poses and joint subspaces only (no checks).
+pub(crate) fn update_poses(model: &Model, data: &mut Data, q: &[f64]) {
     for i in 0..model.dof() {
         let parent = match model.parents[i] {
             Some(p) => data.poses[p],
             None => Pose::IDENTITY,
         };
         let placement = &model.placements[i];
-        let joint_frame = Pose {
-            rotation: if model.placement_rotated[i] {
-                parent.rotation * placement.rotation
-            } else {
-                parent.rotation
-            },
-            translation: parent.rotation * placement.translation + parent.translation,
-        };
-        let (pose, subspace) = match model.motions[i] {
-            JointMotion::Revolute { axis, aligned } => {
-                let rotation = match aligned {
-                    Some((k, sign)) => rotate_about_axis(&joint_frame.rotation, k, sign * q[i]),
+        let origin = parent.rotation * placement.translation + parent.translation;
+        let (pose, subspace) = match &model.motions[i] {
+            JointMotion::Revolute {
+                axis,
+                aligned,
+                k1,
+                k2,
+            } => {
+                let (rotation, aw) = match *aligned {
+                    Some((k, sign)) => {
+                        let rj = if model.placement_rotated[i] {
+                            parent.rotation * placement.rotation
+                        } else {
+                            parent.rotation
+                        };
+                        (rotate_about_axis(&rj, k, sign * q[i]), rj * axis)
+                    }
                     None => {
-                        joint_frame.rotation
-                            * Rotation3::from_axis_angle(&Unit::new_unchecked(axis), q[i]).matrix()
+                        // R = R_λ (R_pl + sin q [a]×' + (1 − cos q) [a]×²'), Rodrigues.
+                        let (s, c) = q[i].sin_cos();
+                        let local = placement.rotation + k1 * s + k2 * (1.0 - c);
+                        (
+                            parent.rotation * local,
+                            parent.rotation * (placement.rotation * axis),
+                        )
                     }
                 };
-                let aw = joint_frame.rotation * axis;
                 (
                     Pose {
                         rotation,
-                        translation: joint_frame.translation,
+                        translation: origin,
                     },
-                    Motion::new(aw, joint_frame.translation.cross(&aw)),
+                    Motion::new(aw, origin.cross(&aw)),
                 )
             }
             JointMotion::Prismatic(a) => {
-                let aw = joint_frame.rotation * a;
+                let rj = if model.placement_rotated[i] {
+                    parent.rotation * placement.rotation
+                } else {
+                    parent.rotation
+                };
+                let aw = rj * a;
                 (
                     Pose {
-                        rotation: joint_frame.rotation,
-                        translation: joint_frame.translation + aw * q[i],
+                        rotation: rj,
+                        translation: origin + aw * q[i],
                     },
                     Motion::new(Vector3::zeros(), aw),
                 )
             }
         };
-        let com = pose.transform_point(&model.coms[i]);
-        let ic = congruence(
-            &pose.rotation,
-            &model.inertias[i],
-            model.inertia_diagonal[i],
-        );
-        data.inertias[i] = SpatialInertia::from_com(model.masses[i], &com, &ic);
         data.poses[i] = pose;
         data.subspaces[i] = subspace;
+    }
+}
+
+/// World spatial inertias from the current poses (no checks).
+pub(crate) fn update_inertias(model: &Model, data: &mut Data) {
+    for i in 0..model.dof() {
+        let pose = &data.poses[i];
+        let com = pose.transform_point(&model.coms[i]);
+        let ic = model.principal[i].rotated(&pose.rotation);
+        data.inertias[i] = SpatialInertia::from_com(model.masses[i], &com, &ic);
     }
 }
 
@@ -183,32 +220,6 @@ fn rotate_about_axis(r: &Matrix3<f64>, k: usize, theta: f64) -> Matrix3<f64> {
     let mut out = *r;
     out.set_column(ia, &(a * c + b * s));
     out.set_column(ib, &(b * c - a * s));
-    out
-}
-
-/// `R I Rᵀ` for symmetric I (only the upper triangle is computed).
-#[inline]
-fn congruence(r: &Matrix3<f64>, i: &Matrix3<f64>, diagonal: bool) -> Matrix3<f64> {
-    let t = if diagonal {
-        let mut t = *r;
-        for k in 0..3 {
-            let d = i[(k, k)];
-            t[(0, k)] *= d;
-            t[(1, k)] *= d;
-            t[(2, k)] *= d;
-        }
-        t
-    } else {
-        r * i
-    };
-    let mut out = Matrix3::zeros();
-    for a in 0..3 {
-        for b in a..3 {
-            let v = t[(a, 0)] * r[(b, 0)] + t[(a, 1)] * r[(b, 1)] + t[(a, 2)] * r[(b, 2)];
-            out[(a, b)] = v;
-            out[(b, a)] = v;
-        }
-    }
     out
 }
 

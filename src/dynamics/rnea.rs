@@ -9,7 +9,7 @@
 //! `f_i = I_i a_i + v_i ×* I_i v_i`; backward pass: `τ_i = S_iᵀ f_i`, `f_λ += f_i`.
 //! Joint viscous friction `D q̇` is not part of τ here; see [`damping_torques`].
 
-use super::kinematics::{update_positions, update_velocities};
+use super::kinematics::{update_poses, update_positions, update_velocities};
 use crate::error::{Error, Result, check_vector};
 use crate::model::{Data, Model};
 use crate::spatial::Motion;
@@ -68,10 +68,25 @@ pub fn gravity_torques<'d>(
 ) -> Result<&'d DVector<f64>> {
     data.check_model(model)?;
     check_vector("q", q, model.dof())?;
-    update_positions(model, data, q);
-    data.velocities.fill(Motion::ZERO);
-    data.bias_accelerations.fill(Motion::ZERO);
-    rnea_pass(model, data, None, true);
+    update_poses(model, data, q);
+    // At rest each link's force is (c × (−m g), −m g): only masses and centres of mass matter,
+    // accumulated from the tips to the base as composite mass M_i and first moment H_i;
+    // g_i = S_iᵀ (H_i × a, M_i a) with a = −g.
+    let a = -model.gravity;
+    for i in 0..model.dof() {
+        let c = &mut data.composite[i];
+        c.mass = model.masses[i];
+        c.first_moment = data.poses[i].transform_point(&model.coms[i]) * model.masses[i];
+    }
+    for i in (0..model.dof()).rev() {
+        let (m, h) = (data.composite[i].mass, data.composite[i].first_moment);
+        let s = &data.subspaces[i];
+        data.tau[i] = s.angular.dot(&h.cross(&a)) + m * s.linear.dot(&a);
+        if let Some(p) = model.parents[i] {
+            data.composite[p].mass += m;
+            data.composite[p].first_moment += h;
+        }
+    }
     Ok(&data.tau)
 }
 

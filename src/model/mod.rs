@@ -35,12 +35,63 @@ pub struct PointId(pub usize);
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) enum JointMotion {
     /// Rotation about a unit axis (joint frame); `aligned` = (k, ±1) when the axis is ±e_k.
+    /// `k1 = R_pl [a]×`, `k2 = R_pl [a]×²` (R_pl: the placement rotation), so that the link
+    /// rotation is `R_λ (R_pl + sin q k1 + (1 − cos q) k2)` (Rodrigues, one product).
     Revolute {
         axis: Vector3<f64>,
         aligned: Option<(usize, f64)>,
+        k1: Matrix3<f64>,
+        k2: Matrix3<f64>,
     },
     /// Translation along a unit axis (joint frame).
     Prismatic(Vector3<f64>),
+}
+
+/// A symmetric 3 × 3 inertia written as `λ 1 + Σ_k c_k u_k u_kᵀ` with at most two terms
+/// (principal axes u_k); rods and discs need one term, spheres none.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct PrincipalInertia {
+    pub(crate) base: f64,
+    pub(crate) terms: [(f64, Vector3<f64>); 2],
+    pub(crate) count: usize,
+}
+
+impl PrincipalInertia {
+    fn new(i: &Matrix3<f64>) -> Self {
+        let eig = nalgebra::SymmetricEigen::new(*i);
+        let mut idx = [0, 1, 2];
+        idx.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
+        let l = idx.map(|k| eig.eigenvalues[k]);
+        let u = idx.map(|k| eig.eigenvectors.column(k).into_owned());
+        let tol = 1e-14 * l[2].abs().max(f64::MIN_POSITIVE);
+        // Take the repeated eigenvalue as the base when there is one, to drop a term.
+        let (base, rest): (f64, [usize; 2]) = if (l[1] - l[2]).abs() <= tol {
+            (l[1], [0, 2])
+        } else {
+            (l[0], [1, 2])
+        };
+        let mut terms = [(0.0, Vector3::zeros()); 2];
+        let mut count = 0;
+        for k in rest {
+            let c = l[k] - base;
+            if c.abs() > tol {
+                terms[count] = (c, u[k]);
+                count += 1;
+            }
+        }
+        PrincipalInertia { base, terms, count }
+    }
+
+    /// `R I Rᵀ`.
+    #[inline]
+    pub(crate) fn rotated(&self, r: &Matrix3<f64>) -> Matrix3<f64> {
+        let mut out = Matrix3::from_diagonal_element(self.base);
+        for &(c, u) in &self.terms[..self.count] {
+            let w = r * u;
+            out += w * w.transpose() * c;
+        }
+        out
+    }
 }
 
 /// A validated, read-only robot description with precomputed per-link quantities.
@@ -51,15 +102,17 @@ pub(crate) enum JointMotion {
 pub struct Model {
     spec: ModelSpec,
     pub(crate) parents: Vec<Option<usize>>,
+    /// Whether every link's parent is the previous link (a serial chain).
+    pub(crate) is_chain: bool,
     pub(crate) placements: Vec<Pose>,
     /// Whether a placement has a non-identity rotation.
     pub(crate) placement_rotated: Vec<bool>,
     pub(crate) motions: Vec<JointMotion>,
-    /// Whether a link's inertia about its COM is diagonal in the link frame.
-    pub(crate) inertia_diagonal: Vec<bool>,
+    /// Each link's inertia about its COM as `λ 1 + Σ c_k u_k u_kᵀ` (principal axes u_k, link
+    /// frame), so that the world inertia is `λ 1 + Σ c_k (R u_k)(R u_k)ᵀ`.
+    pub(crate) principal: Vec<PrincipalInertia>,
     pub(crate) masses: Vec<f64>,
     pub(crate) coms: Vec<Vector3<f64>>,
-    pub(crate) inertias: Vec<Matrix3<f64>>,
     pub(crate) point_links: Vec<usize>,
     pub(crate) point_offsets: Vec<Vector3<f64>>,
     pub(crate) gravity: Vector3<f64>,
@@ -111,10 +164,9 @@ impl Model {
         let mut placements = Vec::with_capacity(n);
         let mut placement_rotated = Vec::with_capacity(n);
         let mut motions = Vec::with_capacity(n);
-        let mut inertia_diagonal = Vec::with_capacity(n);
+        let mut principal = Vec::with_capacity(n);
         let mut masses = Vec::with_capacity(n);
         let mut coms = Vec::with_capacity(n);
-        let mut inertias = Vec::with_capacity(n);
         let mut damping = Vec::with_capacity(n);
         let mut armature = Vec::with_capacity(n);
         for (i, link) in spec.links.iter().enumerate() {
@@ -170,16 +222,23 @@ impl Model {
                 let others_zero = (0..3).all(|j| j == k || axis[j] == 0.0);
                 (others_zero && axis[k].abs() == 1.0).then_some((k, axis[k]))
             });
+            let rpl = placements
+                .last()
+                .map_or(Matrix3::identity(), |p: &Pose| p.rotation);
+            let ax = crate::spatial::skew(&axis);
             motions.push(match link.joint.kind {
-                JointType::Revolute => JointMotion::Revolute { axis, aligned },
+                JointType::Revolute => JointMotion::Revolute {
+                    axis,
+                    aligned,
+                    k1: rpl * ax,
+                    k2: rpl * ax * ax,
+                },
                 JointType::Prismatic => JointMotion::Prismatic(axis),
             });
-            let t = &link.inertial.inertia;
-            inertia_diagonal.push(t.ixy == 0.0 && t.ixz == 0.0 && t.iyz == 0.0);
+            principal.push(PrincipalInertia::new(&link.inertial.inertia.matrix()));
             parents.push(parent);
             masses.push(link.inertial.mass);
             coms.push(Vector3::from(link.inertial.com));
-            inertias.push(link.inertial.inertia.matrix());
             damping.push(link.joint.damping);
             armature.push(link.joint.motor.map_or(0.0, |m| m.armature()));
         }
@@ -211,17 +270,21 @@ impl Model {
             point_links.push(link);
             point_offsets.push(Vector3::from(p.position));
         }
+        let is_chain = parents
+            .iter()
+            .enumerate()
+            .all(|(i, p)| *p == i.checked_sub(1));
         Ok(Model {
+            is_chain,
             gravity: Vector3::from(spec.gravity),
             spec,
             parents,
             placements,
             placement_rotated,
             motions,
-            inertia_diagonal,
+            principal,
             masses,
             coms,
-            inertias,
             point_links,
             point_offsets,
             damping,
