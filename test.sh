@@ -33,5 +33,21 @@ step "examples"
 cargo run --release --example paper -- --out target/example-out
 cargo run --release --example decoupling
 
+# --- Python package (pyproject.toml, python/) ------------------------------------------------
+# Builds the extension with maturin (release profile, in the workspace target/ dir, so a rerun
+# only rebuilds what changed) and installs it into the venv, then lints, type-checks, checks the
+# stubs against the built module, and runs the tests. maturin comes from requirements-test.txt,
+# hence --no-build-isolation; numpy is already there, hence --no-deps.
+step "python package: build and install"
+"$venv/bin/python" -m pip install -q --no-build-isolation --no-deps .
+step "python package: ruff, mypy, stubtest"
+"$venv/bin/python" -m ruff check python
+"$venv/bin/python" -m ruff format --check python
+"$venv/bin/python" -m mypy python
+"$venv/bin/python" -m mypy.stubtest bracing
+step "python package: pytest"
+"$venv/bin/python" -m pytest python/tests -q
+# --- end of the Python package block ----------------------------------------------------------
+
 echo
 echo "all checks passed"

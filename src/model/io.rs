@@ -40,7 +40,8 @@ pub(crate) fn parse<T: DeserializeOwned>(
     format: Format,
 ) -> Result<T> {
     let fail = |path: String, line: Option<usize>, column: Option<usize>, message: String| {
-        let message = if path.is_empty() || path == "." {
+        // serde_path_to_error renders the root as "." and an unknown position as "?".
+        let message = if path.is_empty() || path == "." || path == "?" {
             message
         } else {
             format!("{path}: {message}")

@@ -1,0 +1,376 @@
+//! `bracing.Model`: the robot description plus its work buffers, and the rigid-body dynamics.
+//!
+//! The class is `frozen` (immutable from Python, shareable between threads). A model owns one
+//! [`Data`] behind a [`Mutex`], used as a cache of work buffers: each call takes it with
+//! `try_lock`, and if another thread holds it (only possible on free-threaded Python, since
+//! no call releases the GIL or calls back into Python while holding the lock) the call uses a
+//! fresh `Data` instead of waiting. So a call can never deadlock, even if Python code re-enters
+//! the same model from a destructor, and results never depend on what ran before.
+//!
+//! Every method converts its inputs first ([`conv::vector`]), allocates its output array, then
+//! locks, computes and writes the result, and unlocks: no Python code runs under the lock.
+//!
+//! These calls take well under a microsecond, so they keep the thread attached to the
+//! interpreter (no `Python::detach`: releasing and re-taking the GIL would cost more than the
+//! computation). Long-running calls added later (simulations) should detach.
+
+use crate::conv::{self, Fresh, Vector};
+use crate::errors::IntoPyResult;
+use bracing::{Data, Model, PointId, dynamics};
+use numpy::{PyArray1, PyArray2};
+use pyo3::prelude::*;
+use pyo3::types::{PyList, PyString, PyTuple, PyType};
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex, TryLockError};
+
+/// A validated, read-only robot description (links, joints, named points, gravity) with its
+/// own work buffers; the rigid-body dynamics are its methods.
+#[pyclass(module = "bracing", name = "Model", frozen)]
+pub struct PyModel {
+    model: Arc<Model>,
+    data: Mutex<Data>,
+}
+
+impl PyModel {
+    /// Wraps a core model (later bindings, e.g. contacts and simulations, share the `Arc`).
+    pub(crate) fn new(model: Model) -> Self {
+        PyModel::new_shared(Arc::new(model))
+    }
+
+    /// Wraps a shared core model, with its own work buffers.
+    pub(crate) fn new_shared(model: Arc<Model>) -> Self {
+        PyModel {
+            data: Mutex::new(model.create_data()),
+            model,
+        }
+    }
+
+    /// The core model.
+    #[allow(dead_code)] // for the bindings that come next (contacts, simulation)
+    pub(crate) fn model(&self) -> &Arc<Model> {
+        &self.model
+    }
+
+    /// Runs `f` on the model and a `Data`: the cached one if free, else a fresh one.
+    fn with_data<R>(&self, f: impl FnOnce(&Model, &mut Data) -> bracing::Result<R>) -> PyResult<R> {
+        match self.data.try_lock() {
+            Ok(mut data) => f(&self.model, &mut data),
+            // A poisoned lock only means a panic while computing; the buffers are overwritten
+            // by every call, so they are still usable.
+            Err(TryLockError::Poisoned(p)) => f(&self.model, &mut p.into_inner()),
+            Err(TryLockError::WouldBlock) => f(&self.model, &mut self.model.create_data()),
+        }
+        .into_py_result()
+    }
+
+    fn vec(&self, value: &Bound<'_, PyAny>, name: &str) -> PyResult<Vector> {
+        conv::vector(value, name, self.model.dof())
+    }
+
+    fn point(&self, name: &str) -> PyResult<PointId> {
+        self.model.point_id(name).into_py_result()
+    }
+
+    /// Runs a joint-space function and returns its (s,) result as a new array.
+    fn joint_vector<'py, F>(&self, py: Python<'py>, f: F) -> PyResult<Bound<'py, PyArray1<f64>>>
+    where
+        F: for<'d> FnOnce(&Model, &'d mut Data) -> bracing::Result<&'d [f64]>,
+    {
+        let mut out = Fresh::vector(py, self.model.dof());
+        self.with_data(|model, data| {
+            out.as_mut_slice().copy_from_slice(f(model, data)?);
+            Ok(())
+        })?;
+        Ok(out.into_array())
+    }
+}
+
+#[pymethods]
+impl PyModel {
+    /// The paper's four-link planar arm (section 4), built in.
+    #[classmethod]
+    fn paper_arm(_cls: &Bound<'_, PyType>) -> Self {
+        PyModel::new(Model::paper_arm())
+    }
+
+    /// Reads a model file; the format follows the extension (``.toml`` or ``.json``).
+    #[classmethod]
+    fn from_file(_cls: &Bound<'_, PyType>, path: PathBuf) -> PyResult<Self> {
+        Model::from_file(path).into_py_result().map(PyModel::new)
+    }
+
+    /// Reads a model from a JSON document.
+    #[classmethod]
+    fn from_json(_cls: &Bound<'_, PyType>, text: &str) -> PyResult<Self> {
+        Model::from_json_str(text)
+            .into_py_result()
+            .map(PyModel::new)
+    }
+
+    /// Reads a model from a TOML document.
+    #[classmethod]
+    fn from_toml(_cls: &Bound<'_, PyType>, text: &str) -> PyResult<Self> {
+        Model::from_toml_str(text)
+            .into_py_result()
+            .map(PyModel::new)
+    }
+
+    /// The model as a (pretty-printed) JSON document.
+    fn to_json(&self) -> PyResult<String> {
+        self.model.to_json_string().into_py_result()
+    }
+
+    /// The model as a TOML document.
+    fn to_toml(&self) -> PyResult<String> {
+        self.model.to_toml_string().into_py_result()
+    }
+
+    /// Writes the model to a file; the format follows the extension (``.toml`` or ``.json``).
+    fn save(&self, path: PathBuf) -> PyResult<()> {
+        self.model.save(path).into_py_result()
+    }
+
+    /// Number of joints s (the length of q).
+    #[getter]
+    fn dof(&self) -> usize {
+        self.model.dof()
+    }
+
+    /// The robot's name.
+    #[getter]
+    fn name(&self) -> &str {
+        self.model.name()
+    }
+
+    /// Names of the named points, in order.
+    #[getter]
+    fn point_names(&self) -> Vec<&str> {
+        self.model.point_names().collect()
+    }
+
+    /// Names of the links, in order (joint i moves link i).
+    #[getter]
+    fn link_names(&self) -> Vec<&str> {
+        self.model.links().iter().map(|l| l.name.as_str()).collect()
+    }
+
+    /// Gravity in the world frame (m/s²), shape (3,).
+    #[getter]
+    fn gravity<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        conv::to_array(py, self.model.gravity().as_slice())
+    }
+
+    /// Viscous joint friction D_i (N·m·s/rad or N·s/m), shape (s,).
+    #[getter]
+    fn damping<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        conv::to_array(py, self.model.damping())
+    }
+
+    /// Reflected motor inertia J_m = I_m k² per joint (kg·m²; 0 without a motor), shape (s,).
+    #[getter]
+    fn armature<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        conv::to_array(py, self.model.armature())
+    }
+
+    /// Inverse dynamics τ = M(q) q̈ + h(q, q̇) + g(q) (RNEA), shape (s,).
+    fn rnea<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        qd: &Bound<'py, PyAny>,
+        qdd: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let (q, qd, qdd) = (
+            self.vec(q, "q")?,
+            self.vec(qd, "qd")?,
+            self.vec(qdd, "qdd")?,
+        );
+        self.joint_vector(py, |m, d| {
+            dynamics::rnea(m, d, &q, &qd, &qdd).map(|t| t.as_slice())
+        })
+    }
+
+    /// Bias forces h(q, q̇) + g(q), shape (s,).
+    fn bias<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        qd: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let (q, qd) = (self.vec(q, "q")?, self.vec(qd, "qd")?);
+        self.joint_vector(py, |m, d| {
+            dynamics::bias_forces(m, d, &q, &qd).map(|t| t.as_slice())
+        })
+    }
+
+    /// Gravity torques g(q), shape (s,).
+    fn gravity_torques<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let q = self.vec(q, "q")?;
+        self.joint_vector(py, |m, d| {
+            dynamics::gravity_torques(m, d, &q).map(|t| t.as_slice())
+        })
+    }
+
+    /// Joint viscous friction torques D q̇, shape (s,).
+    fn damping_torques<'py>(
+        &self,
+        py: Python<'py>,
+        qd: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let qd = self.vec(qd, "qd")?;
+        let mut out = Fresh::vector(py, self.model.dof());
+        dynamics::damping_torques(&self.model, &qd, out.as_mut_slice()).into_py_result()?;
+        Ok(out.into_array())
+    }
+
+    /// The joint-space mass matrix M(q) (CRBA), or M(q) + J_m with ``armature=True``;
+    /// shape (s, s), symmetric.
+    #[pyo3(signature = (q, *, armature = false))]
+    fn mass_matrix<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        armature: bool,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let q = self.vec(q, "q")?;
+        let n = self.model.dof();
+        let mut out = Fresh::matrix(py, n, n);
+        self.with_data(|m, d| {
+            let mass = if armature {
+                dynamics::crba_with_armature(m, d, &q)?
+            } else {
+                dynamics::crba(m, d, &q)?
+            };
+            // nalgebra is column-major and M is symmetric, but copy by index anyway so the
+            // layout never depends on symmetry.
+            let dst = out.as_mut_slice();
+            for r in 0..n {
+                for c in 0..n {
+                    dst[r * n + c] = mass[(r, c)];
+                }
+            }
+            Ok(())
+        })?;
+        Ok(out.into_array())
+    }
+
+    /// World position r (m) of a named point, shape (3,).
+    fn point_position<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        name: &str,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let q = self.vec(q, "q")?;
+        let point = self.point(name)?;
+        let r = self.with_data(|m, d| dynamics::point_position(m, d, &q, point))?;
+        Ok(conv::to_array(py, r.as_slice()))
+    }
+
+    /// World linear velocity ṙ = J(q) q̇ (m/s) of a named point, shape (3,).
+    fn point_velocity<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        qd: &Bound<'py, PyAny>,
+        name: &str,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let (q, qd) = (self.vec(q, "q")?, self.vec(qd, "qd")?);
+        let point = self.point(name)?;
+        let v = self.with_data(|m, d| dynamics::point_velocity(m, d, &q, &qd, point))?;
+        Ok(conv::to_array(py, v.as_slice()))
+    }
+
+    /// World-frame linear Jacobian J(q) of a named point (m/rad or m/m), shape (3, s).
+    fn point_jacobian<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        name: &str,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let q = self.vec(q, "q")?;
+        let point = self.point(name)?;
+        let n = self.model.dof();
+        let mut out = Fresh::matrix(py, 3, n);
+        self.with_data(|m, d| {
+            let jac = dynamics::point_jacobian(m, d, &q, point)?;
+            let dst = out.as_mut_slice();
+            for r in 0..3 {
+                for c in 0..n {
+                    dst[r * n + c] = jac[(r, c)];
+                }
+            }
+            Ok(())
+        })?;
+        Ok(out.into_array())
+    }
+
+    /// The drift J̇(q, q̇) q̇ of a named point (m/s²): its acceleration at q̈ = 0 without
+    /// gravity, shape (3,).
+    fn point_drift<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        qd: &Bound<'py, PyAny>,
+        name: &str,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let (q, qd) = (self.vec(q, "q")?, self.vec(qd, "qd")?);
+        let point = self.point(name)?;
+        let a = self.with_data(|m, d| dynamics::point_drift(m, d, &q, &qd, point))?;
+        Ok(conv::to_array(py, a.as_slice()))
+    }
+
+    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
+        let name = PyString::new(py, self.model.name()).repr()?;
+        let points = PyList::new(py, self.model.point_names())?.repr()?;
+        Ok(format!(
+            "<bracing.Model {name}: dof={}, points={points}>",
+            self.model.dof()
+        ))
+    }
+
+    /// Models are equal when their descriptions are.
+    fn __eq__(&self, other: &Self) -> bool {
+        self.model == other.model
+    }
+
+    /// Models compare by value, so they are not hashable.
+    #[classattr]
+    const __hash__: Option<Py<PyAny>> = None;
+
+    /// Pickles as ``Model.from_json(model.to_json())`` (lossless: floats are written exactly).
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
+        let py = slf.py();
+        let ctor = slf.get_type().getattr("from_json")?;
+        let json = slf.get().to_json()?;
+        PyTuple::new(py, [ctor, PyTuple::new(py, [json])?.into_any()])
+    }
+
+    /// A copy with its own work buffers (the description is immutable and shared).
+    fn __copy__(&self) -> Self {
+        PyModel::new_shared(self.model.clone())
+    }
+
+    /// A copy with its own work buffers (the description is immutable and shared).
+    #[pyo3(signature = (memo, /))]
+    fn __deepcopy__(&self, memo: &Bound<'_, PyAny>) -> Self {
+        let _ = memo;
+        PyModel::new_shared(self.model.clone())
+    }
+}
+
+/// Adds `Model` and the module-level constants.
+pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add_class::<PyModel>()?;
+    let q0 = conv::to_array(py, &bracing::model::PAPER_INITIAL_Q);
+    // A module-level array must not be changed by one user under everyone else.
+    q0.getattr("flags")?.setattr("writeable", false)?;
+    m.add("PAPER_INITIAL_Q", q0)?;
+    m.add("PAPER_ARM_TOML", bracing::model::PAPER_ARM_TOML)?;
+    Ok(())
+}
