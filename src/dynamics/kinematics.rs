@@ -158,7 +158,8 @@ pub(crate) fn update_poses(model: &Model, data: &mut Data, q: &[f64]) {
                         } else {
                             parent.rotation
                         };
-                        (rotate_about_axis(&rj, k, sign * q[i]), rj * axis)
+                        // axis = sign e_k, so the world axis is a column of R_J.
+                        (rotate_about_axis(&rj, k, sign * q[i]), rj.column(k) * sign)
                     }
                     None => {
                         // R = R_λ (R_pl + sin q [a]×' + (1 − cos q) [a]×²'), Rodrigues.
@@ -209,18 +210,28 @@ pub(crate) fn update_inertias(model: &Model, data: &mut Data) {
     }
 }
 
-/// `R · Rot(e_k, θ)`: a rotation about a coordinate axis mixes two columns of R.
+/// `R · Rot(e_k, θ)`: a rotation about a coordinate axis mixes two columns of R,
+/// `a' = c a + s b`, `b' = c b − s a` with `(a, b) = (e_y, e_z), (e_z, e_x), (e_x, e_y)`.
 #[inline]
 fn rotate_about_axis(r: &Matrix3<f64>, k: usize, theta: f64) -> Matrix3<f64> {
     let (s, c) = theta.sin_cos();
-    // Columns (a, b) rotate as a' = c a + s b, b' = −s a + c b, with (a, b) = (e_y, e_z),
-    // (e_z, e_x) or (e_x, e_y) for k = x, y, z.
-    let (ia, ib) = [(1, 2), (2, 0), (0, 1)][k];
-    let (a, b) = (r.column(ia).into_owned(), r.column(ib).into_owned());
-    let mut out = *r;
-    out.set_column(ia, &(a * c + b * s));
-    out.set_column(ib, &(b * c - a * s));
-    out
+    let col = |j: usize| Vector3::new(r[(0, j)], r[(1, j)], r[(2, j)]);
+    let mix = |a: Vector3<f64>, b: Vector3<f64>| (a * c + b * s, b * c - a * s);
+    let cols = match k {
+        0 => {
+            let (y, z) = mix(col(1), col(2));
+            [col(0), y, z]
+        }
+        1 => {
+            let (z, x) = mix(col(2), col(0));
+            [x, col(1), z]
+        }
+        _ => {
+            let (x, y) = mix(col(0), col(1));
+            [x, y, col(2)]
+        }
+    };
+    Matrix3::from_columns(&cols)
 }
 
 /// Velocity pass (no checks; positions must be current).
