@@ -22,6 +22,9 @@ cargo fmt --all --check
 step "cargo clippy (workspace, all targets, -D warnings)"
 cargo clippy --workspace --all-targets --release -- -D warnings
 
+step "cargo doc (warnings are errors: broken intra-doc links)"
+RUSTDOCFLAGS="-D warnings" cargo doc --no-deps --release -p bracing
+
 step "Pinocchio reference values (live)"
 "$venv/bin/python" tests/oracle/pinocchio_dynamics.py target/pinocchio
 "$venv/bin/python" tests/oracle/pinocchio_constrained.py target/pinocchio

@@ -10,9 +10,21 @@
 //!   buffers [`Data`];
 //! - [`dynamics`]: forward kinematics, inverse dynamics (RNEA), the mass matrix (CRBA), point
 //!   Jacobians and their drift `J̇q̇`;
+//! - [`contact`]: points held on surfaces `C(r) = 0` with Coulomb friction (J_c, J_t, drift);
+//! - [`system`]: the braced system [`BracedSystem`] — model, contacts, actuation (torque,
+//!   current, voltage with DC-motor dynamics) — its augmented equations (36)–(41) and the
+//!   reaction coefficients `f_n = a − bᵀτ` (16)–(20);
+//! - [`control`]: the [`Controller`](control::Controller) trait and the bracing controller of
+//!   section 3 in three forms, with trajectories and voltage laws;
+//! - [`integrate`]: fixed-step RK4;
+//! - [`sim`]: [`Simulation`] (zero-order hold or continuous control, events, recording),
+//!   [`Scenario`] (a whole run as data), [`sim::Summary`], [`sim::sweep`];
 //! - [`spatial`]: the 6-D algebra underneath, on nalgebra.
 //!
-//! Conventions: SI units, world frame, `s` joints, vectors of length `s` passed as `&[f64]`.
+//! Conventions: SI units, world frame, `s` joints and `p` contacts; vectors of length `s` are
+//! passed as `&[f64]`; results live in the `Data`/`SystemData` buffers and are returned by
+//! reference. Every fallible call returns [`Result`] with one [`Error`] type; nothing panics on
+//! bad input, and a simulation step allocates nothing.
 //!
 //! ```
 //! use bracing::{Model, dynamics};
