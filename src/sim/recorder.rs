@@ -85,6 +85,16 @@ pub struct RunInfo {
 }
 
 impl RunInfo {
+    /// (joints s, contacts p, points, telemetry channels).
+    pub fn widths(&self) -> (usize, usize, usize, usize) {
+        (
+            self.dof,
+            self.contacts.len(),
+            self.points.len(),
+            self.telemetry.len(),
+        )
+    }
+
     pub(crate) fn new(
         system: &BracedSystem,
         settings: &SimulationSettings,
@@ -151,6 +161,51 @@ pub struct TimeSeries {
     pub telemetry: Vec<f64>,
 }
 
+impl TimeSeries {
+    /// Every series with its row width, in the order of the CSV columns.
+    pub fn columns(&self, info: &RunInfo) -> [(&[f64], usize); 15] {
+        let (s, p, np, nt) = info.widths();
+        [
+            (&self.t, 1),
+            (&self.q, s),
+            (&self.qd, s),
+            (&self.current, s),
+            (&self.input, s),
+            (&self.tau, s),
+            (&self.f_n, p),
+            (&self.f_n_held, p),
+            (&self.f_t, p),
+            (&self.residual, p),
+            (&self.residual_rate, p),
+            (&self.sliding_speed, p),
+            (&self.point_position, 3 * np),
+            (&self.point_velocity, 3 * np),
+            (&self.telemetry, nt),
+        ]
+    }
+
+    fn columns_mut(&mut self, info: &RunInfo) -> [(&mut Vec<f64>, usize); 15] {
+        let (s, p, np, nt) = info.widths();
+        [
+            (&mut self.t, 1),
+            (&mut self.q, s),
+            (&mut self.qd, s),
+            (&mut self.current, s),
+            (&mut self.input, s),
+            (&mut self.tau, s),
+            (&mut self.f_n, p),
+            (&mut self.f_n_held, p),
+            (&mut self.f_t, p),
+            (&mut self.residual, p),
+            (&mut self.residual_rate, p),
+            (&mut self.sliding_speed, p),
+            (&mut self.point_position, 3 * np),
+            (&mut self.point_velocity, 3 * np),
+            (&mut self.telemetry, nt),
+        ]
+    }
+}
+
 /// Collects samples into preallocated storage.
 #[derive(Clone, Debug)]
 pub struct Recorder {
@@ -165,31 +220,12 @@ const EVENT_CAPACITY: usize = 4096;
 
 impl Recorder {
     pub(crate) fn with_capacity(info: RunInfo, rows: usize) -> Self {
-        let (s, p, np, nt) = (
-            info.dof,
-            info.contacts.len(),
-            info.points.len(),
-            info.telemetry.len(),
-        );
-        let v = |w: usize| Vec::with_capacity(rows * w);
+        let mut series = TimeSeries::default();
+        for (column, width) in series.columns_mut(&info) {
+            column.reserve_exact(rows * width);
+        }
         Recorder {
-            series: TimeSeries {
-                t: v(1),
-                q: v(s),
-                qd: v(s),
-                current: v(s),
-                input: v(s),
-                tau: v(s),
-                f_n: v(p),
-                f_n_held: v(p),
-                f_t: v(p),
-                residual: v(p),
-                residual_rate: v(p),
-                sliding_speed: v(p),
-                point_position: v(3 * np),
-                point_velocity: v(3 * np),
-                telemetry: v(nt),
-            },
+            series,
             info,
             events: Vec::with_capacity(EVENT_CAPACITY),
             events_dropped: 0,
@@ -222,37 +258,9 @@ impl Recorder {
         if self.rows <= rows {
             return;
         }
-        let info = &self.info;
-        let (s, p, np, nt) = (
-            info.dof,
-            info.contacts.len(),
-            info.points.len(),
-            info.telemetry.len(),
-        );
-        let ts = &mut self.series;
-        ts.t.truncate(rows);
-        for v in [
-            &mut ts.q,
-            &mut ts.qd,
-            &mut ts.current,
-            &mut ts.input,
-            &mut ts.tau,
-        ] {
-            v.truncate(rows * s);
+        for (column, width) in self.series.columns_mut(&self.info) {
+            column.truncate(rows * width);
         }
-        for v in [
-            &mut ts.f_n,
-            &mut ts.f_n_held,
-            &mut ts.f_t,
-            &mut ts.residual,
-            &mut ts.residual_rate,
-            &mut ts.sliding_speed,
-        ] {
-            v.truncate(rows * p);
-        }
-        ts.point_position.truncate(rows * 3 * np);
-        ts.point_velocity.truncate(rows * 3 * np);
-        ts.telemetry.truncate(rows * nt);
         self.events.retain(|e| e.step < rows);
         self.rows = rows;
     }
@@ -417,34 +425,11 @@ impl SimulationResult {
         }
         let mut w = csv::Writer::from_path(path).map_err(io)?;
         w.write_record(self.csv_header()).map_err(io)?;
-        let info = &self.info;
-        let (s, p, np, nt) = (
-            info.dof,
-            info.contacts.len(),
-            info.points.len(),
-            info.telemetry.len(),
-        );
-        let ts = &self.series;
+        let columns = self.series.columns(&self.info);
         let mut row: Vec<f64> = Vec::new();
         for k in 0..self.rows {
             row.clear();
-            row.push(ts.t[k]);
-            for (series, width) in [
-                (&ts.q, s),
-                (&ts.qd, s),
-                (&ts.current, s),
-                (&ts.input, s),
-                (&ts.tau, s),
-                (&ts.f_n, p),
-                (&ts.f_n_held, p),
-                (&ts.f_t, p),
-                (&ts.residual, p),
-                (&ts.residual_rate, p),
-                (&ts.sliding_speed, p),
-                (&ts.point_position, 3 * np),
-                (&ts.point_velocity, 3 * np),
-                (&ts.telemetry, nt),
-            ] {
+            for (series, width) in &columns {
                 row.extend_from_slice(&series[k * width..(k + 1) * width]);
             }
             w.write_record(row.iter().map(|v| format!("{v}")))

@@ -120,6 +120,25 @@ pub enum InitialCurrent {
     Given(Vec<f64>),
 }
 
+/// The stage evaluator over the simulation's fields (a macro, not a method, so that the
+/// integrator and the state stay borrowable beside it).
+macro_rules! evaluator {
+    ($sim:ident) => {
+        Evaluator {
+            system: &$sim.system,
+            sd: &mut $sim.sd,
+            controller: $sim.controller.as_mut(),
+            shared: &mut $sim.shared,
+            recorder: &mut $sim.recorder,
+            sample: $sim.settings.sample,
+            on_pull: $sim.settings.on_pull,
+            pull_tolerance: $sim.settings.pull_tolerance,
+            step: $sim.step,
+            zeros: &$sim.zeros,
+        }
+    };
+}
+
 /// A braced system, a controller and an integrator, ready to step.
 ///
 /// After [`Simulation::new`] nothing allocates: [`Simulation::step`] works in preallocated
@@ -319,18 +338,7 @@ impl Simulation {
         // A step that failed after recording its sample is retried without a duplicate row.
         self.recorder.truncate(self.step);
         self.x_start.copy_from_slice(&self.x);
-        let mut eval = Evaluator {
-            system: &self.system,
-            sd: &mut self.sd,
-            controller: self.controller.as_mut(),
-            shared: &mut self.shared,
-            recorder: &mut self.recorder,
-            sample: self.settings.sample,
-            on_pull: self.settings.on_pull,
-            pull_tolerance: self.settings.pull_tolerance,
-            step: self.step,
-            zeros: &self.zeros,
-        };
+        let mut eval = evaluator!(self);
         let t1 = (self.step + 1) as f64 * h;
         self.rk4.step_to(&mut eval, t, t1, &mut self.x)?;
         if let Some(k) = self.x.iter().position(|v| !v.is_finite()) {
@@ -390,18 +398,7 @@ impl Simulation {
         if self.recorder.rows() > self.step {
             return Ok(());
         }
-        let mut eval = Evaluator {
-            system: &self.system,
-            sd: &mut self.sd,
-            controller: self.controller.as_mut(),
-            shared: &mut self.shared,
-            recorder: &mut self.recorder,
-            sample: self.settings.sample,
-            on_pull: self.settings.on_pull,
-            pull_tolerance: self.settings.pull_tolerance,
-            step: self.step,
-            zeros: &self.zeros,
-        };
+        let mut eval = evaluator!(self);
         eval.derivative(0, self.t, &self.x, &mut self.dx)
     }
 
