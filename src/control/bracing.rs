@@ -509,7 +509,7 @@ impl Controller for BracingController {
         u: &mut [f64],
     ) -> Result<()> {
         for t in &mut self.tasks {
-            t.update(state.t, ctx);
+            t.update(state.t, ctx)?;
         }
         self.force_part(ctx)?;
         match self.form {

@@ -22,6 +22,7 @@ pub use trajectory::{
     TrajectorySpec,
 };
 
+use crate::dynamics::kinematics;
 use crate::error::Result;
 use crate::model::{Model, PointId};
 use crate::system::{BracedSystem, SystemData};
@@ -72,51 +73,88 @@ impl<'a> ControlContext<'a> {
         self.data.reaction_coefficients()
     }
 
+    fn check_point(&self, point: PointId) -> Result<()> {
+        self.model().check_point(point)
+    }
+
     /// World position of a point (m).
-    pub fn point_position(&self, point: PointId) -> Vector3<f64> {
-        crate::dynamics::kinematics::cached_point_position(
+    ///
+    /// # Errors
+    /// A point id that is not from this model.
+    pub fn point_position(&self, point: PointId) -> Result<Vector3<f64>> {
+        self.check_point(point)?;
+        Ok(kinematics::cached_point_position(
             self.model(),
             self.data.rigid_body(),
             point,
-        )
+        ))
     }
 
     /// World velocity of a point (m/s).
-    pub fn point_velocity(&self, point: PointId) -> Vector3<f64> {
-        crate::dynamics::kinematics::cached_point_velocity(
+    ///
+    /// # Errors
+    /// A point id that is not from this model.
+    pub fn point_velocity(&self, point: PointId) -> Result<Vector3<f64>> {
+        self.check_point(point)?;
+        Ok(kinematics::cached_point_velocity(
             self.model(),
             self.data.rigid_body(),
             point,
-        )
+        ))
     }
 
     /// Drift J̇q̇ of a point (m/s²).
-    pub fn point_drift(&self, point: PointId) -> Vector3<f64> {
-        crate::dynamics::kinematics::cached_point_drift(self.model(), self.data.rigid_body(), point)
-    }
-
-    /// Writes the 3 × s world Jacobian of a point into `out`.
-    pub fn point_jacobian(&self, point: PointId, out: &mut Matrix3xX<f64>) {
-        crate::dynamics::kinematics::cached_point_jacobian(
+    ///
+    /// # Errors
+    /// A point id that is not from this model.
+    pub fn point_drift(&self, point: PointId) -> Result<Vector3<f64>> {
+        self.check_point(point)?;
+        Ok(kinematics::cached_point_drift(
             self.model(),
             self.data.rigid_body(),
             point,
-            out,
-        )
+        ))
+    }
+
+    /// Writes the 3 × s world Jacobian of a point into `out`.
+    ///
+    /// # Errors
+    /// A point id that is not from this model; `out` not 3 × s.
+    pub fn point_jacobian(&self, point: PointId, out: &mut Matrix3xX<f64>) -> Result<()> {
+        self.check_point(point)?;
+        self.check_jacobian(out)?;
+        kinematics::cached_point_jacobian(self.model(), self.data.rigid_body(), point, out);
+        Ok(())
     }
 
     /// Position, velocity and drift of a point, and its Jacobian into `jac` (one pass).
+    ///
+    /// # Errors
+    /// A point id that is not from this model; `jac` not 3 × s.
     pub fn point_terms(
         &self,
         point: PointId,
         jac: &mut Matrix3xX<f64>,
-    ) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
-        crate::dynamics::kinematics::cached_point_terms(
+    ) -> Result<(Vector3<f64>, Vector3<f64>, Vector3<f64>)> {
+        self.check_point(point)?;
+        self.check_jacobian(jac)?;
+        Ok(kinematics::cached_point_terms(
             self.model(),
             self.data.rigid_body(),
             point,
             jac,
-        )
+        ))
+    }
+
+    fn check_jacobian(&self, out: &Matrix3xX<f64>) -> Result<()> {
+        if out.ncols() != self.model().dof() {
+            return Err(crate::Error::DimensionMismatch {
+                argument: "jacobian buffer (columns)",
+                expected: self.model().dof(),
+                actual: out.ncols(),
+            });
+        }
+        Ok(())
     }
 
     /// The constrained map `q̈ = Q τ + q̈₀` (see [`BracedSystem::constrained_map`]).

@@ -120,10 +120,10 @@ impl Task {
     }
 
     /// Evaluates the trajectory, errors, selected Jacobian and drift at time `t`.
-    pub(crate) fn update(&mut self, t: f64, ctx: &super::ControlContext<'_>) {
+    pub(crate) fn update(&mut self, t: f64, ctx: &super::ControlContext<'_>) -> Result<()> {
         let d = self.trajectory.sample(t);
         self.target = d.position;
-        let (r, v, drift) = ctx.point_terms(self.point, &mut self.jp);
+        let (r, v, drift) = ctx.point_terms(self.point, &mut self.jp)?;
         for (k, a) in self.axes.iter().enumerate() {
             self.e[k] = a.dot(&(d.position - r));
             self.ed[k] = a.dot(&(d.velocity - v));
@@ -133,6 +133,7 @@ impl Task {
                 self.js[(k, j)] = a.dot(&self.jp.column(j));
             }
         }
+        Ok(())
     }
 
     /// The Jacobian-transpose PD torque `Δτ = (SJ)ᵀ (K_p e + K_d ė)` (eqs. (46)–(47)) into `out`.

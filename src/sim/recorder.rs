@@ -344,9 +344,9 @@ pub struct SimulationResult {
 }
 
 impl SimulationResult {
-    /// Row `k` of a series of width `w`.
-    pub fn row<'a>(&self, series: &'a [f64], k: usize, w: usize) -> &'a [f64] {
-        &series[k * w..(k + 1) * w]
+    /// Row `k` of a series of width `w` (`None` beyond the end).
+    pub fn row<'a>(&self, series: &'a [f64], k: usize, w: usize) -> Option<&'a [f64]> {
+        series.get(k * w..(k + 1) * w)
     }
 
     /// Index of a named point in the point series.
@@ -367,9 +367,15 @@ impl SimulationResult {
     /// Position of a named point at sample `k` (m).
     ///
     /// # Errors
-    /// Unknown name.
+    /// Unknown name; `k` beyond the recorded samples.
     pub fn point_position(&self, name: &str, k: usize) -> Result<[f64; 3]> {
         let i = self.point_index(name)?;
+        if k >= self.rows {
+            return Err(Error::invalid_parameter(
+                "sample index",
+                format!("{k} is out of range: the run has {} samples", self.rows),
+            ));
+        }
         let w = 3 * self.info.points.len();
         let r = &self.series.point_position[k * w + 3 * i..k * w + 3 * i + 3];
         Ok([r[0], r[1], r[2]])

@@ -248,10 +248,10 @@ impl Controller for PressAndWiggle {
         }
         if self.slide != 0.0 || self.track.is_some() {
             let elbow = ctx.model().point_id("elbow")?;
-            ctx.point_jacobian(elbow, &mut self.jac);
+            ctx.point_jacobian(elbow, &mut self.jac)?;
             let mut fy = self.slide * (self.slide_omega * state.t).cos();
             if let Some((y0, amp, w)) = self.track {
-                let (y, yd) = (ctx.point_position(elbow).y, ctx.point_velocity(elbow).y);
+                let (y, yd) = (ctx.point_position(elbow)?.y, ctx.point_velocity(elbow)?.y);
                 let t = state.t;
                 fy +=
                     200.0 * (y0 + amp * (w * t).sin() - y) + 30.0 * (amp * w * (w * t).cos() - yd);
