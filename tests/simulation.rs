@@ -1165,3 +1165,25 @@ fn continuous_voltage_control_with_compensated_law() {
         }
     }
 }
+
+/// A result read back from JSON is checked: a truncated series is an error, not a later panic.
+#[test]
+fn inconsistent_results_are_refused_when_read() {
+    let mut sc = bracing::sim::Scenario::paper();
+    sc.simulation.duration = 0.05;
+    let result = sc.run().unwrap();
+    let text = serde_json::to_string(&result).unwrap();
+    let back: bracing::SimulationResult = serde_json::from_str(&text).unwrap();
+    assert_eq!(back.series, result.series);
+    let mut broken = result.clone();
+    broken.series.f_n.pop();
+    let err =
+        serde_json::from_str::<bracing::SimulationResult>(&serde_json::to_string(&broken).unwrap())
+            .unwrap_err()
+            .to_string();
+    eprintln!("truncated series: {err}");
+    assert!(err.contains("f_n"), "{err}");
+    // A summary of an inconsistent result in memory has no figures instead of panicking.
+    let s = bracing::sim::Summary::new(&broken);
+    assert!(s.forces.is_empty() && s.tasks.is_empty());
+}

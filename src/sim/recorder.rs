@@ -323,7 +323,9 @@ impl Recorder {
 }
 
 /// A finished (or stopped) run: its description, time series and events.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+///
+/// Deserializing checks that every series has `rows × width` entries.
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct SimulationResult {
     /// Name of the scenario (empty when run without one).
     #[serde(default)]
@@ -343,7 +345,83 @@ pub struct SimulationResult {
     pub wall_time: f64,
 }
 
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ResultFields {
+    #[serde(default)]
+    name: String,
+    info: RunInfo,
+    series: TimeSeries,
+    events: Vec<Event>,
+    events_dropped: usize,
+    rows: usize,
+    #[serde(default)]
+    wall_time: f64,
+}
+
+impl<'de> Deserialize<'de> for SimulationResult {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        let f = ResultFields::deserialize(d)?;
+        let r = SimulationResult {
+            name: f.name,
+            info: f.info,
+            series: f.series,
+            events: f.events,
+            events_dropped: f.events_dropped,
+            rows: f.rows,
+            wall_time: f.wall_time,
+        };
+        r.check().map_err(serde::de::Error::custom)?;
+        Ok(r)
+    }
+}
+
 impl SimulationResult {
+    /// Checks that the series have `rows × width` entries and the info is consistent.
+    ///
+    /// # Errors
+    /// The first inconsistent series.
+    pub fn check(&self) -> Result<()> {
+        let names = [
+            "t",
+            "q",
+            "qd",
+            "current",
+            "input",
+            "tau",
+            "f_n",
+            "f_n_held",
+            "f_t",
+            "residual",
+            "residual_rate",
+            "sliding_speed",
+            "point_position",
+            "point_velocity",
+            "telemetry",
+        ];
+        for ((column, width), name) in self.series.columns(&self.info).iter().zip(names) {
+            if column.len() != self.rows * width {
+                return Err(Error::invalid_parameter(
+                    format!("result series {name}"),
+                    format!(
+                        "has {} entries, expected {} rows × {width}",
+                        column.len(),
+                        self.rows
+                    ),
+                ));
+            }
+        }
+        if self.info.friction.len() != self.info.contacts.len()
+            || self.info.joints.len() != self.info.dof
+        {
+            return Err(Error::invalid_parameter(
+                "result info",
+                "joint or contact lists do not match their counts",
+            ));
+        }
+        Ok(())
+    }
+
     /// Row `k` of a series of width `w` (`None` beyond the end).
     pub fn row<'a>(&self, series: &'a [f64], k: usize, w: usize) -> Option<&'a [f64]> {
         series.get(k * w..(k + 1) * w)

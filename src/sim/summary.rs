@@ -112,8 +112,10 @@ impl Summary {
         Self::with_options(result, &SummaryOptions::default())
     }
 
-    /// Summarizes a result.
+    /// Summarizes a result. A result whose series are inconsistent (see
+    /// [`SimulationResult::check`]) gives a summary without force and task figures.
     pub fn with_options(result: &SimulationResult, options: &SummaryOptions) -> Self {
+        let consistent = result.check().is_ok();
         let info = &result.info;
         let ts = &result.series;
         let n = result.rows;
@@ -123,7 +125,8 @@ impl Summary {
         let in_window = |k: usize, w: f64| ts.t[k] >= end - w - 1e-9;
         let tel = |name: &str| info.telemetry.iter().position(|t| t == name);
         let mut forces = Vec::new();
-        for (c, contact) in info.contacts.iter().enumerate() {
+        let contacts = if consistent { &info.contacts[..] } else { &[] };
+        for (c, contact) in contacts.iter().enumerate() {
             let Some(ti) = tel(&format!("f_nd_{contact}")) else {
                 continue;
             };
@@ -144,7 +147,8 @@ impl Summary {
             });
         }
         let mut tasks = Vec::new();
-        for name in &info.telemetry {
+        let channels = if consistent { &info.telemetry[..] } else { &[] };
+        for name in channels {
             let Some(point) = name.strip_suffix("_error") else {
                 continue;
             };
@@ -159,12 +163,15 @@ impl Summary {
                 max: max_abs((0..n).map(e)),
             });
         }
-        let closest_singularity = tel("task_manipulability").and_then(|ti| {
-            (0..n)
-                .map(|k| (ts.telemetry[k * nt + ti], ts.t[k]))
-                .filter(|(v, _)| v.is_finite())
-                .min_by(|a, b| a.0.total_cmp(&b.0))
-        });
+        let closest_singularity =
+            tel("task_manipulability")
+                .filter(|_| consistent)
+                .and_then(|ti| {
+                    (0..n)
+                        .map(|k| (ts.telemetry[k * nt + ti], ts.t[k]))
+                        .filter(|(v, _)| v.is_finite())
+                        .min_by(|a, b| a.0.total_cmp(&b.0))
+                });
         let pulls = result
             .events
             .iter()
