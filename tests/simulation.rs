@@ -1173,8 +1173,10 @@ fn inconsistent_results_are_refused_when_read() {
     sc.simulation.duration = 0.05;
     let result = sc.run().unwrap();
     let text = serde_json::to_string(&result).unwrap();
+    // NaN (e.g. the paper form's task singular values) is written as null and read back as NaN.
     let back: bracing::SimulationResult = serde_json::from_str(&text).unwrap();
-    assert_eq!(back.series, result.series);
+    assert_eq!(serde_json::to_string(&back).unwrap(), text);
+    assert!(back.series.telemetry.iter().any(|v| v.is_nan()));
     let mut broken = result.clone();
     broken.series.f_n.pop();
     let err =

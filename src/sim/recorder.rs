@@ -123,41 +123,64 @@ impl RunInfo {
     }
 }
 
+/// JSON writes NaN as `null`; read it back as NaN.
+fn nullable_floats<'de, D: serde::Deserializer<'de>>(
+    d: D,
+) -> std::result::Result<Vec<f64>, D::Error> {
+    let v: Vec<Option<f64>> = Deserialize::deserialize(d)?;
+    Ok(v.into_iter().map(|x| x.unwrap_or(f64::NAN)).collect())
+}
+
 /// Time series of a run, one row per sample `t_k = k h`, stored row-major per quantity
 /// (e.g. `q[k * s + j]` is joint j at sample k).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct TimeSeries {
     /// Sample times (s).
+    #[serde(deserialize_with = "nullable_floats")]
     pub t: Vec<f64>,
     /// Joint positions (rows × s).
+    #[serde(deserialize_with = "nullable_floats")]
     pub q: Vec<f64>,
     /// Joint velocities (rows × s).
+    #[serde(deserialize_with = "nullable_floats")]
     pub qd: Vec<f64>,
     /// Motor currents (A, rows × s): the state in voltage mode, the input in current mode.
+    #[serde(deserialize_with = "nullable_floats")]
     pub current: Vec<f64>,
     /// The input after saturation (rows × s): τ, i or v by the actuation mode.
+    #[serde(deserialize_with = "nullable_floats")]
     pub input: Vec<f64>,
     /// Joint torque applied by the actuators (N·m, rows × s).
+    #[serde(deserialize_with = "nullable_floats")]
     pub tau: Vec<f64>,
     /// Normal forces at the sample with this sample's input (N, rows × p).
+    #[serde(deserialize_with = "nullable_floats")]
     pub f_n: Vec<f64>,
     /// Normal forces at the sample with the previous step's input still held, i.e. at the end
     /// of the previous step under zero-order hold (N, rows × p; equal to `f_n` at the first
     /// sample and under continuous control, where nothing is held).
+    #[serde(deserialize_with = "nullable_floats")]
     pub f_n_held: Vec<f64>,
     /// Friction magnitudes K f_n (N, rows × p).
+    #[serde(deserialize_with = "nullable_floats")]
     pub f_t: Vec<f64>,
     /// Constraint residuals C(q) (m, rows × p).
+    #[serde(deserialize_with = "nullable_floats")]
     pub residual: Vec<f64>,
     /// Constraint velocity residuals Ċ (m/s, rows × p).
+    #[serde(deserialize_with = "nullable_floats")]
     pub residual_rate: Vec<f64>,
     /// Sliding speeds of the contact points (m/s, rows × p).
+    #[serde(deserialize_with = "nullable_floats")]
     pub sliding_speed: Vec<f64>,
     /// Named point positions (m, rows × 3·points).
+    #[serde(deserialize_with = "nullable_floats")]
     pub point_position: Vec<f64>,
     /// Named point velocities (m/s, rows × 3·points).
+    #[serde(deserialize_with = "nullable_floats")]
     pub point_velocity: Vec<f64>,
     /// Controller telemetry (rows × telemetry channels).
+    #[serde(deserialize_with = "nullable_floats")]
     pub telemetry: Vec<f64>,
 }
 
