@@ -45,18 +45,19 @@ pub fn crba_with_armature<'d>(
 pub(crate) fn crba_pass(model: &Model, data: &mut Data) {
     let n = model.dof();
     data.composite.copy_from_slice(&data.inertias);
+    let m = data.mass_matrix.as_mut_slice(); // column-major n × n
     for i in (0..n).rev() {
         let ic = data.composite[i];
         if let Some(p) = model.parents[i] {
             data.composite[p] = data.composite[p].add(&ic);
         }
         let f = ic.mul_motion(&data.subspaces[i]);
-        data.mass_matrix[(i, i)] = data.subspaces[i].dot(&f);
+        m[i * n + i] = data.subspaces[i].dot(&f);
         let mut j = model.parents[i];
         while let Some(k) = j {
-            let m = data.subspaces[k].dot(&f);
-            data.mass_matrix[(k, i)] = m;
-            data.mass_matrix[(i, k)] = m;
+            let v = data.subspaces[k].dot(&f);
+            m[i * n + k] = v;
+            m[k * n + i] = v;
             j = model.parents[k];
         }
     }
