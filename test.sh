@@ -48,6 +48,8 @@ step "python package: ruff, mypy, stubtest"
 "$venv/bin/python" -m ruff format --check python
 "$venv/bin/python" -m mypy python
 "$venv/bin/python" -m mypy.stubtest bracing
+# pytest also runs `cargo run --release --example paper` (its summary against the Python run)
+# and python/examples/paper_figures.py (figures into a temporary folder, checked non-empty).
 step "python package: pytest"
 "$venv/bin/python" -m pytest python/tests -q
 # --- end of the Python package block ----------------------------------------------------------

@@ -9,24 +9,46 @@ dtypes (int32, int64, uint8, float32, float16, ...), lists and tuples are conver
 Wrong ndim, wrong length, non-numeric dtypes (bool, complex, object, str) and NaN/inf entries
 raise :class:`InputError` (a ``ValueError``) naming the argument and the expected shape.
 
-Results are new, C-contiguous, writeable float64 arrays owned by the caller.
+Results are new, C-contiguous, writeable float64 arrays owned by the caller, except the series
+of a :class:`Result`, which are read-only arrays the result keeps (``np.array(r.q)`` copies).
+
+``p`` is the number of contacts; ``T`` the number of samples of a run.
 """
 
 import os
-from typing import Any, Final, final
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from typing import Any, Final, Literal, TypeAlias, final
 
 import numpy as np
 import numpy.typing as npt
 
+from ._scenario import Controller as _Controller
+from ._specs import Contact as _Contact
+from ._specs import ControllerSpec as _ControllerSpec
+
+_Array: TypeAlias = npt.NDArray[np.float64]
+_Actuation: TypeAlias = Literal["torque", "current", "voltage"]
+_Progress: TypeAlias = Callable[[int, int], object] | None
+
 __all__ = [
     "PAPER_ARM_TOML",
     "PAPER_INITIAL_Q",
+    "PAPER_SCENARIO_TOML",
+    "BracedSystem",
     "BracingError",
     "ContactError",
+    "ControlState",
+    "ForceSummary",
+    "ForwardDynamics",
     "InputError",
     "Model",
     "ModelError",
+    "Result",
+    "ScenarioError",
     "SimulationError",
+    "Summary",
+    "SystemTerms",
+    "TaskSummary",
     "__version__",
 ]
 
@@ -38,8 +60,21 @@ PAPER_INITIAL_Q: Final[npt.NDArray[np.float64]]
 PAPER_ARM_TOML: Final[str]
 """The paper's arm as a model file (``models/paper_arm.toml``)."""
 
+PAPER_SCENARIO_TOML: Final[str]
+"""The paper scenario as a scenario file (``scenarios/paper.toml``)."""
+
 class BracingError(Exception):
-    """Base class of every error raised by bracing."""
+    """Base class of every error raised by bracing.
+
+    Attributes (None unless set): ``result``, the partial :class:`Result` of a run that stopped
+    (set by ``Scenario.run``: the samples up to the failed step); ``index``, the position of the
+    failing scenario in a :func:`bracing.sweep`, and ``results``, the sweep's whole list (a
+    Result or an exception per scenario) when the sweep raises.
+    """
+
+    result: Result | None
+    index: int | None
+    results: list[Result | BracingError] | None
 
 class ModelError(BracingError):
     """A model description that cannot be read or used.
@@ -50,16 +85,54 @@ class ModelError(BracingError):
     ``__cause__``), or an unknown point or link name (the message lists the known names).
     """
 
+class ScenarioError(BracingError):
+    """A scenario document or file that cannot be read or written.
+
+    A syntax error, an unknown field or a value of the wrong type (the message gives the path of
+    the field, e.g. ``controller.tasks[0].kp``, and the line and column), an unsupported file
+    extension, or a file that cannot be accessed (the ``OSError`` is the ``__cause__``). Values
+    of the right type but out of range are found when the scenario runs (InputError).
+    """
+
 class InputError(BracingError, ValueError):
     """A bad argument: wrong shape, ndim or dtype, a NaN or infinite entry, or a parameter
     outside its valid range. The message names the argument and the expected shape.
-    Also a ``ValueError``."""
+    Also a ``ValueError``.
+
+    ``argument``: the argument or parameter the core named (e.g. ``"q"``, ``"dt"``,
+    ``"controller.tasks[0].kp"``), else None.
+    """
+
+    argument: str | None
 
 class ContactError(BracingError):
-    """The rigid-contact problem has no consistent solution, or a contact would have to pull."""
+    """The rigid-contact problem has no consistent solution, or a contact would have to pull.
+
+    Inconsistent: the contact matrix m_c = J_c M̃⁻¹ (J_c − K J_t)ᵀ has a non-positive diagonal
+    entry (Painlevé's paradox: large friction) or is singular, the point cannot move along the
+    surface normal, or the surface normal is undefined. Pulling: f_n < 0 at a sample under
+    ``on_pull="stop"``.
+
+    Attributes (None where unknown): ``contact`` (name), ``step`` and ``time`` (s) where a run
+    stopped, ``force`` (N, a pulling contact's f_n).
+    """
+
+    contact: str | None
+    step: int | None
+    time: float | None
+    force: float | None
 
 class SimulationError(BracingError):
-    """A simulation that cannot go on (e.g. the state became NaN or infinite)."""
+    """A simulation that cannot go on: the state, or a quantity derived from it such as the
+    controller's output, became NaN or infinite.
+
+    Attributes: ``step``, ``time`` (s) and ``quantity`` (e.g. ``"qd[2]"``,
+    ``"controller output u[1] (RK4 stage 0)"``).
+    """
+
+    step: int | None
+    time: float | None
+    quantity: str | None
 
 @final
 class Model:
@@ -192,3 +265,541 @@ class Model:
     def __reduce__(self) -> tuple[Any, tuple[str]]: ...
     def __copy__(self) -> Model: ...
     def __deepcopy__(self, memo: Any, /) -> Model: ...
+
+# ---- the braced system ------------------------------------------------------------------------
+
+@final
+class ForwardDynamics:
+    """The results of one forward-dynamics evaluation (paper eqs. (36)–(41)).
+
+    Unpacks as ``qdd, f_n, f_t, di_dt, tau = system.forward_dynamics(q, qd, u)``; ``input`` is
+    also available as an attribute. Pickles.
+    """
+
+    def __new__(
+        cls,
+        qdd: _Array,
+        f_n: _Array,
+        f_t: _Array,
+        di_dt: _Array,
+        tau: _Array,
+        input: _Array,
+    ) -> ForwardDynamics: ...
+    @property
+    def qdd(self) -> _Array:
+        """Joint accelerations q̈ (rad/s²), shape (s,)."""
+    @property
+    def f_n(self) -> _Array:
+        """Normal contact forces f_n (N; > 0 when the surface pushes), shape (p,)."""
+    @property
+    def f_t(self) -> _Array:
+        """Friction magnitudes f_t = K f_n (N), against the sliding direction, shape (p,)."""
+    @property
+    def di_dt(self) -> _Array:
+        """Current derivatives di/dt (A/s; zeros unless voltage actuation), shape (s,)."""
+    @property
+    def tau(self) -> _Array:
+        """Joint torque applied by the actuators (N·m): u in torque mode, K_m i otherwise;
+        shape (s,)."""
+    @property
+    def input(self) -> _Array:
+        """The input after the motor limits (actuation units), shape (s,)."""
+    def __iter__(self) -> Iterator[_Array]: ...
+    def __len__(self) -> int: ...
+    def to_dict(self) -> dict[str, _Array]:
+        """The six fields as a dict of arrays."""
+    def __reduce__(self) -> tuple[Any, tuple[_Array, ...]]: ...
+
+@final
+class SystemTerms:
+    """Every input-independent term of the braced system at one state (``system.terms``)."""
+
+    @property
+    def mass_matrix(self) -> _Array:
+        """M̃ = M + J_m (kg·m²; J_m only when motors are modelled), shape (s, s)."""
+    @property
+    def nonlinear_effects(self) -> _Array:
+        """n = h + g + D̃ q̇ (N·m), shape (s,)."""
+    @property
+    def gravity(self) -> _Array:
+        """Gravity torques g(q) (N·m), shape (s,)."""
+    @property
+    def contact_jacobian(self) -> _Array:
+        """J_c, the unit-normal rows n̂ᵀ J_p (paper eq. (8)), shape (p, s)."""
+    @property
+    def sliding_jacobian(self) -> _Array:
+        """J_t, the sliding-direction rows t̂ᵀ J_p (eq. (9), regularized), shape (p, s)."""
+    @property
+    def contact_force_map(self) -> _Array:
+        """W = J_c − K J_t: Wᵀ f_n is the generalized contact force, shape (p, s)."""
+    @property
+    def constraint_drift(self) -> _Array:
+        """γ in J_c q̈ = γ (m/s², eq. (15); Baumgarte included), shape (p,)."""
+    @property
+    def contact_matrix(self) -> _Array:
+        """m_c = J_c M̃⁻¹ Wᵀ, shape (p, p)."""
+    @property
+    def a(self) -> _Array:
+        """a in f_n = a − bᵀ τ (N), shape (p,)."""
+    @property
+    def bT(self) -> _Array:
+        """bᵀ in f_n = a − bᵀ τ, shape (p, s)."""
+    @property
+    def residual(self) -> _Array:
+        """Constraint residuals C_i(r_i(q)) (m), shape (p,)."""
+    @property
+    def residual_rate(self) -> _Array:
+        """Constraint velocity residuals Ċ_i (m/s), shape (p,)."""
+    @property
+    def sliding_speed(self) -> _Array:
+        """Sliding speeds |ṙ_t| of the contact points (m/s), shape (p,)."""
+
+@final
+class BracedSystem:
+    """A model with contacts and an actuation mode: the augmented equations (36)–(41).
+
+    ``contacts``: PlaneContact / SphereContact objects (or dicts in the scenario-file form),
+    p of them. ``actuation``: ``"torque"`` (u = τ in N·m, no motor model), ``"current"``
+    (u = i in A, τ = K_m i, motor inertia J_m and friction D_m in the dynamics) or
+    ``"voltage"`` (u = v in V, the currents are states: L di/dt = v − R i − K_m q̇).
+    ``friction_regularization``: ε (m/s) of the friction direction t̂ = ṙ_t/√(|ṙ_t|² + ε²);
+    ``baumgarte``: (α in 1/s, β in 1/s²) or None; ``solver``: ``"structured"`` or
+    ``"general"``.
+
+    Immutable, safe to share between threads; owns its work buffers. Calls take microseconds
+    and keep the GIL. Pickles. Raises InputError for bad settings or contacts (friction < 0, a
+    zero normal), ModelError for an unknown point, and ContactError where the rigid-contact
+    problem has no consistent solution (large friction: Painlevé).
+    """
+
+    def __new__(
+        cls,
+        model: Model,
+        contacts: Iterable[_Contact | dict[str, Any]] | None = None,
+        actuation: _Actuation = "torque",
+        friction_regularization: float = 0.01,
+        baumgarte: tuple[float, float] | None = None,
+        solver: Literal["structured", "general"] = "structured",
+    ) -> BracedSystem: ...
+
+    # ---- description ----------------------------------------------------------------------
+    @property
+    def model(self) -> Model:
+        """The robot model."""
+    @property
+    def contacts(self) -> list[_Contact]:
+        """The contacts, as new PlaneContact / SphereContact objects (changing them does not
+        change the system)."""
+    @property
+    def contact_names(self) -> list[str]:
+        """Names of the contacts, in order (p)."""
+    @property
+    def friction(self) -> _Array:
+        """Friction coefficient K_i of each contact, shape (p,)."""
+    @property
+    def actuation(self) -> _Actuation:
+        """``"torque"``, ``"current"`` or ``"voltage"``."""
+    @property
+    def friction_regularization(self) -> float:
+        """Sliding-speed regularization ε (m/s)."""
+    @property
+    def baumgarte(self) -> tuple[float, float] | None:
+        """Baumgarte gains (α in 1/s, β in 1/s²), or None."""
+    @property
+    def solver(self) -> Literal["structured", "general"]:
+        """The linear solver."""
+    @property
+    def dof(self) -> int:
+        """Number of joints s."""
+    @property
+    def contact_count(self) -> int:
+        """Number of contacts p."""
+    @property
+    def state_dim(self) -> int:
+        """Size of the integrated state: 2s, or 3s in voltage mode (the currents)."""
+    @property
+    def augmented_dim(self) -> int:
+        """Size n of the augmented system: s + p, plus s in voltage mode."""
+    @property
+    def motor_torque_constants(self) -> _Array:
+        """Joint-side torque constants K_m = K k (N·m/A; zeros in torque mode), shape (s,)."""
+    @property
+    def total_damping(self) -> _Array:
+        """Viscous friction in the dynamics D + D_m (D alone in torque mode), shape (s,)."""
+    @property
+    def motor_armature(self) -> _Array:
+        """Reflected motor inertias J_m = I_m k² (zeros in torque mode), shape (s,)."""
+    @property
+    def resistances(self) -> _Array:
+        """Armature resistances R (Ω; zeros in torque mode), shape (s,)."""
+    @property
+    def inductances(self) -> _Array:
+        """Armature inductances L (H; zeros in torque mode), shape (s,)."""
+    @property
+    def voltage_limits(self) -> _Array:
+        """Voltage limits (V; inf where none), shape (s,)."""
+    @property
+    def current_limits(self) -> _Array:
+        """Current limits (A; inf where none), shape (s,)."""
+
+    # ---- evaluation -----------------------------------------------------------------------
+    def forward_dynamics(
+        self,
+        q: npt.ArrayLike,
+        qd: npt.ArrayLike,
+        u: npt.ArrayLike,
+        current: npt.ArrayLike | None = None,
+    ) -> ForwardDynamics:
+        """Solves the augmented system for q̈, f_n, f_t = K f_n and di/dt at (q, q̇) with input
+        ``u`` (shape (s,): N·m, A or V by the actuation).
+
+        ``current`` (A, shape (s,)) is the motor current state, required in voltage mode and
+        ignored otherwise. Inputs beyond a motor limit are clipped (``input`` is the clipped
+        one). With one contact on z = 0 and K = 0 this equals Pinocchio's
+        ``forwardDynamics(model, data, q, v, tau − D q̇, J, γ)`` (to 1e-12).
+        """
+    def reaction_coefficients(self, q: npt.ArrayLike, qd: npt.ArrayLike) -> tuple[_Array, _Array]:
+        """``(a, bT)`` with f_n = a − bᵀ τ (eqs. (16)–(20), friction folded in; M + J_m and
+        D + D_m when motors are modelled): a in N of shape (p,), bᵀ of shape (p, s)."""
+    def augmented_matrix(
+        self,
+        q: npt.ArrayLike,
+        qd: npt.ArrayLike,
+        u: npt.ArrayLike | None = None,
+        current: npt.ArrayLike | None = None,
+    ) -> tuple[_Array, _Array]:
+        """The augmented matrix M* (n, n) and right-hand side c (n,) of eqs. (36)–(41), for
+        inspection: ``np.linalg.solve(M, c)`` is (q̈, f_n, di/dt)::
+
+            [ M̃    −Wᵀ  0 ] [ q̈     ]   [ τ − n           ]
+            [ J_c   0   0 ] [ f_n   ] = [ γ               ]
+            [ 0     0   L ] [ di/dt ]   [ v − R i − K_m q̇ ]   (last block row: voltage mode)
+
+        ``u`` and ``current`` default to zeros. With friction M* is not symmetric.
+        """
+    def constrained_map(self, q: npt.ArrayLike, qd: npt.ArrayLike) -> tuple[_Array, _Array]:
+        """The constrained map from joint torque to acceleration, q̈ = Q τ + q̈₀:
+        ``(Q, qdd0)`` with Q = M̃⁻¹ − M̃⁻¹Wᵀbᵀ of shape (s, s) and q̈₀ = M̃⁻¹(Wᵀa − n) of
+        shape (s,)."""
+    def contact_jacobian(self, q: npt.ArrayLike) -> _Array:
+        """J_c(q): row i is n̂ᵀ J_p of contact i (paper eq. (8), unit normal), shape (p, s)."""
+    def terms(self, q: npt.ArrayLike, qd: npt.ArrayLike) -> SystemTerms:
+        """Every input-independent term at (q, q̇): M̃, n, g, J_c, J_t, W, γ, m_c, a, bᵀ, the
+        residuals and sliding speeds."""
+    def control(
+        self,
+        controller: _ControllerSpec | dict[str, Any],
+        t: float,
+        q: npt.ArrayLike,
+        qd: npt.ArrayLike,
+        current: npt.ArrayLike | None = None,
+    ) -> _Array:
+        """The input u (shape (s,), actuation units) that a built-in controller, freshly built
+        for this system, computes at time t (s) and state (q, q̇[, i]) on its first call (so a
+        voltage law has no history). Raises InputError for settings that do not fit."""
+
+    # ---- Python protocol ------------------------------------------------------------------
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]: ...
+
+# ---- Python controllers -------------------------------------------------------------------------
+
+@final
+class ControlState:
+    """What a Python controller's ``control(t, state)`` receives.
+
+    Everything is evaluated at the state of the call and copied: the object stays valid after
+    the call (keep it for logging if you like). Arrays are made when an attribute is read (each
+    read returns a new array). s joints, p contacts.
+    """
+
+    @property
+    def t(self) -> float:
+        """Time (s)."""
+    @property
+    def q(self) -> _Array:
+        """Joint positions (rad), shape (s,)."""
+    @property
+    def qd(self) -> _Array:
+        """Joint velocities (rad/s), shape (s,)."""
+    @property
+    def current(self) -> _Array:
+        """Motor currents (A): the state in voltage mode, zeros otherwise; shape (s,)."""
+    @property
+    def a(self) -> _Array:
+        """a in f_n = a − bᵀ τ (N), shape (p,)."""
+    @property
+    def bT(self) -> _Array:
+        """bᵀ in f_n = a − bᵀ τ, shape (p, s)."""
+    @property
+    def mass_matrix(self) -> _Array:
+        """M̃ = M + J_m (kg·m²), shape (s, s)."""
+    @property
+    def nonlinear_effects(self) -> _Array:
+        """n = h + g + D̃ q̇ (N·m), shape (s,)."""
+    @property
+    def gravity(self) -> _Array:
+        """Gravity torques g(q) (N·m), shape (s,)."""
+    @property
+    def contact_jacobian(self) -> _Array:
+        """J_c (unit-normal rows), shape (p, s)."""
+    @property
+    def contact_force_map(self) -> _Array:
+        """W = J_c − K J_t, shape (p, s)."""
+    @property
+    def constrained_map(self) -> tuple[_Array, _Array]:
+        """(Q of shape (s, s), q̈₀ of shape (s,)) with q̈ = Q τ + q̈₀."""
+    @property
+    def points(self) -> dict[str, _Array]:
+        """World positions of the model's named points (m): name → shape (3,)."""
+    @property
+    def point_velocities(self) -> dict[str, _Array]:
+        """World velocities of the named points (m/s): name → shape (3,)."""
+    @property
+    def point_drifts(self) -> dict[str, _Array]:
+        """Drifts J̇q̇ of the named points (m/s²): name → shape (3,)."""
+    @property
+    def point_jacobians(self) -> dict[str, _Array]:
+        """World Jacobians of the named points (m/rad): name → shape (3, s)."""
+    @property
+    def system(self) -> BracedSystem:
+        """The braced system being simulated (actuation, motor constants, ...)."""
+    @property
+    def dof(self) -> int:
+        """Number of joints s."""
+    @property
+    def contact_count(self) -> int:
+        """Number of contacts p."""
+
+# ---- results --------------------------------------------------------------------------------
+
+@final
+class Result:
+    """A finished run: one row per sample t_k = k h (T rows), s joints, p contacts.
+
+    Series are read-only float64 arrays kept by the result (each read returns the same array);
+    dicts are new at each read. Pickles exactly (every series as raw float64 bytes).
+    """
+
+    @property
+    def name(self) -> str:
+        """Scenario name."""
+    @property
+    def samples(self) -> int:
+        """Number of samples T."""
+    def __len__(self) -> int: ...
+    @property
+    def wall_time(self) -> float:
+        """Wall-clock time of the run (s)."""
+    @property
+    def t(self) -> _Array:
+        """Sample times (s), shape (T,)."""
+    @property
+    def q(self) -> _Array:
+        """Joint positions (rad), shape (T, s)."""
+    @property
+    def qd(self) -> _Array:
+        """Joint velocities (rad/s), shape (T, s)."""
+    @property
+    def current(self) -> _Array:
+        """Motor currents (A): the state in voltage mode, the input in current mode, zeros in
+        torque mode; shape (T, s)."""
+    @property
+    def input(self) -> _Array:
+        """The input after the motor limits (N·m, A or V by actuation), shape (T, s)."""
+    @property
+    def voltage(self) -> _Array | None:
+        """Terminal voltages (V), shape (T, s): the input in voltage mode; None otherwise."""
+    @property
+    def tau(self) -> _Array:
+        """Joint torques applied by the actuators (N·m), shape (T, s)."""
+    @property
+    def f_n(self) -> _Array:
+        """Normal forces at the samples, with the sample's input (N), shape (T, p)."""
+    @property
+    def f_n_held(self) -> _Array:
+        """Normal forces at the samples with the previous step's input still held (N), i.e. at
+        the end of each zero-order-hold step; shape (T, p)."""
+    @property
+    def f_t(self) -> _Array:
+        """Friction magnitudes K f_n (N), shape (T, p)."""
+    @property
+    def residual(self) -> _Array:
+        """Constraint residuals C(q) (m), shape (T, p)."""
+    @property
+    def residual_rate(self) -> _Array:
+        """Constraint velocity residuals Ċ (m/s), shape (T, p)."""
+    @property
+    def sliding_speed(self) -> _Array:
+        """Sliding speeds of the contact points (m/s), shape (T, p)."""
+    @property
+    def points(self) -> dict[str, _Array]:
+        """World positions of the named points (m): name → shape (T, 3)."""
+    @property
+    def point_velocities(self) -> dict[str, _Array]:
+        """World velocities of the named points (m/s): name → shape (T, 3)."""
+    @property
+    def telemetry(self) -> dict[str, _Array]:
+        """Controller channels: name → shape (T,). The bracing controller records
+        ``<point>_target_{x,y,z}`` (m), ``<point>_error`` (m), ``<point>_sigma``,
+        ``task_manipulability`` (m/rad), ``f_nd_<contact>`` (N) and ``tau_cmd_<j>`` (N·m)."""
+    @property
+    def events(self) -> list[dict[str, Any]]:
+        """Events in order: dicts with ``step``, ``time`` (s), ``kind`` (``"pull_start"``,
+        ``"pull_end"``, ``"saturation_start"``, ``"saturation_end"``) and ``contact`` (index)
+        and ``force`` (N), or ``joint`` and ``limit`` (``"voltage"`` or ``"current"``)."""
+    @property
+    def events_dropped(self) -> int:
+        """Events not stored because the event log was full."""
+    @property
+    def info(self) -> dict[str, Any]:
+        """What was run: ``dof``, ``joints``, ``contacts``, ``friction``, ``points``,
+        ``telemetry``, ``actuation``, ``sample``, ``dt``, ``duration``, ``baumgarte``,
+        ``friction_regularization``, ``solver``."""
+    @property
+    def columns(self) -> list[str]:
+        """The CSV column names, in order (``t``, ``q_<joint>``, ..., telemetry)."""
+    def summary(self, position_window: float = 10.0, force_window: float = 15.0) -> Summary:
+        """The figures of the run (``bracing::sim::Summary``), averaging task errors over the
+        last ``position_window`` seconds and force errors over the last ``force_window``."""
+    def to_csv(self, path: str | os.PathLike[str]) -> None:
+        """Writes the series as CSV (one row per sample, columns ``columns``), creating
+        folders."""
+    def to_json(self, path: str | os.PathLike[str]) -> None:
+        """Writes the whole result (info, series, events) as JSON (NaN as null)."""
+    @staticmethod
+    def from_json(path: str | os.PathLike[str]) -> Result:
+        """Reads a result written by ``to_json`` (or by ``cargo run --example paper``); null
+        reads as NaN. Raises BracingError for a file that cannot be read (the OSError is the
+        ``__cause__``), InputError for a malformed or inconsistent document."""
+    def to_pandas(self) -> Any:
+        """The series as a ``pandas.DataFrame`` indexed by ``t`` (columns as ``columns``).
+
+        Raises ImportError when pandas is not installed (it is not a dependency).
+        """
+    def __reduce__(self) -> tuple[Any, tuple[str, dict[str, bytes]]]: ...
+
+@final
+class ForceSummary:
+    """Force tracking of one contact (N)."""
+
+    @property
+    def contact(self) -> str:
+        """Contact name."""
+    @property
+    def target(self) -> float:
+        """Target f_nd (N)."""
+    @property
+    def sample_max(self) -> float:
+        """max |f_n − f_nd| at the samples, whole run (N)."""
+    @property
+    def sample_rms(self) -> float:
+        """RMS of f_n − f_nd at the samples over the force window (N)."""
+    @property
+    def held_max(self) -> float:
+        """max |f_n − f_nd| at the end of each step with the input still held (N)."""
+    @property
+    def held_rms(self) -> float:
+        """RMS of the held-input error over the force window (N)."""
+    @property
+    def window_max(self) -> float:
+        """max |f_n − f_nd| at the samples over the force window (N)."""
+    @property
+    def min_force(self) -> float:
+        """Smallest f_n at the samples (N)."""
+    def to_dict(self) -> dict[str, Any]:
+        """The fields as a dict."""
+
+@final
+class TaskSummary:
+    """Tracking of one motion task (m)."""
+
+    @property
+    def point(self) -> str:
+        """The task's point."""
+    @property
+    def final_error(self) -> float:
+        """|S(r_d − r)| at the end (m)."""
+    @property
+    def rms(self) -> float:
+        """RMS of |S(r_d − r)| over the position window (m)."""
+    @property
+    def window_max(self) -> float:
+        """Max of |S(r_d − r)| over the position window (m)."""
+    @property
+    def max(self) -> float:
+        """Max of |S(r_d − r)| over the whole run (m)."""
+    def to_dict(self) -> dict[str, Any]:
+        """The fields as a dict."""
+
+@final
+class Summary:
+    """The figures of a run (``bracing::sim::Summary``); ``str(summary)`` is the text that
+    ``cargo run --example paper`` prints, ``to_dict()`` the structure of its
+    ``paper_summary.json``."""
+
+    @property
+    def name(self) -> str:
+        """Scenario name."""
+    @property
+    def duration(self) -> float:
+        """Simulated time (s)."""
+    @property
+    def samples(self) -> int:
+        """Number of samples."""
+    @property
+    def mode(self) -> str:
+        """Actuation mode and sampling, as text."""
+    @property
+    def friction(self) -> list[float]:
+        """Friction coefficient of each contact."""
+    @property
+    def forces(self) -> list[ForceSummary]:
+        """Force tracking per contact with a force target."""
+    @property
+    def tasks(self) -> list[TaskSummary]:
+        """Tracking per motion task, in the controller's order."""
+    @property
+    def residual_max(self) -> float:
+        """max |C(q)| (m)."""
+    @property
+    def residual_rate_max(self) -> float:
+        """max |Ċ| (m/s)."""
+    @property
+    def closest_singularity(self) -> tuple[float, float] | None:
+        """(smallest task manipulability in m/rad, its time in s), or None."""
+    @property
+    def pull_events(self) -> int:
+        """Number of pulling-contact onsets."""
+    @property
+    def saturation_events(self) -> int:
+        """Number of saturation onsets."""
+    @property
+    def wall_time(self) -> float:
+        """Wall-clock time of the run (s)."""
+    @property
+    def real_time_factor(self) -> float:
+        """Simulated seconds per wall-clock second."""
+    def to_dict(self) -> dict[str, Any]:
+        """The fields as a dict with the structure of ``paper_summary.json`` (NaN stays NaN,
+        ``closest_singularity`` a tuple or None)."""
+
+# ---- used by bracing._scenario and bracing._specs (not public) ----------------------------------
+
+def _scenario_parse(text: str, format: str) -> str: ...
+def _scenario_load(path: str | os.PathLike[str]) -> tuple[str, str | None]: ...
+def _scenario_render(json: str, format: str) -> str: ...
+def _scenario_save(json: str, path: str | os.PathLike[str]) -> None: ...
+def _paper_scenario_json() -> str: ...
+def _sample_trajectory(json: str, t: _Array) -> tuple[_Array, _Array, _Array]: ...
+def _run(
+    json: str,
+    base_dir: str | None = None,
+    controller: _Controller | None = None,
+    progress: _Progress = None,
+    every: int = 0,
+) -> Result: ...
+def _sweep(
+    scenarios: Sequence[tuple[str, str | None]],
+    workers: int | None = None,
+    progress: _Progress = None,
+) -> list[Result | BracingError]: ...

@@ -221,3 +221,107 @@ impl<'py, D: numpy::ndarray::Dimension> Fresh<'py, D> {
 pub(crate) fn to_array<'py>(py: Python<'py>, values: &[f64]) -> Bound<'py, PyArray1<f64>> {
     PyArray1::from_slice(py, values)
 }
+
+/// A new float64 array of shape `(rows, cols)` holding `values` in C order.
+pub(crate) fn to_matrix<'py>(
+    py: Python<'py>,
+    values: &[f64],
+    rows: usize,
+    cols: usize,
+) -> Bound<'py, PyArray2<f64>> {
+    let mut out = Fresh::matrix(py, rows, cols);
+    out.as_mut_slice().copy_from_slice(&values[..rows * cols]);
+    out.into_array()
+}
+
+/// Row-major copy of a column-major nalgebra matrix into `out` (cleared first).
+pub(crate) fn row_major<R, C, S>(m: &nalgebra::Matrix<f64, R, C, S>, out: &mut Vec<f64>)
+where
+    R: nalgebra::Dim,
+    C: nalgebra::Dim,
+    S: nalgebra::RawStorage<f64, R, C>,
+{
+    let (rows, cols) = m.shape();
+    out.clear();
+    out.reserve(rows * cols);
+    for r in 0..rows {
+        for c in 0..cols {
+            out.push(m[(r, c)]);
+        }
+    }
+}
+
+/// Makes an array read-only (for arrays that an object keeps and hands out repeatedly).
+pub(crate) fn freeze(array: Bound<'_, PyAny>) -> PyResult<Bound<'_, PyAny>> {
+    array.getattr("flags")?.setattr("writeable", false)?;
+    Ok(array)
+}
+
+// ---- serde documents: Python dicts ↔ core types ------------------------------------------
+//
+// The specifications (contacts, controllers, scenarios) cross the boundary in the core's own
+// JSON form: Python builds a dict, `json.dumps` writes it (floats round-trip exactly) and
+// serde reads it with the path of a bad field; core values go back through `json.loads`.
+
+static JSON_DUMPS: PyOnceLock<Py<PyAny>> = PyOnceLock::new();
+static JSON_LOADS: PyOnceLock<Py<PyAny>> = PyOnceLock::new();
+
+/// A core value as a Python object (dicts, lists, floats, ...) through its JSON form.
+pub(crate) fn to_python<'py, T: serde::Serialize>(
+    py: Python<'py>,
+    value: &T,
+) -> PyResult<Bound<'py, PyAny>> {
+    let text = serde_json::to_string(value)
+        .map_err(|e| input_error(format!("cannot be written as JSON: {e}")))?;
+    JSON_LOADS.import(py, "json", "loads")?.call1((text,))
+}
+
+/// JSON text of a Python document (dict or object with `to_dict()`); `what` names it in errors.
+pub(crate) fn json_text(value: &Bound<'_, PyAny>, what: &str) -> PyResult<String> {
+    let py = value.py();
+    let value = if value.hasattr("to_dict")? {
+        value.call_method0("to_dict")?
+    } else {
+        value.clone()
+    };
+    let kwargs = pyo3::types::PyDict::new(py);
+    kwargs.set_item("allow_nan", false)?;
+    JSON_DUMPS
+        .import(py, "json", "dumps")?
+        .call((value,), Some(&kwargs))
+        .map_err(|e| {
+            input_error(format!(
+                "{what} must hold finite numbers, strings, lists and dicts: {e}"
+            ))
+        })?
+        .extract()
+}
+
+/// Reads a core value from JSON text; `what` names the document in errors (`InputError`).
+pub(crate) fn from_json_text<T: serde::de::DeserializeOwned>(
+    text: &str,
+    what: &str,
+) -> PyResult<T> {
+    let mut de = serde_json::Deserializer::from_str(text);
+    serde_path_to_error::deserialize(&mut de).map_err(|e| {
+        let path = e.path().to_string();
+        let inner = e.into_inner().to_string();
+        let inner = match inner.rfind(" at line ") {
+            Some(i) => inner[..i].to_string(),
+            None => inner,
+        };
+        if path.is_empty() || path == "." || path == "?" {
+            input_error(format!("{what}: {inner}"))
+        } else {
+            input_error(format!("{what}.{path}: {inner}"))
+        }
+    })
+}
+
+/// Reads a core value from a Python document (dict or object with `to_dict()`).
+pub(crate) fn from_python<T: serde::de::DeserializeOwned>(
+    value: &Bound<'_, PyAny>,
+    what: &str,
+) -> PyResult<T> {
+    from_json_text(&json_text(value, what)?, what)
+}

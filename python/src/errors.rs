@@ -4,11 +4,14 @@
 //! Exception
 //! └── BracingError                  every error raised by bracing
 //!     ├── ModelError                a model description that cannot be read or used:
-//!     │                             InvalidModel, Parse, UnsupportedFormat, Io (model files),
-//!     │                             UnknownPoint, UnknownLink
+//!     │                             InvalidModel, Parse (of a model), UnsupportedFormat and Io
+//!     │                             (model files), UnknownPoint, UnknownLink
+//!     ├── ScenarioError             a scenario document or file that cannot be read or written:
+//!     │                             Parse (of a scenario), UnsupportedFormat and Io (scenario
+//!     │                             files)
 //!     ├── InputError(ValueError)    a bad argument: wrong shape or dtype, NaN/inf
 //!     │                             (DimensionMismatch, NonFinite, InvalidParameter, and the
-//!     │                             binding's own array conversion checks)
+//!     │                             binding's own argument checks)
 //!     ├── ContactError              the rigid-contact problem (InconsistentContact, PullingContact)
 //!     └── SimulationError           a run that cannot go on (NonFiniteState)
 //! ```
@@ -16,11 +19,20 @@
 //! `InputError` also derives from the built-in `ValueError`, so `except ValueError` catches a
 //! wrong shape as Python code expects, and `except BracingError` catches everything of ours.
 //! An `Io` error keeps the operating system's error (e.g. `FileNotFoundError`, with `errno` and
-//! `filename`) as `__cause__`.
+//! `filename`) as `__cause__`. Io and UnsupportedFormat carry no hint of what the file was, so
+//! the call site says it ([`Files`]); a Parse error names what was being read (`what`).
 //!
-//! The file errors (Parse, UnsupportedFormat, Io) are `ModelError`s while models are the only
-//! files the bindings read; when scenario or result files are bound, dispatch on `Parse.what`
-//! (and the call site for Io) here.
+//! The fields of a core error are also exception attributes (class attributes default to
+//! `None`, so every attribute can be read on every instance of the class):
+//! - `ContactError`: `contact` (name), `step`, `time` (s), `force` (N, pulling contacts);
+//! - `SimulationError`: `step`, `time` (s), `quantity` (e.g. ``"qd[2]"``);
+//! - `InputError`: `argument` (the argument or parameter named in the message);
+//! - `BracingError` (so every class): `result`, the partial `Result` of a run that stopped
+//!   (set by `Scenario.run`); `index`, the scenario's position in a `sweep`, and `results`,
+//!   the sweep's whole list when it raises.
+//!
+//! A run adds `step` and `time` to a `ContactError` that the core raised without them (an
+//! inconsistent contact found while stepping).
 //!
 //! Every other module raises through [`to_pyerr`] / [`IntoPyResult`] (for core errors) or
 //! [`input_error`] (for the binding's own argument checks), never builds exceptions itself, so
@@ -36,7 +48,8 @@ create_exception!(
     bracing,
     BracingError,
     PyException,
-    "Base class of every error raised by bracing."
+    "Base class of every error raised by bracing. ``result``: the partial Result of a run that \
+     stopped (else None); ``index``: the position of the failing scenario in a sweep (else None)."
 );
 create_exception!(
     bracing,
@@ -49,20 +62,34 @@ create_exception!(
 );
 create_exception!(
     bracing,
+    ScenarioError,
+    BracingError,
+    "A scenario document or file that cannot be read or written: a syntax error, an unknown \
+     field or a value of the wrong type (with the path of the field, and the line and column), \
+     an unsupported file extension, or a file that cannot be accessed (the OS error is the \
+     ``__cause__``). Values of the right type but out of range are found when the scenario is \
+     run and raise InputError."
+);
+create_exception!(
+    bracing,
     ContactError,
     BracingError,
-    "The rigid-contact problem has no consistent solution, or a contact would have to pull."
+    "The rigid-contact problem has no consistent solution (Painlevé: large friction, or a point \
+     that cannot move along the surface normal), or a contact would have to pull. Attributes \
+     ``contact`` (name), ``step``, ``time`` (s) and ``force`` (N), None where unknown."
 );
 create_exception!(
     bracing,
     SimulationError,
     BracingError,
-    "A simulation that cannot go on (e.g. the state became NaN or infinite)."
+    "A simulation that cannot go on: the state (or a quantity derived from it, such as the \
+     controller's output) became NaN or infinite. Attributes ``step``, ``time`` (s) and \
+     ``quantity`` (e.g. ``\"qd[2]\"``)."
 );
 
 const INPUT_ERROR_DOC: &str = "A bad argument: wrong shape, ndim or dtype of an array, a NaN or \
     infinite entry, or a parameter outside its valid range. The message names the argument and \
-    the expected shape. Also a ``ValueError``.";
+    the expected shape; ``argument`` holds the name where known. Also a ``ValueError``.";
 
 static INPUT_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 
@@ -79,6 +106,7 @@ fn input_error_type(py: Python<'_>) -> PyResult<&Bound<'_, PyType>> {
             let dict = PyDict::new(py);
             dict.set_item("__module__", "bracing")?;
             dict.set_item("__doc__", INPUT_ERROR_DOC)?;
+            dict.set_item("argument", py.None())?;
             let ty = py
                 .get_type::<PyType>()
                 .call1(("InputError", bases, dict))?
@@ -88,14 +116,28 @@ fn input_error_type(py: Python<'_>) -> PyResult<&Bound<'_, PyType>> {
         .map(|t| t.bind(py))
 }
 
-/// Adds the exception classes to the module.
+/// Adds the exception classes to the module, with their attributes' class-level defaults.
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
-    m.add("BracingError", py.get_type::<BracingError>())?;
+    let none = || py.None();
+    let base = py.get_type::<BracingError>();
+    for attr in ["result", "index", "results"] {
+        base.setattr(attr, none())?;
+    }
+    let contact = py.get_type::<ContactError>();
+    for attr in ["contact", "step", "time", "force"] {
+        contact.setattr(attr, none())?;
+    }
+    let simulation = py.get_type::<SimulationError>();
+    for attr in ["step", "time", "quantity"] {
+        simulation.setattr(attr, none())?;
+    }
+    m.add("BracingError", base)?;
     m.add("ModelError", py.get_type::<ModelError>())?;
+    m.add("ScenarioError", py.get_type::<ScenarioError>())?;
     m.add("InputError", input_error_type(py)?)?;
-    m.add("ContactError", py.get_type::<ContactError>())?;
-    m.add("SimulationError", py.get_type::<SimulationError>())?;
+    m.add("ContactError", contact)?;
+    m.add("SimulationError", simulation)?;
     Ok(())
 }
 
@@ -108,29 +150,109 @@ pub(crate) fn input_error(message: impl Into<String>) -> PyErr {
     })
 }
 
-/// The Python exception for a core error (see the module docs for the mapping).
+/// What kind of file a call reads or writes: decides the class of Io and UnsupportedFormat
+/// errors, which do not say it themselves.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Files {
+    /// Model files (and everything else by default): ModelError.
+    Model,
+    /// Scenario files: ScenarioError.
+    Scenario,
+    /// Result files written by a run (CSV, JSON): BracingError.
+    Output,
+}
+
+/// Sets attributes on the exception instance of `err` (best effort: an attribute that cannot
+/// be set leaves the message intact).
+fn with_attrs(
+    err: PyErr,
+    attrs: impl FnOnce(Python<'_>, &Bound<'_, pyo3::exceptions::PyBaseException>) -> PyResult<()>,
+) -> PyErr {
+    Python::attach(|py| {
+        let _ = attrs(py, err.value(py));
+    });
+    err
+}
+
+/// The Python exception for a core error (see the module docs for the mapping); files are
+/// model files.
 pub(crate) fn to_pyerr(err: bracing::Error) -> PyErr {
+    to_pyerr_in(err, Files::Model)
+}
+
+/// The Python exception for a core error raised while reading or writing `files`.
+pub(crate) fn to_pyerr_in(err: bracing::Error, files: Files) -> PyErr {
     use bracing::Error as E;
     let message = err.to_string();
+    let file_error = |message: String| match files {
+        Files::Model => ModelError::new_err(message),
+        Files::Scenario => ScenarioError::new_err(message),
+        Files::Output => BracingError::new_err(message),
+    };
     match err {
         E::Io { path, source } => Python::attach(|py| {
-            let e = ModelError::new_err(message);
+            let e = file_error(message);
             e.set_cause(py, Some(os_error(&path, source)));
             e
         }),
-        E::InvalidModel { .. }
-        | E::Parse { .. }
-        | E::UnsupportedFormat { .. }
-        | E::UnknownPoint { .. }
-        | E::UnknownLink { .. } => ModelError::new_err(message),
-        E::DimensionMismatch { .. } | E::NonFinite { .. } | E::InvalidParameter { .. } => {
-            input_error(message)
+        E::UnsupportedFormat { .. } => file_error(message),
+        E::Parse { what, .. } => match what {
+            "model" => ModelError::new_err(message),
+            "scenario" => ScenarioError::new_err(message),
+            _ => file_error(message),
+        },
+        E::InvalidModel { .. } | E::UnknownPoint { .. } | E::UnknownLink { .. } => {
+            ModelError::new_err(message)
         }
-        E::InconsistentContact { .. } | E::PullingContact { .. } => ContactError::new_err(message),
-        E::NonFiniteState { .. } => SimulationError::new_err(message),
+        E::DimensionMismatch { argument, .. } | E::NonFinite { argument, .. } => {
+            with_attrs(input_error(message), |_, v| v.setattr("argument", argument))
+        }
+        E::InvalidParameter { what, .. } => {
+            with_attrs(input_error(message), |_, v| v.setattr("argument", what))
+        }
+        E::InconsistentContact { contact, .. } => {
+            with_attrs(ContactError::new_err(message), |_, v| {
+                v.setattr("contact", contact)
+            })
+        }
+        E::PullingContact {
+            contact,
+            step,
+            time,
+            force,
+        } => with_attrs(ContactError::new_err(message), |_, v| {
+            v.setattr("contact", contact)?;
+            v.setattr("step", step)?;
+            v.setattr("time", time)?;
+            v.setattr("force", force)
+        }),
+        E::NonFiniteState {
+            step,
+            time,
+            quantity,
+        } => with_attrs(SimulationError::new_err(message), |_, v| {
+            v.setattr("step", step)?;
+            v.setattr("time", time)?;
+            v.setattr("quantity", quantity)
+        }),
         // `bracing::Error` is non-exhaustive: a variant added later without an arm here is
         // still a BracingError.
         _ => BracingError::new_err(message),
+    }
+}
+
+/// Adds where a run stopped (`step`, `time`) to a ContactError or SimulationError that does
+/// not say it.
+pub(crate) fn set_run_position(py: Python<'_>, err: &PyErr, step: usize, time: f64) {
+    let is_run_error =
+        err.is_instance_of::<ContactError>(py) || err.is_instance_of::<SimulationError>(py);
+    if !is_run_error {
+        return;
+    }
+    let v = err.value(py);
+    if v.getattr("step").is_ok_and(|s| s.is_none()) {
+        let _ = v.setattr("step", step);
+        let _ = v.setattr("time", time);
     }
 }
 
@@ -152,12 +274,17 @@ fn os_error(path: &std::path::Path, source: std::io::Error) -> PyErr {
 
 /// `bracing::Result<T>` → `PyResult<T>` through [`to_pyerr`].
 pub(crate) trait IntoPyResult<T> {
-    /// Converts the error, if any.
+    /// Converts the error, if any (files are model files).
     fn into_py_result(self) -> PyResult<T>;
+    /// Converts the error, if any, for a call that reads or writes `files`.
+    fn into_py_result_in(self, files: Files) -> PyResult<T>;
 }
 
 impl<T> IntoPyResult<T> for bracing::Result<T> {
     fn into_py_result(self) -> PyResult<T> {
         self.map_err(to_pyerr)
+    }
+    fn into_py_result_in(self, files: Files) -> PyResult<T> {
+        self.map_err(|e| to_pyerr_in(e, files))
     }
 }

@@ -12,7 +12,7 @@
 //!
 //! These calls take well under a microsecond, so they keep the thread attached to the
 //! interpreter (no `Python::detach`: releasing and re-taking the GIL would cost more than the
-//! computation). Long-running calls added later (simulations) should detach.
+//! computation). Runs and sweeps detach (see `sim.rs`).
 
 use crate::conv::{self, Fresh, Vector};
 use crate::errors::IntoPyResult;
@@ -32,7 +32,7 @@ pub struct PyModel {
 }
 
 impl PyModel {
-    /// Wraps a core model (later bindings, e.g. contacts and simulations, share the `Arc`).
+    /// Wraps a core model.
     pub(crate) fn new(model: Model) -> Self {
         PyModel::new_shared(Arc::new(model))
     }
@@ -46,7 +46,6 @@ impl PyModel {
     }
 
     /// The core model.
-    #[allow(dead_code)] // for the bindings that come next (contacts, simulation)
     pub(crate) fn model(&self) -> &Arc<Model> {
         &self.model
     }

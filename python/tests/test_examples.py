@@ -1,0 +1,33 @@
+"""The Python examples run: python/examples/paper_figures.py writes its PNG figures.
+
+(test.sh does not run the example itself; this test does, into a temporary folder.)
+"""
+
+from __future__ import annotations
+
+import pathlib
+import subprocess
+import sys
+
+from conftest import ROOT
+
+FIGURES = ["fig4_force", "fig5_elbow", "fig6_hand", "decoupling", "arm_snapshots"]
+
+
+def test_paper_figures(tmp_path: pathlib.Path) -> None:
+    out = tmp_path / "figures"
+    run = subprocess.run(
+        [sys.executable, str(ROOT / "python" / "examples" / "paper_figures.py"), "--out", out],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=600,
+    )
+    for name in FIGURES:
+        png = out / f"{name}.png"
+        assert png.is_file(), run.stdout + run.stderr
+        data = png.read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000, name
+    assert sorted(p.stem for p in out.iterdir()) == sorted(FIGURES)
+    assert "decoupling sweep: 12 runs" in run.stdout
+    assert run.stdout.count("at the samples") == 3
