@@ -1174,7 +1174,7 @@ fn inconsistent_results_are_refused_when_read() {
     let result = sc.run().unwrap();
     let text = serde_json::to_string(&result).unwrap();
     // NaN (e.g. the paper form's task singular values) is written as null and read back as NaN.
-    let back: bracing::SimulationResult = serde_json::from_str(&text).unwrap();
+    let back = bracing::SimulationResult::from_json_str(&text).unwrap();
     assert_eq!(serde_json::to_string(&back).unwrap(), text);
     assert!(back.series.telemetry.iter().any(|v| v.is_nan()));
     let mut broken = result.clone();

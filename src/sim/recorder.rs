@@ -548,6 +548,29 @@ impl SimulationResult {
         })
     }
 
+    /// Reads a result written by [`to_json`](Self::to_json) (checked like any deserialization).
+    ///
+    /// # Errors
+    /// [`Error::Parse`] with the position, including inconsistent series.
+    pub fn from_json_str(text: &str) -> Result<Self> {
+        crate::model::parse("result", "<string>", text, crate::model::Format::Json)
+    }
+
+    /// Reads a result file written by [`to_json`](Self::to_json).
+    ///
+    /// # Errors
+    /// [`Error::Io`] and the errors of [`from_json_str`](Self::from_json_str).
+    pub fn from_file(path: impl AsRef<Path>) -> Result<Self> {
+        let path = path.as_ref();
+        let text = crate::model::read_text(path)?;
+        crate::model::parse(
+            "result",
+            &path.display().to_string(),
+            &text,
+            crate::model::Format::Json,
+        )
+    }
+
     /// Writes the whole result (info, series, events) as JSON.
     ///
     /// # Errors
