@@ -1179,10 +1179,9 @@ fn inconsistent_results_are_refused_when_read() {
     assert!(back.series.telemetry.iter().any(|v| v.is_nan()));
     let mut broken = result.clone();
     broken.series.f_n.pop();
-    let err =
-        serde_json::from_str::<bracing::SimulationResult>(&serde_json::to_string(&broken).unwrap())
-            .unwrap_err()
-            .to_string();
+    let err = bracing::SimulationResult::from_json_str(&serde_json::to_string(&broken).unwrap())
+        .unwrap_err()
+        .to_string();
     eprintln!("truncated series: {err}");
     assert!(err.contains("f_n"), "{err}");
     // A summary of an inconsistent result in memory has no figures instead of panicking.
