@@ -291,65 +291,7 @@ enum Width {
     Contacts,
 }
 
-fn series_of<'a>(ts: &'a TimeSeries, name: &str) -> Option<&'a Vec<f64>> {
-    Some(match name {
-        "t" => &ts.t,
-        "q" => &ts.q,
-        "qd" => &ts.qd,
-        "current" => &ts.current,
-        "input" => &ts.input,
-        "tau" => &ts.tau,
-        "f_n" => &ts.f_n,
-        "f_n_held" => &ts.f_n_held,
-        "f_t" => &ts.f_t,
-        "residual" => &ts.residual,
-        "residual_rate" => &ts.residual_rate,
-        "sliding_speed" => &ts.sliding_speed,
-        "point_position" => &ts.point_position,
-        "point_velocity" => &ts.point_velocity,
-        "telemetry" => &ts.telemetry,
-        _ => return None,
-    })
-}
-
-fn series_mut<'a>(ts: &'a mut TimeSeries, name: &str) -> Option<&'a mut Vec<f64>> {
-    Some(match name {
-        "t" => &mut ts.t,
-        "q" => &mut ts.q,
-        "qd" => &mut ts.qd,
-        "current" => &mut ts.current,
-        "input" => &mut ts.input,
-        "tau" => &mut ts.tau,
-        "f_n" => &mut ts.f_n,
-        "f_n_held" => &mut ts.f_n_held,
-        "f_t" => &mut ts.f_t,
-        "residual" => &mut ts.residual,
-        "residual_rate" => &mut ts.residual_rate,
-        "sliding_speed" => &mut ts.sliding_speed,
-        "point_position" => &mut ts.point_position,
-        "point_velocity" => &mut ts.point_velocity,
-        "telemetry" => &mut ts.telemetry,
-        _ => return None,
-    })
-}
-
-const SERIES: [&str; 15] = [
-    "t",
-    "q",
-    "qd",
-    "current",
-    "input",
-    "tau",
-    "f_n",
-    "f_n_held",
-    "f_t",
-    "residual",
-    "residual_rate",
-    "sliding_speed",
-    "point_position",
-    "point_velocity",
-    "telemetry",
-];
+const SERIES: [&str; 15] = TimeSeries::NAMES;
 
 /// A finished run: time series as numpy arrays, events, the run's description, its summary.
 #[pyclass(module = "bracing", name = "Result", frozen)]
@@ -385,7 +327,11 @@ impl PyRunResult {
         width: Option<Width>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let arr = self.cache[slot].get_or_try_init(py, || -> PyResult<Py<PyAny>> {
-            let data = series_of(&self.result.series, SERIES[slot]).expect("known series");
+            let data = self
+                .result
+                .series
+                .series(SERIES[slot])
+                .expect("known series");
             let n = self.rows();
             let a = match width {
                 None => conv::to_array(py, &data[..n]).into_any(),
@@ -704,7 +650,7 @@ impl PyRunResult {
         .map_err(|e| input_error(format!("result cannot be pickled: {e}")))?;
         let series = PyDict::new(py);
         for name in SERIES {
-            let data = series_of(&r.series, name).expect("known series");
+            let data = r.series.series(name).expect("known series");
             let bytes: Vec<u8> = data.iter().flat_map(|v| v.to_le_bytes()).collect();
             series.set_item(name, PyBytes::new(py, &bytes))?;
         }
@@ -733,7 +679,7 @@ impl PyRunResult {
                     "pickled result: series {name} is truncated"
                 )));
             }
-            *series_mut(&mut ts, name).expect("known series") = bytes
+            *ts.series_mut(name).expect("known series") = bytes
                 .chunks_exact(8)
                 .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
                 .collect();

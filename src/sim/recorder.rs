@@ -185,47 +185,92 @@ pub struct TimeSeries {
 }
 
 impl TimeSeries {
-    /// Every series with its row width, in the order of the CSV columns.
-    pub fn columns(&self, info: &RunInfo) -> [(&[f64], usize); 15] {
-        let (s, p, np, nt) = info.widths();
+    /// The names of the series, in the order of [`TimeSeries::columns`] (and the CSV).
+    pub const NAMES: [&'static str; 15] = [
+        "t",
+        "q",
+        "qd",
+        "current",
+        "input",
+        "tau",
+        "f_n",
+        "f_n_held",
+        "f_t",
+        "residual",
+        "residual_rate",
+        "sliding_speed",
+        "point_position",
+        "point_velocity",
+        "telemetry",
+    ];
+
+    fn fields(&self) -> [&Vec<f64>; 15] {
         [
-            (&self.t, 1),
-            (&self.q, s),
-            (&self.qd, s),
-            (&self.current, s),
-            (&self.input, s),
-            (&self.tau, s),
-            (&self.f_n, p),
-            (&self.f_n_held, p),
-            (&self.f_t, p),
-            (&self.residual, p),
-            (&self.residual_rate, p),
-            (&self.sliding_speed, p),
-            (&self.point_position, 3 * np),
-            (&self.point_velocity, 3 * np),
-            (&self.telemetry, nt),
+            &self.t,
+            &self.q,
+            &self.qd,
+            &self.current,
+            &self.input,
+            &self.tau,
+            &self.f_n,
+            &self.f_n_held,
+            &self.f_t,
+            &self.residual,
+            &self.residual_rate,
+            &self.sliding_speed,
+            &self.point_position,
+            &self.point_velocity,
+            &self.telemetry,
         ]
     }
 
-    fn columns_mut(&mut self, info: &RunInfo) -> [(&mut Vec<f64>, usize); 15] {
-        let (s, p, np, nt) = info.widths();
+    fn fields_mut(&mut self) -> [&mut Vec<f64>; 15] {
         [
-            (&mut self.t, 1),
-            (&mut self.q, s),
-            (&mut self.qd, s),
-            (&mut self.current, s),
-            (&mut self.input, s),
-            (&mut self.tau, s),
-            (&mut self.f_n, p),
-            (&mut self.f_n_held, p),
-            (&mut self.f_t, p),
-            (&mut self.residual, p),
-            (&mut self.residual_rate, p),
-            (&mut self.sliding_speed, p),
-            (&mut self.point_position, 3 * np),
-            (&mut self.point_velocity, 3 * np),
-            (&mut self.telemetry, nt),
+            &mut self.t,
+            &mut self.q,
+            &mut self.qd,
+            &mut self.current,
+            &mut self.input,
+            &mut self.tau,
+            &mut self.f_n,
+            &mut self.f_n_held,
+            &mut self.f_t,
+            &mut self.residual,
+            &mut self.residual_rate,
+            &mut self.sliding_speed,
+            &mut self.point_position,
+            &mut self.point_velocity,
+            &mut self.telemetry,
         ]
+    }
+
+    /// Row width of each series, in the order of [`TimeSeries::NAMES`].
+    fn widths(info: &RunInfo) -> [usize; 15] {
+        let (s, p, np, nt) = info.widths();
+        [1, s, s, s, s, s, p, p, p, p, p, p, 3 * np, 3 * np, nt]
+    }
+
+    /// Every series with its row width, in the order of [`TimeSeries::NAMES`].
+    pub fn columns(&self, info: &RunInfo) -> [(&[f64], usize); 15] {
+        let w = Self::widths(info);
+        let f = self.fields();
+        std::array::from_fn(|k| (f[k].as_slice(), w[k]))
+    }
+
+    fn columns_mut(&mut self, info: &RunInfo) -> impl Iterator<Item = (&mut Vec<f64>, usize)> {
+        self.fields_mut().into_iter().zip(Self::widths(info))
+    }
+
+    /// The series called `name` (one of [`TimeSeries::NAMES`]).
+    pub fn series(&self, name: &str) -> Option<&[f64]> {
+        let k = Self::NAMES.iter().position(|n| *n == name)?;
+        Some(self.fields()[k].as_slice())
+    }
+
+    /// The series called `name`, to fill (e.g. when rebuilding a result from storage).
+    pub fn series_mut(&mut self, name: &str) -> Option<&mut Vec<f64>> {
+        let k = Self::NAMES.iter().position(|n| *n == name)?;
+        self.fields_mut().into_iter().nth(k)
     }
 }
 
@@ -405,24 +450,12 @@ impl SimulationResult {
     /// # Errors
     /// The first inconsistent series.
     pub fn check(&self) -> Result<()> {
-        let names = [
-            "t",
-            "q",
-            "qd",
-            "current",
-            "input",
-            "tau",
-            "f_n",
-            "f_n_held",
-            "f_t",
-            "residual",
-            "residual_rate",
-            "sliding_speed",
-            "point_position",
-            "point_velocity",
-            "telemetry",
-        ];
-        for ((column, width), name) in self.series.columns(&self.info).iter().zip(names) {
+        for ((column, width), name) in self
+            .series
+            .columns(&self.info)
+            .iter()
+            .zip(TimeSeries::NAMES)
+        {
             if column.len() != self.rows * width {
                 return Err(Error::invalid_parameter(
                     format!("result series {name}"),
