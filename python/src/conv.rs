@@ -234,7 +234,22 @@ pub(crate) fn to_matrix<'py>(
     out.into_array()
 }
 
-/// Row-major copy of a column-major nalgebra matrix into `out` (cleared first).
+/// Row-major copy of a column-major nalgebra matrix into `dst` (length rows × cols).
+pub(crate) fn write_row_major<R, C, S>(m: &nalgebra::Matrix<f64, R, C, S>, dst: &mut [f64])
+where
+    R: nalgebra::Dim,
+    C: nalgebra::Dim,
+    S: nalgebra::RawStorage<f64, R, C>,
+{
+    let (rows, cols) = m.shape();
+    for r in 0..rows {
+        for c in 0..cols {
+            dst[r * cols + c] = m[(r, c)];
+        }
+    }
+}
+
+/// Row-major copy of a column-major nalgebra matrix into `out` (resized to rows × cols).
 pub(crate) fn row_major<R, C, S>(m: &nalgebra::Matrix<f64, R, C, S>, out: &mut Vec<f64>)
 where
     R: nalgebra::Dim,
@@ -243,12 +258,8 @@ where
 {
     let (rows, cols) = m.shape();
     out.clear();
-    out.reserve(rows * cols);
-    for r in 0..rows {
-        for c in 0..cols {
-            out.push(m[(r, c)]);
-        }
-    }
+    out.resize(rows * cols, 0.0);
+    write_row_major(m, out);
 }
 
 /// Makes an array read-only (for arrays that an object keeps and hands out repeatedly).

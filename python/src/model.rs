@@ -244,14 +244,7 @@ impl PyModel {
             } else {
                 dynamics::crba(m, d, &q)?
             };
-            // nalgebra is column-major and M is symmetric, but copy by index anyway so the
-            // layout never depends on symmetry.
-            let dst = out.as_mut_slice();
-            for r in 0..n {
-                for c in 0..n {
-                    dst[r * n + c] = mass[(r, c)];
-                }
-            }
+            conv::write_row_major(mass, out.as_mut_slice());
             Ok(())
         })?;
         Ok(out.into_array())
@@ -297,12 +290,7 @@ impl PyModel {
         let mut out = Fresh::matrix(py, 3, n);
         self.with_data(|m, d| {
             let jac = dynamics::point_jacobian(m, d, &q, point)?;
-            let dst = out.as_mut_slice();
-            for r in 0..3 {
-                for c in 0..n {
-                    dst[r * n + c] = jac[(r, c)];
-                }
-            }
+            conv::write_row_major(jac, out.as_mut_slice());
             Ok(())
         })?;
         Ok(out.into_array())

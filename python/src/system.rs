@@ -518,12 +518,7 @@ impl PyBracedSystem {
                 None => None,
             };
             let (mm, cc) = sys.augmented_system(sd, u, current)?;
-            let dst = m.as_mut_slice();
-            for r in 0..n {
-                for k in 0..n {
-                    dst[r * n + k] = mm[(r, k)];
-                }
-            }
+            conv::write_row_major(mm, m.as_mut_slice());
             c.as_mut_slice().copy_from_slice(cc.as_slice());
             Ok(())
         })?;
@@ -544,12 +539,7 @@ impl PyBracedSystem {
         self.with_data(|sys, sd| {
             sys.prepare(sd, &q, &qd)?;
             let (qm, q0) = sys.constrained_map(sd)?;
-            let dst = m.as_mut_slice();
-            for r in 0..s {
-                for k in 0..s {
-                    dst[r * s + k] = qm[(r, k)];
-                }
-            }
+            conv::write_row_major(qm, m.as_mut_slice());
             off.as_mut_slice().copy_from_slice(q0.as_slice());
             Ok(())
         })?;
