@@ -12,7 +12,7 @@ use bracing::model::PAPER_INITIAL_Q;
 use bracing::sim::{ControllerSpec, Scenario};
 use bracing::sim::{InitialCurrent, InitialState, SampleMode};
 use bracing::system::{Baumgarte, Solver};
-use bracing::{Actuation, BracedSystem, Contact, ContactSpec, Model, Simulation, SystemSettings};
+use bracing::{Actuation, BracedSystem, ContactSpec, Model, Simulation, SystemSettings};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use support::*;
@@ -79,12 +79,7 @@ fn contact_sets() -> Vec<(&'static str, Vec<ContactSpec>)> {
 }
 
 fn system(specs: &[ContactSpec], actuation: Actuation, settings: SystemSettings) -> BracedSystem {
-    let model = Model::paper_arm();
-    let contacts = specs
-        .iter()
-        .map(|c| Contact::new(&model, c).unwrap())
-        .collect();
-    BracedSystem::with_settings(model, contacts, actuation, settings).unwrap()
+    braced_with(Model::paper_arm(), specs, actuation, settings)
 }
 
 /// Allocations of 200 steps after 5 warm-up steps, then of running to the end (which records
@@ -100,6 +95,14 @@ fn stepping_allocations(
         current: InitialCurrent::Controller,
     };
     let mut sim = Simulation::new(system, controller, settings(0.005, 1.5, sample), &init).unwrap();
+    let (steps, rest) = count_steps_and_rest(&mut sim);
+    assert!(sim.finished());
+    assert_eq!(sim.recorder().rows(), sim.total_steps() + 1);
+    (steps, rest)
+}
+
+/// Allocations of 200 steps of `sim` after 5 warm-up steps, then of running it to the end.
+fn count_steps_and_rest(sim: &mut Simulation) -> (usize, usize) {
     for _ in 0..5 {
         sim.step().unwrap();
     }
@@ -109,9 +112,16 @@ fn stepping_allocations(
         }
     });
     let (rest, ()) = count(|| sim.run().unwrap());
-    assert!(sim.finished());
-    assert_eq!(sim.recorder().rows(), sim.total_steps() + 1);
     (steps, rest)
+}
+
+/// Prints the allocations `(steps, rest)` of one simulation case and adds the case to
+/// `failures` unless both are zero.
+fn report_case(what: String, (steps, rest): (usize, usize), failures: &mut Vec<String>) {
+    eprintln!("{what}: {steps} allocations in 200 steps, {rest} in the rest of the run");
+    if steps != 0 || rest != 0 {
+        failures.push(what);
+    }
 }
 
 /// Zero torque, through a freshly allocated buffer each call.
@@ -139,7 +149,7 @@ fn stepping_and_kernels_do_not_allocate() {
         "the counting allocator does not count"
     );
 
-    let modes = [Actuation::Torque, Actuation::Current, Actuation::Voltage];
+    let modes = ACTUATIONS;
     let samples = [SampleMode::ZeroOrderHold, SampleMode::Continuous];
     let variants = [
         ("structured", SystemSettings::default()),
@@ -175,15 +185,10 @@ fn stepping_and_kernels_do_not_allocate() {
                     ];
                     for (name, controller) in controllers {
                         let sys = system(&specs, mode, settings_);
-                        let (steps, rest) = stepping_allocations(sys, controller, sample);
+                        let counts = stepping_allocations(sys, controller, sample);
                         let what =
                             format!("{label}, {}, {sample:?}, {variant}, {name}", mode.as_str());
-                        eprintln!(
-                            "{what}: {steps} allocations in 200 steps, {rest} in the rest of the run"
-                        );
-                        if steps != 0 || rest != 0 {
-                            failures.push(what);
-                        }
+                        report_case(what, counts, &mut failures);
                         cases += 1;
                     }
                 }
@@ -193,11 +198,7 @@ fn stepping_and_kernels_do_not_allocate() {
     eprintln!("{cases} simulation cases");
 
     // The bracing controller of the paper scenario, every form, actuation and sampling.
-    for form in [
-        BracingForm::Paper,
-        BracingForm::Priority,
-        BracingForm::InverseDynamics,
-    ] {
+    for form in FORMS {
         for mode in modes {
             for sample in samples {
                 let mut sc = Scenario::paper();
@@ -213,23 +214,9 @@ fn stepping_and_kernels_do_not_allocate() {
                     };
                     b.null_damping = 0.5;
                 }
-                let mut sim = sc.build().unwrap();
-                for _ in 0..5 {
-                    sim.step().unwrap();
-                }
-                let (steps, ()) = count(|| {
-                    for _ in 0..200 {
-                        sim.step().unwrap();
-                    }
-                });
-                let (rest, ()) = count(|| sim.run().unwrap());
+                let counts = count_steps_and_rest(&mut sc.build().unwrap());
                 let what = format!("paper scenario, {form:?}, {}, {sample:?}", mode.as_str());
-                eprintln!(
-                    "{what}: {steps} allocations in 200 steps, {rest} in the rest of the run"
-                );
-                if steps != 0 || rest != 0 {
-                    failures.push(what);
-                }
+                report_case(what, counts, &mut failures);
                 cases += 1;
             }
         }

@@ -5,7 +5,7 @@
 //! --nocapture`). Unless a test says otherwise the scenario is `Scenario::paper()`: friction
 //! K = 0.1, current actuation, zero-order hold, 20 s at 5 ms, f_nd = 30 N.
 
-mod control_support;
+mod support;
 
 use bracing::control::{
     BracingController, BracingForm, DampedLeastSquares, FeedForward, TaskSpec, TrajectorySpec,
@@ -16,8 +16,8 @@ use bracing::sim::{
     ControllerSpec, PAPER_SCENARIO_TOML, PullPolicy, SampleMode, Scenario, Summary,
 };
 use bracing::{Actuation, Error};
-use control_support::*;
 use nalgebra::{DMatrix, DVector};
+use support::*;
 
 // ---------------------------------------------------------------------------------------------
 // 1. The force is exact at the samples (zero-order hold) and at every stage (continuous).
@@ -850,7 +850,7 @@ fn inverse_dynamics_achieves_commanded_accelerations() {
     let mut probe = Probe::new(&sc);
 
     // (a) States along a run.
-    let r = run(&sc);
+    let r = run_scenario(&sc);
     let s = r.info.dof;
     let (mut worst, mut cmd, mut map) = ([0.0f64; 2], [0.0f64; 2], 0.0f64);
     for k in (100..r.rows).step_by(100) {
@@ -921,7 +921,7 @@ fn paper_scenario_file_matches_the_builtin() {
     let text = Scenario::from_toml_str(PAPER_SCENARIO_TOML).expect("embedded paper scenario");
     assert_eq!(built, file);
     assert_eq!(built, text);
-    let r = run(&built);
+    let r = run_scenario(&built);
     let s = Summary::new(&r);
     eprintln!("{s}");
     assert_eq!(s.samples, 4001);

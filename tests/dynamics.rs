@@ -5,13 +5,13 @@
 //! forward kinematics, the potential and kinetic energies against sums over the links, a free
 //! simulation against energy conservation, and two small models against closed-form formulas.
 
-mod common;
+mod support;
 
 use bracing::model::{Inertia, Inertial, Joint, Link, ModelSpec, PAPER_INITIAL_Q, Point};
 use bracing::{Data, Error, Model, PointId, dynamics};
-use common::{all_models, assert_close, random_state, rng, scaled_error};
 use nalgebra::{DMatrix, DVector, Vector3};
 use std::f64::consts::PI;
+use support::{all_models, assert_close, random_state, rng, scaled_error};
 
 /// Random states per model.
 const STATES: usize = 50;
@@ -192,14 +192,14 @@ fn armature_is_added_to_the_mass_matrix_diagonal() {
         assert_close(jm, 1.64e-4 * 9.0, 1e-16, "paper arm armature");
     }
     // spatial7: I_m = 2e-5, k = 50 on every joint, J_m = 0.05.
-    let spatial = common::spatial7();
+    let spatial = support::spatial7();
     for (i, &jm) in spatial.armature().iter().enumerate() {
         assert_close(jm, 0.05, 1e-15, &format!("spatial7 armature {i}"));
         let motor = spatial.motor(i).unwrap();
         assert_close(motor.armature(), jm, 1e-16, "DcMotor::armature");
     }
     // tree: no motors, no armature.
-    let tree = common::tree();
+    let tree = support::tree();
     assert!(!tree.has_motors());
     assert!(tree.motor(0).is_none());
     assert!(tree.armature().iter().all(|&a| a == 0.0));
@@ -886,8 +886,8 @@ fn non_finite_entries_are_reported_with_argument_and_index() {
 #[test]
 fn data_of_another_model_is_rejected() {
     let paper = Model::paper_arm();
-    let spatial = common::spatial7();
-    let tree = common::tree();
+    let spatial = support::spatial7();
+    let tree = support::tree();
     for (model, other) in [(&paper, &spatial), (&spatial, &tree), (&tree, &paper)] {
         let mut wrong = other.create_data();
         let n = model.dof();

@@ -12,9 +12,9 @@ use bracing::sim::{
 };
 use bracing::system::Baumgarte;
 use bracing::{
-    Actuation, BracedSystem, Contact, ContactSpec, Error, Model, Simulation, SystemSettings,
+    Actuation, BracedSystem, Contact, ContactSpec, Error, Model, Simulation, SimulationResult,
+    SystemSettings,
 };
-use rand::RngExt;
 use std::f64::consts::PI;
 use support::*;
 
@@ -294,11 +294,7 @@ fn bad_systems() {
 
 #[test]
 fn bad_evaluation_arguments() {
-    let system = braced(
-        Model::paper_arm(),
-        &[elbow_on_table(0.1)],
-        Actuation::Voltage,
-    );
+    let system = on_table(Model::paper_arm(), 0.1, Actuation::Voltage);
     let mut sd = system.create_data();
     let q = PAPER_INITIAL_Q;
     let qd = [0.1, 0.2, -0.1, 0.0];
@@ -385,11 +381,7 @@ fn bad_evaluation_arguments() {
 /// the state of an earlier `prepare`.
 #[test]
 fn failed_prepare_invalidates_the_data() {
-    let system = braced(
-        Model::paper_arm(),
-        &[elbow_on_table(0.1)],
-        Actuation::Torque,
-    );
+    let system = on_table(Model::paper_arm(), 0.1, Actuation::Torque);
     let mut sd = system.create_data();
     let q = PAPER_INITIAL_Q;
     system.prepare(&mut sd, &q, &[0.0; 4]).unwrap();
@@ -406,16 +398,8 @@ fn failed_prepare_invalidates_the_data() {
 /// system's own answer.
 #[test]
 fn data_prepared_by_another_system_of_the_same_shape() {
-    let torque = braced(
-        Model::paper_arm(),
-        &[elbow_on_table(0.1)],
-        Actuation::Torque,
-    );
-    let current = braced(
-        Model::paper_arm(),
-        &[elbow_on_table(0.1)],
-        Actuation::Current,
-    );
+    let torque = on_table(Model::paper_arm(), 0.1, Actuation::Torque);
+    let current = on_table(Model::paper_arm(), 0.1, Actuation::Current);
     let (q, qd, u) = (
         PAPER_INITIAL_Q,
         [0.3, -0.2, 0.1, 0.4],
@@ -440,11 +424,7 @@ fn data_prepared_by_another_system_of_the_same_shape() {
 #[test]
 fn bad_simulation_settings_and_initial_states() {
     let make = |settings: SimulationSettings, init: &InitialState| {
-        let system = braced(
-            Model::paper_arm(),
-            &[elbow_on_table(0.1)],
-            Actuation::Voltage,
-        );
+        let system = on_table(Model::paper_arm(), 0.1, Actuation::Voltage);
         Simulation::new(
             system,
             Box::new(ConstantInput::new(vec![0.0; 4])),
@@ -540,8 +520,7 @@ fn bad_simulation_settings_and_initial_states() {
 
 #[test]
 fn bad_scenarios() {
-    let dir = std::env::temp_dir().join(format!("bracing-errors-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = temp_dir("errors");
     eprintln!("unsupported extension:");
     assert!(matches!(
         err(Scenario::from_file(dir.join("scenario.yaml"))),
@@ -588,8 +567,8 @@ fn painleve_inconsistent_contact() {
         let mut rng = rng(7);
         (0..400)
             .map(|_| {
-                let q = (0..4).map(|_| rng.random_range(-PI..PI)).collect();
-                let qd = (0..4).map(|_| rng.random_range(-2.0..2.0)).collect();
+                let q = random(&mut rng, 4, -PI, PI);
+                let qd = random(&mut rng, 4, -2.0, 2.0);
                 (q, qd)
             })
             .collect()
@@ -644,8 +623,7 @@ fn painleve_inconsistent_contact() {
 
     // In a simulation the error comes out of `step` unchanged.
     let (q, qd) = {
-        let spec = elbow_on_table(50.0);
-        let system = braced(Model::paper_arm(), &[spec], Actuation::Torque);
+        let system = on_table(Model::paper_arm(), 50.0, Actuation::Torque);
         let mut sd = system.create_data();
         states
             .iter()
@@ -653,11 +631,7 @@ fn painleve_inconsistent_contact() {
             .unwrap()
             .clone()
     };
-    let system = braced(
-        Model::paper_arm(),
-        &[elbow_on_table(50.0)],
-        Actuation::Torque,
-    );
+    let system = on_table(Model::paper_arm(), 50.0, Actuation::Torque);
     let mut sim = Simulation::new(
         system,
         Box::new(ConstantInput::new(vec![0.0; 4])),
@@ -679,13 +653,7 @@ fn lifting() -> PressAndWiggle {
 
 #[test]
 fn pulling_contact_stops_or_is_recorded() {
-    let system = || {
-        braced(
-            Model::paper_arm(),
-            &[elbow_on_table(0.1)],
-            Actuation::Torque,
-        )
-    };
+    let system = || on_table(Model::paper_arm(), 0.1, Actuation::Torque);
     let init = initial(&PAPER_INITIAL_Q, &[0.0; 4]);
     let mut st = settings(0.005, 0.2, SampleMode::ZeroOrderHold);
     st.on_pull = PullPolicy::Stop;
@@ -709,9 +677,7 @@ fn pulling_contact_stops_or_is_recorded() {
     assert!(sim.state()[4..].iter().all(|v| *v == 0.0));
 
     st.on_pull = PullPolicy::Continue;
-    let mut sim = Simulation::new(system(), Box::new(lifting()), st, &init).unwrap();
-    sim.run().unwrap();
-    let r = sim.into_result();
+    let r = run(system(), lifting(), st, &init);
     eprintln!("Continue: events {:?}", r.events);
     let starts: Vec<_> = r
         .events
@@ -736,15 +702,7 @@ fn pulling_contact_stops_or_is_recorded() {
     // Within the tolerance nothing happens: a gravity-compensated arm has f_n ≈ 0.
     st.on_pull = PullPolicy::Stop;
     st.pull_tolerance = 1e-6;
-    let mut sim = Simulation::new(
-        system(),
-        Box::new(PressAndWiggle::new(4, 0.0, 0.0)),
-        st,
-        &init,
-    )
-    .unwrap();
-    sim.run().unwrap();
-    let r = sim.into_result();
+    let r = run(system(), PressAndWiggle::new(4, 0.0, 0.0), st, &init);
     eprintln!(
         "gravity compensation: max |f_n| = {:.2e} N",
         max_abs(&r.series.f_n)
@@ -787,13 +745,7 @@ impl Controller for Faulty {
 
 #[test]
 fn controller_nan_and_errors() {
-    let system = || {
-        braced(
-            Model::paper_arm(),
-            &[elbow_on_table(0.1)],
-            Actuation::Torque,
-        )
-    };
+    let system = || on_table(Model::paper_arm(), 0.1, Actuation::Torque);
     let init = initial(&PAPER_INITIAL_Q, &[0.0; 4]);
     let faulty = |bad_call, fail_call| Faulty {
         u: vec![1.0, 0.5, 0.2, 0.1],
@@ -872,11 +824,7 @@ fn controller_nan_and_errors() {
     assert_eq!(sim.step_index(), 3);
 
     // An error at the initial-current call in voltage mode comes out of `new`.
-    let vsys = braced(
-        Model::paper_arm(),
-        &[elbow_on_table(0.1)],
-        Actuation::Voltage,
-    );
+    let vsys = on_table(Model::paper_arm(), 0.1, Actuation::Voltage);
     let mut vinit = init.clone();
     vinit.current = InitialCurrent::Controller;
     let e = err(Simulation::new(
@@ -886,6 +834,23 @@ fn controller_nan_and_errors() {
         &vinit,
     ));
     assert!(matches!(e, Error::InvalidParameter { .. }));
+}
+
+/// The joints whose `limit` starts to act, in event order, at the steps `at_step` accepts.
+fn saturation_starts(
+    r: &SimulationResult,
+    limit: Limit,
+    at_step: impl Fn(usize) -> bool,
+) -> Vec<usize> {
+    r.events
+        .iter()
+        .filter_map(|e| match e.kind {
+            EventKind::SaturationStart { joint, limit: l } if l == limit && at_step(e.step) => {
+                Some(joint)
+            }
+            _ => None,
+        })
+        .collect()
 }
 
 /// A model whose motors have the given limits.
@@ -901,34 +866,17 @@ fn limited_arm(voltage_limit: Option<f64>, current_limit: Option<f64>) -> Model 
 
 #[test]
 fn voltage_saturation_is_recorded_and_clipped() {
-    let system = braced(
-        limited_arm(Some(5.0), None),
-        &[elbow_on_table(0.1)],
-        Actuation::Voltage,
-    );
+    let system = on_table(limited_arm(Some(5.0), None), 0.1, Actuation::Voltage);
     assert_eq!(system.voltage_limits(), &[5.0; 4]);
     let asked = vec![12.0, -8.0, 3.0, -5.0];
-    let mut sim = Simulation::new(
+    let r = run(
         system,
-        Box::new(ConstantInput::new(asked.clone())),
+        ConstantInput::new(asked.clone()),
         settings(0.005, 0.2, SampleMode::ZeroOrderHold),
         &initial(&PAPER_INITIAL_Q, &[0.0; 4]),
-    )
-    .unwrap();
-    sim.run().unwrap();
-    let r = sim.into_result();
+    );
     eprintln!("events: {:?}", r.events);
-    let saturated: Vec<usize> = r
-        .events
-        .iter()
-        .filter_map(|e| match e.kind {
-            EventKind::SaturationStart {
-                joint,
-                limit: Limit::Voltage,
-            } if e.step == 0 => Some(joint),
-            _ => None,
-        })
-        .collect();
+    let saturated = saturation_starts(&r, Limit::Voltage, |step| step == 0);
     assert_eq!(saturated, vec![0, 1], "joints 0 and 1 exceed 5 V");
     assert!(
         !r.events
@@ -943,32 +891,15 @@ fn voltage_saturation_is_recorded_and_clipped() {
 
 #[test]
 fn current_saturation_in_current_mode() {
-    let system = braced(
-        limited_arm(None, Some(2.0)),
-        &[elbow_on_table(0.1)],
-        Actuation::Current,
-    );
-    let mut sim = Simulation::new(
+    let system = on_table(limited_arm(None, Some(2.0)), 0.1, Actuation::Current);
+    let r = run(
         system,
-        Box::new(ConstantInput::new(vec![3.0, 1.0, -2.5, 0.0])),
+        ConstantInput::new(vec![3.0, 1.0, -2.5, 0.0]),
         settings(0.005, 0.1, SampleMode::ZeroOrderHold),
         &initial(&PAPER_INITIAL_Q, &[0.0; 4]),
-    )
-    .unwrap();
-    sim.run().unwrap();
-    let r = sim.into_result();
+    );
     eprintln!("events: {:?}", r.events);
-    let joints: Vec<usize> = r
-        .events
-        .iter()
-        .filter_map(|e| match e.kind {
-            EventKind::SaturationStart {
-                joint,
-                limit: Limit::Current,
-            } => Some(joint),
-            _ => None,
-        })
-        .collect();
+    let joints = saturation_starts(&r, Limit::Current, |_| true);
     assert_eq!(joints, vec![0, 2]);
     assert_eq!(row(&r.series.input, 3, 4), &[2.0, 1.0, -2.0, 0.0]);
     assert_eq!(row(&r.series.current, 3, 4), &[2.0, 1.0, -2.0, 0.0]);
@@ -980,38 +911,25 @@ fn current_saturation_in_current_mode() {
 /// the measured overshoot is printed.
 #[test]
 fn current_limit_in_voltage_mode_is_reported_as_current() {
-    let system = braced(
-        limited_arm(None, Some(4.0)),
-        &[elbow_on_table(0.1)],
-        Actuation::Voltage,
-    );
+    let system = on_table(limited_arm(None, Some(4.0)), 0.1, Actuation::Voltage);
     // 20 V would drive ~33 A at stall; the limit is 4 A.
-    let mut sim = Simulation::new(
+    let r = run(
         system,
-        Box::new(ConstantInput::new(vec![20.0, 0.0, 0.0, 0.0])),
+        ConstantInput::new(vec![20.0, 0.0, 0.0, 0.0]),
         settings(0.005, 0.5, SampleMode::ZeroOrderHold),
         &InitialState {
             q: PAPER_INITIAL_Q.to_vec(),
             qd: vec![],
             current: InitialCurrent::Zero,
         },
-    )
-    .unwrap();
-    sim.run().unwrap();
-    let r = sim.into_result();
+    );
     let peak = (0..r.rows)
         .map(|k| r.series.current[4 * k])
         .fold(0.0, f64::max);
     eprintln!("events: {:?}; peak current {peak:.4} A", r.events);
     assert!(peak < 4.0 + 0.5, "current overshoots the limit: {peak} A");
     assert!(
-        r.events.iter().any(|e| matches!(
-            e.kind,
-            EventKind::SaturationStart {
-                joint: 0,
-                limit: Limit::Current
-            }
-        )),
+        saturation_starts(&r, Limit::Current, |_| true).contains(&0),
         "no current-limit event: {:?}",
         r.events
     );
@@ -1021,11 +939,7 @@ fn current_limit_in_voltage_mode_is_reported_as_current() {
 /// time nor grows the preallocated recorder: it refuses (or at least keeps the times increasing).
 #[test]
 fn stepping_past_the_end() {
-    let system = braced(
-        Model::paper_arm(),
-        &[elbow_on_table(0.1)],
-        Actuation::Torque,
-    );
+    let system = on_table(Model::paper_arm(), 0.1, Actuation::Torque);
     let mut sim = Simulation::new(
         system,
         Box::new(ConstantInput::new(vec![0.0; 4])),

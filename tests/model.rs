@@ -1,16 +1,16 @@
 //! The model description (issue 2): built-in and file models, round trips through TOML and
 //! JSON, validation errors (programmatic and with file positions), malformed files, lookups.
 
-mod common;
+mod support;
 
 use bracing::model::{
     DcMotor, Inertia, Inertial, Joint, Limits, Link, ModelSpec, Origin, PAPER_ARM_TOML, Point,
 };
 use bracing::{Error, Model, PointId, dynamics};
-use common::{package_path, rng};
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use rand::RngExt;
-use std::path::{Path, PathBuf};
+use std::path::Path;
+use support::{package_path, rng, temp_dir};
 
 // ---------------------------------------------------------------------------------------------
 // A small two-link model, as TOML text and as a ModelSpec built in code (the same model)
@@ -131,14 +131,6 @@ fn lower_motor(spec: &mut ModelSpec) -> &mut DcMotor {
     spec.links[1].joint.motor.as_mut().unwrap()
 }
 
-/// A fresh directory under the system temp dir, unique to this process and `tag`.
-fn temp_dir(tag: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("bracing-test-model-{}-{tag}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
 #[test]
 fn two_link_text_and_spec_describe_the_same_model() {
     let from_text = Model::from_toml_str(TWO_LINK).unwrap();
@@ -191,8 +183,8 @@ fn paper_arm_has_the_papers_parameters() {
             (motor.rotor_inertia, motor.gear_ratio, motor.gear_damping),
             (1.64e-4, 3.0, 0.1)
         );
-        common::assert_close(motor.joint_torque_constant(), 0.6, 1e-15, "K_m = K k");
-        common::assert_close(motor.reflected_damping(), 0.9, 1e-15, "D_m = d_m k²");
+        support::assert_close(motor.joint_torque_constant(), 0.6, 1e-15, "K_m = K k");
+        support::assert_close(motor.reflected_damping(), 0.9, 1e-15, "D_m = d_m k²");
     }
     assert!(m.motor(4).is_none());
     assert_eq!(m.parent(4), None);
@@ -206,7 +198,7 @@ fn paper_arm_has_the_papers_parameters() {
 
 #[test]
 fn tree_parents_follow_the_file() {
-    let tree = common::tree();
+    let tree = support::tree();
     assert_eq!(tree.dof(), 5);
     // torso ← left_upper ← left_lower (implicit: previous link); torso ← right_upper ← right_lower.
     let parents: Vec<Option<usize>> = (0..5).map(|i| tree.parent(i)).collect();
@@ -220,7 +212,7 @@ fn tree_parents_follow_the_file() {
 // ---------------------------------------------------------------------------------------------
 
 fn test_models() -> Vec<(&'static str, Model)> {
-    let mut models = common::all_models();
+    let mut models = support::all_models();
     models.push(("two_link", Model::new(two_link_spec()).unwrap()));
     models
 }
@@ -410,7 +402,7 @@ fn assert_within_one_ulp(a: &serde_json::Value, b: &serde_json::Value, at: &str)
 
 #[test]
 fn save_and_load_files_in_both_formats() {
-    let dir = temp_dir("save");
+    let dir = temp_dir("model-save");
     for (name, model) in test_models() {
         for ext in ["toml", "json", "TOML", "Json"] {
             let path = dir.join("nested").join(format!("{name}.{ext}"));
@@ -429,7 +421,7 @@ fn save_and_load_files_in_both_formats() {
     }
     // The loaded model computes the same dynamics as the original.
     let path = dir.join("spatial7.json");
-    let model = common::spatial7();
+    let model = support::spatial7();
     model.save(&path).unwrap();
     let back = Model::from_file(&path).unwrap();
     let q = [0.3, -0.2, 0.5, 1.1, 0.05, -0.7, 0.9];
@@ -443,7 +435,7 @@ fn save_and_load_files_in_both_formats() {
 
 #[test]
 fn unsupported_extensions_are_rejected() {
-    let dir = temp_dir("unsupported");
+    let dir = temp_dir("model-unsupported");
     let model = Model::paper_arm();
     for file in ["arm.yaml", "arm", "arm.toml.bak", "arm.jsonl"] {
         let path = dir.join(file);
@@ -465,7 +457,7 @@ fn unsupported_extensions_are_rejected() {
 
 #[test]
 fn missing_file_is_an_io_error() {
-    let dir = temp_dir("missing");
+    let dir = temp_dir("model-missing");
     let path = dir.join("no_such_model.toml");
     match Model::from_file(&path) {
         Err(e @ Error::Io { .. }) => {
@@ -1327,7 +1319,7 @@ fn malformed_json_is_a_parse_error_with_a_position() {
 
 #[test]
 fn malformed_file_names_the_file() {
-    let dir = temp_dir("malformed");
+    let dir = temp_dir("model-malformed");
     let path = dir.join("bad.toml");
     std::fs::write(
         &path,

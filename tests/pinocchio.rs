@@ -4,10 +4,12 @@
 //! states). `./test.sh` regenerates them live into `target/pinocchio/` and points
 //! `BRACING_PINOCCHIO_DIR` there; without it the committed copies in `tests/fixtures/` are used.
 
+mod support;
+
 use bracing::{Model, dynamics};
 use serde::Deserialize;
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use support::{package_path, pinocchio_reference};
 
 #[derive(Deserialize)]
 struct Fixture {
@@ -39,12 +41,7 @@ struct PointRef {
 const TOL: f64 = 1e-10;
 
 fn fixture(name: &str) -> Fixture {
-    let dir = std::env::var_os("BRACING_PINOCCHIO_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures"));
-    let path = dir.join(format!("pinocchio_{name}.json"));
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    serde_json::from_str(&text).unwrap()
+    serde_json::from_str(&pinocchio_reference(name)).unwrap()
 }
 
 /// Largest error, relative for entries larger than 1.
@@ -79,8 +76,7 @@ impl Worst {
 
 fn compare(name: &str) {
     let fx = fixture(name);
-    let model =
-        Model::from_file(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(&fx.model)).unwrap();
+    let model = Model::from_file(package_path(&fx.model)).unwrap();
     let mut data = model.create_data();
     let n = model.dof();
     assert!(

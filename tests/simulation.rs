@@ -13,9 +13,7 @@ use bracing::sim::{
     SimulationSettings,
 };
 use bracing::system::{Baumgarte, Solver};
-use bracing::{
-    Actuation, BracedSystem, Contact, Model, Simulation, SimulationResult, SystemSettings,
-};
+use bracing::{Actuation, BracedSystem, Model, Simulation, SimulationResult, SystemSettings};
 use std::f64::consts::PI;
 use support::*;
 
@@ -40,21 +38,14 @@ struct EnergyRun {
 /// The paper arm with joint damping `damping`, no motors, zero torque, elbow on z = 0 (K = 0,
 /// bilateral), from `(q0, qd0)` for `duration` at step `dt`.
 fn energy_run(damping: f64, dt: f64, duration: f64, q0: &[f64], qd0: &[f64]) -> EnergyRun {
-    let system = braced(
-        paper_arm(damping, false),
-        &[elbow_on_table(0.0)],
-        Actuation::Torque,
-    );
+    let system = on_table(paper_arm(damping, false), 0.0, Actuation::Torque);
     let mut energy = Energy::of(&system);
-    let mut sim = Simulation::new(
+    let r = run(
         system,
-        Box::new(ConstantInput::new(vec![0.0; 4])),
+        ConstantInput::new(vec![0.0; 4]),
         settings(dt, duration, SampleMode::ZeroOrderHold),
         &initial(q0, qd0),
-    )
-    .unwrap();
-    sim.run().unwrap();
-    let r = sim.into_result();
+    );
     let ts = &r.series;
     let s = 4;
     let e0 = energy.total(row(&ts.q, 0, s), row(&ts.qd, 0, s));
@@ -91,11 +82,7 @@ fn sim_rows(duration: f64, dt: f64) -> usize {
 /// only the RK4 truncation error (O(h⁴)) and the constraint drift (f_n Ċ) change it.
 #[test]
 fn frictionless_bilateral_contact_does_no_work() {
-    let probe = braced(
-        paper_arm(0.0, false),
-        &[elbow_on_table(0.0)],
-        Actuation::Torque,
-    );
+    let probe = on_table(paper_arm(0.0, false), 0.0, Actuation::Torque);
     let q0 = PAPER_INITIAL_Q;
     // A tangent velocity of ~1 rad/s: the arm swings under gravity, links 1–2 fold through the
     // plane and back (the contact is bilateral), links 3–4 swing like a double pendulum.
@@ -233,11 +220,7 @@ impl Flows {
 /// with 20 N and pushed along +y with 15 N (> K f_n = 6 N, so it keeps sliding the same way),
 /// links 3–4 oscillating; ZOH at step `dt` for 2 s.
 fn balance_run(dt: f64) -> Flows {
-    let system = braced(
-        Model::paper_arm(),
-        &[elbow_on_table(0.3)],
-        Actuation::Voltage,
-    );
+    let system = on_table(Model::paper_arm(), 0.3, Actuation::Voltage);
     let q0 = PAPER_INITIAL_Q;
     let mut qd0 = tangent_velocity(&system, &q0, 0.5, &mut rng(2));
     // Start the elbow sliding along +y (the way the push goes), so |ṙ_t| stays ≫ ε.
@@ -264,15 +247,12 @@ fn balance_run(dt: f64) -> Flows {
         qd: qd0,
         current: InitialCurrent::Controller,
     };
-    let mut sim = Simulation::new(
+    let r = run(
         system,
-        Box::new(controller),
+        controller,
         settings(dt, 2.0, SampleMode::ZeroOrderHold),
         &init,
-    )
-    .unwrap();
-    sim.run().unwrap();
-    let r = sim.into_result();
+    );
     let ts = &r.series;
     let s = 4;
     let n = r.rows - 1;
@@ -473,16 +453,13 @@ fn residual_run_eps(
     eps: f64,
     q0: &[f64],
 ) -> ResidualRun {
-    let model = Model::paper_arm();
     let table = plane_contact("elbow_on_table", "elbow", [0.0, 0.0, 1.0], height, k);
-    let contacts = vec![Contact::new(&model, &table).unwrap()];
     let settings_ = SystemSettings {
         baumgarte,
         friction_regularization: eps,
         ..Default::default()
     };
-    let system =
-        BracedSystem::with_settings(model, contacts, Actuation::Torque, settings_).unwrap();
+    let system = braced_with(Model::paper_arm(), &[table], Actuation::Torque, settings_);
     let elbow = system.model().point_id("elbow").unwrap();
     let y0 = bracing::dynamics::point_position(
         system.model(),
@@ -497,10 +474,7 @@ fn residual_run_eps(
     controller.kd = 0.5;
     let mut st = settings(0.005, 20.0, SampleMode::ZeroOrderHold);
     st.on_pull = PullPolicy::Stop;
-    let mut sim =
-        Simulation::new(system, Box::new(controller), st, &initial(q0, &[0.0; 4])).unwrap();
-    sim.run().unwrap();
-    let r = sim.into_result();
+    let r = run(system, controller, st, &initial(q0, &[0.0; 4]));
     let ts = &r.series;
     let late = (2.0 / 0.005) as usize;
     let elbow = r.point_index("elbow").unwrap();
@@ -599,11 +573,7 @@ fn constraint_residual_with_and_without_baumgarte() {
     let mut q_off = PAPER_INITIAL_Q;
     q_off[0] += 2e-4;
     let c0 = {
-        let sys = braced(
-            Model::paper_arm(),
-            &[elbow_on_table(0.0)],
-            Actuation::Torque,
-        );
+        let sys = on_table(Model::paper_arm(), 0.0, Actuation::Torque);
         let mut sd = sys.create_data();
         sys.prepare(&mut sd, &q_off, &[0.0; 4]).unwrap();
         sd.constraint_residual()[0]
@@ -717,11 +687,7 @@ struct SamplingRun {
 
 fn sampling_run(sample: SampleMode, dt: f64, friction: f64) -> SamplingRun {
     let target = 30.0;
-    let system = braced(
-        Model::paper_arm(),
-        &[elbow_on_table(friction)],
-        Actuation::Torque,
-    );
+    let system = on_table(Model::paper_arm(), friction, Actuation::Torque);
     let controller = ForceTarget {
         target,
         tau0: vec![0.0; 4],
@@ -830,13 +796,6 @@ fn zero_order_hold_versus_continuous_control() {
 
 // ---------------------------------------------------------------------------------------------
 // 6. Scenario and result files.
-
-/// A unique temporary folder for this test process.
-fn temp_dir(name: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("bracing-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
 
 /// Voltage mode, compensated law, two contacts (elbow plane, hand sphere), Baumgarte, given
 /// initial currents; and an inline undamped model in torque mode with continuous sampling.
@@ -1120,11 +1079,7 @@ fn result_csv_and_json_files() {
 
 /// Runs gravity compensation in voltage mode for 1 s with `law`; returns the largest voltage.
 fn voltage_law_run(law: bracing::control::VoltageLaw, sample: SampleMode) -> bracing::Result<f64> {
-    let system = braced(
-        Model::paper_arm(),
-        &[elbow_on_table(0.1)],
-        Actuation::Voltage,
-    );
+    let system = on_table(Model::paper_arm(), 0.1, Actuation::Voltage);
     let init = InitialState {
         q: PAPER_INITIAL_Q.to_vec(),
         qd: vec![0.05, -0.1, 0.2, -0.1],

@@ -1,12 +1,12 @@
 //! The braced system: augmented solve, structured vs general, reaction algebra, Pinocchio.
 
+mod support;
+
 use bracing::contact::{Plane, Sphere, SurfaceSpec};
 use bracing::system::{Solver, SystemSettings};
-use bracing::{Actuation, BracedSystem, Contact, ContactSpec, Model};
-use rand::{RngExt, SeedableRng};
-use rand_chacha::ChaCha8Rng;
+use bracing::{Actuation, BracedSystem, ContactSpec, Model};
 use serde::Deserialize;
-use std::path::PathBuf;
+use support::{braced_with, pinocchio_reference, random, rng};
 
 fn plane(point: &str, normal: [f64; 3], offset: f64, friction: f64) -> ContactSpec {
     ContactSpec {
@@ -31,20 +31,11 @@ fn sphere(point: &str, friction: f64) -> ContactSpec {
 }
 
 fn system(specs: &[ContactSpec], actuation: Actuation, solver: Solver) -> BracedSystem {
-    let model = Model::paper_arm();
-    let contacts = specs
-        .iter()
-        .map(|c| Contact::new(&model, c).unwrap())
-        .collect();
     let settings = SystemSettings {
         solver,
         ..Default::default()
     };
-    BracedSystem::with_settings(model, contacts, actuation, settings).unwrap()
-}
-
-fn random(rng: &mut ChaCha8Rng, n: usize, lo: f64, hi: f64) -> Vec<f64> {
-    (0..n).map(|_| rng.random_range(lo..hi)).collect()
+    braced_with(Model::paper_arm(), specs, actuation, settings)
 }
 
 fn contact_sets() -> Vec<(&'static str, Vec<ContactSpec>)> {
@@ -73,7 +64,7 @@ const MODES: [Actuation; 3] = [Actuation::Torque, Actuation::Current, Actuation:
 /// The structured solve and the general LU agree, and f_n = a − bᵀτ, on random states.
 #[test]
 fn structured_general_and_reaction_algebra_agree() {
-    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let mut rng = rng(11);
     for (label, specs) in contact_sets() {
         for mode in MODES {
             let fast = system(&specs, mode, Solver::Structured);
@@ -125,7 +116,7 @@ fn structured_general_and_reaction_algebra_agree() {
 /// The solution satisfies the augmented equations it came from (residual of M* x = c).
 #[test]
 fn solution_satisfies_augmented_equations() {
-    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let mut rng = rng(5);
     for (label, specs) in contact_sets() {
         for mode in MODES {
             let sys = system(&specs, mode, Solver::Structured);
@@ -175,10 +166,7 @@ struct ConstrainedState {
 /// constrained forward dynamics, without motors (torque) and with armature (current).
 #[test]
 fn braced_paper_arm_matches_pinocchio() {
-    let dir = std::env::var_os("BRACING_PINOCCHIO_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures"));
-    let text = std::fs::read_to_string(dir.join("pinocchio_constrained_paper_arm.json")).unwrap();
+    let text = pinocchio_reference("constrained_paper_arm");
     let fx: Constrained = serde_json::from_str(&text).unwrap();
     eprintln!("references: {}", fx.generator);
     for (mode, states) in &fx.cases {
