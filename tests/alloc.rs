@@ -9,8 +9,8 @@ mod support;
 use bracing::control::{BracingForm, Controller, FeedForward, GravityCompensation, VoltageLaw};
 use bracing::dynamics;
 use bracing::model::PAPER_INITIAL_Q;
+use bracing::sim::SampleMode;
 use bracing::sim::{ControllerSpec, Scenario};
-use bracing::sim::{InitialCurrent, InitialState, SampleMode};
 use bracing::system::{Baumgarte, Solver};
 use bracing::{Actuation, BracedSystem, ContactSpec, Model, Simulation, SystemSettings};
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -89,11 +89,7 @@ fn stepping_allocations(
     controller: Box<dyn Controller>,
     sample: SampleMode,
 ) -> (usize, usize) {
-    let init = InitialState {
-        q: PAPER_INITIAL_Q.to_vec(),
-        qd: vec![0.05, -0.1, 0.2, -0.1],
-        current: InitialCurrent::Controller,
-    };
+    let init = moving_start();
     let mut sim = Simulation::new(system, controller, settings(0.005, 1.5, sample), &init).unwrap();
     let (steps, rest) = count_steps_and_rest(&mut sim);
     assert!(sim.finished());

@@ -10,8 +10,11 @@ mod support;
 use bracing::model::{Inertia, Inertial, Joint, Link, ModelSpec, PAPER_INITIAL_Q, Point};
 use bracing::{Data, Error, Model, PointId, dynamics};
 use nalgebra::{DMatrix, DVector, Vector3};
+use rand_chacha::ChaCha8Rng;
 use std::f64::consts::PI;
-use support::{all_models, assert_close, random_state, rng, scaled_error};
+use support::{
+    JointState, all_models, assert_close, random_state, rng, scaled_error, seeded_models,
+};
 
 /// Random states per model.
 const STATES: usize = 50;
@@ -53,6 +56,14 @@ impl Worst {
     }
 }
 
+/// `STATES` random states of `model` ([`random_state`]), numbered from 0.
+fn random_states<'a>(
+    model: &'a Model,
+    rng: &'a mut ChaCha8Rng,
+) -> impl Iterator<Item = (usize, JointState)> + 'a {
+    (0..STATES).map(move |s| (s, random_state(model, rng)))
+}
+
 fn zeros(n: usize) -> Vec<f64> {
     vec![0.0; n]
 }
@@ -88,16 +99,13 @@ fn point_ids(model: &Model) -> Vec<(String, PointId)> {
 
 #[test]
 fn mass_matrix_columns_equal_rnea_differences() {
-    for (seed, (name, model)) in all_models().into_iter().enumerate() {
+    for (name, model, mut data, mut rng) in seeded_models(100) {
         let n = model.dof();
-        let mut data = model.create_data();
-        let mut rng = rng(100 + seed as u64);
         let mut worst = Worst::new(
             format!("{name}: M e_k = rnea(q,0,e_k) - rnea(q,0,0)"),
             1e-12,
         );
-        for s in 0..STATES {
-            let (q, _, _) = random_state(&model, &mut rng);
+        for (s, (q, _, _)) in random_states(&model, &mut rng) {
             let m = mass_matrix(&model, &mut data, &q);
             let g0 = rnea(&model, &mut data, &q, &zeros(n), &zeros(n));
             for k in 0..n {
@@ -113,13 +121,10 @@ fn mass_matrix_columns_equal_rnea_differences() {
 
 #[test]
 fn mass_matrix_is_symmetric_positive_definite() {
-    for (seed, (name, model)) in all_models().into_iter().enumerate() {
-        let mut data = model.create_data();
-        let mut rng = rng(200 + seed as u64);
+    for (name, model, mut data, mut rng) in seeded_models(200) {
         let mut worst_asym: f64 = 0.0;
         let mut min_eig = f64::INFINITY;
-        for s in 0..STATES {
-            let (q, _, _) = random_state(&model, &mut rng);
+        for (s, (q, _, _)) in random_states(&model, &mut rng) {
             let m = mass_matrix(&model, &mut data, &q);
             let asym = (&m - m.transpose()).abs().max() / m.abs().max();
             assert!(
@@ -143,15 +148,12 @@ fn mass_matrix_is_symmetric_positive_definite() {
 
 #[test]
 fn rnea_splits_into_mass_matrix_bias_and_gravity() {
-    for (seed, (name, model)) in all_models().into_iter().enumerate() {
+    for (name, model, mut data, mut rng) in seeded_models(300) {
         let n = model.dof();
-        let mut data = model.create_data();
-        let mut rng = rng(300 + seed as u64);
         let mut w_bias = Worst::new(format!("{name}: bias_forces = rnea(q,qd,0)"), 1e-12);
         let mut w_grav = Worst::new(format!("{name}: gravity_torques = rnea(q,0,0)"), 1e-12);
         let mut w_full = Worst::new(format!("{name}: rnea = M qdd + bias"), 1e-12);
-        for s in 0..STATES {
-            let (q, qd, qdd) = random_state(&model, &mut rng);
+        for (s, (q, qd, qdd)) in random_states(&model, &mut rng) {
             let bias = dynamics::bias_forces(&model, &mut data, &q, &qd)
                 .unwrap()
                 .clone();
@@ -204,13 +206,10 @@ fn armature_is_added_to_the_mass_matrix_diagonal() {
     assert!(tree.motor(0).is_none());
     assert!(tree.armature().iter().all(|&a| a == 0.0));
 
-    for (seed, (name, model)) in all_models().into_iter().enumerate() {
+    for (name, model, mut data, mut rng) in seeded_models(400) {
         let n = model.dof();
-        let mut data = model.create_data();
-        let mut rng = rng(400 + seed as u64);
         let mut worst = Worst::new(format!("{name}: crba_with_armature = M + J_m"), 1e-15);
-        for s in 0..STATES {
-            let (q, _, _) = random_state(&model, &mut rng);
+        for (s, (q, _, _)) in random_states(&model, &mut rng) {
             let m = mass_matrix(&model, &mut data, &q);
             let ma = dynamics::crba_with_armature(&model, &mut data, &q)
                 .unwrap()
@@ -236,14 +235,11 @@ fn armature_is_added_to_the_mass_matrix_diagonal() {
 #[test]
 fn jacobian_matches_velocity_and_finite_differences() {
     const H: f64 = 1e-6;
-    for (seed, (name, model)) in all_models().into_iter().enumerate() {
+    for (name, model, mut data, mut rng) in seeded_models(500) {
         let n = model.dof();
-        let mut data = model.create_data();
-        let mut rng = rng(500 + seed as u64);
         let mut w_vel = Worst::new(format!("{name}: J qd = point_velocity"), 1e-12);
         let mut w_fd = Worst::new(format!("{name}: J = d point_position / dq (FD)"), 1e-8);
-        for s in 0..STATES {
-            let (q, qd, _) = random_state(&model, &mut rng);
+        for (s, (q, qd, _)) in random_states(&model, &mut rng) {
             for (pname, id) in point_ids(&model) {
                 let jac = dynamics::point_jacobian(&model, &mut data, &q, id)
                     .unwrap()
@@ -279,12 +275,9 @@ fn jacobian_matches_velocity_and_finite_differences() {
 #[test]
 fn drift_matches_finite_differences_of_jacobian_times_velocity() {
     const H: f64 = 1e-5;
-    for (seed, (name, model)) in all_models().into_iter().enumerate() {
-        let mut data = model.create_data();
-        let mut rng = rng(600 + seed as u64);
+    for (name, model, mut data, mut rng) in seeded_models(600) {
         let mut worst = Worst::new(format!("{name}: Jdot qd = d/dt J(q+t qd) qd (FD)"), 1e-7);
-        for s in 0..STATES {
-            let (q, qd, _) = random_state(&model, &mut rng);
+        for (s, (q, qd, _)) in random_states(&model, &mut rng) {
             let qdv = DVector::from_column_slice(&qd);
             for (pname, id) in point_ids(&model) {
                 let drift = dynamics::point_drift(&model, &mut data, &q, &qd, id).unwrap();
@@ -346,15 +339,12 @@ fn mass_matrix_rate(model: &Model, data: &mut Data, q: &[f64], d: &[f64], h: f64
 #[test]
 fn coriolis_terms_follow_from_the_mass_matrix() {
     const H: f64 = 1e-4;
-    for (seed, (name, model)) in all_models().into_iter().enumerate() {
+    for (name, model, mut data, mut rng) in seeded_models(700) {
         let n = model.dof();
-        let mut data = model.create_data();
-        let mut rng = rng(700 + seed as u64);
         let mut w_power = Worst::new(format!("{name}: qd' Mdot qd = 2 qd' h"), 1e-8);
         let mut w_chris = Worst::new(format!("{name}: C(q,qd) qd = h (Christoffel)"), 1e-8);
         let mut w_skew = Worst::new(format!("{name}: Mdot - 2C skew-symmetric"), 1e-7);
-        for s in 0..STATES {
-            let (q, qd, _) = random_state(&model, &mut rng);
+        for (s, (q, qd, _)) in random_states(&model, &mut rng) {
             let qdv = DVector::from_column_slice(&qd);
             let bias = dynamics::bias_forces(&model, &mut data, &q, &qd)
                 .unwrap()
@@ -442,13 +432,10 @@ fn kinetic_energy(model: &Model, data: &mut Data, q: &[f64], qd: &[f64]) -> f64 
 fn gravity_torques_are_the_gradient_of_the_potential() {
     // Five-point stencil: truncation O(H⁴) ≈ 1e-16, round-off ≈ ε |V| / H ≈ 1e-10 for |V| ~ 100 J.
     const H: f64 = 1e-4;
-    for (seed, (name, model)) in all_models().into_iter().enumerate() {
+    for (name, model, mut data, mut rng) in seeded_models(800) {
         let n = model.dof();
-        let mut data = model.create_data();
-        let mut rng = rng(800 + seed as u64);
         let mut worst = Worst::new(format!("{name}: g(q) = dV/dq (FD)"), 1e-8);
-        for s in 0..STATES {
-            let (q, _, _) = random_state(&model, &mut rng);
+        for (s, (q, _, _)) in random_states(&model, &mut rng) {
             let g = dynamics::gravity_torques(&model, &mut data, &q)
                 .unwrap()
                 .clone();
@@ -466,15 +453,12 @@ fn gravity_torques_are_the_gradient_of_the_potential() {
 
 #[test]
 fn kinetic_energy_from_mass_matrix_equals_sum_over_links() {
-    for (seed, (name, model)) in all_models().into_iter().enumerate() {
-        let mut data = model.create_data();
-        let mut rng = rng(900 + seed as u64);
+    for (name, model, mut data, mut rng) in seeded_models(900) {
         let mut worst = Worst::new(
             format!("{name}: qd' M qd / 2 = sum of link energies"),
             1e-12,
         );
-        for s in 0..STATES {
-            let (q, qd, _) = random_state(&model, &mut rng);
+        for (s, (q, qd, _)) in random_states(&model, &mut rng) {
             let t_links = kinetic_energy_of_links(&model, &mut data, &q, &qd);
             let t_m = kinetic_energy(&model, &mut data, &q, &qd);
             worst.check(t_m, t_links, &|| format!("state {s}"));
@@ -635,8 +619,7 @@ fn two_link_planar_arm_matches_closed_form() {
     let mut w_g = Worst::new("two-link: g closed form", 1e-13);
     let mut w_h = Worst::new("two-link: h closed form", 1e-13);
     let mut w_r = Worst::new("two-link: tip position closed form", 1e-14);
-    for s in 0..STATES {
-        let (q, qd, _) = random_state(&model, &mut rng);
+    for (s, (q, qd, _)) in random_states(&model, &mut rng) {
         let (s1, c1) = q[0].sin_cos();
         let (s2, c2) = q[1].sin_cos();
         let s12 = (q[0] + q[1]).sin();

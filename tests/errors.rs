@@ -755,14 +755,12 @@ fn controller_nan_and_errors() {
         fail_call,
     };
     let h = 0.005;
+    let start = |bad_call, fail_call, sample| {
+        let st = settings(h, 0.1, sample);
+        Simulation::new(system(), Box::new(faulty(bad_call, fail_call)), st, &init).unwrap()
+    };
     // ZOH: one call per step, so call 7 is step 7's sample (RK4 stage 0).
-    let mut sim = Simulation::new(
-        system(),
-        Box::new(faulty(7, usize::MAX)),
-        settings(h, 0.1, SampleMode::ZeroOrderHold),
-        &init,
-    )
-    .unwrap();
+    let mut sim = start(7, usize::MAX, SampleMode::ZeroOrderHold);
     let e = err(sim.run());
     match &e {
         Error::NonFiniteState {
@@ -783,13 +781,7 @@ fn controller_nan_and_errors() {
     assert!(sim.state().iter().all(|v| v.is_finite()));
 
     // Continuous: four calls per step, so call 4·5 + 2 is step 5, stage 2 (at t + h/2).
-    let mut sim = Simulation::new(
-        system(),
-        Box::new(faulty(22, usize::MAX)),
-        settings(h, 0.1, SampleMode::Continuous),
-        &init,
-    )
-    .unwrap();
+    let mut sim = start(22, usize::MAX, SampleMode::Continuous);
     match err(sim.run()) {
         Error::NonFiniteState {
             step,
@@ -807,13 +799,7 @@ fn controller_nan_and_errors() {
     }
 
     // A controller error comes out unchanged.
-    let mut sim = Simulation::new(
-        system(),
-        Box::new(faulty(usize::MAX, 3)),
-        settings(h, 0.1, SampleMode::ZeroOrderHold),
-        &init,
-    )
-    .unwrap();
+    let mut sim = start(usize::MAX, 3, SampleMode::ZeroOrderHold);
     match err(sim.run()) {
         Error::InvalidParameter { what, reason } => {
             assert_eq!(what, "faulty controller");

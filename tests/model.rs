@@ -324,49 +324,62 @@ fn random_spec(rng: &mut rand_chacha::ChaCha8Rng, n: usize) -> ModelSpec {
     }
 }
 
+/// Saves 30 random models (seed 42, 1 to 7 links) as text in `format`, reads each back with
+/// `round_trip`, and hands `check` its number, original description and the model read back.
+fn round_trip_random_models(
+    format: &str,
+    round_trip: impl Fn(&Model) -> bracing::Result<Model>,
+    check: impl Fn(usize, &ModelSpec, &Model),
+) {
+    let mut rng = rng(42);
+    for k in 0..30 {
+        let spec = random_spec(&mut rng, 1 + k % 7);
+        let model = Model::new(spec.clone()).unwrap_or_else(|e| panic!("random model {k}: {e}"));
+        let back = round_trip(&model).unwrap_or_else(|e| panic!("random model {k} {format}: {e}"));
+        check(k, &spec, &back);
+    }
+}
+
+/// `model` written as TOML text and read back.
+fn toml_round_trip(model: &Model) -> bracing::Result<Model> {
+    Model::from_toml_str(&model.to_toml_string().unwrap())
+}
+
+/// `model` written as JSON text and read back.
+fn json_round_trip(model: &Model) -> bracing::Result<Model> {
+    Model::from_json_str(&model.to_json_string().unwrap())
+}
+
 #[test]
 fn random_models_round_trip_bit_for_bit_through_toml() {
-    let mut rng = rng(42);
-    for k in 0..30 {
-        let n = 1 + k % 7;
-        let spec = random_spec(&mut rng, n);
-        let model = Model::new(spec.clone()).unwrap_or_else(|e| panic!("random model {k}: {e}"));
-        let toml = Model::from_toml_str(&model.to_toml_string().unwrap())
-            .unwrap_or_else(|e| panic!("random model {k} TOML: {e}"));
-        assert_eq!(toml.spec(), &spec, "random model {k}: TOML round trip");
-    }
+    round_trip_random_models("TOML", toml_round_trip, |k, spec, toml| {
+        assert_eq!(toml.spec(), spec, "random model {k}: TOML round trip")
+    });
 }
 
-/// JSON loses the last bit of some floats: serde_json is built without its `float_roundtrip`
-/// feature (Cargo.toml), so a saved and reloaded JSON model can differ from the original by
-/// 1 ulp (e.g. -1.9251815444209297 comes back as -1.9251815444209295).
+/// JSON keeps every bit too: Cargo.toml builds serde_json with its `float_roundtrip` feature
+/// (for the library and for the tests), so floats are parsed back exactly. Without it serde_json
+/// parses floats with a faster, best-effort algorithm and a reloaded value can be 1 ulp off
+/// (e.g. -1.9251815444209297 came back as -1.9251815444209295), which this test would catch.
 #[test]
 fn random_models_round_trip_bit_for_bit_through_json() {
-    let mut rng = rng(42);
-    for k in 0..30 {
-        let spec = random_spec(&mut rng, 1 + k % 7);
-        let model = Model::new(spec.clone()).unwrap_or_else(|e| panic!("random model {k}: {e}"));
-        let json = Model::from_json_str(&model.to_json_string().unwrap())
-            .unwrap_or_else(|e| panic!("random model {k} JSON: {e}"));
-        assert_eq!(json.spec(), &spec, "random model {k}: JSON round trip");
-    }
+    round_trip_random_models("JSON", json_round_trip, |k, spec, json| {
+        assert_eq!(json.spec(), spec, "random model {k}: JSON round trip")
+    });
 }
 
-/// Until then, JSON round trips agree to within one ulp per value (and are structurally equal).
+/// The weaker property, implied by the bit-for-bit test above as long as `float_roundtrip` is
+/// on: JSON round trips are structurally equal and agree to within one ulp per value. Should the
+/// bit-for-bit test fail, this one tells a last-bit parsing difference from a real change.
 #[test]
 fn random_models_round_trip_through_json_within_one_ulp() {
-    let mut rng = rng(42);
-    for k in 0..30 {
-        let spec = random_spec(&mut rng, 1 + k % 7);
-        let model = Model::new(spec.clone()).unwrap_or_else(|e| panic!("random model {k}: {e}"));
-        let json = Model::from_json_str(&model.to_json_string().unwrap())
-            .unwrap_or_else(|e| panic!("random model {k} JSON: {e}"));
+    round_trip_random_models("JSON", json_round_trip, |k, spec, json| {
         let (a, b) = (
-            serde_json::to_value(&spec).unwrap(),
+            serde_json::to_value(spec).unwrap(),
             serde_json::to_value(json.spec()).unwrap(),
         );
         assert_within_one_ulp(&a, &b, &format!("random model {k}"));
-    }
+    });
 }
 
 fn assert_within_one_ulp(a: &serde_json::Value, b: &serde_json::Value, at: &str) {

@@ -1080,11 +1080,7 @@ fn result_csv_and_json_files() {
 /// Runs gravity compensation in voltage mode for 1 s with `law`; returns the largest voltage.
 fn voltage_law_run(law: bracing::control::VoltageLaw, sample: SampleMode) -> bracing::Result<f64> {
     let system = on_table(Model::paper_arm(), 0.1, Actuation::Voltage);
-    let init = InitialState {
-        q: PAPER_INITIAL_Q.to_vec(),
-        qd: vec![0.05, -0.1, 0.2, -0.1],
-        current: InitialCurrent::Controller,
-    };
+    let init = moving_start();
     let controller = bracing::control::GravityCompensation::new(4, true, law);
     let mut sim = Simulation::new(
         system,

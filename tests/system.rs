@@ -5,6 +5,7 @@ mod support;
 use bracing::contact::{Plane, Sphere, SurfaceSpec};
 use bracing::system::{Solver, SystemSettings};
 use bracing::{Actuation, BracedSystem, ContactSpec, Model};
+use rand_chacha::ChaCha8Rng;
 use serde::Deserialize;
 use support::{braced_with, pinocchio_reference, random, rng};
 
@@ -59,6 +60,16 @@ fn contact_sets() -> Vec<(&'static str, Vec<ContactSpec>)> {
     ]
 }
 
+/// A random state and input of the paper arm: q in ±3 rad, q̇ in ±2 rad/s, u in ±5 and
+/// currents in ±3 A (uniform, drawn in that order).
+fn random_inputs(rng: &mut ChaCha8Rng) -> (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>) {
+    let q = random(rng, 4, -3.0, 3.0);
+    let qd = random(rng, 4, -2.0, 2.0);
+    let u = random(rng, 4, -5.0, 5.0);
+    let i = random(rng, 4, -3.0, 3.0);
+    (q, qd, u, i)
+}
+
 const MODES: [Actuation; 3] = [Actuation::Torque, Actuation::Current, Actuation::Voltage];
 
 /// The structured solve and the general LU agree, and f_n = a − bᵀτ, on random states.
@@ -74,10 +85,7 @@ fn structured_general_and_reaction_algebra_agree() {
             let (mut e_qdd, mut e_fn, mut e_di, mut e_alg) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
             let mut n = 0;
             while n < 50 {
-                let q = random(&mut rng, 4, -3.0, 3.0);
-                let qd = random(&mut rng, 4, -2.0, 2.0);
-                let u = random(&mut rng, 4, -5.0, 5.0);
-                let i = random(&mut rng, 4, -3.0, 3.0);
+                let (q, qd, u, i) = random_inputs(&mut rng);
                 // Skip configurations where friction makes the contact inconsistent.
                 if fast.prepare(&mut sf, &q, &qd).is_err() {
                     continue;
@@ -123,10 +131,7 @@ fn solution_satisfies_augmented_equations() {
             let mut sd = sys.create_data();
             let mut checked = 0;
             while checked < 20 {
-                let q = random(&mut rng, 4, -3.0, 3.0);
-                let qd = random(&mut rng, 4, -2.0, 2.0);
-                let u = random(&mut rng, 4, -5.0, 5.0);
-                let i = random(&mut rng, 4, -3.0, 3.0);
+                let (q, qd, u, i) = random_inputs(&mut rng);
                 if sys.prepare(&mut sd, &q, &qd).is_err() {
                     continue;
                 }

@@ -2,9 +2,9 @@
 //! reference files and temporary folders.
 
 use bracing::contact::{Plane, SurfaceSpec};
-use bracing::model::ModelSpec;
+use bracing::model::{ModelSpec, PAPER_INITIAL_Q};
 use bracing::sim::{InitialCurrent, InitialState, PullPolicy, SampleMode, SimulationSettings};
-use bracing::{Actuation, BracedSystem, Contact, ContactSpec, Model, SystemSettings};
+use bracing::{Actuation, BracedSystem, Contact, ContactSpec, Data, Model, SystemSettings};
 use nalgebra::{DMatrix, DVector};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -23,8 +23,11 @@ pub fn random(rng: &mut ChaCha8Rng, n: usize, lo: f64, hi: f64) -> Vec<f64> {
     (0..n).map(|_| rng.random_range(lo..hi)).collect()
 }
 
+/// Joint positions, velocities and accelerations `(q, q̇, q̈)`.
+pub type JointState = (Vec<f64>, Vec<f64>, Vec<f64>);
+
 /// A random state `(q, q̇, q̈)`: q in [−π, π], q̇ in [−2, 2], q̈ in [−5, 5] (uniform, per entry).
-pub fn random_state(model: &Model, rng: &mut ChaCha8Rng) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+pub fn random_state(model: &Model, rng: &mut ChaCha8Rng) -> JointState {
     let n = model.dof();
     let q = (0..n).map(|_| rng.random_range(-PI..=PI)).collect();
     let qd = (0..n).map(|_| rng.random_range(-2.0..=2.0)).collect();
@@ -82,6 +85,19 @@ pub fn all_models() -> Vec<(&'static str, Model)> {
         ("spatial7", spatial7()),
         ("tree", tree()),
     ]
+}
+
+/// The test models ([`all_models`]), each with fresh [`Data`] and its own generator, seeded
+/// `seed + i` for the model at place i (0, 1, 2) of the list.
+pub fn seeded_models(seed: u64) -> Vec<(&'static str, Model, Data, ChaCha8Rng)> {
+    all_models()
+        .into_iter()
+        .enumerate()
+        .map(|(i, (name, model))| {
+            let data = model.create_data();
+            (name, model, data, rng(seed + i as u64))
+        })
+        .collect()
 }
 
 /// The paper arm's description with every joint's damping replaced by `damping` and, when
@@ -169,6 +185,16 @@ pub fn initial(q: &[f64], qd: &[f64]) -> InitialState {
         q: q.to_vec(),
         qd: qd.to_vec(),
         current: InitialCurrent::Zero,
+    }
+}
+
+/// The paper's q0 (`PAPER_INITIAL_Q`) moving at q̇ = (0.05, −0.1, 0.2, −0.1) rad/s, the initial
+/// currents from the controller.
+pub fn moving_start() -> InitialState {
+    InitialState {
+        q: PAPER_INITIAL_Q.to_vec(),
+        qd: vec![0.05, -0.1, 0.2, -0.1],
+        current: InitialCurrent::Controller,
     }
 }
 
