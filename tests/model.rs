@@ -1257,22 +1257,7 @@ fn malformed_toml_is_a_parse_error_with_a_position() {
             .map(|(n, _)| n)
             .unwrap();
         let expected_line = last_line_of(&text, bad);
-        match Model::from_toml_str(&text) {
-            Err(
-                ref e @ Error::Parse {
-                    line,
-                    column,
-                    ref message,
-                    ..
-                },
-            ) => {
-                eprintln!("{what:<20} -> {e}");
-                assert_eq!(line, Some(expected_line), "{what}: {e}");
-                assert!(column.is_some(), "{what}: {e}");
-                assert!(message.contains(word), "{what}: {message:?}");
-            }
-            other => panic!("{what}: {other:?}"),
-        }
+        assert_parse_error_at(what, Model::from_toml_str(&text), expected_line, word);
     }
     // A missing required field has a position too (the table that lacks it).
     let text = TWO_LINK.replacen("axis = [0.0, 1.0, 0.0]\n", "", 1);
@@ -1307,26 +1292,39 @@ fn malformed_json_is_a_parse_error_with_a_position() {
         ),
     ];
     for (what, text, word) in cases {
-        match Model::from_json_str(&text) {
-            Err(
-                ref e @ Error::Parse {
-                    line,
-                    column,
-                    ref message,
-                    ..
-                },
-            ) => {
-                eprintln!("{what:<20} -> {e}");
-                assert_eq!(line, Some(mass_line), "{what}: {e}");
-                assert!(column.is_some(), "{what}: {e}");
-                assert!(message.contains(word), "{what}: {message:?}");
-                assert!(
-                    !message.contains(" at line "),
-                    "position is not repeated: {message}"
-                );
-            }
-            other => panic!("{what}: {other:?}"),
+        let message = assert_parse_error_at(what, Model::from_json_str(&text), mass_line, word);
+        assert!(
+            !message.contains(" at line "),
+            "position is not repeated: {message}"
+        );
+    }
+}
+
+/// `result` is a parse error at line `expected_line`, with a column, whose message contains
+/// `word`; returns the message.
+#[track_caller]
+fn assert_parse_error_at(
+    what: &str,
+    result: bracing::Result<Model>,
+    expected_line: usize,
+    word: &str,
+) -> String {
+    match result {
+        Err(
+            ref e @ Error::Parse {
+                line,
+                column,
+                ref message,
+                ..
+            },
+        ) => {
+            eprintln!("{what:<20} -> {e}");
+            assert_eq!(line, Some(expected_line), "{what}: {e}");
+            assert!(column.is_some(), "{what}: {e}");
+            assert!(message.contains(word), "{what}: {message:?}");
+            message.clone()
         }
+        other => panic!("{what}: {other:?}"),
     }
 }
 
