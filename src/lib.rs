@@ -19,7 +19,9 @@
 //! - [`integrate`]: fixed-step RK4;
 //! - [`sim`]: [`Simulation`] (zero-order hold or continuous control, events, recording),
 //!   [`Scenario`] (a whole run as data), [`sim::Summary`], [`sim::sweep`];
-//! - [`spatial`]: the 6-D algebra underneath, on nalgebra.
+//! - [`spatial`]: the 6-D algebra underneath, on nalgebra;
+//! - [`schema`]: JSON Schemas of the scenario, model and summary formats, derived from the serde
+//!   types (the Python classes are generated from them).
 //!
 //! Conventions: SI units, world frame, `s` joints and `p` contacts; vectors of length `s` are
 //! passed as `&[f64]`; results live in the `Data`/`SystemData` buffers and are returned by
@@ -48,6 +50,7 @@ mod error;
 pub mod integrate;
 mod linalg;
 pub mod model;
+pub mod schema;
 pub mod sim;
 pub mod spatial;
 pub mod system;

@@ -7,7 +7,8 @@ throughout; ``s = model.dof`` joints, ``p`` contacts, vectors of shape ``(s,)``.
 >>> model = bracing.Model.paper_arm()
 >>> model.point_position(bracing.PAPER_INITIAL_Q, "elbow").round(4)
 array([0.    , 0.5878, 0.    ])
->>> system = bracing.BracedSystem(model, [bracing.PlaneContact("elbow", friction=0.1)], "current")
+>>> contact = bracing.ContactSpec("elbow", bracing.Plane(), friction=0.1)  # on z = 0
+>>> system = bracing.BracedSystem(model, [contact], "current")
 >>> a, bT = system.reaction_coefficients(bracing.PAPER_INITIAL_Q, [0.0] * 4)
 >>> a.shape, bT.shape
 ((1,), (1, 4))
@@ -16,14 +17,19 @@ array([0.    , 0.5878, 0.    ])
 30.0
 
 - :class:`Model`: the robot and its rigid-body dynamics.
-- :class:`BracedSystem`: a model with contacts (:class:`PlaneContact`, :class:`SphereContact`)
-  and an actuation mode; forward dynamics, reaction coefficients f_n = a − bᵀτ, the augmented
-  matrix.
-- Controllers (:class:`BracingController` with :class:`Task` and the trajectories
+- :class:`BracedSystem`: a model with contacts (:class:`ContactSpec` on a :class:`Plane` or
+  :class:`Sphere`) and an actuation mode; forward dynamics, reaction coefficients
+  f_n = a − bᵀτ, the augmented matrix.
+- Controllers (:class:`BracingSpec` with :class:`TaskSpec` and the trajectories
   :class:`Circle`, :class:`Line`, :class:`Constant`, :class:`Sampled`;
   :class:`GravityCompensation`, :class:`ConstantInput`, or any Python object with
   ``control(t, state)``), :class:`Scenario` (a whole run), :func:`sweep` (many runs in
   parallel), :class:`Result` and :class:`Summary`.
+
+The scenario classes (every class of a scenario file: :class:`Scenario`,
+:class:`SimulationSettings`, :class:`ContactSpec`, :class:`BracingSpec`, ...) are generated from
+the core's serde types (``bracing._specs``): their names are the Rust names, their fields the
+file's keys, their defaults the core's.
 
 Array arguments accept any array-like of real numbers (float64 arrays are read in place; other
 integer or floating dtypes, lists and tuples are converted to float64). Results are new float64
@@ -31,6 +37,7 @@ arrays (a :class:`Result`'s series are read-only arrays it keeps). Errors derive
 :class:`BracingError`; bad arguments raise :class:`InputError`, which is also a ``ValueError``.
 """
 
+from . import _specs
 from ._bracing import (
     PAPER_ARM_TOML,
     PAPER_INITIAL_Q,
@@ -39,7 +46,6 @@ from ._bracing import (
     BracingError,
     ContactError,
     ControlState,
-    ForceSummary,
     ForwardDynamics,
     InputError,
     Model,
@@ -47,60 +53,36 @@ from ._bracing import (
     Result,
     ScenarioError,
     SimulationError,
-    Summary,
     SystemTerms,
-    TaskSummary,
     __version__,
 )
-from ._scenario import Controller, Scenario, sweep
-from ._specs import (
-    BracingController,
-    Circle,
-    Constant,
-    ConstantInput,
-    DampedLeastSquares,
-    GravityCompensation,
-    Line,
-    PlaneContact,
-    Sampled,
-    SphereContact,
-    Task,
-    VoltageLaw,
-)
+from ._records import ForceSummary, Summary, TaskSummary
+from ._scenario import Scenario, sweep
+from ._spec_base import Controller
+from ._specs import *  # noqa: F403  (the generated scenario classes: their own __all__)
 
 __all__ = [
     "PAPER_ARM_TOML",
     "PAPER_INITIAL_Q",
     "PAPER_SCENARIO_TOML",
     "BracedSystem",
-    "BracingController",
     "BracingError",
-    "Circle",
-    "Constant",
-    "ConstantInput",
     "ContactError",
     "ControlState",
     "Controller",
-    "DampedLeastSquares",
     "ForceSummary",
     "ForwardDynamics",
-    "GravityCompensation",
     "InputError",
-    "Line",
     "Model",
     "ModelError",
-    "PlaneContact",
     "Result",
-    "Sampled",
     "Scenario",
     "ScenarioError",
     "SimulationError",
-    "SphereContact",
     "Summary",
     "SystemTerms",
-    "Task",
     "TaskSummary",
-    "VoltageLaw",
     "__version__",
     "sweep",
 ]
+__all__ += _specs.__all__

@@ -17,17 +17,18 @@ of a :class:`Result`, which are read-only arrays the result keeps (``np.array(r.
 
 import os
 from collections.abc import Callable, Iterable, Iterator, Sequence
-from typing import Any, Final, Literal, TypeAlias, final
+from typing import Any, Final, TypeAlias, final
 
 import numpy as np
 import numpy.typing as npt
 
-from ._scenario import Controller as _Controller
-from ._specs import Contact as _Contact
+from ._spec_base import Controller as _Controller
+from ._specs import Actuation as _Actuation
+from ._specs import ContactSpec as _Contact
 from ._specs import ControllerSpec as _ControllerSpec
+from ._specs import SystemSettings as _SystemSettings
 
 _Array: TypeAlias = npt.NDArray[np.float64]
-_Actuation: TypeAlias = Literal["torque", "current", "voltage"]
 _Progress: TypeAlias = Callable[[int, int], object] | None
 
 __all__ = [
@@ -358,13 +359,13 @@ class SystemTerms:
 class BracedSystem:
     """A model with contacts and an actuation mode: the augmented equations (36)–(41).
 
-    ``contacts``: PlaneContact / SphereContact objects (or dicts in the scenario-file form),
-    p of them. ``actuation``: ``"torque"`` (u = τ in N·m, no motor model), ``"current"``
+    ``contacts``: ContactSpec objects (or dicts in the scenario-file form), p of them.
+    ``actuation``: ``"torque"`` (u = τ in N·m, no motor model; the default), ``"current"``
     (u = i in A, τ = K_m i, motor inertia J_m and friction D_m in the dynamics) or
     ``"voltage"`` (u = v in V, the currents are states: L di/dt = v − R i − K_m q̇).
-    ``friction_regularization``: ε (m/s) of the friction direction t̂ = ṙ_t/√(|ṙ_t|² + ε²);
-    ``baumgarte``: (α in 1/s, β in 1/s²) or None; ``solver``: ``"structured"`` or
-    ``"general"``.
+    ``settings``: a SystemSettings (or its dict): the friction regularization ε (m/s) of the
+    friction direction t̂ = ṙ_t/√(|ṙ_t|² + ε²), Baumgarte stabilization and the solver; the
+    core's defaults when None.
 
     Immutable, safe to share between threads; owns its work buffers. Calls take microseconds
     and keep the GIL. Pickles. Raises InputError for bad settings or contacts (friction < 0, a
@@ -376,10 +377,8 @@ class BracedSystem:
         cls,
         model: Model,
         contacts: Iterable[_Contact | dict[str, Any]] | None = None,
-        actuation: _Actuation = "torque",
-        friction_regularization: float = 0.01,
-        baumgarte: tuple[float, float] | None = None,
-        solver: Literal["structured", "general"] = "structured",
+        actuation: _Actuation | None = None,
+        settings: _SystemSettings | dict[str, Any] | None = None,
     ) -> BracedSystem: ...
 
     # ---- description ----------------------------------------------------------------------
@@ -388,8 +387,8 @@ class BracedSystem:
         """The robot model."""
     @property
     def contacts(self) -> list[_Contact]:
-        """The contacts, as new PlaneContact / SphereContact objects (changing them does not
-        change the system)."""
+        """The contacts, as new ContactSpec objects (changing them does not change the
+        system)."""
     @property
     def contact_names(self) -> list[str]:
         """Names of the contacts, in order (p)."""
@@ -400,14 +399,8 @@ class BracedSystem:
     def actuation(self) -> _Actuation:
         """``"torque"``, ``"current"`` or ``"voltage"``."""
     @property
-    def friction_regularization(self) -> float:
-        """Sliding-speed regularization ε (m/s)."""
-    @property
-    def baumgarte(self) -> tuple[float, float] | None:
-        """Baumgarte gains (α in 1/s, β in 1/s²), or None."""
-    @property
-    def solver(self) -> Literal["structured", "general"]:
-        """The linear solver."""
+    def settings(self) -> _SystemSettings:
+        """The settings (a new SystemSettings; changing it does not change the system)."""
     @property
     def dof(self) -> int:
         """Number of joints s."""
@@ -790,6 +783,7 @@ def _scenario_load(path: str | os.PathLike[str]) -> tuple[str, str | None]: ...
 def _scenario_render(json: str, format: str) -> str: ...
 def _scenario_save(json: str, path: str | os.PathLike[str]) -> None: ...
 def _paper_scenario_json() -> str: ...
+def _load_model(name: str, base_dir: str | None = None) -> Model: ...
 def _sample_trajectory(json: str, t: _Array) -> tuple[_Array, _Array, _Array]: ...
 def _run(
     json: str,

@@ -350,10 +350,22 @@ impl PyModel {
     }
 }
 
+/// The model a scenario names (`ModelSource::load`: ``"paper_arm"`` or a file path, relative
+/// paths against `base_dir`), for `Scenario.load_model`.
+#[pyfunction]
+#[pyo3(signature = (name, base_dir = None))]
+fn _load_model(name: String, base_dir: Option<PathBuf>) -> PyResult<PyModel> {
+    let model = bracing::sim::ModelSource::Name(name)
+        .load(base_dir.as_deref())
+        .into_py_result()?;
+    Ok(PyModel::new(model))
+}
+
 /// Adds `Model` and the module-level constants.
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add_class::<PyModel>()?;
+    m.add_function(wrap_pyfunction!(_load_model, m)?)?;
     let q0 = conv::to_array(py, &bracing::model::PAPER_INITIAL_Q);
     // A module-level array must not be changed by one user under everyone else.
     q0.getattr("flags")?.setattr("writeable", false)?;

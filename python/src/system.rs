@@ -7,9 +7,10 @@
 //! lock and copies the results into new arrays; no Python code runs under the lock. Calls take
 //! a few microseconds, so they keep the thread attached (see `model.rs`).
 //!
-//! Contacts come in as `PlaneContact` / `SphereContact` objects (pure Python, `bracing._specs`)
-//! or dicts in the scenario-file form; both are read through their JSON form
-//! ([`conv::from_python`]).
+//! Contacts and settings come in as objects of the generated classes (`bracing._specs`:
+//! `ContactSpec`, `SystemSettings`) or dicts in the scenario-file form; both are read through
+//! their JSON form by serde ([`conv::from_python`]), so the core's names and defaults are the
+//! only ones.
 
 use crate::conv::{self, Fresh, Vector};
 use crate::errors::{IntoPyResult, input_error};
@@ -17,7 +18,6 @@ use crate::model::PyModel;
 use bracing::contact::{Contact, ContactSpec};
 use bracing::control::{ControlContext, State};
 use bracing::sim::ControllerSpec;
-use bracing::system::{Baumgarte, Solver};
 use bracing::{Actuation, BracedSystem, SystemData, SystemSettings};
 use numpy::{PyArray1, PyArray2};
 use pyo3::prelude::*;
@@ -25,50 +25,23 @@ use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyList, PyString, PyTuple};
 use std::sync::{Arc, Mutex, TryLockError};
 
-pub(crate) fn parse_actuation(name: &str) -> PyResult<Actuation> {
-    match name {
-        "torque" => Ok(Actuation::Torque),
-        "current" => Ok(Actuation::Current),
-        "voltage" => Ok(Actuation::Voltage),
-        other => Err(input_error(format!(
-            "actuation must be \"torque\", \"current\" or \"voltage\", got {other:?}"
-        ))),
-    }
-}
-
-fn parse_solver(name: &str) -> PyResult<Solver> {
-    match name {
-        "structured" => Ok(Solver::Structured),
-        "general" => Ok(Solver::General),
-        other => Err(input_error(format!(
-            "solver must be \"structured\" or \"general\", got {other:?}"
-        ))),
-    }
-}
-
-fn solver_name(s: Solver) -> &'static str {
-    match s {
-        Solver::Structured => "structured",
-        Solver::General => "general",
-    }
-}
-
 /// `(vector, matrix)` results, e.g. `(a, bT)`.
 type VectorMatrix<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>);
 /// `(matrix, vector)` results, e.g. `(M*, c)`.
 type MatrixVector<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>);
 
-static CONTACT_FROM_DICT: PyOnceLock<Py<PyAny>> = PyOnceLock::new();
+static SPECS: PyOnceLock<Py<PyModule>> = PyOnceLock::new();
 
-/// A contact as a `PlaneContact` / `SphereContact` object (`bracing._specs.contact_from_dict`).
-pub(crate) fn contact_object<'py>(
+/// A core value as an object of the generated Python class `bracing._specs.<class>` (the
+/// class's `from_dict` of its serde form).
+pub(crate) fn spec_object<'py, T: serde::Serialize>(
     py: Python<'py>,
-    spec: &ContactSpec,
+    class: &str,
+    value: &T,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let d = conv::to_python(py, spec)?;
-    CONTACT_FROM_DICT
-        .import(py, "bracing._specs", "contact_from_dict")?
-        .call1((d,))
+    let d = conv::to_python(py, value)?;
+    let specs = SPECS.get_or_try_init(py, || py.import("bracing._specs").map(Bound::unbind))?;
+    specs.bind(py).getattr(class)?.call_method1("from_dict", (d,))
 }
 
 /// The results of one forward-dynamics evaluation (paper eqs. (36)–(41)).
@@ -200,9 +173,10 @@ impl PySystemTerms {
 
 /// A model with contacts and an actuation mode: the augmented equations (36)–(41).
 ///
-/// ``BracedSystem(model, contacts, actuation="torque", friction_regularization=0.01,
-/// baumgarte=None, solver="structured")``: contacts are PlaneContact / SphereContact objects (or
-/// dicts), actuation ``"torque"`` (N·m), ``"current"`` (A) or ``"voltage"`` (V).
+/// ``BracedSystem(model, contacts=None, actuation="torque", settings=None)``: contacts are
+/// ContactSpec objects (or dicts in the scenario-file form), actuation ``"torque"`` (N·m),
+/// ``"current"`` (A) or ``"voltage"`` (V), settings a SystemSettings (or its dict; the core's
+/// defaults when None).
 #[pyclass(module = "bracing", name = "BracedSystem", frozen)]
 pub struct PyBracedSystem {
     system: Arc<BracedSystem>,
@@ -249,28 +223,28 @@ impl PyBracedSystem {
 #[pymethods]
 impl PyBracedSystem {
     #[new]
-    #[pyo3(signature = (model, contacts = None, actuation = "torque", friction_regularization = 0.01, baumgarte = None, solver = "structured"))]
+    #[pyo3(signature = (model, contacts = None, actuation = None, settings = None))]
     fn new(
         py: Python<'_>,
         model: Py<PyModel>,
         contacts: Option<&Bound<'_, PyAny>>,
-        actuation: &str,
-        friction_regularization: f64,
-        baumgarte: Option<(f64, f64)>,
-        solver: &str,
+        actuation: Option<&Bound<'_, PyAny>>,
+        settings: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let actuation = parse_actuation(actuation)?;
-        let settings = SystemSettings {
-            friction_regularization,
-            baumgarte: baumgarte.map(|(alpha, beta)| Baumgarte { alpha, beta }),
-            solver: parse_solver(solver)?,
+        let actuation: Actuation = match actuation.filter(|a| !a.is_none()) {
+            Some(a) => conv::from_python(a, "actuation")?,
+            None => Actuation::default(),
+        };
+        let settings: SystemSettings = match settings.filter(|s| !s.is_none()) {
+            Some(s) => conv::from_python(s, "settings")?,
+            None => SystemSettings::default(),
         };
         let core_model = model.get().model().as_ref().clone();
         let mut list = Vec::new();
         if let Some(contacts) = contacts.filter(|c| !c.is_none()) {
             if contacts.hasattr("to_dict")? || contacts.cast::<pyo3::types::PyDict>().is_ok() {
                 return Err(input_error(
-                    "contacts must be a sequence of contacts (PlaneContact, SphereContact or dicts), got a single contact; wrap it in a list",
+                    "contacts must be a sequence of contacts (ContactSpec or dicts), got a single contact; wrap it in a list",
                 ));
             }
             for (i, c) in contacts.try_iter()?.enumerate() {
@@ -294,14 +268,13 @@ impl PyBracedSystem {
         self.model.clone_ref(py)
     }
 
-    /// The contacts (new PlaneContact / SphereContact objects; changing them does not change
-    /// the system).
+    /// The contacts (new ContactSpec objects; changing them does not change the system).
     #[getter]
     fn contacts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
         let list = PyList::empty(py);
         for c in self.system.contacts() {
             if let Some(spec) = c.spec() {
-                list.append(contact_object(py, &spec)?)?;
+                list.append(spec_object(py, "ContactSpec", &spec)?)?;
             }
         }
         Ok(list)
@@ -331,22 +304,11 @@ impl PyBracedSystem {
         self.system.actuation().as_str()
     }
 
-    /// Sliding-speed regularization ε of the friction direction (m/s).
+    /// The system's settings (a new SystemSettings: friction regularization, Baumgarte,
+    /// solver; changing it does not change the system).
     #[getter]
-    fn friction_regularization(&self) -> f64 {
-        self.system.settings().friction_regularization
-    }
-
-    /// Baumgarte gains (α in 1/s, β in 1/s²), or None.
-    #[getter]
-    fn baumgarte(&self) -> Option<(f64, f64)> {
-        self.system.settings().baumgarte.map(|b| (b.alpha, b.beta))
-    }
-
-    /// The linear solver: ``"structured"`` or ``"general"``.
-    #[getter]
-    fn solver(&self) -> &'static str {
-        solver_name(self.system.settings().solver)
+    fn settings<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        spec_object(py, "SystemSettings", self.system.settings())
     }
 
     /// Number of joints s.
@@ -695,8 +657,8 @@ impl PyBracedSystem {
         ))
     }
 
-    /// Pickles as ``BracedSystem(model, contacts, actuation, friction_regularization,
-    /// baumgarte, solver)``.
+    /// Pickles as ``BracedSystem(model, contacts, actuation, settings)`` (dicts of the
+    /// scenario-file form).
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
         let py = slf.py();
         let this = slf.get();
@@ -706,14 +668,11 @@ impl PyBracedSystem {
                 contacts.append(conv::to_python(py, &spec)?)?;
             }
         }
-        let settings = this.system.settings();
         let args = (
             this.model.clone_ref(py),
             contacts,
             this.system.actuation().as_str(),
-            settings.friction_regularization,
-            settings.baumgarte.map(|b| (b.alpha, b.beta)),
-            solver_name(settings.solver),
+            conv::to_python(py, this.system.settings())?,
         )
             .into_pyobject(py)?;
         PyTuple::new(py, [slf.get_type().into_any(), args.into_any()])

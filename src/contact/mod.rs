@@ -22,6 +22,7 @@ pub use surface::{Plane, Sphere, Surface, SurfaceSpec};
 use crate::error::{Error, Result};
 use crate::model::{Model, PointId};
 use serde::{Deserialize, Serialize};
+use schemars::JsonSchema;
 use std::sync::Arc;
 
 /// A contact as written in scenario files.
@@ -33,7 +34,7 @@ use std::sync::Arc;
 /// friction = 0.1
 /// surface = { type = "plane", normal = [0.0, 0.0, 1.0], offset = 0.0 }
 /// ```
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ContactSpec {
     /// Name used in messages and results (defaults to the point's name).

@@ -2,6 +2,7 @@
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
+use schemars::JsonSchema;
 use std::fmt::Debug;
 
 /// A smooth surface `C(r) = 0` in world coordinates (paper eqs. (5)–(7)).
@@ -18,14 +19,20 @@ pub trait Surface: Debug + Send + Sync {
 }
 
 /// The plane `n̂ · r = offset` (n̂ = normal / |normal|): `C(r) = n̂ · r − offset`, pushing along n̂.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Plane {
-    /// Normal (any non-zero length; normalized on use), pointing to the free side.
+    /// Normal (any non-zero length; normalized on use), pointing to the free side; +z (a
+    /// horizontal table) when omitted.
+    #[serde(default = "up")]
     pub normal: [f64; 3],
     /// Signed distance of the plane from the origin along the unit normal (m).
     #[serde(default)]
     pub offset: f64,
+}
+
+fn up() -> [f64; 3] {
+    [0.0, 0.0, 1.0]
 }
 
 impl Plane {
@@ -48,7 +55,7 @@ impl Surface for Plane {
 
 /// A sphere of `radius` about `center`. Outside (default): `C = |r − c| − R`, pushing outward;
 /// `inside = true` (a spherical bowl): `C = R − |r − c|`, pushing inward.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Sphere {
     /// Centre (m).
@@ -92,7 +99,7 @@ impl Surface for Sphere {
 }
 
 /// The built-in surfaces, as written in scenario files (`{ type = "plane", ... }`).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(tag = "type", rename_all = "lowercase")]
 pub enum SurfaceSpec {
     /// A plane.

@@ -51,9 +51,10 @@ use faer::linalg::cholesky::llt;
 use faer::linalg::evd;
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
+use schemars::JsonSchema;
 
 /// How the motion tasks are combined with the force part.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum BracingForm {
     /// Eqs. (42)–(45) as printed (the second task vanishes).
@@ -66,7 +67,7 @@ pub enum BracingForm {
 }
 
 /// Null-space feed-forward of the Jacobian-transpose forms.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum FeedForward {
     /// None (the paper).
@@ -79,7 +80,7 @@ pub enum FeedForward {
 }
 
 /// Damped least squares settings (see the module docs).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct DampedLeastSquares {
     /// Largest damping λ_max (same units as the singular values of B_k).
@@ -100,7 +101,7 @@ impl Default for DampedLeastSquares {
 }
 
 /// The bracing controller as written in scenario files (`[controller] type = "bracing"`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct BracingSpec {
     /// Which form.

@@ -3,9 +3,10 @@
 use crate::error::Result;
 use crate::system::{Actuation, BracedSystem};
 use serde::{Deserialize, Serialize};
+use schemars::JsonSchema;
 
 /// How a voltage-mode controller turns its desired current `i_d = τ_d / K_m` into a voltage.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(tag = "law", rename_all = "snake_case", deny_unknown_fields)]
 pub enum VoltageLaw {
     /// `v = R i_d + K_m q̇`: the steady-state motor model (ignores the inductance).

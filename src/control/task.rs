@@ -5,6 +5,7 @@ use crate::error::{Error, Result};
 use crate::model::{Model, PointId};
 use nalgebra::{DMatrix, DVector, Matrix3xX, Vector3};
 use serde::{Deserialize, Serialize};
+use schemars::JsonSchema;
 
 /// A motion task as written in scenario files.
 ///
@@ -16,7 +17,7 @@ use serde::{Deserialize, Serialize};
 /// kd = 20.0                    # N·s/m or 1/s
 /// trajectory = { type = "constant", position = [0.0, 0.54, 0.0] }
 /// ```
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct TaskSpec {
     /// The model's named point.

@@ -3,6 +3,7 @@
 use crate::error::{Error, Result};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
+use schemars::JsonSchema;
 use std::f64::consts::TAU;
 use std::fmt::Debug;
 
@@ -24,7 +25,7 @@ pub trait Trajectory: Debug + Send + Sync {
 }
 
 /// How a [`Line`] moves from start to end.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum LineProfile {
     /// Constant speed (velocity jumps at the ends).
@@ -35,7 +36,7 @@ pub enum LineProfile {
 }
 
 /// How [`TrajectorySpec::Sampled`] interpolates between its samples.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Interpolation {
     /// Piecewise linear (acceleration zero, velocity piecewise constant).
@@ -46,7 +47,7 @@ pub enum Interpolation {
 }
 
 /// The built-in trajectories, as written in scenario files (`{ type = "circle", ... }`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
 pub enum TrajectorySpec {
     /// A fixed point.

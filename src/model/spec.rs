@@ -39,9 +39,10 @@
 //! when a [`Model`](super::Model) is built from these types in code.
 
 use serde::{Deserialize, Deserializer, Serialize};
+use schemars::JsonSchema;
 
 /// The joint type.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum JointType {
     /// Rotation about the axis; q in rad, q̇ in rad/s, torque in N·m.
@@ -51,7 +52,7 @@ pub enum JointType {
 }
 
 /// Placement of a joint frame in its parent link's frame.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Origin {
     /// Translation (m).
@@ -63,7 +64,7 @@ pub struct Origin {
 }
 
 /// Joint position limits (informational: the dynamics do not enforce them).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Limits {
     /// Lower limit (rad or m).
@@ -77,7 +78,7 @@ pub struct Limits {
 /// With gear ratio k (motor turns per joint turn) the joint sees the torque constant
 /// `K_m = K k`, the reflected rotor inertia `J_m = I_m k²` and the reflected viscous friction
 /// `D_m = d_m k²`; the armature obeys `L di/dt = v − R i − K_m q̇`.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct DcMotor {
     /// Torque constant K (N·m/A), equal to the back-EMF constant (V·s/rad). > 0.
@@ -150,7 +151,7 @@ impl DcMotor {
 }
 
 /// A joint: type, axis, placement in the parent, damping, limits and motor.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Joint {
     /// Revolute or prismatic.
@@ -214,7 +215,7 @@ impl Joint {
 
 /// The six independent entries of a symmetric 3×3 inertia tensor about the centre of mass,
 /// in the link frame (kg·m²). `ixy` etc. are the tensor's off-diagonal entries (not their negatives).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Inertia {
     /// I_xx.
@@ -255,7 +256,7 @@ impl Inertia {
 }
 
 /// Mass properties of a link.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Inertial {
     /// Mass (kg), > 0.
@@ -281,7 +282,7 @@ impl Inertial {
 }
 
 /// A link: its name, its parent, the joint that carries it and its mass properties.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Link {
     /// Unique name (not `"base"`).
@@ -297,7 +298,7 @@ pub struct Link {
 }
 
 /// A named point fixed on a link (an elbow, a hand, a contact point).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Point {
     /// Unique name.
@@ -310,7 +311,7 @@ pub struct Point {
 }
 
 /// The serialized form of a [`Model`](super::Model): exactly what a model file holds.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ModelSpec {
     /// A name for the robot.

@@ -40,11 +40,12 @@ use crate::error::{Error, Result};
 use crate::model::{Format, Model, ModelSpec, parse, read_text, render, write_text};
 use crate::system::{Actuation, BracedSystem, SystemSettings};
 use serde::{Deserialize, Serialize};
+use schemars::JsonSchema;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Where a scenario's model comes from.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(untagged)]
 pub enum ModelSource {
     /// `"paper_arm"` (built in) or a path to a model file (relative paths are resolved
@@ -76,10 +77,12 @@ impl ModelSource {
 }
 
 /// The controller of a scenario.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
 pub enum ControllerSpec {
     /// A constant input (actuation units).
+    // Python has one namespace: `Constant` is the trajectory.
+    #[schemars(title = "ConstantInput")]
     Constant {
         /// The input (length s).
         u: Vec<f64>,
@@ -94,6 +97,7 @@ pub enum ControllerSpec {
         voltage_law: VoltageLaw,
     },
     /// The bracing position/force controller.
+    #[schemars(title = "BracingSpec")]
     Bracing(BracingSpec),
 }
 
@@ -128,7 +132,7 @@ impl ControllerSpec {
 }
 
 /// Everything that defines a run. Equality ignores `base_dir` (where the file was read from).
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Scenario {
     /// A name for the run.

@@ -6,9 +6,10 @@ use crate::error::{Error, Result, check_vector};
 use crate::integrate::{OdeSystem, Rk4};
 use crate::system::{Actuation, BracedSystem, SystemData};
 use serde::{Deserialize, Serialize};
+use schemars::JsonSchema;
 
 /// When the controller is evaluated.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum SampleMode {
     /// At the start of each step, held over the step (a digital controller at the sample rate).
@@ -19,7 +20,7 @@ pub enum SampleMode {
 }
 
 /// What to do when a contact would have to pull (f_n < 0 at a sample).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum PullPolicy {
     /// Stop with [`Error::PullingContact`].
@@ -30,7 +31,7 @@ pub enum PullPolicy {
 }
 
 /// Integrator and run settings.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct SimulationSettings {
     /// Step and sample time h (s), > 0.
@@ -94,7 +95,7 @@ impl SimulationSettings {
 }
 
 /// The initial state of a run.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct InitialState {
     /// Joint positions (length s).
@@ -108,7 +109,7 @@ pub struct InitialState {
 }
 
 /// Initial motor currents (voltage mode).
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum InitialCurrent {
     /// The current the controller asks for at t = 0 (no electrical transient at the start).

@@ -2,6 +2,7 @@
 
 use super::recorder::{EventKind, SimulationResult};
 use serde::{Deserialize, Serialize};
+use schemars::JsonSchema;
 use std::fmt;
 
 /// Windows over which the summary averages (the last seconds of the run).
@@ -24,7 +25,7 @@ impl Default for SummaryOptions {
 }
 
 /// Force tracking of one contact (N).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct ForceSummary {
     /// Contact name.
     pub contact: String,
@@ -45,7 +46,7 @@ pub struct ForceSummary {
 }
 
 /// Tracking of one motion task (m).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct TaskSummary {
     /// The task's point.
     pub point: String,
@@ -60,7 +61,7 @@ pub struct TaskSummary {
 }
 
 /// The figures of a run.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct Summary {
     /// Scenario name.
     pub name: String,

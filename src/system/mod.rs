@@ -34,9 +34,10 @@ use crate::contact::Contact;
 use crate::error::{Error, Result};
 use crate::model::Model;
 use serde::{Deserialize, Serialize};
+use schemars::JsonSchema;
 
 /// What the input vector `u` (length s) of the braced system is.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum Actuation {
     /// Joint torques τ (N·m); no motor model (no J_m, D_m).
@@ -80,7 +81,7 @@ pub enum Limit {
 }
 
 /// Which linear solver evaluates the augmented system.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum Solver {
     /// Block elimination: Cholesky of M̃ (faer), Schur complement on the contact block.
@@ -91,7 +92,7 @@ pub enum Solver {
 }
 
 /// Baumgarte stabilization of the constraints: `C̈ + α Ċ + β C = 0` instead of `C̈ = 0`.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Baumgarte {
     /// Velocity gain α (1/s).
@@ -118,7 +119,7 @@ impl Default for Baumgarte {
 }
 
 /// Settings of the braced system.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct SystemSettings {
     /// Sliding-speed regularization ε of the friction direction (m/s): `t̂ = ṙ_t/√(|ṙ_t|² + ε²)`.

@@ -1,0 +1,5 @@
+"""Placeholder: replaced when the summary crosses through serde."""
+
+
+class SummaryText:
+    pass
