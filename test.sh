@@ -35,6 +35,7 @@ BRACING_PINOCCHIO_DIR="$root/target/pinocchio" cargo test --release
 step "examples"
 cargo run --release --example paper -- --out target/example-out
 cargo run --release --example decoupling
+cargo run --release --example schema -- target/schema   # (tests/schema.rs compares docs/schema)
 
 # --- Python package (pyproject.toml, python/) ------------------------------------------------
 # Builds the extension with maturin (release profile, in the workspace target/ dir, so a rerun
@@ -43,6 +44,8 @@ cargo run --release --example decoupling
 # hence --no-build-isolation; numpy is already there, hence --no-deps.
 step "python package: build and install"
 "$venv/bin/python" -m pip install -q --no-build-isolation --no-deps .
+step "python package: generated classes up to date (python/codegen/generate.py --check)"
+"$venv/bin/python" python/codegen/generate.py --check
 step "python package: ruff, mypy, stubtest"
 "$venv/bin/python" -m ruff check python
 "$venv/bin/python" -m ruff format --check python

@@ -54,7 +54,7 @@ class Reads:
 def scenario(controller: Any) -> bracing.Scenario:
     sc = bracing.Scenario.paper()
     sc.actuation = "torque"
-    sc.on_pull = "continue"
+    sc.simulation.on_pull = "continue"
     sc.controller = controller
     return sc
 

@@ -86,7 +86,7 @@ def bracing_gravity_scenario() -> bracing.Scenario:
     sc.name = "gravity compensation, braced"
     sc.actuation = "torque"
     sc.contacts[0].friction = 0.0
-    sc.on_pull = "continue"  # a bilateral contact, as pin.forwardDynamics
+    sc.simulation.on_pull = "continue"  # a bilateral contact, as pin.forwardDynamics
     sc.controller = bracing.GravityCompensation()
     return sc
 

@@ -25,7 +25,7 @@ def scenarios(n: int) -> list[bracing.Scenario]:
     for k in range(n):
         sc = bracing.Scenario.paper()
         sc.name = f"kp {100 + 25 * k}"
-        assert isinstance(sc.controller, bracing.BracingController)
+        assert isinstance(sc.controller, bracing.BracingSpec)
         sc.controller.tasks[0].kp = 100.0 + 25.0 * k
         out.append(sc)
     return out

@@ -150,9 +150,12 @@ def _struct(cls: Callable[[], type[Spec]]) -> Check:
             return value
         if isinstance(value, Mapping):
             return c.from_dict(value, what)
-        if isinstance(value, tuple | list):
+        if isinstance(value, tuple | list):  # the fields in their order, defaults included
+            names = list(c._fields)
+            if len(value) > len(names):
+                raise InputError(f"{what}: {c.__name__} has {len(names)} fields, got {value!r}")
             try:
-                return c(*value)
+                return c(**dict(zip(names, value, strict=False)))
             except TypeError as e:
                 raise InputError(f"{what}: {e}") from None
         raise InputError(f"{what} must be a {c.__name__} or a dict, got {value!r}")
@@ -270,7 +273,10 @@ def _or_python_controller(builtin: Check) -> Check:
             getattr(value, "control", None)
         ):
             return value
-        return builtin(what, value)
+        try:
+            return builtin(what, value)
+        except InputError as e:
+            raise InputError(f"{e}; or a Python object with a control(t, state) method") from None
 
     return check
 
@@ -353,11 +359,15 @@ class Spec:
             v = values[name]
             setattr(self, name, copy.deepcopy(f.default) if v is UNSET else v)
 
-    def __setattr__(self, name: str, value: Any) -> None:
-        if name not in self._fields and name not in self._extra:
-            known = ", ".join(self._fields)
-            raise AttributeError(f"{type(self).__name__} has no field {name!r} (fields: {known})")
-        object.__setattr__(self, name, value)
+    if not TYPE_CHECKING:  # (hidden from type checkers, which then flag unknown attributes)
+
+        def __setattr__(self, name: str, value: Any) -> None:
+            if name not in self._fields and name not in self._extra:
+                known = ", ".join(self._fields)
+                raise AttributeError(
+                    f"{type(self).__name__} has no field {name!r} (fields: {known})"
+                )
+            object.__setattr__(self, name, value)
 
     def __eq__(self, other: object) -> bool:
         if type(other) is not type(self):
@@ -375,8 +385,7 @@ class Spec:
         d: dict[str, Any] = {self._tag[0]: self._tag[1]} if self._tag[0] else {}
         for f in self._fields.values():
             v = getattr(self, f.name)
-            if v is not None:  # an absent optional field is None
-                d[f.key] = f.dump(v) if f.dump is not None else _dump(v)
+            d[f.key] = f.dump(v) if f.dump is not None and v is not None else _dump(v)
         return d
 
     def to_json(self) -> str:

@@ -44,17 +44,17 @@ GAINS = (100.0, 200.0, 300.0, 500.0)
 
 def scenario(form: str, duration: float) -> bracing.Scenario:
     sc = bracing.Scenario.paper()
-    sc.duration = duration
+    sc.simulation.duration = duration
     sc.name = form
     controller = sc.controller
-    assert isinstance(controller, bracing.BracingController)
+    assert isinstance(controller, bracing.BracingSpec)
     controller.form = form  # type: ignore[assignment]
     return sc
 
 
 def circle_of(sc: bracing.Scenario) -> tuple[np.ndarray[Any, Any], bracing.Circle]:
     controller = sc.controller
-    assert isinstance(controller, bracing.BracingController)
+    assert isinstance(controller, bracing.BracingSpec)
     circle = controller.tasks[0].trajectory
     assert isinstance(circle, bracing.Circle)
     p, _, _ = circle.sample(np.linspace(0.0, circle.period, 361))
@@ -123,7 +123,7 @@ def decoupling(duration: float, out: pathlib.Path) -> dict[str, list[float]]:
             sc.actuation = "torque"
             sc.name = f"{form} kp={kp:g}"
             controller = sc.controller
-            assert isinstance(controller, bracing.BracingController)
+            assert isinstance(controller, bracing.BracingSpec)
             controller.tasks[0].kp = kp
             scenarios.append(sc)
     start = time.perf_counter()

@@ -21,7 +21,7 @@ Z = np.zeros(4)
 
 @pytest.fixture(scope="module")
 def system() -> bracing.BracedSystem:
-    contact = bracing.PlaneContact("elbow", friction=0.1, name="elbow_on_table")
+    contact = bracing.ContactSpec("elbow", bracing.Plane(), friction=0.1, name="elbow_on_table")
     return bracing.BracedSystem(bracing.Model.paper_arm(), [contact], "voltage")
 
 
@@ -101,23 +101,23 @@ def test_voltage_mode_needs_the_current(system: bracing.BracedSystem) -> None:
 
 def test_bad_systems() -> None:
     model = bracing.Model.paper_arm()
-    plane = bracing.PlaneContact("elbow")
+    plane = bracing.ContactSpec("elbow", bracing.Plane())
     volts: Any = "volts"
     lu: Any = "lu"
     cases: list[tuple[Any, type[Exception], str]] = [
         (lambda: bracing.BracedSystem(model, [plane], volts), bracing.InputError,
-         r'^actuation must be "torque", "current" or "voltage", got "volts"$'),
-        (lambda: bracing.BracedSystem(model, [plane], solver=lu), bracing.InputError,
-         'solver must be "structured" or "general"'),
+         r'^actuation: unknown variant `volts`, expected one of `torque`, `current`, `voltage`$'),
+        (lambda: bracing.BracedSystem(model, [plane], settings={"solver": lu}), bracing.InputError,
+         "settings.solver: unknown variant `lu`, expected `structured` or `general`"),
         (lambda: bracing.BracedSystem(model, plane), bracing.InputError,  # type: ignore[arg-type]
          "got a single contact; wrap it in a list"),
-        (lambda: bracing.BracedSystem(model, [bracing.PlaneContact("knee")]), bracing.ModelError,
+        (lambda: bracing.BracedSystem(model, [bracing.ContactSpec("knee", bracing.Plane())]), bracing.ModelError,
          r'^unknown point "knee"; the model defines \["elbow", "hand"\]$'),
-        (lambda: bracing.BracedSystem(model, [bracing.PlaneContact("elbow", friction=-1.0)]),
+        (lambda: bracing.BracedSystem(model, [bracing.ContactSpec("elbow", bracing.Plane(), friction=-1.0)]),
          bracing.InputError, r'^invalid contact "elbow" friction: must be finite and non-negative'),
-        (lambda: bracing.BracedSystem(model, [bracing.PlaneContact("elbow", (0, 0, 0))]),
+        (lambda: bracing.BracedSystem(model, [bracing.ContactSpec("elbow", bracing.Plane(normal=(0, 0, 0)))]),
          bracing.InputError, "plane normal must be non-zero"),
-        (lambda: bracing.BracedSystem(model, [bracing.SphereContact("hand", (0, 0, 0), 0.0)]),
+        (lambda: bracing.BracedSystem(model, [bracing.ContactSpec("hand", bracing.Sphere((0, 0, 0), 0.0))]),
          bracing.InputError, "sphere radius must be positive"),
         (lambda: bracing.BracedSystem(model, [plane, plane]), bracing.InputError,
          "duplicate contact name"),
@@ -125,9 +125,9 @@ def test_bad_systems() -> None:
          r"^contacts\[0\]: missing field `surface`"),
         (lambda: bracing.BracedSystem(model, [{"point": "elbow", "colour": 1}]), bracing.InputError,
          r"^contacts\[0\]\.colour: unknown field `colour`"),
-        (lambda: bracing.BracedSystem(model, [plane], friction_regularization=0.0),
+        (lambda: bracing.BracedSystem(model, [plane], settings=bracing.SystemSettings(friction_regularization=0.0)),
          bracing.InputError, "friction_regularization: must be positive"),
-        (lambda: bracing.BracedSystem(model, [plane], baumgarte=(-1.0, 0.0)), bracing.InputError,
+        (lambda: bracing.BracedSystem(model, [plane], settings={"baumgarte": {"alpha": -1.0, "beta": 0.0}}), bracing.InputError,
          "baumgarte: gains must be finite and non-negative"),
         (lambda: bracing.BracedSystem(bracing.Model.from_file(MODEL_FILES["tree"]), [], "current"),
          bracing.InputError, "current actuation needs a motor on every joint; joint 0"),
@@ -139,16 +139,16 @@ def test_bad_systems() -> None:
 
 
 def test_control_with_settings_that_do_not_fit() -> None:
-    system = bracing.Scenario.paper().system()
-    ctrl = bracing.BracingController(force_target=[1.0, 2.0], tasks=[])
+    system = bracing.Scenario.paper().braced_system()
+    ctrl = bracing.BracingSpec(force_target=[1.0, 2.0], tasks=[])
     with pytest.raises(bracing.InputError, match=r"controller\.force_target has length 2"):
         system.control(ctrl, 0.0, Q, Z)
-    task = bracing.Task("knee", 1.0, 1.0, bracing.Constant((0, 0, 0)))
-    ctrl = bracing.BracingController(form="priority", force_target=[1.0], tasks=[task])
+    task = bracing.TaskSpec("knee", 1.0, 1.0, bracing.Constant((0, 0, 0)))
+    ctrl = bracing.BracingSpec(form="priority", force_target=[1.0], tasks=[task])
     with pytest.raises(bracing.ModelError, match='unknown point "knee"'):
         system.control(ctrl, 0.0, Q, Z)
     with pytest.raises(bracing.InputError, match="paper form takes exactly two tasks"):
-        system.control(bracing.BracingController(force_target=[1.0], tasks=[]), 0.0, Q, Z)
+        system.control(bracing.BracingSpec(force_target=[1.0], tasks=[]), 0.0, Q, Z)
     with pytest.raises(bracing.InputError, match=r"controller\.u has length 2, expected 4"):
         system.control(bracing.ConstantInput([1.0, 2.0]), 0.0, Q, Z)
     with pytest.raises(bracing.InputError, match=r"^controller\.type: unknown variant `pid`"):
@@ -161,7 +161,7 @@ def test_control_with_settings_that_do_not_fit() -> None:
 def test_painleve_inconsistent_states_raise_contact_errors() -> None:
     """With K = 20 the contact matrix m_c = J_c M̃⁻¹ (J_c − K J_t)ᵀ changes sign with the
     sliding direction; a seeded search finds states where it is negative."""
-    contact = bracing.PlaneContact("elbow", friction=20.0, name="elbow_on_table")
+    contact = bracing.ContactSpec("elbow", bracing.Plane(), friction=20.0, name="elbow_on_table")
     system = bracing.BracedSystem(bracing.Model.paper_arm(), [contact], "torque")
     rng = np.random.default_rng(20)
     inconsistent = []
@@ -196,7 +196,7 @@ def test_painleve_inconsistent_states_raise_contact_errors() -> None:
         system.reaction_coefficients(q, Z)
     # The paper's friction K = 0.1 is consistent at every such state.
     fine = bracing.BracedSystem(
-        bracing.Model.paper_arm(), [bracing.PlaneContact("elbow", friction=0.1)]
+        bracing.Model.paper_arm(), [bracing.ContactSpec("elbow", bracing.Plane(), friction=0.1)]
     )
     for _ in range(50):
         q = rng.uniform(-np.pi, np.pi, 4)
@@ -205,7 +205,7 @@ def test_painleve_inconsistent_states_raise_contact_errors() -> None:
 
 def test_contact_errors_pickle_with_their_attributes() -> None:
     sc = bracing.Scenario.paper()
-    sc.duration = 1.0
+    sc.simulation.duration = 1.0
     sc.contacts[0].friction = 20.0
     with pytest.raises(bracing.ContactError) as info:
         sc.run()
@@ -217,7 +217,7 @@ def test_contact_errors_pickle_with_their_attributes() -> None:
 
 def test_unknown_points_in_tasks_at_run() -> None:
     sc = bracing.Scenario.paper()
-    assert isinstance(sc.controller, bracing.BracingController)
+    assert isinstance(sc.controller, bracing.BracingSpec)
     sc.controller.tasks[1].point = "knee"
     with pytest.raises(bracing.ModelError, match=r'^unknown point "knee"; the model defines'):
         sc.run()
@@ -309,7 +309,7 @@ def test_model_file_errors_inside_a_scenario(tmp_path: pathlib.Path) -> None:
 
 def test_nan_sneaked_into_a_list() -> None:
     sc = bracing.Scenario.paper()
-    sc.initial_q.append(float("nan"))  # lists are not checked on append; the run is
+    sc.initial.q.append(float("nan"))  # lists are not checked on append; the run is
     with pytest.raises(
         bracing.InputError, match="Out of range float values are not JSON compliant"
     ):

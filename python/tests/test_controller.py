@@ -67,8 +67,8 @@ class PyBracing:
 def gravity_scenario(actuation: Any, controller: Any) -> bracing.Scenario:
     sc = bracing.Scenario.paper()
     sc.actuation = actuation
-    sc.duration = 2.0
-    sc.on_pull = "continue"
+    sc.simulation.duration = 2.0
+    sc.simulation.on_pull = "continue"
     sc.controller = controller
     return sc
 
@@ -88,7 +88,7 @@ def test_python_gravity_compensation_equals_the_builtin(actuation: str) -> None:
 def test_a_python_bracing_controller_sets_the_force() -> None:
     sc = bracing.Scenario.paper()
     sc.actuation = "torque"
-    sc.duration = 3.0
+    sc.simulation.duration = 3.0
     sc.controller = PyBracing(25.0)
     r = sc.run()
     np.testing.assert_allclose(r.f_n, 25.0, rtol=1e-11)
@@ -107,11 +107,11 @@ def test_the_state_a_controller_sees() -> None:
             return state.gravity / state.system.motor_torque_constants
 
     sc = gravity_scenario("current", Recorder())
-    sc.sample = "continuous"
-    sc.duration = 0.05
+    sc.simulation.sample = "continuous"
+    sc.simulation.duration = 0.05
     sc.run()
     assert len(states) == 4 * 10 + 1  # four RK4 stages per step, and the final sample
-    system = sc.system()
+    system = sc.braced_system()
     model = system.model
     for st in states[::7]:
         q, qd = st.q, st.qd
@@ -231,7 +231,7 @@ def test_python_controllers_cannot_be_written_or_swept() -> None:
         sc.save("never.toml")
     with pytest.raises(bracing.InputError, match="sweep cannot run"):
         bracing.sweep([sc])
-    with pytest.raises(bracing.InputError, match="or an object with a control"):
+    with pytest.raises(bracing.InputError, match=r"or a Python object with a control\(t, state\) method"):
         sc.controller = object()  # type: ignore[assignment]
     assert isinstance(PyGravity(), bracing.Controller)
 

@@ -24,8 +24,8 @@ def paper() -> bracing.Scenario:
     return bracing.Scenario.paper()
 
 
-def bracing_controller(sc: bracing.Scenario) -> bracing.BracingController:
-    assert isinstance(sc.controller, bracing.BracingController)
+def bracing_controller(sc: bracing.Scenario) -> bracing.BracingSpec:
+    assert isinstance(sc.controller, bracing.BracingSpec)
     return sc.controller
 
 
@@ -38,16 +38,20 @@ def test_paper_scenario_everywhere_is_the_same() -> None:
     assert sc == bracing.Scenario.from_file(PAPER_FILE)
     assert PAPER_FILE.read_text() == bracing.PAPER_SCENARIO_TOML
     assert sc.name == "paper" and sc.actuation == "current" and sc.model == "paper_arm"
-    assert sc.dt == 0.005 and sc.duration == 20.0 and sc.baumgarte is None
-    np.testing.assert_array_equal(sc.initial_q, bracing.PAPER_INITIAL_Q)
-    assert sc.contacts == [bracing.PlaneContact("elbow", friction=0.1, name="elbow_on_table")]
+    assert (
+        sc.simulation.dt == 0.005 and sc.simulation.duration == 20.0 and sc.system.baumgarte is None
+    )
+    np.testing.assert_array_equal(sc.initial.q, bracing.PAPER_INITIAL_Q)
+    assert sc.contacts == [
+        bracing.ContactSpec("elbow", bracing.Plane(), friction=0.1, name="elbow_on_table")
+    ]
     c = bracing_controller(sc)
     assert c.form == "paper" and c.force_target == [30.0]
     hand, elbow = c.tasks
     assert (hand.point, hand.kp, hand.kd) == ("hand", 300.0, 50.0)
     assert hand.trajectory == bracing.Circle((0.0, 1.1, 0.6), 0.2, 10.0)
     assert (elbow.point, elbow.kp, elbow.kd, elbow.axes) == ("elbow", 100.0, 20.0, [(0, 1, 0)])
-    assert c.voltage_law == bracing.VoltageLaw("compensated", 10.0)
+    assert c.voltage_law == bracing.Compensated(current_gain=10.0)
 
 
 def test_to_dict_is_the_cores_canonical_form() -> None:
@@ -61,12 +65,13 @@ def test_to_dict_is_the_cores_canonical_form() -> None:
 
 def test_round_trips(tmp_path: pathlib.Path) -> None:
     sc = paper()
-    sc.baumgarte = (40.0, 400.0)
-    sc.initial_current = [0.1, 0.2, 0.3, 0.4]
-    sc.contacts.append(bracing.SphereContact("hand", (0, 1, 0.5), 0.3, 0.05, inside=True))
+    sc.system.baumgarte = (40.0, 400.0)
+    sc.initial.current = [0.1, 0.2, 0.3, 0.4]
+    sphere = bracing.Sphere((0, 1, 0.5), 0.3, inside=True)
+    sc.contacts.append(bracing.ContactSpec("hand", sphere, friction=0.05))
     bracing_controller(sc).force_target.append(0.0)
     bracing_controller(sc).tasks[0].trajectory = bracing.Sampled(
-        [0.0, 1.0, 2.0], [(0, 1, 0.5), (0, 1.1, 0.6), (0, 1.0, 0.7)], "linear"
+        [0.0, 1.0, 2.0], [(0, 1, 0.5), (0, 1.1, 0.6), (0, 1.0, 0.7)], interpolation="linear"
     )
     bracing_controller(sc).tasks[1].trajectory = bracing.Line(
         (0, 0.5, 0), (0, 0.6, 0), 2.0, start=1.0, profile="linear"
@@ -108,18 +113,19 @@ def test_python_defaults_agree_with_the_core() -> None:
         },
     }
     expected = bracing.Scenario(
-        initial_q=[0.0, 0.1, 0.2, 0.3],
+        "paper_arm",
+        bracing.InitialState([0.0, 0.1, 0.2, 0.3]),
         contacts=[
-            bracing.PlaneContact("elbow"),
-            bracing.SphereContact("hand", (0, 1, 0), 1.0),
+            bracing.ContactSpec("elbow", bracing.Plane()),
+            bracing.ContactSpec("hand", bracing.Sphere((0, 1, 0), 1.0)),
         ],
-        controller=bracing.BracingController(
+        controller=bracing.BracingSpec(
             force_target=[1.0, 2.0],
             tasks=[
-                bracing.Task("hand", 1.0, 2.0, bracing.Constant((0, 1, 0))),
-                bracing.Task("hand", 1.0, 2.0, bracing.Circle((0, 1, 0), 0.1, 2.0)),
-                bracing.Task("hand", 1.0, 2.0, bracing.Line((0, 1, 0), (0, 1, 1), 1.0)),
-                bracing.Task("hand", 1.0, 2.0, bracing.Sampled([0, 1], [(0, 1, 0), (0, 1, 1)])),
+                bracing.TaskSpec("hand", 1.0, 2.0, bracing.Constant((0, 1, 0))),
+                bracing.TaskSpec("hand", 1.0, 2.0, bracing.Circle((0, 1, 0), 0.1, 2.0)),
+                bracing.TaskSpec("hand", 1.0, 2.0, bracing.Line((0, 1, 0), (0, 1, 1), 1.0)),
+                bracing.TaskSpec("hand", 1.0, 2.0, bracing.Sampled([0, 1], [(0, 1, 0), (0, 1, 1)])),
             ],
         ),
     )
@@ -143,12 +149,12 @@ def test_python_defaults_agree_with_the_core() -> None:
 def test_nested_mutation_is_what_runs() -> None:
     sc = paper()
     sc.actuation = "voltage"
-    sc.dt = 0.001
-    sc.duration = 0.2
+    sc.simulation.dt = 0.001
+    sc.simulation.duration = 0.2
     bracing_controller(sc).form = "priority"
     bracing_controller(sc).tasks[0].kp = 200
     sc.contacts[0].friction = 0.0
-    sc.baumgarte = (40, 400)
+    sc.system.baumgarte = (40, 400)
     text = bracing.PAPER_SCENARIO_TOML
     for old, new in [
         ('actuation = "current"', 'actuation = "voltage"'),
@@ -163,8 +169,9 @@ def test_nested_mutation_is_what_runs() -> None:
         text = text.replace(old, new)
     edited = bracing.Scenario.from_toml(text)
     assert sc == edited
-    stored: Any = sc.baumgarte
-    assert stored == (40.0, 400.0) and all(type(v) is float for v in stored)
+    stored: Any = sc.system.baumgarte
+    assert stored == bracing.Baumgarte(40.0, 400.0)
+    assert type(stored.alpha) is float and type(stored.beta) is float
     a, b = sc.run(), edited.run()
     np.testing.assert_array_equal(a.q, b.q)
     assert a.info["actuation"] == "voltage" and a.info["baumgarte"] == [40.0, 400.0]
@@ -175,45 +182,63 @@ def test_nested_mutation_is_what_runs() -> None:
 def test_assignment_checks_and_normalizes() -> None:
     # Typed as Any: the values below are converted at runtime, beyond what the annotations say.
     sc: Any = paper()
-    sc.initial_q = np.array([0, 1, 2, 3], dtype=np.int32)
-    assert sc.initial_q == [0.0, 1.0, 2.0, 3.0] and all(type(v) is float for v in sc.initial_q)
-    sc.dt = np.float32(0.5)
-    assert type(sc.dt) is float and sc.dt == 0.5
-    sc.contacts[0].normal = np.array([0, 0, 2])
-    assert sc.contacts[0].normal == (0.0, 0.0, 2.0)
+    sc.initial.q = np.array([0, 1, 2, 3], dtype=np.int32)
+    assert sc.initial.q == [0.0, 1.0, 2.0, 3.0] and all(type(v) is float for v in sc.initial.q)
+    sc.simulation.dt = np.float32(0.5)
+    assert type(sc.simulation.dt) is float and sc.simulation.dt == 0.5
+    sc.contacts[0].surface.normal = np.array([0, 0, 2])
+    assert sc.contacts[0].surface.normal == (0.0, 0.0, 2.0)
     sc.model = pathlib.Path("models/paper_arm.toml")
     assert sc.model == "models/paper_arm.toml"
     c = sc.controller
     c.voltage_law = "predictive"
-    assert c.voltage_law == bracing.VoltageLaw("predictive")
+    assert c.voltage_law == bracing.Predictive()
     c.damping = (0.1, 0.2)
-    assert c.damping == bracing.DampedLeastSquares(0.1, 0.2)
+    assert c.damping == bracing.DampedLeastSquares(lambda_max=0.1, threshold=0.2)
     c.tasks[0].axes = [[0, 1, 0]]
     assert c.tasks[0].axes == [(0.0, 1.0, 0.0)]
-    sc.initial_current = "zero"
-    sc.initial_current = np.zeros(4)
-    assert sc.initial_current == [0.0] * 4
+    sc.initial.current = "zero"
+    sc.initial.current = np.zeros(4)
+    assert sc.initial.current == [0.0] * 4
 
     cases: list[tuple[Any, str, Any, str]] = [
-        (sc, "dt", "fast", r"^Scenario\.dt must be a real number, got 'fast'$"),
-        (sc, "dt", float("nan"), r"^Scenario\.dt must be finite, got nan$"),
-        (sc, "dt", True, "must be a real number"),
+        (
+            sc.simulation,
+            "dt",
+            "fast",
+            r"^SimulationSettings\.dt must be a real number, got 'fast'$",
+        ),
+        (sc.simulation, "dt", float("nan"), r"^SimulationSettings\.dt must be finite, got nan$"),
+        (sc.simulation, "dt", True, "must be a real number"),
         (sc, "actuation", "volt", r"^Scenario\.actuation must be one of 'torque', 'current'"),
-        (sc, "baumgarte", 40.0, r"^Scenario\.baumgarte must be None or a tuple \(alpha, beta\)"),
-        (sc, "initial_q", [[0.0, 1.0]], r"shape \(n,\), got shape \(1, 2\)"),
-        (sc, "initial_q", ["a"], "of real numbers, got dtype <U1"),
-        (sc, "initial_current", "max", 'must be "controller", "zero" or currents'),
-        (sc, "contacts", sc.contacts[0], "must be a list of contacts"),
-        (sc, "contacts", [1], r"contacts\[0\] must be a PlaneContact or SphereContact"),
-        (sc, "controller", 3, "must be a BracingController, GravityCompensation, ConstantInput"),
+        (sc.system, "baumgarte", 40.0, r"^SystemSettings\.baumgarte must be a Baumgarte or a dict"),
+        (sc.system, "baumgarte", (1.0,), r"^SystemSettings\.baumgarte: .*missing 1 required"),
+        (sc.initial, "q", [[0.0, 1.0]], r"shape \(n,\), got shape \(1, 2\)"),
+        (sc.initial, "q", ["a"], "of real numbers, got dtype <U1"),
+        (sc.initial, "current", "max", 'must be "controller", "zero" or currents'),
+        (sc, "contacts", sc.contacts[0], "must be a list"),
+        (sc, "contacts", [1], r"contacts\[0\] must be a ContactSpec or a dict"),
+        (
+            sc,
+            "controller",
+            3,
+            r"must be a ControllerSpec \(ConstantInput, GravityCompensation, Bra",
+        ),
         (sc, "model", 3, 'must be "paper_arm", a model file path or a bracing.Model'),
-        (sc.contacts[0], "normal", [0, 1], r"^PlaneContact\.normal must be an array of shape"),
-        (sc.contacts[0], "point", None, r"^PlaneContact\.point must be a str"),
+        (sc.contacts[0].surface, "normal", [0, 1], r"^Plane\.normal must be an array of shape"),
+        (sc.contacts[0], "point", None, r"^ContactSpec\.point must be a str"),
+        (sc.contacts[0], "surface", {"type": "cone"}, r"must be a SurfaceSpec \(Plane, Sphere\)"),
         (c, "form", "literal", "must be one of 'paper', 'priority', 'inverse_dynamics'"),
-        (c, "tasks", c.tasks[0], r"BracingController\.tasks must be a list of Task"),
-        (c, "voltage_law", "fast", "must be one of 'quasi_static', 'compensated'"),
-        (c.tasks[0], "trajectory", (0, 1, 0), "must be a Constant, Circle, Line or Sampled"),
-        (c.tasks[0], "kp", "1", r"^Task\.kp must be a real number"),
+        (c, "tasks", c.tasks[0], r"BracingSpec\.tasks must be a list"),
+        (c, "voltage_law", "fast", r"'law' one of \['quasi_static', 'compensated', 'predictive'\]"),
+        (c, "voltage_law", "compensated", r"Compensated needs its fields, not only 'compensated'"),
+        (
+            c.tasks[0],
+            "trajectory",
+            (0, 1, 0),
+            r"TrajectorySpec \(Constant, Circle, Line, Sampled\)",
+        ),
+        (c.tasks[0], "kp", "1", r"^TaskSpec\.kp must be a real number"),
     ]
     for obj, attr, value, pattern in cases:
         with pytest.raises(bracing.InputError, match=pattern):
@@ -222,8 +247,8 @@ def test_assignment_checks_and_normalizes() -> None:
         sc.durration = 5.0
     with pytest.raises(AttributeError, match="Circle has no field 'centre'"):
         bracing.Circle((0, 0, 0), 1.0, 1.0).centre = (1, 1, 1)  # type: ignore[attr-defined]
-    with pytest.raises(bracing.InputError, match=r"^Task\.kd must be finite"):
-        bracing.Task("hand", 1.0, float("inf"), bracing.Constant((0, 0, 0)))
+    with pytest.raises(bracing.InputError, match=r"^TaskSpec\.kd must be finite"):
+        bracing.TaskSpec("hand", 1.0, float("inf"), bracing.Constant((0, 0, 0)))
 
 
 def test_out_of_range_values_are_reported_by_the_core_at_run() -> None:
@@ -232,7 +257,7 @@ def test_out_of_range_values_are_reported_by_the_core_at_run() -> None:
         ("kp", -1.0, r"^invalid controller\.tasks\[0\]\.kp: must be finite and non-negative"),
         ("radius", 0.0, "circle radius and period must be positive"),
         ("friction", -0.5, r'^invalid contact "elbow_on_table" friction: must be finite'),
-        ("initial_q", [0.0, 1.0], r"^initial q has length 2, expected 4$"),
+        ("q", [0.0, 1.0], r"^initial q has length 2, expected 4$"),
         ("force_target", [30.0, 1.0], "controller.force_target has length 2, expected 1"),
     ]
     for field, value, pattern in cases:
@@ -243,6 +268,8 @@ def test_out_of_range_values_are_reported_by_the_core_at_run() -> None:
             "radius": c.tasks[0].trajectory,
             "friction": sc.contacts[0],
             "force_target": c,
+            "dt": sc.simulation,
+            "q": sc.initial,
         }.get(field, sc)
         setattr(target, field, value)
         with pytest.raises(bracing.InputError, match=pattern) as info:
@@ -252,7 +279,7 @@ def test_out_of_range_values_are_reported_by_the_core_at_run() -> None:
 
 def test_models_inline_and_by_relative_path(tmp_path: pathlib.Path) -> None:
     sc = paper()
-    sc.duration = 0.1
+    sc.simulation.duration = 0.1
     expected = sc.run()
     sc.model = bracing.Model.from_file(MODEL_FILES["paper_arm"])
     assert '"links"' in sc.to_json()
@@ -273,7 +300,7 @@ def test_models_inline_and_by_relative_path(tmp_path: pathlib.Path) -> None:
 
 def test_system_of_a_scenario() -> None:
     sc = paper()
-    system = sc.system()
+    system = sc.braced_system()
     assert system.actuation == "current" and system.contact_names == ["elbow_on_table"]
     assert system.contacts == sc.contacts
 
@@ -288,13 +315,15 @@ def test_everything_pickles_and_copies() -> None:
     objects: list[Any] = [
         sc,
         sc.contacts[0],
-        bracing.SphereContact("hand", (0, 1, 0), 0.5, inside=True),
+        bracing.ContactSpec("hand", bracing.Sphere((0, 1, 0), 0.5, inside=True)),
         c,
         c.tasks[0],
         c.tasks[0].trajectory,
         bracing.Line((0, 0, 0), (1, 1, 1), 2.0),
         bracing.Sampled([0, 1], [(0, 0, 0), (1, 1, 1)]),
-        bracing.GravityCompensation(True, bracing.VoltageLaw("compensated", 3.0)),
+        bracing.GravityCompensation(
+            compensate_damping=True, voltage_law=bracing.Compensated(current_gain=3.0)
+        ),
         bracing.ConstantInput([1.0, 2.0]),
         bracing.DampedLeastSquares(),
     ]
@@ -351,7 +380,7 @@ def test_trajectory_sampling() -> None:
 
 def test_trajectory_sampling_matches_the_run() -> None:
     sc = paper()
-    sc.duration = 1.0
+    sc.simulation.duration = 1.0
     r = sc.run()
     hand = bracing_controller(sc).tasks[0].trajectory
     target = np.stack([r.telemetry[f"hand_target_{a}"] for a in "xyz"], axis=1)
@@ -367,5 +396,5 @@ def test_trajectory_errors() -> None:
         bracing.Constant((0, 0, 0)).sample([0.0, float("nan")])
     with pytest.raises(bracing.InputError, match=r"t must be a scalar or of shape \(N,\)"):
         bracing.Constant((0, 0, 0)).sample(np.zeros((2, 2)))
-    with pytest.raises(bracing.InputError, match="trajectory type must be"):
-        bracing.Task("hand", 1.0, 1.0, {"type": "spiral"})  # type: ignore[arg-type]
+    with pytest.raises(bracing.InputError, match="must be a TrajectorySpec"):
+        bracing.TaskSpec("hand", 1.0, 1.0, {"type": "spiral"})

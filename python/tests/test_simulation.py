@@ -40,12 +40,12 @@ SERIES = [
 
 def paper(duration: float = 20.0) -> bracing.Scenario:
     sc = bracing.Scenario.paper()
-    sc.duration = duration
+    sc.simulation.duration = duration
     return sc
 
 
-def bracing_controller(sc: bracing.Scenario) -> bracing.BracingController:
-    assert isinstance(sc.controller, bracing.BracingController)
+def bracing_controller(sc: bracing.Scenario) -> bracing.BracingSpec:
+    assert isinstance(sc.controller, bracing.BracingSpec)
     return sc.controller
 
 
@@ -164,9 +164,9 @@ def test_voltage_mode(paper_result: bracing.Result) -> None:
     s = r.summary()
     assert s.mode == "voltage actuation, zero-order hold"
     assert 0.0 < s.forces[0].sample_max < 30.0
-    sc.initial_current = "zero"
+    sc.initial.current = "zero"
     np.testing.assert_array_equal(sc.run().current[0], np.zeros(4))
-    sc.initial_current = [0.5, 0.5, 0.5, 0.5]
+    sc.initial.current = [0.5, 0.5, 0.5, 0.5]
     np.testing.assert_array_equal(sc.run().current[0], np.full(4, 0.5))
 
 
@@ -284,7 +284,7 @@ def test_sweep_equals_runs_one_by_one() -> None:
 
 def test_sweep_errors() -> None:
     scenarios = variants()[:4]
-    scenarios[2].dt = -1.0
+    scenarios[2].simulation.dt = -1.0
     scenarios[3].contacts[0].friction = -1.0
     with pytest.raises(bracing.InputError, match=r'^scenario 2 \("variant 2"\): invalid dt') as e:
         bracing.sweep(scenarios)
@@ -385,7 +385,7 @@ def test_pulling_contact() -> None:
     assert e.contact == "elbow_on_table" and e.step == 0 and e.time == 0.0
     assert e.force is not None and abs(e.force + 1.0) < 1e-9
     assert isinstance(e.result, bracing.Result) and len(e.result) == 0
-    sc.on_pull = "continue"
+    sc.simulation.on_pull = "continue"
     r = sc.run()
     assert r.events[0]["kind"] == "pull_start" and r.events[0]["step"] == 0
     assert r.events[0]["contact"] == 0 and abs(r.events[0]["force"] + 1.0) < 1e-9

@@ -61,8 +61,12 @@ def on_plane_states(seed: int, n: int = STATES) -> Iterator[tuple[Vec, Vec, Vec]
 
 
 def elbow_system(actuation: Any, friction: float = 0.0, **kw: Any) -> bracing.BracedSystem:
-    contact = bracing.PlaneContact("elbow", friction=friction, name="elbow_on_table")
-    return bracing.BracedSystem(bracing.Model.paper_arm(), [contact], actuation, **kw)
+    """The paper arm with its elbow on z = 0; ``kw``: SystemSettings fields."""
+    contact = bracing.ContactSpec(
+        "elbow", bracing.Plane(), friction=friction, name="elbow_on_table"
+    )
+    settings = bracing.SystemSettings(**kw)
+    return bracing.BracedSystem(bracing.Model.paper_arm(), [contact], actuation, settings)
 
 
 # ---- Pinocchio ----------------------------------------------------------------------------
@@ -193,14 +197,16 @@ def test_every_function_matches_numpy_on_pinocchio_terms(
     pd = pm.createData()
     model = bracing.Model.paper_arm()
     friction, eps = 0.3, 0.02
-    contact: bracing.PlaneContact | bracing.SphereContact
+    shape: bracing.SurfaceSpec
     if surface[0] == "plane":
         normal, offset = surface[1]
-        contact = bracing.PlaneContact("elbow", normal, offset, friction)
+        shape = bracing.Plane(normal=normal, offset=offset)
     else:
         center, radius, inside = surface[1]
-        contact = bracing.SphereContact("elbow", center, radius, friction, inside=inside)
-    system = bracing.BracedSystem(model, [contact], actuation, friction_regularization=eps)
+        shape = bracing.Sphere(center, radius, inside=inside)
+    contact = bracing.ContactSpec("elbow", shape, friction=friction)
+    settings = bracing.SystemSettings(friction_regularization=eps)
+    system = bracing.BracedSystem(model, [contact], actuation, settings)
     motors = actuation == "current"
     damping = np.full(4, D + (DMJ if motors else 0.0))
     armature = np.full(4, JM if motors else 0.0)
@@ -312,8 +318,8 @@ def test_free_arm_has_no_contacts() -> None:
 
 def test_control_sets_the_force_exactly() -> None:
     sc = bracing.Scenario.paper()
-    system = sc.system()
-    assert isinstance(sc.controller, bracing.BracingController)
+    system = sc.braced_system()
+    assert isinstance(sc.controller, bracing.BracingSpec)
     for q, qd, _ in on_plane_states(4400, 10):
         u = system.control(sc.controller, 1.5, q, qd)
         close(system.forward_dynamics(q, qd, u).f_n, [30.0], "f_n = f_nd", 1e-9)
@@ -329,9 +335,9 @@ def test_recorded_samples_equal_forward_dynamics() -> None:
     for actuation in actuations:
         sc = bracing.Scenario.paper()
         sc.actuation = actuation
-        sc.duration = 0.5
+        sc.simulation.duration = 0.5
         result = sc.run()
-        system = sc.system()
+        system = sc.braced_system()
         for k in range(0, len(result), 17):
             current = result.current[k] if actuation == "voltage" else None
             fd = system.forward_dynamics(result.q[k], result.qd[k], result.input[k], current)
@@ -351,11 +357,16 @@ def test_recorded_samples_equal_forward_dynamics() -> None:
 def test_description_and_motor_constants() -> None:
     system = elbow_system("voltage", friction=0.1, baumgarte=(40.0, 400.0))
     assert system.dof == 4 and system.contact_count == 1 and system.state_dim == 12
-    assert system.actuation == "voltage" and system.solver == "structured"
-    assert system.baumgarte == (40.0, 400.0) and system.friction_regularization == 0.01
+    assert system.actuation == "voltage" and system.settings.solver == "structured"
+    assert (
+        system.settings.baumgarte == bracing.Baumgarte(40.0, 400.0)
+        and system.settings.friction_regularization == 0.01
+    )
     assert system.contact_names == ["elbow_on_table"]
     np.testing.assert_array_equal(system.friction, [0.1])
-    assert system.contacts == [bracing.PlaneContact("elbow", friction=0.1, name="elbow_on_table")]
+    assert system.contacts == [
+        bracing.ContactSpec("elbow", bracing.Plane(), friction=0.1, name="elbow_on_table")
+    ]
     np.testing.assert_allclose(system.motor_torque_constants, np.full(4, KM), rtol=1e-15)
     np.testing.assert_allclose(system.motor_armature, np.full(4, JM), rtol=1e-15)
     np.testing.assert_allclose(system.total_damping, np.full(4, D + DMJ), rtol=1e-15)
@@ -374,11 +385,12 @@ def test_description_and_motor_constants() -> None:
 
 def test_contacts_as_dicts_and_spheres() -> None:
     model = bracing.Model.paper_arm()
-    spec = bracing.SphereContact("hand", (0.0, 1.0, 0.5), 0.3, 0.2, inside=True)
+    sphere = bracing.Sphere((0.0, 1.0, 0.5), 0.3, inside=True)
+    spec = bracing.ContactSpec("hand", sphere, friction=0.2)
     a = bracing.BracedSystem(model, [spec], "torque")
     b = bracing.BracedSystem(model, [spec.to_dict()], "torque")
     # An empty name becomes the point's name.
-    named = bracing.SphereContact("hand", (0.0, 1.0, 0.5), 0.3, 0.2, inside=True, name="hand")
+    named = bracing.ContactSpec("hand", sphere, friction=0.2, name="hand")
     assert a.contacts == b.contacts == [named]
     assert a.contact_names == ["hand"]
     q, qd = Q0, np.full(4, 0.3)
@@ -392,8 +404,10 @@ def test_pickle_and_results_protocol() -> None:
     q, qd, u = next(on_plane_states(4500, 1))
     for protocol in range(pickle.HIGHEST_PROTOCOL + 1):
         clone = pickle.loads(pickle.dumps(system, protocol=protocol))
-        assert repr(clone) == repr(system) and clone.baumgarte == (1.0, 2.0)
-        assert clone.solver == "general" and clone.contacts == system.contacts
+        assert repr(clone) == repr(system) and clone.settings.baumgarte == bracing.Baumgarte(
+            1.0, 2.0
+        )
+        assert clone.settings.solver == "general" and clone.contacts == system.contacts
         np.testing.assert_array_equal(
             clone.forward_dynamics(q, qd, u).qdd, system.forward_dynamics(q, qd, u).qdd
         )

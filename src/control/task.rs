@@ -24,7 +24,7 @@ pub struct TaskSpec {
     pub point: String,
     /// World directions the task controls (rows of the selection S, normalized); all three
     /// axes when omitted.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default)]
     pub axes: Option<Vec<[f64; 3]>>,
     /// Position gain K_p.
     pub kp: f64,
