@@ -39,7 +39,6 @@ from ._bracing import (
     BracingError,
     ContactError,
     ControlState,
-    ForceSummary,
     ForwardDynamics,
     InputError,
     Model,
@@ -47,11 +46,10 @@ from ._bracing import (
     Result,
     ScenarioError,
     SimulationError,
-    Summary,
     SystemTerms,
-    TaskSummary,
     __version__,
 )
+from ._records import ForceSummary, Summary, TaskSummary
 from ._scenario import Controller, Scenario, sweep
 from ._specs import (
     BracingController,

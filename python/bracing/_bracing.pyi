@@ -22,6 +22,7 @@ from typing import Any, Final, Literal, TypeAlias, final
 import numpy as np
 import numpy.typing as npt
 
+from ._records import Summary
 from ._scenario import Controller as _Controller
 from ._specs import Contact as _Contact
 from ._specs import ControllerSpec as _ControllerSpec
@@ -38,7 +39,6 @@ __all__ = [
     "BracingError",
     "ContactError",
     "ControlState",
-    "ForceSummary",
     "ForwardDynamics",
     "InputError",
     "Model",
@@ -46,9 +46,7 @@ __all__ = [
     "Result",
     "ScenarioError",
     "SimulationError",
-    "Summary",
     "SystemTerms",
-    "TaskSummary",
     "__version__",
 ]
 
@@ -659,8 +657,9 @@ class Result:
     def columns(self) -> list[str]:
         """The CSV column names, in order (``t``, ``q_<joint>``, ..., telemetry)."""
     def summary(self, position_window: float = 10.0, force_window: float = 15.0) -> Summary:
-        """The figures of the run (``bracing::sim::Summary``), averaging task errors over the
-        last ``position_window`` seconds and force errors over the last ``force_window``."""
+        """The figures of the run (``bracing::sim::Summary``, as the dataclass
+        ``bracing.Summary``), averaging task errors over the last ``position_window`` seconds
+        and force errors over the last ``force_window``."""
     def to_csv(self, path: str | os.PathLike[str]) -> None:
         """Writes the series as CSV (one row per sample, columns ``columns``), creating
         folders."""
@@ -678,118 +677,14 @@ class Result:
         """
     def __reduce__(self) -> tuple[Any, tuple[str, dict[str, bytes]]]: ...
 
-@final
-class ForceSummary:
-    """Force tracking of one contact (N)."""
-
-    @property
-    def contact(self) -> str:
-        """Contact name."""
-    @property
-    def target(self) -> float:
-        """Target f_nd (N)."""
-    @property
-    def sample_max(self) -> float:
-        """max |f_n − f_nd| at the samples, whole run (N)."""
-    @property
-    def sample_rms(self) -> float:
-        """RMS of f_n − f_nd at the samples over the force window (N)."""
-    @property
-    def held_max(self) -> float:
-        """max |f_n − f_nd| at the end of each step with the input still held (N)."""
-    @property
-    def held_rms(self) -> float:
-        """RMS of the held-input error over the force window (N)."""
-    @property
-    def window_max(self) -> float:
-        """max |f_n − f_nd| at the samples over the force window (N)."""
-    @property
-    def min_force(self) -> float:
-        """Smallest f_n at the samples (N)."""
-    def to_dict(self) -> dict[str, Any]:
-        """The fields as a dict."""
-
-@final
-class TaskSummary:
-    """Tracking of one motion task (m)."""
-
-    @property
-    def point(self) -> str:
-        """The task's point."""
-    @property
-    def final_error(self) -> float:
-        """|S(r_d − r)| at the end (m)."""
-    @property
-    def rms(self) -> float:
-        """RMS of |S(r_d − r)| over the position window (m)."""
-    @property
-    def window_max(self) -> float:
-        """Max of |S(r_d − r)| over the position window (m)."""
-    @property
-    def max(self) -> float:
-        """Max of |S(r_d − r)| over the whole run (m)."""
-    def to_dict(self) -> dict[str, Any]:
-        """The fields as a dict."""
-
-@final
-class Summary:
-    """The figures of a run (``bracing::sim::Summary``); ``str(summary)`` is the text that
-    ``cargo run --example paper`` prints, ``to_dict()`` the structure of its
-    ``paper_summary.json``."""
-
-    @property
-    def name(self) -> str:
-        """Scenario name."""
-    @property
-    def duration(self) -> float:
-        """Simulated time (s)."""
-    @property
-    def samples(self) -> int:
-        """Number of samples."""
-    @property
-    def mode(self) -> str:
-        """Actuation mode and sampling, as text."""
-    @property
-    def friction(self) -> list[float]:
-        """Friction coefficient of each contact."""
-    @property
-    def forces(self) -> list[ForceSummary]:
-        """Force tracking per contact with a force target."""
-    @property
-    def tasks(self) -> list[TaskSummary]:
-        """Tracking per motion task, in the controller's order."""
-    @property
-    def residual_max(self) -> float:
-        """max |C(q)| (m)."""
-    @property
-    def residual_rate_max(self) -> float:
-        """max |Ċ| (m/s)."""
-    @property
-    def closest_singularity(self) -> tuple[float, float] | None:
-        """(smallest task manipulability in m/rad, its time in s), or None."""
-    @property
-    def pull_events(self) -> int:
-        """Number of pulling-contact onsets."""
-    @property
-    def saturation_events(self) -> int:
-        """Number of saturation onsets."""
-    @property
-    def wall_time(self) -> float:
-        """Wall-clock time of the run (s)."""
-    @property
-    def real_time_factor(self) -> float:
-        """Simulated seconds per wall-clock second."""
-    def to_dict(self) -> dict[str, Any]:
-        """The fields as a dict with the structure of ``paper_summary.json`` (NaN stays NaN,
-        ``closest_singularity`` a tuple or None)."""
-
-# ---- used by bracing._scenario and bracing._specs (not public) ----------------------------------
+# ---- used by bracing._scenario, _specs and _records (not public) -------------------------------
 
 def _scenario_parse(text: str, format: str) -> str: ...
 def _scenario_load(path: str | os.PathLike[str]) -> tuple[str, str | None]: ...
 def _scenario_render(json: str, format: str) -> str: ...
 def _scenario_save(json: str, path: str | os.PathLike[str]) -> None: ...
 def _paper_scenario_json() -> str: ...
+def _summary_text(summary: Summary) -> str: ...
 def _sample_trajectory(json: str, t: _Array) -> tuple[_Array, _Array, _Array]: ...
 def _run(
     json: str,

@@ -7,17 +7,25 @@
 //!
 //! Layout, one file per area, each with a `register` function called below:
 //! - [`errors`]: the exception hierarchy and the one mapping from `bracing::Error`;
-//! - [`conv`]: numpy arguments in and results out (dtype/shape policy), and the JSON bridge;
+//! - [`conv`]: numpy arguments in and results out (dtype/shape policy), the JSON bridge in and
+//!   serde straight to Python objects out (`to_python`: structs become `bracing._records`
+//!   dataclasses);
 //! - [`model`]: `Model` (description + work buffers) and the rigid-body dynamics;
 //! - [`system`]: `BracedSystem` (contacts, actuation) and its evaluation;
 //! - [`control`]: controllers written in Python (`ControlState`, the core adapter);
-//! - [`sim`]: runs, sweeps, `Result` and `Summary`.
+//! - [`scenario`]: scenario documents and trajectory sampling;
+//! - [`run`]: a run (detached, progress, Ctrl-C, partial results);
+//! - [`sweep`]: runs in parallel;
+//! - [`result`]: `Result` (series by name from the core's table) and its summary.
 
 mod control;
 mod conv;
 mod errors;
 mod model;
-mod sim;
+mod result;
+mod run;
+mod scenario;
+mod sweep;
 mod system;
 
 use pyo3::prelude::*;
@@ -30,7 +38,10 @@ fn _bracing(m: &Bound<'_, PyModule>) -> PyResult<()> {
     model::register(m)?;
     system::register(m)?;
     control::register(m)?;
-    sim::register(m)?;
+    scenario::register(m)?;
+    run::register(m)?;
+    sweep::register(m)?;
+    result::register(m)?;
     // The public names (the private `_run`, `_sweep`, ... serve bracing._scenario).
     let public: Vec<String> = m
         .dict()

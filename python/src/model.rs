@@ -12,7 +12,7 @@
 //!
 //! These calls take well under a microsecond, so they keep the thread attached to the
 //! interpreter (no `Python::detach`: releasing and re-taking the GIL would cost more than the
-//! computation). Runs and sweeps detach (see `sim.rs`).
+//! computation). Runs and sweeps detach (see `run.rs`, `sweep.rs`).
 
 use crate::conv::{self, Fresh, Vector};
 use crate::errors::IntoPyResult;

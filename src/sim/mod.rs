@@ -8,7 +8,9 @@ mod summary;
 mod sweep;
 
 pub use paper::PAPER_SCENARIO_TOML;
-pub use recorder::{Event, EventKind, Limit, Recorder, RunInfo, SimulationResult, TimeSeries};
+pub use recorder::{
+    Event, EventKind, Limit, Recorder, RunInfo, Series, SimulationResult, TimeSeries, Width,
+};
 pub use scenario::{ControllerSpec, ModelSource, Scenario};
 pub use simulation::{
     InitialCurrent, InitialState, PullPolicy, SampleMode, Simulation, SimulationSettings,

@@ -3,9 +3,10 @@
 use super::simulation::{SampleMode, SimulationSettings};
 use crate::dynamics::kinematics::{cached_point_position, cached_point_velocity};
 use crate::error::{Error, Result};
-use crate::model::PointId;
+use crate::model::{Data, Model, PointId};
 pub use crate::system::Limit;
 use crate::system::{Actuation, BracedSystem, Solver, SystemData};
+use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -131,145 +132,217 @@ fn nullable_floats<'de, D: serde::Deserializer<'de>>(
     Ok(v.into_iter().map(|x| x.unwrap_or(f64::NAN)).collect())
 }
 
-/// Time series of a run, one row per sample `t_k = k h`, stored row-major per quantity
-/// (e.g. `q[k * s + j]` is joint j at sample k).
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct TimeSeries {
-    /// Sample times (s).
-    #[serde(deserialize_with = "nullable_floats")]
-    pub t: Vec<f64>,
-    /// Joint positions (rows × s).
-    #[serde(deserialize_with = "nullable_floats")]
-    pub q: Vec<f64>,
-    /// Joint velocities (rows × s).
-    #[serde(deserialize_with = "nullable_floats")]
-    pub qd: Vec<f64>,
-    /// Motor currents (A, rows × s): the state in voltage mode, the input in current mode.
-    #[serde(deserialize_with = "nullable_floats")]
-    pub current: Vec<f64>,
-    /// The input after saturation (rows × s): τ, i or v by the actuation mode.
-    #[serde(deserialize_with = "nullable_floats")]
-    pub input: Vec<f64>,
-    /// Joint torque applied by the actuators (N·m, rows × s).
-    #[serde(deserialize_with = "nullable_floats")]
-    pub tau: Vec<f64>,
-    /// Normal forces at the sample with this sample's input (N, rows × p).
-    #[serde(deserialize_with = "nullable_floats")]
-    pub f_n: Vec<f64>,
-    /// Normal forces at the sample with the previous step's input still held, i.e. at the end
-    /// of the previous step under zero-order hold (N, rows × p; equal to `f_n` at the first
-    /// sample and under continuous control, where nothing is held).
-    #[serde(deserialize_with = "nullable_floats")]
-    pub f_n_held: Vec<f64>,
-    /// Friction magnitudes K f_n (N, rows × p).
-    #[serde(deserialize_with = "nullable_floats")]
-    pub f_t: Vec<f64>,
-    /// Constraint residuals C(q) (m, rows × p).
-    #[serde(deserialize_with = "nullable_floats")]
-    pub residual: Vec<f64>,
-    /// Constraint velocity residuals Ċ (m/s, rows × p).
-    #[serde(deserialize_with = "nullable_floats")]
-    pub residual_rate: Vec<f64>,
-    /// Sliding speeds of the contact points (m/s, rows × p).
-    #[serde(deserialize_with = "nullable_floats")]
-    pub sliding_speed: Vec<f64>,
-    /// Named point positions (m, rows × 3·points).
-    #[serde(deserialize_with = "nullable_floats")]
-    pub point_position: Vec<f64>,
-    /// Named point velocities (m/s, rows × 3·points).
-    #[serde(deserialize_with = "nullable_floats")]
-    pub point_velocity: Vec<f64>,
-    /// Controller telemetry (rows × telemetry channels).
-    #[serde(deserialize_with = "nullable_floats")]
-    pub telemetry: Vec<f64>,
+/// How many values a series has per sample (its row width), and how its CSV columns are named.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Width {
+    /// One value per sample; the column is named after the series.
+    Scalar,
+    /// One per joint (s); columns `<series>_<joint>`.
+    Joints,
+    /// One per contact (p); columns `<series>_<contact>`.
+    Contacts,
+    /// Three per named point; columns `<point>_<axis>` with these axis labels.
+    Points([&'static str; 3]),
+    /// One per controller telemetry channel; columns named after the channels.
+    Telemetry,
+}
+
+impl Width {
+    /// Values per sample in a run described by `info`.
+    pub fn of(self, info: &RunInfo) -> usize {
+        match self {
+            Width::Scalar => 1,
+            Width::Joints => info.dof,
+            Width::Contacts => info.contacts.len(),
+            Width::Points(_) => 3 * info.points.len(),
+            Width::Telemetry => info.telemetry.len(),
+        }
+    }
+
+    /// Appends the CSV column names of series `name` (one per value of a row) to `out`.
+    fn column_names(self, name: &str, info: &RunInfo, out: &mut Vec<String>) {
+        match self {
+            Width::Scalar => out.push(name.to_string()),
+            Width::Joints => out.extend(info.joints.iter().map(|j| format!("{name}_{j}"))),
+            Width::Contacts => out.extend(info.contacts.iter().map(|c| format!("{name}_{c}"))),
+            Width::Points(axes) => {
+                for p in &info.points {
+                    out.extend(axes.iter().map(|a| format!("{p}_{a}")));
+                }
+            }
+            Width::Telemetry => out.extend(info.telemetry.iter().cloned()),
+        }
+    }
+}
+
+/// The declaration of one recorded series (an entry of [`TimeSeries::SERIES`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Series {
+    /// Name: the field of [`TimeSeries`], the JSON key, the Python attribute.
+    pub name: &'static str,
+    /// Values per sample and CSV column naming.
+    pub width: Width,
+    /// Unit of the values.
+    pub unit: &'static str,
+    /// What the values are.
+    pub meaning: &'static str,
+}
+
+/// What one sample is recorded from.
+pub(crate) struct Sample<'a> {
+    pub(crate) t: f64,
+    pub(crate) system: &'a BracedSystem,
+    pub(crate) sd: &'a SystemData,
+    pub(crate) f_n_held: &'a [f64],
+    pub(crate) telemetry: &'a [f64],
+}
+
+/// Appends one sample's row of a series (gives the closures of the table their types).
+#[inline(always)]
+fn record_into(x: &Sample<'_>, out: &mut Vec<f64>, f: impl FnOnce(&Sample<'_>, &mut Vec<f64>)) {
+    f(x, out)
+}
+
+/// The shape of a series in the field docs.
+macro_rules! rows_of {
+    (Scalar) => {
+        "one per sample"
+    };
+    (Joints) => {
+        "rows × s"
+    };
+    (Contacts) => {
+        "rows × p"
+    };
+    (Points) => {
+        "rows × 3·points"
+    };
+    (Telemetry) => {
+        "rows × telemetry channels"
+    };
+}
+
+/// Declares [`TimeSeries`] from its table: one line per series with its name, width, unit,
+/// meaning and how a sample's row is recorded. Everything else (the struct and its JSON form,
+/// [`TimeSeries::SERIES`], reserving, truncating, recording, the CSV header and rows, the
+/// result check, the Python getters and `to_pandas`) is derived from it.
+macro_rules! time_series {
+    ($( $name:ident : $width:ident $(($axes:expr))?, $unit:literal, $meaning:literal,
+        $record:expr; )*) => {
+        /// Time series of a run, one row per sample `t_k = k h`, stored row-major per quantity
+        /// (e.g. `q[k * s + j]` is joint j at sample k); see [`TimeSeries::SERIES`].
+        #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+        pub struct TimeSeries {
+            $(
+                #[doc = concat!($meaning, " (", $unit, "; ", rows_of!($width), ").")]
+                #[serde(deserialize_with = "nullable_floats")]
+                pub $name: Vec<f64>,
+            )*
+        }
+
+        impl TimeSeries {
+            /// Every series, in the order of the fields, the JSON and the CSV columns.
+            pub const SERIES: &'static [Series] = &[$(
+                Series {
+                    name: stringify!($name),
+                    width: Width::$width $(($axes))?,
+                    unit: $unit,
+                    meaning: $meaning,
+                },
+            )*];
+
+            fn fields(&self) -> [&Vec<f64>; Self::SERIES.len()] {
+                [$(&self.$name),*]
+            }
+
+            fn fields_mut(&mut self) -> [&mut Vec<f64>; Self::SERIES.len()] {
+                [$(&mut self.$name),*]
+            }
+
+            /// Appends one sample to every series.
+            #[inline]
+            fn record(&mut self, x: &Sample<'_>) {
+                $(record_into(x, &mut self.$name, $record);)*
+            }
+        }
+    };
+}
+
+fn points(x: &Sample<'_>, out: &mut Vec<f64>, at: fn(&Model, &Data, PointId) -> Vector3<f64>) {
+    let model = x.system.model();
+    for k in 0..model.point_count() {
+        out.extend_from_slice(at(model, x.sd.rigid_body(), PointId(k)).as_slice());
+    }
+}
+
+time_series! {
+    t: Scalar, "s", "Sample times",
+        |x, out| out.push(x.t);
+    q: Joints, "rad or m", "Joint positions",
+        |x, out| out.extend_from_slice(x.sd.q.as_slice());
+    qd: Joints, "rad/s or m/s", "Joint velocities",
+        |x, out| out.extend_from_slice(x.sd.qd.as_slice());
+    current: Joints, "A",
+        "Motor currents: the state in voltage mode, the input in current mode",
+        |x, out| out.extend_from_slice(x.sd.current.as_slice());
+    input: Joints, "N·m, A or V by the actuation mode", "The input after saturation",
+        |x, out| out.extend_from_slice(x.sd.applied_input().as_slice());
+    tau: Joints, "N·m or N", "Joint torques applied by the actuators",
+        |x, out| out.extend_from_slice(x.sd.joint_torques().as_slice());
+    f_n: Contacts, "N", "Normal forces at the sample with this sample's input",
+        |x, out| out.extend_from_slice(x.sd.normal_forces().as_slice());
+    f_n_held: Contacts, "N",
+        "Normal forces at the sample with the previous step's input still held, i.e. at the \
+         end of the previous step under zero-order hold (equal to `f_n` at the first sample \
+         and under continuous control, where nothing is held)",
+        |x, out| out.extend_from_slice(x.f_n_held);
+    f_t: Contacts, "N", "Friction magnitudes K f_n",
+        |x, out| out.extend_from_slice(x.sd.friction_forces().as_slice());
+    residual: Contacts, "m", "Constraint residuals C(q)",
+        |x, out| out.extend_from_slice(x.sd.constraint_residual().as_slice());
+    residual_rate: Contacts, "m/s", "Constraint velocity residuals Ċ",
+        |x, out| out.extend_from_slice(x.sd.constraint_rate().as_slice());
+    sliding_speed: Contacts, "m/s", "Sliding speeds of the contact points",
+        |x, out| out.extend_from_slice(x.sd.sliding_speeds().as_slice());
+    point_position: Points(["x", "y", "z"]), "m", "World positions of the named points",
+        |x, out| points(x, out, cached_point_position);
+    point_velocity: Points(["vx", "vy", "vz"]), "m/s", "World velocities of the named points",
+        |x, out| points(x, out, cached_point_velocity);
+    telemetry: Telemetry, "by channel", "Controller telemetry",
+        |x, out| out.extend_from_slice(x.telemetry);
 }
 
 impl TimeSeries {
-    /// The names of the series, in the order of [`TimeSeries::columns`] (and the CSV).
-    pub const NAMES: [&'static str; 15] = [
-        "t",
-        "q",
-        "qd",
-        "current",
-        "input",
-        "tau",
-        "f_n",
-        "f_n_held",
-        "f_t",
-        "residual",
-        "residual_rate",
-        "sliding_speed",
-        "point_position",
-        "point_velocity",
-        "telemetry",
-    ];
-
-    fn fields(&self) -> [&Vec<f64>; 15] {
-        [
-            &self.t,
-            &self.q,
-            &self.qd,
-            &self.current,
-            &self.input,
-            &self.tau,
-            &self.f_n,
-            &self.f_n_held,
-            &self.f_t,
-            &self.residual,
-            &self.residual_rate,
-            &self.sliding_speed,
-            &self.point_position,
-            &self.point_velocity,
-            &self.telemetry,
-        ]
+    /// The declaration of series `name`.
+    pub fn declaration(name: &str) -> Option<&'static Series> {
+        Self::SERIES.iter().find(|s| s.name == name)
     }
 
-    fn fields_mut(&mut self) -> [&mut Vec<f64>; 15] {
-        [
-            &mut self.t,
-            &mut self.q,
-            &mut self.qd,
-            &mut self.current,
-            &mut self.input,
-            &mut self.tau,
-            &mut self.f_n,
-            &mut self.f_n_held,
-            &mut self.f_t,
-            &mut self.residual,
-            &mut self.residual_rate,
-            &mut self.sliding_speed,
-            &mut self.point_position,
-            &mut self.point_velocity,
-            &mut self.telemetry,
-        ]
-    }
-
-    /// Row width of each series, in the order of [`TimeSeries::NAMES`].
-    fn widths(info: &RunInfo) -> [usize; 15] {
-        let (s, p, np, nt) = info.widths();
-        [1, s, s, s, s, s, p, p, p, p, p, p, 3 * np, 3 * np, nt]
-    }
-
-    /// Every series with its row width, in the order of [`TimeSeries::NAMES`].
-    pub fn columns(&self, info: &RunInfo) -> [(&[f64], usize); 15] {
-        let w = Self::widths(info);
-        let f = self.fields();
-        std::array::from_fn(|k| (f[k].as_slice(), w[k]))
+    /// Every series with its row width, in the order of [`TimeSeries::SERIES`].
+    pub fn columns(
+        &self,
+        info: &RunInfo,
+    ) -> impl Iterator<Item = (&'static Series, &[f64], usize)> {
+        Self::SERIES
+            .iter()
+            .zip(self.fields())
+            .map(|(s, v)| (s, v.as_slice(), s.width.of(info)))
     }
 
     fn columns_mut(&mut self, info: &RunInfo) -> impl Iterator<Item = (&mut Vec<f64>, usize)> {
-        self.fields_mut().into_iter().zip(Self::widths(info))
+        let widths = Self::SERIES.iter().map(|s| s.width.of(info));
+        self.fields_mut().into_iter().zip(widths)
     }
 
-    /// The series called `name` (one of [`TimeSeries::NAMES`]).
+    /// The series called `name` (one of [`TimeSeries::SERIES`]).
     pub fn series(&self, name: &str) -> Option<&[f64]> {
-        let k = Self::NAMES.iter().position(|n| *n == name)?;
+        let k = Self::SERIES.iter().position(|s| s.name == name)?;
         Some(self.fields()[k].as_slice())
     }
 
     /// The series called `name`, to fill (e.g. when rebuilding a result from storage).
     pub fn series_mut(&mut self, name: &str) -> Option<&mut Vec<f64>> {
-        let k = Self::NAMES.iter().position(|n| *n == name)?;
+        let k = Self::SERIES.iter().position(|s| s.name == name)?;
         self.fields_mut().into_iter().nth(k)
     }
 }
@@ -350,30 +423,13 @@ impl Recorder {
         f_n_held: &[f64],
         telemetry: &[f64],
     ) {
-        let ts = &mut self.series;
-        let model = system.model();
-        ts.t.push(t);
-        ts.q.extend_from_slice(sd.q.as_slice());
-        ts.qd.extend_from_slice(sd.qd.as_slice());
-        ts.current.extend_from_slice(sd.current.as_slice());
-        ts.input.extend_from_slice(sd.applied_input().as_slice());
-        ts.tau.extend_from_slice(sd.joint_torques().as_slice());
-        ts.f_n.extend_from_slice(sd.normal_forces().as_slice());
-        ts.f_n_held.extend_from_slice(f_n_held);
-        ts.f_t.extend_from_slice(sd.friction_forces().as_slice());
-        ts.residual
-            .extend_from_slice(sd.constraint_residual().as_slice());
-        ts.residual_rate
-            .extend_from_slice(sd.constraint_rate().as_slice());
-        ts.sliding_speed
-            .extend_from_slice(sd.sliding_speeds().as_slice());
-        for k in 0..model.point_count() {
-            let r = cached_point_position(model, sd.rigid_body(), PointId(k));
-            let v = cached_point_velocity(model, sd.rigid_body(), PointId(k));
-            ts.point_position.extend_from_slice(r.as_slice());
-            ts.point_velocity.extend_from_slice(v.as_slice());
-        }
-        ts.telemetry.extend_from_slice(telemetry);
+        self.series.record(&Sample {
+            t,
+            system,
+            sd,
+            f_n_held,
+            telemetry,
+        });
         self.rows += 1;
     }
 
@@ -450,15 +506,10 @@ impl SimulationResult {
     /// # Errors
     /// The first inconsistent series.
     pub fn check(&self) -> Result<()> {
-        for ((column, width), name) in self
-            .series
-            .columns(&self.info)
-            .iter()
-            .zip(TimeSeries::NAMES)
-        {
+        for (series, column, width) in self.series.columns(&self.info) {
             if column.len() != self.rows * width {
                 return Err(Error::invalid_parameter(
-                    format!("result series {name}"),
+                    format!("result series {}", series.name),
                     format!(
                         "has {} entries, expected {} rows × {width}",
                         column.len(),
@@ -520,30 +571,12 @@ impl SimulationResult {
         self.info.telemetry.iter().position(|n| n == name)
     }
 
-    /// The column names of [`SimulationResult::to_csv`], in order.
+    /// The column names of [`SimulationResult::to_csv`], in order (see [`Width`]).
     pub fn csv_header(&self) -> Vec<String> {
-        let info = &self.info;
-        let mut h = vec!["t".to_string()];
-        for prefix in ["q", "qd", "current", "input", "tau"] {
-            h.extend(info.joints.iter().map(|j| format!("{prefix}_{j}")));
+        let mut h = Vec::new();
+        for s in TimeSeries::SERIES {
+            s.width.column_names(s.name, &self.info, &mut h);
         }
-        for prefix in [
-            "f_n",
-            "f_n_held",
-            "f_t",
-            "residual",
-            "residual_rate",
-            "sliding_speed",
-        ] {
-            h.extend(info.contacts.iter().map(|c| format!("{prefix}_{c}")));
-        }
-        for p in &info.points {
-            h.extend(["x", "y", "z"].iter().map(|a| format!("{p}_{a}")));
-        }
-        for p in &info.points {
-            h.extend(["vx", "vy", "vz"].iter().map(|a| format!("{p}_{a}")));
-        }
-        h.extend(info.telemetry.iter().cloned());
         h
     }
 
@@ -565,11 +598,11 @@ impl SimulationResult {
         }
         let mut w = csv::Writer::from_path(path).map_err(io)?;
         w.write_record(self.csv_header()).map_err(io)?;
-        let columns = self.series.columns(&self.info);
+        let columns: Vec<_> = self.series.columns(&self.info).collect();
         let mut row: Vec<f64> = Vec::new();
         for k in 0..self.rows {
             row.clear();
-            for (series, width) in &columns {
+            for (_, series, width) in &columns {
                 row.extend_from_slice(&series[k * width..(k + 1) * width]);
             }
             w.write_record(row.iter().map(|v| format!("{v}")))

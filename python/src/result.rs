@@ -1,0 +1,423 @@
+//! `Result` (a finished run) and its summary.
+//!
+//! The series come from the core's table [`TimeSeries::SERIES`]: each getter picks its series by
+//! name and the table gives its width (shape `(T,)` or `(T, w)`); `to_pandas`, pickling and the
+//! dicts of points and telemetry channels walk the same table. The summary (and `info` and
+//! `events`) cross through serde ([`conv::to_python`]): `Summary` becomes the dataclass
+//! `bracing._records.Summary`, whose `str()` is the core's text ([`_summary_text`]).
+
+use crate::conv;
+use crate::errors::{Files, IntoPyResult, input_error};
+use bracing::sim::{Event, RunInfo, SimulationResult, Summary, SummaryOptions, TimeSeries, Width};
+use pyo3::exceptions::PyImportError;
+use pyo3::prelude::*;
+use pyo3::sync::PyOnceLock;
+use pyo3::types::{PyBytes, PyDict, PyTuple};
+use std::path::PathBuf;
+
+/// A finished run: time series as numpy arrays, events, the run's description, its summary.
+#[pyclass(module = "bracing", name = "Result", frozen)]
+pub struct PyRunResult {
+    result: SimulationResult,
+    /// Arrays made on first access, one per series of [`TimeSeries::SERIES`] (read-only,
+    /// shared by every access).
+    arrays: [PyOnceLock<Py<PyAny>>; TimeSeries::SERIES.len()],
+    /// name → array dicts of the point and telemetry series, made on first access.
+    dicts: [PyOnceLock<Py<PyDict>>; TimeSeries::SERIES.len()],
+}
+
+impl PyRunResult {
+    pub(crate) fn new(result: SimulationResult) -> Self {
+        PyRunResult {
+            result,
+            arrays: std::array::from_fn(|_| PyOnceLock::new()),
+            dicts: std::array::from_fn(|_| PyOnceLock::new()),
+        }
+    }
+
+    fn rows(&self) -> usize {
+        self.result.rows
+    }
+
+    /// Position of series `name` in the table.
+    fn slot(name: &str) -> usize {
+        TimeSeries::SERIES
+            .iter()
+            .position(|s| s.name == name)
+            .expect("a series of the table")
+    }
+
+    /// The values of series `name` and their row width.
+    fn data(&self, name: &str) -> (&[f64], usize) {
+        let series = &TimeSeries::SERIES[Self::slot(name)];
+        let data = self
+            .result
+            .series
+            .series(name)
+            .expect("a series of the table");
+        (data, series.width.of(&self.result.info))
+    }
+
+    /// The cached read-only array of series `name`: shape (T,) for a scalar series, else (T, w).
+    fn array<'py>(&self, py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyAny>> {
+        let slot = Self::slot(name);
+        let arr = self.arrays[slot].get_or_try_init(py, || -> PyResult<Py<PyAny>> {
+            let (data, w) = self.data(name);
+            let n = self.rows();
+            let a = match TimeSeries::SERIES[slot].width {
+                Width::Scalar => conv::to_array(py, &data[..n]).into_any(),
+                _ => conv::to_matrix(py, data, n, w).into_any(),
+            };
+            Ok(conv::freeze(a)?.unbind())
+        })?;
+        Ok(arr.bind(py).clone())
+    }
+
+    /// A new dict of the cached read-only per-item arrays of series `name`: point name → (T, 3)
+    /// for a point series, channel name → (T,) for the telemetry.
+    fn by_item<'py>(&self, py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyDict>> {
+        let slot = Self::slot(name);
+        let d = self.dicts[slot].get_or_try_init(py, || -> PyResult<Py<PyDict>> {
+            let info = &self.result.info;
+            let (items, per) = match TimeSeries::SERIES[slot].width {
+                Width::Points(_) => (&info.points, 3),
+                _ => (&info.telemetry, 1),
+            };
+            let (data, w) = self.data(name);
+            let n = self.rows();
+            let d = PyDict::new(py);
+            for (i, item) in items.iter().enumerate() {
+                let copy = |dst: &mut [f64]| {
+                    for (k, row) in dst.chunks_exact_mut(per).enumerate() {
+                        row.copy_from_slice(&data[k * w + per * i..k * w + per * (i + 1)]);
+                    }
+                };
+                let a = if per == 1 {
+                    let mut out = conv::Fresh::vector(py, n);
+                    copy(out.as_mut_slice());
+                    out.into_array().into_any()
+                } else {
+                    let mut out = conv::Fresh::matrix(py, n, per);
+                    copy(out.as_mut_slice());
+                    out.into_array().into_any()
+                };
+                d.set_item(item, conv::freeze(a)?)?;
+            }
+            Ok(d.unbind())
+        })?;
+        d.bind(py).copy()
+    }
+}
+
+#[pymethods]
+impl PyRunResult {
+    /// Scenario name.
+    #[getter]
+    fn name(&self) -> &str {
+        &self.result.name
+    }
+
+    /// Number of samples T (rows of every series).
+    #[getter]
+    fn samples(&self) -> usize {
+        self.rows()
+    }
+
+    fn __len__(&self) -> usize {
+        self.rows()
+    }
+
+    /// Wall-clock time of the run (s).
+    #[getter]
+    fn wall_time(&self) -> f64 {
+        self.result.wall_time
+    }
+
+    /// Sample times t_k = k h (s), shape (T,).
+    #[getter]
+    fn t<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        self.array(py, "t")
+    }
+
+    /// Joint positions (rad), shape (T, s).
+    #[getter]
+    fn q<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        self.array(py, "q")
+    }
+
+    /// Joint velocities (rad/s), shape (T, s).
+    #[getter]
+    fn qd<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        self.array(py, "qd")
+    }
+
+    /// Motor currents (A), shape (T, s).
+    #[getter]
+    fn current<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        self.array(py, "current")
+    }
+
+    /// The input after the motor limits (N·m, A or V by actuation), shape (T, s).
+    #[getter]
+    fn input<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        self.array(py, "input")
+    }
+
+    /// Terminal voltages (V), shape (T, s): the input in voltage mode; None otherwise.
+    #[getter]
+    fn voltage<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyAny>>> {
+        if self.result.info.actuation == bracing::Actuation::Voltage {
+            self.input(py).map(Some)
+        } else {
+            Ok(None)
+        }
+    }
+
+    /// Joint torques applied by the actuators (N·m), shape (T, s).
+    #[getter]
+    fn tau<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        self.array(py, "tau")
+    }
+
+    /// Normal forces at the samples with the sample's input (N), shape (T, p).
+    #[getter]
+    fn f_n<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        self.array(py, "f_n")
+    }
+
+    /// Normal forces at the samples with the previous step's input still held (N), shape (T, p).
+    #[getter]
+    fn f_n_held<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        self.array(py, "f_n_held")
+    }
+
+    /// Friction magnitudes K f_n (N), shape (T, p).
+    #[getter]
+    fn f_t<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        self.array(py, "f_t")
+    }
+
+    /// Constraint residuals C(q) (m), shape (T, p).
+    #[getter]
+    fn residual<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        self.array(py, "residual")
+    }
+
+    /// Constraint velocity residuals Ċ (m/s), shape (T, p).
+    #[getter]
+    fn residual_rate<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        self.array(py, "residual_rate")
+    }
+
+    /// Sliding speeds of the contact points (m/s), shape (T, p).
+    #[getter]
+    fn sliding_speed<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        self.array(py, "sliding_speed")
+    }
+
+    /// World positions of the named points (m): name → shape (T, 3).
+    #[getter]
+    fn points<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        self.by_item(py, "point_position")
+    }
+
+    /// World velocities of the named points (m/s): name → shape (T, 3).
+    #[getter]
+    fn point_velocities<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        self.by_item(py, "point_velocity")
+    }
+
+    /// Controller channels: name → shape (T,).
+    #[getter]
+    fn telemetry<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        self.by_item(py, "telemetry")
+    }
+
+    /// Events in order: dicts with ``step``, ``time`` (s), ``kind`` (``"pull_start"``,
+    /// ``"pull_end"``, ``"saturation_start"``, ``"saturation_end"``) and ``contact`` (index) and
+    /// ``force`` (N), or ``joint`` and ``limit`` (``"voltage"`` / ``"current"``).
+    #[getter]
+    fn events<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        conv::to_python(py, &self.result.events)
+    }
+
+    /// Events not stored because the event log was full.
+    #[getter]
+    fn events_dropped(&self) -> usize {
+        self.result.events_dropped
+    }
+
+    /// What was run: ``dof``, ``joints``, ``contacts``, ``friction``, ``points``,
+    /// ``telemetry``, ``actuation``, ``sample``, ``dt``, ``duration``, ``baumgarte``,
+    /// ``friction_regularization``, ``solver``.
+    #[getter]
+    fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        conv::to_python(py, &self.result.info)
+    }
+
+    /// The figures of the run (as `cargo run --example paper` prints them).
+    #[pyo3(signature = (position_window = 10.0, force_window = 15.0))]
+    fn summary<'py>(
+        &self,
+        py: Python<'py>,
+        position_window: f64,
+        force_window: f64,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let options = SummaryOptions {
+            position_window,
+            force_window,
+        };
+        conv::to_python(py, &Summary::with_options(&self.result, &options))
+    }
+
+    /// Writes the time series as CSV (one row per sample; columns as in ``to_pandas``).
+    fn to_csv(&self, path: PathBuf) -> PyResult<()> {
+        self.result.to_csv(path).into_py_result_in(Files::Output)
+    }
+
+    /// Writes the whole result (info, series, events) as JSON (NaN written as null).
+    fn to_json(&self, path: PathBuf) -> PyResult<()> {
+        self.result.to_json(path).into_py_result_in(Files::Output)
+    }
+
+    /// The CSV column names, in order.
+    #[getter]
+    fn columns(&self) -> Vec<String> {
+        self.result.csv_header()
+    }
+
+    /// The time series as a pandas DataFrame indexed by ``t`` (needs pandas).
+    fn to_pandas<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let pandas = py.import("pandas").map_err(|e| {
+            let err = PyImportError::new_err(
+                "Result.to_pandas() needs pandas, which is not installed (pip install pandas)",
+            );
+            err.set_cause(py, Some(e));
+            err
+        })?;
+        let header = self.result.csv_header();
+        let n = self.rows();
+        let mut series = self.result.series.columns(&self.result.info);
+        let (_, t, _) = series.next().expect("the first series is t");
+        let columns = PyDict::new(py);
+        let mut h = header.iter().skip(1);
+        for (_, data, width) in series {
+            for c in 0..width {
+                let name = h.next().expect("the header has one name per column");
+                let mut out = conv::Fresh::vector(py, n);
+                for (k, dst) in out.as_mut_slice().iter_mut().enumerate() {
+                    *dst = data[k * width + c];
+                }
+                columns.set_item(name, out.into_array())?;
+            }
+        }
+        let kwargs = PyDict::new(py);
+        kwargs.set_item("name", "t")?;
+        let index = pandas
+            .getattr("Index")?
+            .call((conv::to_array(py, &t[..n]),), Some(&kwargs))?;
+        let kwargs = PyDict::new(py);
+        kwargs.set_item("index", index)?;
+        pandas.getattr("DataFrame")?.call((columns,), Some(&kwargs))
+    }
+
+    fn __repr__(&self) -> String {
+        let info = &self.result.info;
+        format!(
+            "<bracing.Result {:?}: {} samples over {} s, {} actuation, {} events>",
+            self.result.name,
+            self.rows(),
+            self.result.series.t.last().copied().unwrap_or(0.0),
+            info.actuation.as_str(),
+            self.result.events.len()
+        )
+    }
+
+    /// Pickles exactly: the description as JSON, every series as raw float64 bytes.
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
+        let py = slf.py();
+        let r = &slf.get().result;
+        let header = serde_json::to_string(&(
+            &r.name,
+            &r.info,
+            &r.events,
+            r.events_dropped,
+            r.rows,
+            r.wall_time,
+        ))
+        .map_err(|e| input_error(format!("result cannot be pickled: {e}")))?;
+        let series = PyDict::new(py);
+        for name in TimeSeries::SERIES.iter().map(|s| s.name) {
+            let data = r.series.series(name).expect("known series");
+            let bytes: Vec<u8> = data.iter().flat_map(|v| v.to_le_bytes()).collect();
+            series.set_item(name, PyBytes::new(py, &bytes))?;
+        }
+        let ctor = slf.get_type().getattr("_from_state")?;
+        let args = PyTuple::new(
+            py,
+            [header.into_pyobject(py)?.into_any(), series.into_any()],
+        )?;
+        PyTuple::new(py, [ctor, args.into_any()])
+    }
+
+    /// Rebuilds a pickled result (see ``__reduce__``).
+    #[staticmethod]
+    fn _from_state(header: &str, series: &Bound<'_, PyDict>) -> PyResult<Self> {
+        type Header = (String, RunInfo, Vec<Event>, usize, usize, f64);
+        let (name, info, events, events_dropped, rows, wall_time): Header =
+            conv::from_json_text(header, "pickled result")?;
+        let mut ts = TimeSeries::default();
+        for name in TimeSeries::SERIES.iter().map(|s| s.name) {
+            let item = series
+                .get_item(name)?
+                .ok_or_else(|| input_error(format!("pickled result: missing series {name}")))?;
+            let bytes = item.cast::<PyBytes>()?.as_bytes();
+            if bytes.len() % 8 != 0 {
+                return Err(input_error(format!(
+                    "pickled result: series {name} is truncated"
+                )));
+            }
+            *ts.series_mut(name).expect("known series") = bytes
+                .chunks_exact(8)
+                .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
+                .collect();
+        }
+        let result = SimulationResult {
+            name,
+            info,
+            series: ts,
+            events,
+            events_dropped,
+            rows,
+            wall_time,
+        };
+        result.check().into_py_result()?;
+        Ok(PyRunResult::new(result))
+    }
+
+    /// Reads a result written by ``to_json`` (or by the Rust examples); null reads as NaN.
+    #[staticmethod]
+    fn from_json(path: PathBuf) -> PyResult<Self> {
+        let text = std::fs::read_to_string(&path)
+            .map_err(|source| bracing::Error::Io {
+                path: path.clone(),
+                source,
+            })
+            .into_py_result_in(Files::Output)?;
+        let result: SimulationResult = conv::from_json_text(&text, &path.display().to_string())?;
+        Ok(PyRunResult::new(result))
+    }
+}
+
+/// The text of a summary (a `bracing._records.Summary`), as the core prints it.
+#[pyfunction]
+fn _summary_text(summary: &Bound<'_, PyAny>) -> PyResult<String> {
+    Ok(conv::from_object::<Summary>(summary)?.to_string())
+}
+
+/// Adds `Result` and `_summary_text`.
+pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyRunResult>()?;
+    m.add_function(wrap_pyfunction!(_summary_text, m)?)?;
+    Ok(())
+}
