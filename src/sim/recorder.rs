@@ -268,7 +268,9 @@ macro_rules! time_series {
     };
 }
 
-fn points(x: &Sample<'_>, out: &mut Vec<f64>, at: fn(&Model, &Data, PointId) -> Vector3<f64>) {
+/// Appends a point quantity (`at`: position or velocity) of every named point.
+#[inline(always)]
+fn points(x: &Sample<'_>, out: &mut Vec<f64>, at: impl Fn(&Model, &Data, PointId) -> Vector3<f64>) {
     let model = x.system.model();
     for k in 0..model.point_count() {
         out.extend_from_slice(at(model, x.sd.rigid_body(), PointId(k)).as_slice());
@@ -313,11 +315,6 @@ time_series! {
 }
 
 impl TimeSeries {
-    /// The declaration of series `name`.
-    pub fn declaration(name: &str) -> Option<&'static Series> {
-        Self::SERIES.iter().find(|s| s.name == name)
-    }
-
     /// Every series with its row width, in the order of [`TimeSeries::SERIES`].
     pub fn columns(
         &self,
