@@ -8,13 +8,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ._summary_text import SummaryText
+from ._records_base import Record, SummaryText
 
 __all__ = ["ForceSummary", "Summary", "TaskSummary"]
 
 
 @dataclass(frozen=True)
-class ForceSummary:
+class ForceSummary(Record):
     """Force tracking of one contact (N)."""
 
     contact: str
@@ -36,7 +36,7 @@ class ForceSummary:
 
 
 @dataclass(frozen=True)
-class TaskSummary:
+class TaskSummary(Record):
     """Tracking of one motion task (m)."""
 
     point: str
@@ -73,9 +73,10 @@ class Summary(SummaryText):
     """max |C(q)| (m)."""
     residual_rate_max: float
     """max |Ċ| (m/s)."""
-    closest_singularity: tuple[float, float] | None
+    closest_singularity: list[float] | None
     """Smallest task manipulability (σ_min of the stacked task Jacobians on the constraint's
-    null space, m/rad) and when, if the controller records it.
+    null space, m/rad) and when (s), if the controller records it: ``(value, time)``, a
+    list ``[value, time]`` in Python.
     """
     pull_events: int
     """Number of samples with a pulling contact."""

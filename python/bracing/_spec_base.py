@@ -297,10 +297,12 @@ class Field(Generic[G, S]):
         *,
         required: bool = True,
         default: Any = None,
+        none_is_default: bool = False,
         dump: Callable[[Any], Any] | None = None,
     ) -> None:
         self.check, self.__doc__ = check, doc
         self.required, self.default, self.dump = required, default, dump
+        self.none_is_default = none_is_default
         self.name = self.key = ""
 
     def __set_name__(self, owner: type, name: str) -> None:
@@ -320,15 +322,6 @@ class Field(Generic[G, S]):
 
     def __set__(self, obj: object, value: S) -> None:
         obj.__dict__[self.name] = self.check(f"{type(obj).__name__}.{self.name}", value)
-
-
-class _Unset:
-    def __repr__(self) -> str:
-        return "<default>"
-
-
-UNSET: Any = _Unset()
-"""The default of an ``__init__`` argument whose default is the core's (a copy of it)."""
 
 
 def _dump(value: Any) -> Any:
@@ -354,10 +347,11 @@ class Spec:
         cls._fields = {**cls._fields, **own}
 
     def _init(self, values: dict[str, Any]) -> None:
-        """Sets every field from ``__init__``'s arguments (``UNSET``: the core's default)."""
+        """Sets every field from ``__init__``'s arguments (None for a list or an object: the
+        core's default, a fresh copy of it)."""
         for name, f in self._fields.items():
             v = values[name]
-            setattr(self, name, copy.deepcopy(f.default) if v is UNSET else v)
+            setattr(self, name, copy.deepcopy(f.default) if v is None and f.none_is_default else v)
 
     if not TYPE_CHECKING:  # (hidden from type checkers, which then flag unknown attributes)
 

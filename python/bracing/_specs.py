@@ -8,13 +8,12 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping, Sequence
-from typing import Any, Literal, TypeAlias
+from typing import TYPE_CHECKING, Any, Literal, TypeAlias
 
 import numpy.typing as npt
 
 from ._bracing import Model
 from ._spec_base import (
-    UNSET,
     Controller,
     Field,
     InitialCurrent,
@@ -40,9 +39,7 @@ from ._spec_base import (
 )
 
 __all__ = [
-    "Actuation",
     "Baumgarte",
-    "BracingForm",
     "BracingSpec",
     "Circle",
     "Compensated",
@@ -51,20 +48,14 @@ __all__ = [
     "ContactSpec",
     "ControllerSpec",
     "DampedLeastSquares",
-    "FeedForward",
     "GravityCompensation",
     "InitialState",
-    "Interpolation",
     "Line",
-    "LineProfile",
     "Plane",
     "Predictive",
-    "PullPolicy",
     "QuasiStatic",
-    "SampleMode",
     "Sampled",
     "SimulationSettings",
-    "Solver",
     "Sphere",
     "SurfaceSpec",
     "SystemSettings",
@@ -73,14 +64,15 @@ __all__ = [
     "VoltageLaw",
 ]
 
-Actuation: TypeAlias = Literal["torque", "current", "voltage"]
-SampleMode: TypeAlias = Literal["zero_order_hold", "continuous"]
-PullPolicy: TypeAlias = Literal["stop", "continue"]
-Solver: TypeAlias = Literal["structured", "general"]
-BracingForm: TypeAlias = Literal["paper", "priority", "inverse_dynamics"]
-LineProfile: TypeAlias = Literal["linear", "minimum_jerk"]
-Interpolation: TypeAlias = Literal["linear", "cubic"]
-FeedForward: TypeAlias = Literal["none", "gravity", "full"]
+if TYPE_CHECKING:
+    _Actuation: TypeAlias = Literal["torque", "current", "voltage"]
+    _SampleMode: TypeAlias = Literal["zero_order_hold", "continuous"]
+    _PullPolicy: TypeAlias = Literal["stop", "continue"]
+    _Solver: TypeAlias = Literal["structured", "general"]
+    _BracingForm: TypeAlias = Literal["paper", "priority", "inverse_dynamics"]
+    _LineProfile: TypeAlias = Literal["linear", "minimum_jerk"]
+    _Interpolation: TypeAlias = Literal["linear", "cubic"]
+    _FeedForward: TypeAlias = Literal["none", "gravity", "full"]
 
 
 class SimulationSettings(Spec):
@@ -97,14 +89,14 @@ class SimulationSettings(Spec):
         default=20.0,
     )
 
-    sample = Field[SampleMode, SampleMode](
+    sample = Field["_SampleMode", "_SampleMode"](
         _choice("zero_order_hold", "continuous"),
         "Controller sampling.",
         required=False,
         default="zero_order_hold",
     )
 
-    on_pull = Field[PullPolicy, PullPolicy](
+    on_pull = Field["_PullPolicy", "_PullPolicy"](
         _choice("stop", "continue"), "Reaction to pulling contacts.", required=False, default="stop"
     )
 
@@ -123,8 +115,8 @@ class SimulationSettings(Spec):
         *,
         dt: float = 0.005,
         duration: float = 20.0,
-        sample: SampleMode = "zero_order_hold",
-        on_pull: PullPolicy = "stop",
+        sample: _SampleMode = "zero_order_hold",
+        on_pull: _PullPolicy = "stop",
         pull_tolerance: float = 1e-09,
     ) -> None:
         self._init(locals())
@@ -168,7 +160,7 @@ class SystemSettings(Spec):
         default=None,
     )
 
-    solver = Field[Solver, Solver](
+    solver = Field["_Solver", "_Solver"](
         _choice("structured", "general"), "The linear solver.", required=False, default="structured"
     )
 
@@ -177,7 +169,7 @@ class SystemSettings(Spec):
         *,
         friction_regularization: float = 0.01,
         baumgarte: Baumgarte | Mapping[str, Any] | tuple[Any, ...] | None = None,
-        solver: Solver = "structured",
+        solver: _Solver = "structured",
     ) -> None:
         self._init(locals())
 
@@ -188,7 +180,11 @@ class InitialState(Spec):
     q = Field[list[float], npt.ArrayLike](_floats, "Joint positions (length s).")
 
     qd = Field[list[float], npt.ArrayLike](
-        _floats, "Joint velocities (length s); zeros when omitted.", required=False, default=[]
+        _floats,
+        "Joint velocities (length s); zeros when omitted.",
+        required=False,
+        default=[],
+        none_is_default=True,
     )
 
     current = Field[InitialCurrent, str | npt.ArrayLike | Mapping[str, Any]](
@@ -203,7 +199,7 @@ class InitialState(Spec):
         self,
         q: npt.ArrayLike,
         *,
-        qd: npt.ArrayLike = UNSET,
+        qd: npt.ArrayLike | None = None,
         current: str | npt.ArrayLike | Mapping[str, Any] = "controller",
     ) -> None:
         self._init(locals())
@@ -231,7 +227,7 @@ class Plane(Spec):
         default=0.0,
     )
 
-    def __init__(self, *, normal: npt.ArrayLike = UNSET, offset: float = 0.0) -> None:
+    def __init__(self, *, normal: npt.ArrayLike = (0.0, 0.0, 1.0), offset: float = 0.0) -> None:
         self._init(locals())
 
 
@@ -378,13 +374,14 @@ class GravityCompensation(Spec):
         "Voltage law in voltage mode.",
         required=False,
         default={"law": "quasi_static"},
+        none_is_default=True,
     )
 
     def __init__(
         self,
         *,
         compensate_damping: bool = False,
-        voltage_law: VoltageLaw | Mapping[str, Any] | str = UNSET,
+        voltage_law: VoltageLaw | Mapping[str, Any] | str | None = None,
     ) -> None:
         self._init(locals())
 
@@ -439,8 +436,8 @@ class Circle(TrajectoryBase):
         *,
         phase: float = 0.0,
         clockwise: bool = False,
-        u: npt.ArrayLike = UNSET,
-        v: npt.ArrayLike = UNSET,
+        u: npt.ArrayLike = (0.0, 1.0, 0.0),
+        v: npt.ArrayLike = (0.0, 0.0, 1.0),
     ) -> None:
         self._init(locals())
 
@@ -460,7 +457,7 @@ class Line(TrajectoryBase):
 
     duration = Field[float, float](_real, "Duration (s), > 0.")
 
-    profile = Field[LineProfile, LineProfile](
+    profile = Field["_LineProfile", "_LineProfile"](
         _choice("linear", "minimum_jerk"), "Speed profile.", required=False, default="minimum_jerk"
     )
 
@@ -471,7 +468,7 @@ class Line(TrajectoryBase):
         duration: float,
         *,
         start: float = 0.0,
-        profile: LineProfile = "minimum_jerk",
+        profile: _LineProfile = "minimum_jerk",
     ) -> None:
         self._init(locals())
 
@@ -485,12 +482,12 @@ class Sampled(TrajectoryBase):
 
     positions = Field[list[Vec3], npt.ArrayLike](_vec3s, "Positions (m), one per time.")
 
-    interpolation = Field[Interpolation, Interpolation](
+    interpolation = Field["_Interpolation", "_Interpolation"](
         _choice("linear", "cubic"), "Interpolation.", required=False, default="cubic"
     )
 
     def __init__(
-        self, t: npt.ArrayLike, positions: npt.ArrayLike, *, interpolation: Interpolation = "cubic"
+        self, t: npt.ArrayLike, positions: npt.ArrayLike, *, interpolation: _Interpolation = "cubic"
     ) -> None:
         self._init(locals())
 
@@ -571,7 +568,7 @@ class BracingSpec(Spec):
 
     _tag = ("type", "bracing")
 
-    form = Field[BracingForm, BracingForm](
+    form = Field["_BracingForm", "_BracingForm"](
         _choice("paper", "priority", "inverse_dynamics"),
         "Which form.",
         required=False,
@@ -587,7 +584,7 @@ class BracingSpec(Spec):
         "Motion tasks in priority order (the paper: hand, then elbow).",
     )
 
-    feedforward = Field[FeedForward, FeedForward](
+    feedforward = Field["_FeedForward", "_FeedForward"](
         _choice("none", "gravity", "full"),
         "Null-space feed-forward (paper and priority forms).",
         required=False,
@@ -599,6 +596,7 @@ class BracingSpec(Spec):
         "Damped least squares (priority and inverse-dynamics forms).",
         required=False,
         default={"lambda_max": 0.5, "threshold": 0.5},
+        none_is_default=True,
     )
 
     null_damping = Field[float, float](
@@ -623,6 +621,7 @@ class BracingSpec(Spec):
         "Torque → voltage law in voltage mode.",
         required=False,
         default={"law": "quasi_static"},
+        none_is_default=True,
     )
 
     def __init__(
@@ -630,11 +629,11 @@ class BracingSpec(Spec):
         force_target: npt.ArrayLike,
         tasks: Sequence[TaskSpec | Mapping[str, Any] | tuple[Any, ...]],
         *,
-        form: BracingForm = "paper",
-        feedforward: FeedForward = "none",
-        damping: DampedLeastSquares | Mapping[str, Any] | tuple[Any, ...] = UNSET,
+        form: _BracingForm = "paper",
+        feedforward: _FeedForward = "none",
+        damping: DampedLeastSquares | Mapping[str, Any] | tuple[Any, ...] | None = None,
         null_damping: float = 0.0,
-        voltage_law: VoltageLaw | Mapping[str, Any] | str = UNSET,
+        voltage_law: VoltageLaw | Mapping[str, Any] | str | None = None,
     ) -> None:
         self._init(locals())
 
@@ -653,7 +652,7 @@ class Scenario(Spec):
         _model_source, "The robot.", dump=_dump_model_source
     )
 
-    actuation = Field[Actuation, Actuation](
+    actuation = Field["_Actuation", "_Actuation"](
         _choice("torque", "current", "voltage"), "The input type.", required=False, default="torque"
     )
 
@@ -670,6 +669,7 @@ class Scenario(Spec):
             "on_pull": "stop",
             "pull_tolerance": 1e-09,
         },
+        none_is_default=True,
     )
 
     system = Field[SystemSettings, SystemSettings | Mapping[str, Any] | tuple[Any, ...]](
@@ -677,6 +677,7 @@ class Scenario(Spec):
         "Friction regularization, Baumgarte, solver.",
         required=False,
         default={"friction_regularization": 0.01, "baumgarte": None, "solver": "structured"},
+        none_is_default=True,
     )
 
     initial = Field[InitialState, InitialState | Mapping[str, Any] | tuple[Any, ...]](
@@ -685,7 +686,13 @@ class Scenario(Spec):
 
     contacts = Field[
         list[ContactSpec], Sequence[ContactSpec | Mapping[str, Any] | tuple[Any, ...]]
-    ](_list_of(_struct(lambda: ContactSpec)), "Contacts.", required=False, default=[])
+    ](
+        _list_of(_struct(lambda: ContactSpec)),
+        "Contacts.",
+        required=False,
+        default=[],
+        none_is_default=True,
+    )
 
     controller = Field[
         ControllerSpec | Controller, ControllerSpec | Mapping[str, Any] | str | Controller
@@ -710,9 +717,9 @@ class Scenario(Spec):
         controller: ControllerSpec | Mapping[str, Any] | str | Controller,
         *,
         name: str = "",
-        actuation: Actuation = "torque",
-        simulation: SimulationSettings | Mapping[str, Any] | tuple[Any, ...] = UNSET,
-        system: SystemSettings | Mapping[str, Any] | tuple[Any, ...] = UNSET,
-        contacts: Sequence[ContactSpec | Mapping[str, Any] | tuple[Any, ...]] = UNSET,
+        actuation: _Actuation = "torque",
+        simulation: SimulationSettings | Mapping[str, Any] | tuple[Any, ...] | None = None,
+        system: SystemSettings | Mapping[str, Any] | tuple[Any, ...] | None = None,
+        contacts: Sequence[ContactSpec | Mapping[str, Any] | tuple[Any, ...]] | None = None,
     ) -> None:
         self._init(locals())

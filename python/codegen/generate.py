@@ -6,7 +6,9 @@ The Rust serde types are the one definition of the scenario format; ``cargo run 
 - ``python/bracing/_specs.py``: a class per scenario type (fields, checks, defaults,
   docstrings, typed ``__init__``), built on ``bracing._spec_base``;
 - ``python/bracing/_records.py``: frozen dataclasses for the summary of a run (what
-  ``Result.summary()`` returns, built by the core through serde).
+  ``Result.summary()`` returns, built by the core through serde);
+- the marked part of ``python/bracing/__init__.py``: the import of the scenario classes and
+  ``__all__``.
 
     python python/codegen/generate.py           # rewrites both files
     python python/codegen/generate.py --check   # fails if they differ from what it would write
@@ -22,6 +24,7 @@ underscore after a Python keyword (``Line.from_``). Defaults are the core's (``D
 from __future__ import annotations
 
 import argparse
+import ast
 import difflib
 import json
 import keyword
@@ -57,12 +60,12 @@ HOOKS: dict[str, tuple[str, str, str, str | None]] = {
 FIELD_HOOKS = {("Scenario", "controller"): ("_or_python_controller", "Controller")}
 # Base classes beyond Spec, by the Rust enum a variant belongs to.
 VARIANT_BASES = {"TrajectorySpec": "TrajectoryBase"}
-# Record classes with a hand-written base (in bracing._summary_text).
+# Record classes with another base than Record (in bracing._records_base).
 RECORD_BASES = {"Summary": "SummaryText"}
 
 # What the generated module may use from bracing._spec_base.
 SPEC_BASE = [
-    "UNSET", "Controller", "Field", "InitialCurrent", "Spec", "TrajectoryBase", "Vec3", "_bool",
+    "Controller", "Field", "InitialCurrent", "Spec", "TrajectoryBase", "Vec3", "_bool",
     "_choice", "_dump_initial_current", "_dump_model_source", "_floats", "_initial_current",
     "_int", "_list_of", "_model_source", "_optional", "_or_python_controller", "_real", "_str",
     "_struct", "_union", "_vec3", "_vec3s",
@@ -173,6 +176,7 @@ class SpecGenerator:
         self.unions: dict[str, list[str]] = {}
         self.choices: dict[str, list[str]] = {}
         self.seen: set[str] = set()
+        self.exported: list[str] = []
 
     def visit_def(self, name: str, node: dict[str, Any]) -> None:
         if name in self.seen or name in HOOKS:
@@ -220,7 +224,8 @@ class SpecGenerator:
                 return FieldType(check, get, set_, dump)
             if name in self.choices:
                 args = ", ".join(json.dumps(c) for c in self.choices[name])
-                return FieldType(f"_choice({args})", name, name)
+                # (quoted: the Literal aliases exist for type checkers only)
+                return FieldType(f"_choice({args})", f"'_{name}'", f"'_{name}'")
             if name in self.unions:
                 variants = ", ".join(self.unions[name])
                 check = f'_union("{name}", lambda: ({variants},))'
@@ -281,8 +286,13 @@ class SpecGenerator:
             if not has_default and "default" in p:
                 raise SystemExit(f"generate.py: {c.name}.{key} is required and has a default")
             extra = ""
+            default = p.get("default")
+            literal = isinstance(default, str | int | float | bool) or default is None
+            vec3 = ft.check == "_vec3"
             if has_default:
-                extra = f", required=False, default={pyvalue(p.get('default'))}"
+                extra = f", required=False, default={pyvalue(default)}"
+                if not literal and not vec3:
+                    extra += ", none_is_default=True"
             if ft.dump:
                 extra += f", dump={ft.dump}"
             text = string(p.get("description") or key, 8)
@@ -290,12 +300,14 @@ class SpecGenerator:
                 f"\n    {name} = Field[{ft.get}, {ft.set}](\n"
                 f"        {ft.check},\n        {text}{extra}\n    )\n"
             )
-            if has_default:
-                default = p.get("default")
-                literal = isinstance(default, str | int | float | bool) or default is None
-                kw.append(f"{name}: {ft.set} = {pyvalue(default) if literal else 'UNSET'}")
+            arg = ft.set.replace("'", "")  # (annotations need no quotes)
+            if has_default and (literal or vec3):
+                value = pyvalue(tuple(default) if vec3 else default)
+                kw.append(f"{name}: {arg} = {value}")
+            elif has_default:  # None: the core's default (a fresh copy)
+                kw.append(f"{name}: {arg} | None = None")
             else:
-                pos.append(f"{name}: {ft.set}")
+                pos.append(f"{name}: {arg}")
         args = ", ".join(["self", *pos, *(["*", *kw] if kw else [])])
         out.append(f"\n    def __init__({args}) -> None:\n")
         out.append("        self._init(locals())\n")
@@ -308,7 +320,7 @@ class SpecGenerator:
             "from __future__ import annotations\n\n"
             "import os\n"
             "from collections.abc import Mapping, Sequence\n"
-            "from typing import Any, Literal, TypeAlias\n\n"
+            "from typing import TYPE_CHECKING, Any, Literal, TypeAlias\n\n"
             "import numpy.typing as npt\n\n"
             "from ._bracing import Model\n"
             # everything the classes may use; the unused names are dropped by ruff (formatted)
@@ -317,11 +329,14 @@ class SpecGenerator:
         # The root (Scenario) is subclassed by hand (bracing._scenario), which the package exports.
         root = self.s.root["title"]
         classes = [c.name for c in self.classes if c.name != root]
-        names = sorted(classes + list(self.unions) + list(self.choices))
+        names = sorted(classes + list(self.unions))
+        self.exported = names
         out.append("__all__ = [\n" + "".join(f'    "{n}",\n' for n in names) + "]\n\n")
+        # The choices, for type checkers only (stubtest cannot compare Literal aliases).
+        out.append("if TYPE_CHECKING:\n")
         for name, values in self.choices.items():
             lits = ", ".join(json.dumps(v) for v in values)
-            out.append(f"{name}: TypeAlias = Literal[{lits}]\n")
+            out.append(f"    _{name}: TypeAlias = Literal[{lits}]\n")
         out.append("\n")
         # Each class and union after what its fields name (the type arguments of Field are
         # evaluated when the class is created).
@@ -365,6 +380,8 @@ def pyvalue(value: Any) -> str:
     """A JSON value as Python source (floats keep their exact repr)."""
     if isinstance(value, bool) or value is None:
         return repr(value)
+    if isinstance(value, tuple):
+        return "(" + ", ".join(pyvalue(v) for v in value) + ")"
     if isinstance(value, float | int | str):
         return repr(value)
     if isinstance(value, list):
@@ -395,8 +412,9 @@ class RecordGenerator:
         if isinstance(t, list) and "null" in t:
             rest = [x for x in t if x != "null"]
             return f"{self.type_of({**node, 'type': rest[0]})} | None"
-        if t == "array" and "prefixItems" in node:
-            return "tuple[" + ", ".join(self.type_of(i) for i in node["prefixItems"]) + "]"
+        if t == "array" and "prefixItems" in node:  # a Rust tuple: a list in Python
+            (item,) = {self.type_of(i) for i in node["prefixItems"]}
+            return f"list[{item}]"
         if t == "array":
             return f"list[{self.type_of(node['items'])}]"
         return {"number": "float", "integer": "int", "boolean": "bool", "string": "str"}[str(t)]
@@ -409,13 +427,13 @@ class RecordGenerator:
         out.append(
             "from __future__ import annotations\n\n"
             "from dataclasses import dataclass\n\n"
-            "from ._summary_text import SummaryText\n\n"
+            "from ._records_base import Record, SummaryText\n\n"
             "__all__ = [" + ", ".join(f'"{n}"' for n in sorted(self.order)) + "]\n\n"
         )
         for name in self.order:
             node = self.s.root if name == root else self.s.defs[name]
-            base = RECORD_BASES.get(name)
-            out.append(f"\n@dataclass(frozen=True)\nclass {name}{f'({base})' if base else ''}:\n")
+            base = RECORD_BASES.get(name, "Record")
+            out.append(f"\n@dataclass(frozen=True)\nclass {name}({base}):\n")
             out.append(docstring(node.get("description") or name, 4) + "\n")
             for key, p in node["properties"].items():
                 out.append(f"    {attr(key)}: {self.type_of(p)}\n")
@@ -441,19 +459,43 @@ def ruff(source: str, name: str, *args: str) -> str:
 def formatted(source: str, name: str) -> str:
     """The source as ruff writes it: unused imports dropped, imports sorted, formatted (the
     test command lints and checks the formatting of the generated files too)."""
-    source = ruff(source, name, "check", "--fix", "--select", "F401,I001", "--quiet")
+    source = ruff(source, name, "check", "--fix", "--select", "F401,I001,RUF022", "--quiet")
     return ruff(source, name, "format")
+
+
+BEGIN = "# --- generated by python/codegen/generate.py: do not edit ---\n"
+END = "# --- end of generated ---\n"
+
+
+def package_init(text: str, spec_names: list[str]) -> str:
+    """``bracing/__init__.py`` with its generated part: the import of the scenario classes and
+    ``__all__`` (every name the file imports; stubtest needs it written out)."""
+    head, rest = text.split(BEGIN, 1)
+    tail = rest.split(END, 1)[1]
+    names = [
+        a.asname or a.name
+        for node in ast.parse(head + tail).body
+        if isinstance(node, ast.ImportFrom)
+        for a in node.names
+    ]
+    imports = "from ._specs import (\n" + "".join(f"    {n},\n" for n in spec_names) + ")\n\n"
+    exports = "__all__ = [\n" + "".join(f'    "{n}",\n' for n in names + spec_names) + "]\n"
+    return head + BEGIN + imports + exports + END + tail
 
 
 def outputs() -> dict[pathlib.Path, str]:
     def load(name: str) -> Schema:
         return Schema(json.loads((SCHEMAS / f"{name}.schema.json").read_text(encoding="utf-8")))
 
-    specs = PACKAGE / "_specs.py"
-    records = PACKAGE / "_records.py"
+    specs, records, init = PACKAGE / "_specs.py", PACKAGE / "_records.py", PACKAGE / "__init__.py"
+    generator = SpecGenerator(load("scenario"))
+    spec_source = generator.render()
+    spec_names = [n for n in generator.exported]
+    init_source = package_init(init.read_text(encoding="utf-8"), spec_names)
     return {
-        specs: formatted(SpecGenerator(load("scenario")).render(), str(specs)),
+        specs: formatted(spec_source, str(specs)),
         records: formatted(RecordGenerator(load("summary")).render(), str(records)),
+        init: formatted(init_source, str(init)),
     }
 
 

@@ -41,7 +41,10 @@ pub(crate) fn spec_object<'py, T: serde::Serialize>(
 ) -> PyResult<Bound<'py, PyAny>> {
     let d = conv::to_python(py, value)?;
     let specs = SPECS.get_or_try_init(py, || py.import("bracing._specs").map(Bound::unbind))?;
-    specs.bind(py).getattr(class)?.call_method1("from_dict", (d,))
+    specs
+        .bind(py)
+        .getattr(class)?
+        .call_method1("from_dict", (d,))
 }
 
 /// The results of one forward-dynamics evaluation (paper eqs. (36)–(41)).

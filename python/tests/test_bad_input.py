@@ -102,6 +102,8 @@ def test_voltage_mode_needs_the_current(system: bracing.BracedSystem) -> None:
 def test_bad_systems() -> None:
     model = bracing.Model.paper_arm()
     plane = bracing.ContactSpec("elbow", bracing.Plane())
+    on = bracing.ContactSpec  # (short lines in the table below)
+    settings = bracing.SystemSettings
     volts: Any = "volts"
     lu: Any = "lu"
     cases: list[tuple[Any, type[Exception], str]] = [
@@ -111,13 +113,13 @@ def test_bad_systems() -> None:
          "settings.solver: unknown variant `lu`, expected `structured` or `general`"),
         (lambda: bracing.BracedSystem(model, plane), bracing.InputError,  # type: ignore[arg-type]
          "got a single contact; wrap it in a list"),
-        (lambda: bracing.BracedSystem(model, [bracing.ContactSpec("knee", bracing.Plane())]), bracing.ModelError,
+        (lambda: bracing.BracedSystem(model, [on("knee", bracing.Plane())]), bracing.ModelError,
          r'^unknown point "knee"; the model defines \["elbow", "hand"\]$'),
-        (lambda: bracing.BracedSystem(model, [bracing.ContactSpec("elbow", bracing.Plane(), friction=-1.0)]),
+        (lambda: bracing.BracedSystem(model, [on("elbow", bracing.Plane(), friction=-1.0)]),
          bracing.InputError, r'^invalid contact "elbow" friction: must be finite and non-negative'),
-        (lambda: bracing.BracedSystem(model, [bracing.ContactSpec("elbow", bracing.Plane(normal=(0, 0, 0)))]),
+        (lambda: bracing.BracedSystem(model, [on("elbow", bracing.Plane(normal=(0, 0, 0)))]),
          bracing.InputError, "plane normal must be non-zero"),
-        (lambda: bracing.BracedSystem(model, [bracing.ContactSpec("hand", bracing.Sphere((0, 0, 0), 0.0))]),
+        (lambda: bracing.BracedSystem(model, [on("hand", bracing.Sphere((0, 0, 0), 0.0))]),
          bracing.InputError, "sphere radius must be positive"),
         (lambda: bracing.BracedSystem(model, [plane, plane]), bracing.InputError,
          "duplicate contact name"),
@@ -125,9 +127,10 @@ def test_bad_systems() -> None:
          r"^contacts\[0\]: missing field `surface`"),
         (lambda: bracing.BracedSystem(model, [{"point": "elbow", "colour": 1}]), bracing.InputError,
          r"^contacts\[0\]\.colour: unknown field `colour`"),
-        (lambda: bracing.BracedSystem(model, [plane], settings=bracing.SystemSettings(friction_regularization=0.0)),
+        (lambda: bracing.BracedSystem(model, [plane], None, settings(friction_regularization=0.0)),
          bracing.InputError, "friction_regularization: must be positive"),
-        (lambda: bracing.BracedSystem(model, [plane], settings={"baumgarte": {"alpha": -1.0, "beta": 0.0}}), bracing.InputError,
+        (lambda: bracing.BracedSystem(model, [plane], None, settings(baumgarte=(-1.0, 0.0))),
+         bracing.InputError,
          "baumgarte: gains must be finite and non-negative"),
         (lambda: bracing.BracedSystem(bracing.Model.from_file(MODEL_FILES["tree"]), [], "current"),
          bracing.InputError, "current actuation needs a motor on every joint; joint 0"),

@@ -231,7 +231,9 @@ def test_python_controllers_cannot_be_written_or_swept() -> None:
         sc.save("never.toml")
     with pytest.raises(bracing.InputError, match="sweep cannot run"):
         bracing.sweep([sc])
-    with pytest.raises(bracing.InputError, match=r"or a Python object with a control\(t, state\) method"):
+    with pytest.raises(
+        bracing.InputError, match=r"or a Python object with a control\(t, state\) method"
+    ):
         sc.controller = object()  # type: ignore[assignment]
     assert isinstance(PyGravity(), bracing.Controller)
 

@@ -21,8 +21,8 @@ pub use surface::{Plane, Sphere, Surface, SurfaceSpec};
 
 use crate::error::{Error, Result};
 use crate::model::{Model, PointId};
-use serde::{Deserialize, Serialize};
 use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
 /// A contact as written in scenario files.

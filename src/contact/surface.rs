@@ -1,8 +1,8 @@
 //! Surfaces `C(r) = 0` that a point can be held on.
 
 use nalgebra::Vector3;
-use serde::{Deserialize, Serialize};
 use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 use std::fmt::Debug;
 
 /// A smooth surface `C(r) = 0` in world coordinates (paper eqs. (5)–(7)).

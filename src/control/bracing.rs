@@ -50,8 +50,8 @@ use faer::dyn_stack::{MemBuffer, StackReq};
 use faer::linalg::cholesky::llt;
 use faer::linalg::evd;
 use nalgebra::{DMatrix, DVector};
-use serde::{Deserialize, Serialize};
 use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// How the motion tasks are combined with the force part.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]

@@ -2,8 +2,8 @@
 
 use crate::error::Result;
 use crate::system::{Actuation, BracedSystem};
-use serde::{Deserialize, Serialize};
 use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// How a voltage-mode controller turns its desired current `i_d = τ_d / K_m` into a voltage.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize, JsonSchema)]

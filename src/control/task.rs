@@ -4,8 +4,8 @@ use super::trajectory::{Trajectory, TrajectorySpec};
 use crate::error::{Error, Result};
 use crate::model::{Model, PointId};
 use nalgebra::{DMatrix, DVector, Matrix3xX, Vector3};
-use serde::{Deserialize, Serialize};
 use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// A motion task as written in scenario files.
 ///

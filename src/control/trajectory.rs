@@ -2,8 +2,8 @@
 
 use crate::error::{Error, Result};
 use nalgebra::Vector3;
-use serde::{Deserialize, Serialize};
 use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
 use std::fmt::Debug;
 

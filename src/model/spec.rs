@@ -38,8 +38,8 @@
 //! Values are checked while a file is read (so the message carries the line and column) and again
 //! when a [`Model`](super::Model) is built from these types in code.
 
-use serde::{Deserialize, Deserializer, Serialize};
 use schemars::JsonSchema;
+use serde::{Deserialize, Deserializer, Serialize};
 
 /// The joint type.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]

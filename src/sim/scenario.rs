@@ -39,8 +39,8 @@ use crate::control::{
 use crate::error::{Error, Result};
 use crate::model::{Format, Model, ModelSpec, parse, read_text, render, write_text};
 use crate::system::{Actuation, BracedSystem, SystemSettings};
-use serde::{Deserialize, Serialize};
 use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 

@@ -5,8 +5,8 @@ use crate::control::{ControlContext, Controller, State};
 use crate::error::{Error, Result, check_vector};
 use crate::integrate::{OdeSystem, Rk4};
 use crate::system::{Actuation, BracedSystem, SystemData};
-use serde::{Deserialize, Serialize};
 use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// When the controller is evaluated.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]

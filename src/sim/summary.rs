@@ -1,8 +1,8 @@
 //! The figures that describe a run: force tracking, task errors, residuals, events, speed.
 
 use super::recorder::{EventKind, SimulationResult};
-use serde::{Deserialize, Serialize};
 use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 use std::fmt;
 
 /// Windows over which the summary averages (the last seconds of the run).
@@ -82,7 +82,8 @@ pub struct Summary {
     /// max |Ċ| (m/s).
     pub residual_rate_max: f64,
     /// Smallest task manipulability (σ_min of the stacked task Jacobians on the constraint's
-    /// null space, m/rad) and when, if the controller records it.
+    /// null space, m/rad) and when (s), if the controller records it: `(value, time)`, a list
+    /// `[value, time]` in Python.
     pub closest_singularity: Option<(f64, f64)>,
     /// Number of samples with a pulling contact.
     pub pull_events: usize,

@@ -33,8 +33,8 @@ pub use data::SystemData;
 use crate::contact::Contact;
 use crate::error::{Error, Result};
 use crate::model::Model;
-use serde::{Deserialize, Serialize};
 use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// What the input vector `u` (length s) of the braced system is.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]

@@ -1,5 +1,0 @@
-"""Placeholder: replaced when the summary crosses through serde."""
-
-
-class SummaryText:
-    pass
