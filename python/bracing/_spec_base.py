@@ -139,13 +139,11 @@ def _optional(check: Check) -> Check:
     return optional
 
 
-def _struct(cls: Callable[[], type[Spec]]) -> Check:
+def _struct(c: type[Spec]) -> Check:
     """A nested object: an instance, its scenario-file form (a dict), or its fields as a
-    tuple in order (``(alpha, beta)``). ``cls`` is resolved at the first use (classes may be
-    defined after the fields that name them)."""
+    tuple in order (``(alpha, beta)``)."""
 
     def check(what: str, value: Any) -> Spec:
-        c = cls()
         if isinstance(value, c):
             return value
         if isinstance(value, Mapping):
@@ -163,12 +161,11 @@ def _struct(cls: Callable[[], type[Spec]]) -> Check:
     return check
 
 
-def _union(name: str, variants: Callable[[], Sequence[type[Spec]]]) -> Check:
+def _union(name: str, classes: Sequence[type[Spec]]) -> Check:
     """One of the variants of a tagged enum: an instance of a variant, its scenario-file form
     (a dict with the tag), or the tag alone for a variant whose fields all have defaults."""
 
     def check(what: str, value: Any) -> Spec:
-        classes = variants()
         if isinstance(value, tuple(classes)):
             return cast(Spec, value)
         key = classes[0]._tag[0]

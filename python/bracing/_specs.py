@@ -154,7 +154,7 @@ class SystemSettings(Spec):
     )
 
     baumgarte = Field[Baumgarte | None, Baumgarte | Mapping[str, Any] | tuple[Any, ...] | None](
-        _optional(_struct(lambda: Baumgarte)),
+        _optional(_struct(Baumgarte)),
         "Optional Baumgarte stabilization (off by default, as in the paper).",
         required=False,
         default=None,
@@ -273,7 +273,7 @@ class ContactSpec(Spec):
     surface = Field[SurfaceSpec, SurfaceSpec | Mapping[str, Any] | str](
         _union(
             "SurfaceSpec",
-            lambda: (
+            (
                 Plane,
                 Sphere,
             ),
@@ -365,7 +365,7 @@ class GravityCompensation(Spec):
     voltage_law = Field[VoltageLaw, VoltageLaw | Mapping[str, Any] | str](
         _union(
             "VoltageLaw",
-            lambda: (
+            (
                 QuasiStatic,
                 Compensated,
                 Predictive,
@@ -523,7 +523,7 @@ class TaskSpec(Spec):
     trajectory = Field[TrajectorySpec, TrajectorySpec | Mapping[str, Any] | str](
         _union(
             "TrajectorySpec",
-            lambda: (
+            (
                 Constant,
                 Circle,
                 Line,
@@ -580,8 +580,7 @@ class BracingSpec(Spec):
     )
 
     tasks = Field[list[TaskSpec], Sequence[TaskSpec | Mapping[str, Any] | tuple[Any, ...]]](
-        _list_of(_struct(lambda: TaskSpec)),
-        "Motion tasks in priority order (the paper: hand, then elbow).",
+        _list_of(_struct(TaskSpec)), "Motion tasks in priority order (the paper: hand, then elbow)."
     )
 
     feedforward = Field["_FeedForward", "_FeedForward"](
@@ -592,7 +591,7 @@ class BracingSpec(Spec):
     )
 
     damping = Field[DampedLeastSquares, DampedLeastSquares | Mapping[str, Any] | tuple[Any, ...]](
-        _struct(lambda: DampedLeastSquares),
+        _struct(DampedLeastSquares),
         "Damped least squares (priority and inverse-dynamics forms).",
         required=False,
         default={"lambda_max": 0.5, "threshold": 0.5},
@@ -612,7 +611,7 @@ class BracingSpec(Spec):
     voltage_law = Field[VoltageLaw, VoltageLaw | Mapping[str, Any] | str](
         _union(
             "VoltageLaw",
-            lambda: (
+            (
                 QuasiStatic,
                 Compensated,
                 Predictive,
@@ -659,7 +658,7 @@ class Scenario(Spec):
     simulation = Field[
         SimulationSettings, SimulationSettings | Mapping[str, Any] | tuple[Any, ...]
     ](
-        _struct(lambda: SimulationSettings),
+        _struct(SimulationSettings),
         "Step, duration, sampling, pull policy.",
         required=False,
         default={
@@ -673,7 +672,7 @@ class Scenario(Spec):
     )
 
     system = Field[SystemSettings, SystemSettings | Mapping[str, Any] | tuple[Any, ...]](
-        _struct(lambda: SystemSettings),
+        _struct(SystemSettings),
         "Friction regularization, Baumgarte, solver.",
         required=False,
         default={"friction_regularization": 0.01, "baumgarte": None, "solver": "structured"},
@@ -681,18 +680,12 @@ class Scenario(Spec):
     )
 
     initial = Field[InitialState, InitialState | Mapping[str, Any] | tuple[Any, ...]](
-        _struct(lambda: InitialState), "The state at t = 0."
+        _struct(InitialState), "The state at t = 0."
     )
 
     contacts = Field[
         list[ContactSpec], Sequence[ContactSpec | Mapping[str, Any] | tuple[Any, ...]]
-    ](
-        _list_of(_struct(lambda: ContactSpec)),
-        "Contacts.",
-        required=False,
-        default=[],
-        none_is_default=True,
-    )
+    ](_list_of(_struct(ContactSpec)), "Contacts.", required=False, default=[], none_is_default=True)
 
     controller = Field[
         ControllerSpec | Controller, ControllerSpec | Mapping[str, Any] | str | Controller
@@ -700,7 +693,7 @@ class Scenario(Spec):
         _or_python_controller(
             _union(
                 "ControllerSpec",
-                lambda: (
+                (
                     ConstantInput,
                     GravityCompensation,
                     BracingSpec,

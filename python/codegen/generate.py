@@ -228,10 +228,10 @@ class SpecGenerator:
                 return FieldType(f"_choice({args})", f"'_{name}'", f"'_{name}'")
             if name in self.unions:
                 variants = ", ".join(self.unions[name])
-                check = f'_union("{name}", lambda: ({variants},))'
+                check = f'_union("{name}", ({variants},))'
                 return FieldType(check, name, f"{name} | Mapping[str, Any] | str")
             return FieldType(
-                f"_struct(lambda: {name})", name, f"{name} | Mapping[str, Any] | tuple[Any, ...]"
+                f"_struct({name})", name, f"{name} | Mapping[str, Any] | tuple[Any, ...]"
             )
         types = node.get("type")
         if isinstance(types, list) and "null" in types:
