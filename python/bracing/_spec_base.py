@@ -26,7 +26,7 @@ import json
 import math
 import numbers
 import os
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping
 from typing import (
     TYPE_CHECKING,
     Any,
@@ -36,6 +36,7 @@ from typing import (
     TypeAlias,
     TypeVar,
     cast,
+    get_args,
     overload,
     runtime_checkable,
 )
@@ -161,12 +162,14 @@ def _struct(c: type[Spec]) -> Check:
     return check
 
 
-def _union(name: str, classes: Sequence[type[Spec]]) -> Check:
-    """One of the variants of a tagged enum: an instance of a variant, its scenario-file form
-    (a dict with the tag), or the tag alone for a variant whose fields all have defaults."""
+def _union(name: str, union: Any) -> Check:
+    """One of the variants of a tagged enum (``union``: ``Plane | Sphere``): an instance of a
+    variant, its scenario-file form (a dict with the tag), or the tag alone for a variant whose
+    fields all have defaults."""
+    classes: tuple[type[Spec], ...] = get_args(union) or (union,)
 
     def check(what: str, value: Any) -> Spec:
-        if isinstance(value, tuple(classes)):
+        if isinstance(value, classes):
             return cast(Spec, value)
         key = classes[0]._tag[0]
         tags = {c._tag[1]: c for c in classes}

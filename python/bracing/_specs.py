@@ -271,14 +271,7 @@ class ContactSpec(Spec):
     point = Field[str, str](_str, "The model's named point that is held on the surface.")
 
     surface = Field[SurfaceSpec, SurfaceSpec | Mapping[str, Any] | str](
-        _union(
-            "SurfaceSpec",
-            (
-                Plane,
-                Sphere,
-            ),
-        ),
-        "The surface.",
+        _union("SurfaceSpec", SurfaceSpec), "The surface."
     )
 
     friction = Field[float, float](
@@ -363,14 +356,7 @@ class GravityCompensation(Spec):
     )
 
     voltage_law = Field[VoltageLaw, VoltageLaw | Mapping[str, Any] | str](
-        _union(
-            "VoltageLaw",
-            (
-                QuasiStatic,
-                Compensated,
-                Predictive,
-            ),
-        ),
+        _union("VoltageLaw", VoltageLaw),
         "Voltage law in voltage mode.",
         required=False,
         default={"law": "quasi_static"},
@@ -521,16 +507,7 @@ class TaskSpec(Spec):
     kd = Field[float, float](_real, "Velocity gain K_d.")
 
     trajectory = Field[TrajectorySpec, TrajectorySpec | Mapping[str, Any] | str](
-        _union(
-            "TrajectorySpec",
-            (
-                Constant,
-                Circle,
-                Line,
-                Sampled,
-            ),
-        ),
-        "The desired trajectory r_d(t).",
+        _union("TrajectorySpec", TrajectorySpec), "The desired trajectory r_d(t)."
     )
 
     def __init__(
@@ -609,14 +586,7 @@ class BracingSpec(Spec):
     )
 
     voltage_law = Field[VoltageLaw, VoltageLaw | Mapping[str, Any] | str](
-        _union(
-            "VoltageLaw",
-            (
-                QuasiStatic,
-                Compensated,
-                Predictive,
-            ),
-        ),
+        _union("VoltageLaw", VoltageLaw),
         "Torque → voltage law in voltage mode.",
         required=False,
         default={"law": "quasi_static"},
@@ -689,19 +659,7 @@ class Scenario(Spec):
 
     controller = Field[
         ControllerSpec | Controller, ControllerSpec | Mapping[str, Any] | str | Controller
-    ](
-        _or_python_controller(
-            _union(
-                "ControllerSpec",
-                (
-                    ConstantInput,
-                    GravityCompensation,
-                    BracingSpec,
-                ),
-            )
-        ),
-        "The controller.",
-    )
+    ](_or_python_controller(_union("ControllerSpec", ControllerSpec)), "The controller.")
 
     def __init__(
         self,

@@ -227,8 +227,7 @@ class SpecGenerator:
                 # (quoted: the Literal aliases exist for type checkers only)
                 return FieldType(f"_choice({args})", f"'_{name}'", f"'_{name}'")
             if name in self.unions:
-                variants = ", ".join(self.unions[name])
-                check = f'_union("{name}", ({variants},))'
+                check = f'_union("{name}", {name})'
                 return FieldType(check, name, f"{name} | Mapping[str, Any] | str")
             return FieldType(
                 f"_struct({name})", name, f"{name} | Mapping[str, Any] | tuple[Any, ...]"
