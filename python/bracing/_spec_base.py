@@ -35,7 +35,6 @@ from typing import (
     Protocol,
     TypeAlias,
     TypeVar,
-    cast,
     get_args,
     overload,
     runtime_checkable,
@@ -170,7 +169,7 @@ def _union(name: str, union: Any) -> Check:
 
     def check(what: str, value: Any) -> Spec:
         if isinstance(value, classes):
-            return cast(Spec, value)
+            return value
         key = classes[0]._tag[0]
         tags = {c._tag[1]: c for c in classes}
         tag = value.get(key) if isinstance(value, Mapping) else value
