@@ -71,7 +71,7 @@ fn force_equals_target_at_samples_and_stages() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// 2. The paper form drops Δτ₂ (shared README, item 1).
+// 2. The paper form drops Δτ₂ (docs/paper.md, item 1).
 // ---------------------------------------------------------------------------------------------
 
 /// "The paper form is shown to drop Δτ₂: its output does not change when the elbow gains
@@ -291,9 +291,10 @@ fn inverse_dynamics_tracks_a_reachable_circle_and_survives_the_paper_circle() {
     assert!(angle < 5.0, "links 3–4 stayed {angle}° from aligned");
     assert!(force_error_max(r) < 1e-9);
 
-    // What the damping buys (README item 2: "a controller that inverts a task Jacobian blows
-    // up there"): the same run with λ_max = 0. Reported, not asserted, except that whatever
-    // happens comes back as a result or a typed error, not a panic or NaN in the records.
+    // What the damping buys (docs/paper.md, item 2: inverting a task Jacobian is unbounded
+    // near the links-3–4 singularity unless damped): the same run with λ_max = 0. Reported,
+    // not asserted, except that whatever happens comes back as a result or a typed error, not
+    // a panic or NaN in the records.
     let mut raw = full.clone();
     bracing(&mut raw).damping = DampedLeastSquares {
         lambda_max: 0.0,

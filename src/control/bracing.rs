@@ -32,7 +32,7 @@
 //! Damping (Nakamura & Hanafusa 1986; Chiaverini 1997): with σ the smallest singular value of
 //! `B_k`, `λ_k² = λ_max² (1 − (σ/ε)²)` when σ < ε, else 0 ([`DampedLeastSquares`]).
 //!
-//! Optional null-space feed-forward (paper forms; item 7 of the shared README):
+//! Optional null-space feed-forward (paper forms; item 7 of `docs/paper.md`):
 //! `τ_ff = M₁ (g(q) − J_cᵀ f_nd)` ([`FeedForward::Gravity`]) or `M₁ (n(q, q̇) − J_cᵀ f_nd)` with
 //! the Coriolis and viscous terms as well ([`FeedForward::Full`]); projected by M₁ so that f_n
 //! stays exact. At rest, `τ_f + τ_ff = g − J_cᵀ f_nd`: the static torque that holds the arm

@@ -13,7 +13,7 @@ use crate::system::{Actuation, Solver, SystemSettings};
 pub const PAPER_SCENARIO_TOML: &str = include_str!("../../scenarios/paper.toml");
 
 impl Scenario {
-    /// The paper's simulation (section 4), with the conventions of the shared README:
+    /// The paper's simulation (section 4), with the conventions of `docs/paper.md`:
     ///
     /// - the paper arm ([`Model::paper_arm`](crate::Model::paper_arm)), elbow held on the plane
     ///   z = 0 with friction K = 0.1 (not given by the paper), target force f_2d = 30 N;
