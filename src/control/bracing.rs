@@ -134,37 +134,83 @@ pub struct BracingController {
     dls: DampedLeastSquares,
     null_damping: f64,
     motor: MotorInversion,
-    // Work buffers.
+    /// The commanded joint torque τ (s).
+    tau: DVector<f64>,
+    /// A task's PD torque Δτ_k (s).
+    dtau: DVector<f64>,
+    /// The null-space projector N_k of the task being added (s × s).
+    nproj: DMatrix<f64>,
+    /// q̈₀ of the constrained map (s).
+    qdd0: DVector<f64>,
+    force: ForcePart,
+    /// Per task, in priority order.
+    task_terms: Vec<TaskTerms>,
+    /// Smallest singular value σ_k of each B_k (NaN until computed).
+    sigma: Vec<f64>,
+    /// Damping λ_k² of each task.
+    lambda2: Vec<f64>,
+    manipulability: Manipulability,
+    scratch: Scratch,
+    contact_names: Vec<String>,
+}
+
+/// The force part: `G = bᵀb` (p × p) and its factor, `K = G⁻¹bᵀ` (p × s), τ_f (s), M₁ (s × s).
+struct ForcePart {
     gb: DMatrix<f64>,
     gb_dense: DMatrix<f64>,
     gb_factor: SpdFactor,
     kmat: DMatrix<f64>,
     m1: DMatrix<f64>,
-    nproj: DMatrix<f64>,
-    tau: DVector<f64>,
     tau_f: DVector<f64>,
-    dtau: DVector<f64>,
-    tmp: DVector<f64>,
-    qdd0: DVector<f64>,
-    a_k: Vec<DMatrix<f64>>,
-    b_k: Vec<DMatrix<f64>>,
-    x_k: Vec<DMatrix<f64>>,
-    gram: Vec<DMatrix<f64>>,
-    gram_dense: Vec<DMatrix<f64>>,
-    y_k: Vec<DVector<f64>>,
-    eig: Vec<f64>,
-    sigma: Vec<f64>,
-    lambda2: Vec<f64>,
-    stack: MemBuffer,
-    // Telemetry.
+}
+
+/// The terms of one task with m rows: `A = S J Q`, `B = A N`, `X = (BBᵀ + λ²)⁻¹B` (m × s), the
+/// Gram matrix `BBᵀ + λ²` and its factor (m × m), and `y` (m, inverse dynamics).
+struct TaskTerms {
+    a: DMatrix<f64>,
+    b: DMatrix<f64>,
+    x: DMatrix<f64>,
+    gram: DMatrix<f64>,
+    gram_dense: DMatrix<f64>,
+    y: DVector<f64>,
+}
+
+impl TaskTerms {
+    fn new(m: usize, s: usize) -> Self {
+        TaskTerms {
+            a: DMatrix::zeros(m, s),
+            b: DMatrix::zeros(m, s),
+            x: DMatrix::zeros(m, s),
+            gram: DMatrix::zeros(m, m),
+            gram_dense: DMatrix::zeros(m, m),
+            y: DVector::zeros(m),
+        }
+    }
+}
+
+/// The task manipulability of the telemetry (see `task_manipulability`): the stacked task
+/// rows J (m_tot × s), `J Jᵀ` (m_tot × m_tot), `J_c J_cᵀ` and its factor (p × p), `Vᵀ = J_c Jᵀ`
+/// and `(J_c J_cᵀ)⁻¹ Vᵀ` (p × m_tot), and the last value (m/rad).
+struct Manipulability {
     stacked: DMatrix<f64>,
     stacked_gram: DMatrix<f64>,
     jc_gram: DMatrix<f64>,
     jc_dense: DMatrix<f64>,
     vmat: DMatrix<f64>,
     vtmp: DMatrix<f64>,
-    sigma_tasks: f64,
-    contact_names: Vec<String>,
+    value: f64,
+}
+
+/// Work memory without meaning between calls.
+struct Scratch {
+    /// A joint-space vector (s).
+    tmp: DVector<f64>,
+    /// M₁Δτ₂ of the paper form (s).
+    m1_dtau: DVector<f64>,
+    /// Eigenvalues of the Gram matrices.
+    eig: Vec<f64>,
+    /// faer's work memory.
+    stack: MemBuffer,
 }
 
 impl BracingController {
@@ -256,34 +302,36 @@ impl BracingController {
             dls: d,
             null_damping: spec.null_damping,
             motor: MotorInversion::new(s, spec.voltage_law),
-            gb: DMatrix::zeros(p, p),
-            gb_dense: DMatrix::zeros(p, p),
-            gb_factor: SpdFactor::Empty,
-            kmat: DMatrix::zeros(p, s),
-            m1: DMatrix::zeros(s, s),
-            nproj: DMatrix::zeros(s, s),
             tau: DVector::zeros(s),
-            tau_f: DVector::zeros(s),
             dtau: DVector::zeros(s),
-            tmp: DVector::zeros(s),
+            nproj: DMatrix::zeros(s, s),
             qdd0: DVector::zeros(s),
-            a_k: dims.iter().map(|&m| DMatrix::zeros(m, s)).collect(),
-            b_k: dims.iter().map(|&m| DMatrix::zeros(m, s)).collect(),
-            x_k: dims.iter().map(|&m| DMatrix::zeros(m, s)).collect(),
-            gram: dims.iter().map(|&m| DMatrix::zeros(m, m)).collect(),
-            gram_dense: dims.iter().map(|&m| DMatrix::zeros(m, m)).collect(),
-            y_k: dims.iter().map(|&m| DVector::zeros(m)).collect(),
-            eig: vec![0.0; mmax],
+            force: ForcePart {
+                gb: DMatrix::zeros(p, p),
+                gb_dense: DMatrix::zeros(p, p),
+                gb_factor: SpdFactor::Empty,
+                kmat: DMatrix::zeros(p, s),
+                m1: DMatrix::zeros(s, s),
+                tau_f: DVector::zeros(s),
+            },
+            task_terms: dims.iter().map(|&m| TaskTerms::new(m, s)).collect(),
             sigma: vec![f64::NAN; tasks.len()],
             lambda2: vec![0.0; tasks.len()],
-            stack: MemBuffer::new(req),
-            stacked: DMatrix::zeros(mtot, s),
-            stacked_gram: DMatrix::zeros(mtot, mtot),
-            jc_gram: DMatrix::zeros(p, p),
-            jc_dense: DMatrix::zeros(p, p),
-            vmat: DMatrix::zeros(p, mtot),
-            vtmp: DMatrix::zeros(p, mtot),
-            sigma_tasks: f64::NAN,
+            manipulability: Manipulability {
+                stacked: DMatrix::zeros(mtot, s),
+                stacked_gram: DMatrix::zeros(mtot, mtot),
+                jc_gram: DMatrix::zeros(p, p),
+                jc_dense: DMatrix::zeros(p, p),
+                vmat: DMatrix::zeros(p, mtot),
+                vtmp: DMatrix::zeros(p, mtot),
+                value: f64::NAN,
+            },
+            scratch: Scratch {
+                tmp: DVector::zeros(s),
+                m1_dtau: DVector::zeros(s),
+                eig: vec![0.0; mmax],
+                stack: MemBuffer::new(req),
+            },
             contact_names: system
                 .contacts()
                 .iter()
@@ -305,7 +353,7 @@ impl BracingController {
 
     /// The projector M₁ of the last call (s × s).
     pub fn force_null_projector(&self) -> &DMatrix<f64> {
-        &self.m1
+        &self.force.m1
     }
 
     /// Smallest singular value σ of each task map B_k in the last call (NaN for the paper form).
@@ -317,14 +365,16 @@ impl BracingController {
     fn force_part(&mut self, ctx: &ControlContext<'_>) -> Result<()> {
         let (a, bt) = ctx.reaction_coefficients();
         let p = bt.nrows();
-        self.m1.fill_with_identity();
-        self.tau_f.fill(0.0);
+        let fp = &mut self.force;
+        fp.m1.fill_with_identity();
+        fp.tau_f.fill(0.0);
         if p == 0 {
             return Ok(());
         }
         // G = bᵀ b (p × p), K = G⁻¹ bᵀ (p × s), τ_f = Kᵀ (a − f_nd), M₁ = I − b K.
-        mul_abt(&mut self.gb, bt, bt);
-        self.gb_factor = match SpdFactor::factor(&self.gb, &mut self.gb_dense, &mut self.stack) {
+        let stack = &mut self.scratch.stack;
+        mul_abt(&mut fp.gb, bt, bt);
+        fp.gb_factor = match SpdFactor::factor(&fp.gb, &mut fp.gb_dense, stack) {
             Some(f) => f,
             None => {
                 return Err(Error::InconsistentContact {
@@ -334,27 +384,26 @@ impl BracingController {
                 });
             }
         };
-        self.kmat.copy_from(bt);
-        self.gb_factor
-            .solve_mut(&self.gb_dense, &mut self.kmat, &mut self.stack);
+        fp.kmat.copy_from(bt);
+        fp.gb_factor.solve_mut(&fp.gb_dense, &mut fp.kmat, stack);
         for c in 0..p {
             let w = a[c] - self.f_nd[c];
-            for j in 0..self.tau_f.len() {
-                self.tau_f[j] += self.kmat[(c, j)] * w;
+            for j in 0..fp.tau_f.len() {
+                fp.tau_f[j] += fp.kmat[(c, j)] * w;
             }
         }
-        self.m1.gemm_tr(-1.0, bt, &self.kmat, 1.0);
+        fp.m1.gemm_tr(-1.0, bt, &fp.kmat, 1.0);
         Ok(())
     }
 
     /// Damped least squares on task k: `sigma[k]` (smallest singular value of B_k),
-    /// `lambda2[k]`, and `x_k[k] = (B Bᵀ + λ²)⁻¹ B`.
+    /// `lambda2[k]`, and `X_k = (B Bᵀ + λ²)⁻¹ B`.
     fn dls(&mut self, k: usize) -> Result<()> {
-        let b = &self.b_k[k];
-        let g = &mut self.gram[k];
-        let m = g.nrows();
-        mul_abt(g, b, b);
-        let smin = smallest_eigenvalue(g, &mut self.eig, &mut self.stack)
+        let tt = &mut self.task_terms[k];
+        let sc = &mut self.scratch;
+        let m = tt.gram.nrows();
+        mul_abt(&mut tt.gram, &tt.b, &tt.b);
+        let smin = smallest_eigenvalue(&tt.gram, &mut sc.eig, &mut sc.stack)
             .max(0.0)
             .sqrt();
         let (lmax, eps) = (self.dls.lambda_max, self.dls.threshold);
@@ -367,11 +416,11 @@ impl BracingController {
         self.lambda2[k] = l2;
         // Without damping a vanishing task map would make the Gram matrix singular; a
         // round-off-sized floor keeps the factorization defined without changing the result.
-        let floor = f64::EPSILON * (1.0 + g.amax());
+        let floor = f64::EPSILON * (1.0 + tt.gram.amax());
         for i in 0..m {
-            g[(i, i)] += l2.max(floor);
+            tt.gram[(i, i)] += l2.max(floor);
         }
-        let Some(f) = SpdFactor::factor(g, &mut self.gram_dense[k], &mut self.stack) else {
+        let Some(f) = SpdFactor::factor(&tt.gram, &mut tt.gram_dense, &mut sc.stack) else {
             return Err(Error::invalid_parameter(
                 "controller",
                 format!(
@@ -380,14 +429,15 @@ impl BracingController {
                 ),
             ));
         };
-        self.x_k[k].copy_from(b);
-        f.solve_mut(&self.gram_dense[k], &mut self.x_k[k], &mut self.stack);
+        tt.x.copy_from(&tt.b);
+        f.solve_mut(&tt.gram_dense, &mut tt.x, &mut sc.stack);
         Ok(())
     }
 
     /// `N ← N − Bᵀ X` with `X = (BBᵀ + λ²)⁻¹B` of task k.
     fn shrink_null_space(&mut self, k: usize) {
-        self.nproj.gemm_tr(-1.0, &self.b_k[k], &self.x_k[k], 1.0);
+        let tt = &self.task_terms[k];
+        self.nproj.gemm_tr(-1.0, &tt.b, &tt.x, 1.0);
     }
 
     fn feedforward_torque(&mut self, ctx: &ControlContext<'_>) {
@@ -397,51 +447,54 @@ impl BracingController {
             FeedForward::Gravity => data.gravity_torques(),
             FeedForward::Full => data.nonlinear_effects(),
         };
-        self.tmp.copy_from(base);
-        self.tmp
-            .gemv_tr(-1.0, data.contact_jacobian(), &self.f_nd, 1.0);
-        self.tau.gemv(1.0, &self.m1, &self.tmp, 1.0);
+        let tmp = &mut self.scratch.tmp;
+        tmp.copy_from(base);
+        tmp.gemv_tr(-1.0, data.contact_jacobian(), &self.f_nd, 1.0);
+        self.tau.gemv(1.0, &self.force.m1, tmp, 1.0);
     }
 
     fn paper(&mut self, ctx: &ControlContext<'_>) {
         // τ = τ_f + M₁M₁⁺Δτ₁ + M₁M₂Δτ₂ with M₁⁺ = M₁ (symmetric idempotent), M₂ = I − M₁⁺M₁.
-        self.tau.copy_from(&self.tau_f);
+        self.tau.copy_from(&self.force.tau_f);
         self.feedforward_torque(ctx);
+        let m1 = &self.force.m1;
+        let sc = &mut self.scratch;
         self.tasks[0].pd_torque(&mut self.dtau);
-        self.tmp.gemv(1.0, &self.m1, &self.dtau, 0.0); // M₁⁺ Δτ₁
-        self.tau.gemv(1.0, &self.m1, &self.tmp, 1.0); // + M₁ M₁⁺ Δτ₁
+        sc.tmp.gemv(1.0, m1, &self.dtau, 0.0); // M₁⁺ Δτ₁
+        self.tau.gemv(1.0, m1, &sc.tmp, 1.0); // + M₁ M₁⁺ Δτ₁
         self.tasks[1].pd_torque(&mut self.dtau);
         // M₂ Δτ₂ = Δτ₂ − M₁⁺(M₁ Δτ₂)
-        self.qdd0.gemv(1.0, &self.m1, &self.dtau, 0.0);
-        self.tmp.copy_from(&self.dtau);
-        self.tmp.gemv(-1.0, &self.m1, &self.qdd0, 1.0);
-        self.tau.gemv(1.0, &self.m1, &self.tmp, 1.0); // + M₁ M₂ Δτ₂ (= 0 up to rounding)
+        sc.m1_dtau.gemv(1.0, m1, &self.dtau, 0.0);
+        sc.tmp.copy_from(&self.dtau);
+        sc.tmp.gemv(-1.0, m1, &sc.m1_dtau, 1.0);
+        self.tau.gemv(1.0, m1, &sc.tmp, 1.0); // + M₁ M₂ Δτ₂ (= 0 up to rounding)
     }
 
     fn prioritized(&mut self, state: &State<'_>, ctx: &mut ControlContext<'_>) -> Result<()> {
         let inverse_dynamics = self.form == BracingForm::InverseDynamics;
         let (q_map, qdd0) = ctx.constrained_map()?;
         self.qdd0.copy_from(qdd0);
-        for k in 0..self.tasks.len() {
-            self.a_k[k].gemm(1.0, &self.tasks[k].js, q_map, 0.0);
+        for (task, tt) in self.tasks.iter().zip(&mut self.task_terms) {
+            tt.a.gemm(1.0, &task.js, q_map, 0.0);
         }
-        self.tau.copy_from(&self.tau_f);
+        self.tau.copy_from(&self.force.tau_f);
         if !inverse_dynamics {
             self.feedforward_torque(ctx);
         }
-        self.nproj.copy_from(&self.m1);
+        self.nproj.copy_from(&self.force.m1);
         for k in 0..self.tasks.len() {
-            self.b_k[k].gemm(1.0, &self.a_k[k], &self.nproj, 0.0);
+            let tt = &mut self.task_terms[k];
+            tt.b.gemm(1.0, &tt.a, &self.nproj, 0.0);
             self.dls(k)?;
             if inverse_dynamics {
                 // y = S ẍ* − S J̇q̇ − S J q̈₀ − A τ
                 let task = &self.tasks[k];
-                let y = &mut self.y_k[k];
-                task.desired_acceleration(y);
-                y.gemv(-1.0, &task.js, &self.qdd0, 1.0);
-                y.gemv(-1.0, &self.a_k[k], &self.tau, 1.0);
+                let tt = &mut self.task_terms[k];
+                task.desired_acceleration(&mut tt.y);
+                tt.y.gemv(-1.0, &task.js, &self.qdd0, 1.0);
+                tt.y.gemv(-1.0, &tt.a, &self.tau, 1.0);
                 // δ = Bᵀ (BBᵀ + λ²)⁻¹ y = Xᵀ y (X = (BBᵀ + λ²)⁻¹ B, G symmetric)
-                self.tau.gemv_tr(1.0, &self.x_k[k], y, 1.0);
+                self.tau.gemv_tr(1.0, &tt.x, &tt.y, 1.0);
             } else {
                 self.tasks[k].pd_torque(&mut self.dtau);
                 self.tau.gemv(1.0, &self.nproj, &self.dtau, 1.0);
@@ -449,10 +502,11 @@ impl BracingController {
             self.shrink_null_space(k);
         }
         if self.null_damping > 0.0 {
-            for j in 0..self.tmp.len() {
-                self.tmp[j] = -self.null_damping * state.qd[j];
+            let tmp = &mut self.scratch.tmp;
+            for j in 0..tmp.len() {
+                tmp[j] = -self.null_damping * state.qd[j];
             }
-            self.tau.gemv(1.0, &self.nproj, &self.tmp, 1.0);
+            self.tau.gemv(1.0, &self.nproj, tmp, 1.0);
         }
         Ok(())
     }
@@ -464,9 +518,11 @@ impl BracingController {
     fn task_manipulability(&mut self, ctx: &ControlContext<'_>) -> f64 {
         let jc = ctx.data().contact_jacobian();
         let p = jc.nrows();
+        let mm = &mut self.manipulability;
+        let sc = &mut self.scratch;
         let mut row = 0;
         for t in &self.tasks {
-            self.stacked
+            mm.stacked
                 .view_mut((row, 0), (t.dim(), t.js.ncols()))
                 .copy_from(&t.js);
             row += t.dim();
@@ -474,19 +530,18 @@ impl BracingController {
         if row == 0 {
             return f64::NAN;
         }
-        mul_abt(&mut self.stacked_gram, &self.stacked, &self.stacked);
+        mul_abt(&mut mm.stacked_gram, &mm.stacked, &mm.stacked);
         if p > 0 {
-            mul_abt(&mut self.jc_gram, jc, jc);
-            let Some(f) = SpdFactor::factor(&self.jc_gram, &mut self.jc_dense, &mut self.stack)
-            else {
+            mul_abt(&mut mm.jc_gram, jc, jc);
+            let Some(f) = SpdFactor::factor(&mm.jc_gram, &mut mm.jc_dense, &mut sc.stack) else {
                 return f64::NAN;
             };
-            mul_abt(&mut self.vmat, jc, &self.stacked); // Vᵀ (p × m)
-            self.vtmp.copy_from(&self.vmat);
-            f.solve_mut(&self.jc_dense, &mut self.vtmp, &mut self.stack); // (J_c J_cᵀ)⁻¹ Vᵀ
-            self.stacked_gram.gemm_tr(-1.0, &self.vmat, &self.vtmp, 1.0);
+            mul_abt(&mut mm.vmat, jc, &mm.stacked); // Vᵀ (p × m)
+            mm.vtmp.copy_from(&mm.vmat);
+            f.solve_mut(&mm.jc_dense, &mut mm.vtmp, &mut sc.stack); // (J_c J_cᵀ)⁻¹ Vᵀ
+            mm.stacked_gram.gemm_tr(-1.0, &mm.vmat, &mm.vtmp, 1.0);
         }
-        smallest_eigenvalue(&self.stacked_gram, &mut self.eig, &mut self.stack)
+        smallest_eigenvalue(&mm.stacked_gram, &mut sc.eig, &mut sc.stack)
             .max(0.0)
             .sqrt()
     }
@@ -552,7 +607,7 @@ impl Controller for BracingController {
     }
 
     fn telemetry(&mut self, ctx: &mut ControlContext<'_>, out: &mut [f64]) {
-        self.sigma_tasks = self.task_manipulability(ctx);
+        self.manipulability.value = self.task_manipulability(ctx);
         let mut k = 0;
         for t in &self.tasks {
             out[k..k + 3].copy_from_slice(t.target.as_slice());
@@ -563,7 +618,7 @@ impl Controller for BracingController {
             out[k] = s;
             k += 1;
         }
-        out[k] = self.sigma_tasks;
+        out[k] = self.manipulability.value;
         k += 1;
         for c in 0..self.f_nd.len() {
             out[k] = self.f_nd[c];

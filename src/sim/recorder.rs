@@ -353,9 +353,9 @@ impl Recorder {
         let ts = &mut self.series;
         let model = system.model();
         ts.t.push(t);
-        ts.q.extend_from_slice(sd.q.as_slice());
-        ts.qd.extend_from_slice(sd.qd.as_slice());
-        ts.current.extend_from_slice(sd.current.as_slice());
+        ts.q.extend_from_slice(sd.positions().as_slice());
+        ts.qd.extend_from_slice(sd.velocities().as_slice());
+        ts.current.extend_from_slice(sd.currents().as_slice());
         ts.input.extend_from_slice(sd.applied_input().as_slice());
         ts.tau.extend_from_slice(sd.joint_torques().as_slice());
         ts.f_n.extend_from_slice(sd.normal_forces().as_slice());

@@ -4,7 +4,7 @@ use super::recorder::{Event, EventKind, Recorder, RunInfo, SimulationResult};
 use crate::control::{ControlContext, Controller, State};
 use crate::error::{Error, Result, check_vector};
 use crate::integrate::{OdeSystem, Rk4};
-use crate::system::{Actuation, BracedSystem, SystemData};
+use crate::system::{BracedSystem, SystemData};
 use serde::{Deserialize, Serialize};
 
 /// When the controller is evaluated.
@@ -447,32 +447,19 @@ impl Evaluator<'_> {
         }
     }
 
-    /// f_n at the sample with the input held from the previous step.
-    fn held_force(&mut self, current: &[f64]) {
+    /// f_n at the sample with the input held from the previous step: the torque that input
+    /// applies now (clipped as in `solve`; in voltage mode `K_m i` of the current state) through
+    /// `f_n = a − bᵀτ` of the prepared state.
+    fn held_force(&mut self, current: &[f64]) -> Result<()> {
         let sys = self.system;
         let sh = &mut *self.shared;
         if !sh.has_prev {
             sh.f_n_end.fill(f64::NAN);
-            return;
+            return Ok(());
         }
-        let km = sys.motor_torque_constants();
-        for j in 0..sh.tau_end.len() {
-            sh.tau_end[j] = match sys.actuation() {
-                Actuation::Torque => sh.u[j],
-                Actuation::Current => {
-                    let lim = sys.current_limits()[j];
-                    km[j] * sh.u[j].clamp(-lim, lim)
-                }
-                Actuation::Voltage => km[j] * current[j],
-            };
-        }
-        let (a, bt) = self.sd.reaction_coefficients();
-        for c in 0..sh.f_n_end.len() {
-            sh.f_n_end[c] = a[c]
-                - (0..sh.tau_end.len())
-                    .map(|j| bt[(c, j)] * sh.tau_end[j])
-                    .sum::<f64>();
-        }
+        let current = sys.actuation().has_current_state().then_some(current);
+        sys.input_torque(&sh.u, current, &mut sh.tau_end)?;
+        sys.reaction_force(self.sd, &sh.tau_end, &mut sh.f_n_end)
     }
 
     fn events(&mut self, t: f64) -> Result<()> {
@@ -547,7 +534,7 @@ impl OdeSystem for Evaluator<'_> {
             .map_err(|e| self.nonfinite(t, stage, e))?;
         let sample = stage == 0;
         if sample {
-            self.held_force(current);
+            self.held_force(current)?;
         }
         if sample || self.sample == SampleMode::Continuous {
             let state = State { t, q, qd, current };

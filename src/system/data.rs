@@ -1,29 +1,42 @@
 //! Work buffers and results of one [`BracedSystem`](super::BracedSystem).
+//!
+//! [`SystemData`] is split by what fills each part and when it is valid (s joints, p contacts,
+//! n = [`BracedSystem::augmented_dim`](super::BracedSystem::augmented_dim)):
+//!
+//! - [`Prepared`]: the input-independent terms at the state (q, q̇) of the last successful
+//!   `prepare` — M̃ = M + J_m (s × s) and its Cholesky factor, n = h + g + D̃q̇, g (s), J_c,
+//!   J_t, W = J_c − K J_t (p × s), γ, the residuals C, Ċ and sliding speeds (p),
+//!   X = M̃⁻¹J_cᵀ, Y = M̃⁻¹Wᵀ (s × p), m_c = J_c Y (p × p) and its LU, the reaction
+//!   coefficients a (p) and bᵀ (p × s) of `f_n = a − bᵀτ`;
+//! - [`Solution`]: the last `solve` — the clipped input and the current used, τ, q̈ (s),
+//!   f_n, f_t = K f_n (p), di/dt (s) and the active limits;
+//! - [`GeneralLu`]: the general path, M* (n × n), its right-hand side, LU and solution (n);
+//! - [`ConstrainedMap`]: `q̈ = Q τ + q̈₀` with M̃⁻¹, Q (s × s) and q̈₀ (s), built on demand
+//!   and valid until the next `prepare`;
+//! - [`Scratch`]: the point-Jacobian buffer (3 × s) and faer's work memory.
 
 use super::BracedSystem;
+use crate::linalg::SpdFactor;
 use crate::model::Data;
 use faer::Par;
 use faer::dyn_stack::{MemBuffer, StackReq};
 use faer::linalg::{cholesky::llt, lu::partial_pivoting as plu};
 use nalgebra::{DMatrix, DVector, Matrix3xX};
 
-/// Preallocated buffers and the results of the last evaluation of a [`BracedSystem`].
-///
-/// Sizes: s joints, p contacts, n = [`BracedSystem::augmented_dim`].
-pub struct SystemData {
-    pub(crate) system_id: u64,
-    pub(crate) data: Data,
-    pub(crate) s: usize,
-    pub(crate) p: usize,
+/// The input-independent terms at the prepared state (see the module docs).
+pub(crate) struct Prepared {
+    /// Whether the last `prepare` succeeded (the terms below describe `(q, qd)`).
+    pub(crate) valid: bool,
     pub(crate) q: DVector<f64>,
     pub(crate) qd: DVector<f64>,
-    // Prepared (input-independent) terms.
+    /// M̃ = M + J_m.
     pub(crate) mass: DMatrix<f64>,
+    /// Dense storage of M̃'s Cholesky factor (see [`SpdFactor`]).
     pub(crate) chol: DMatrix<f64>,
-    pub(crate) factor: crate::linalg::SpdFactor,
+    pub(crate) factor: SpdFactor,
+    /// n = h + g + D̃q̇.
     pub(crate) nle: DVector<f64>,
     pub(crate) gravity: DVector<f64>,
-    pub(crate) jp: Matrix3xX<f64>,
     pub(crate) jc: DMatrix<f64>,
     pub(crate) jt: DMatrix<f64>,
     pub(crate) w: DMatrix<f64>,
@@ -31,7 +44,9 @@ pub struct SystemData {
     pub(crate) residual: DVector<f64>,
     pub(crate) residual_rate: DVector<f64>,
     pub(crate) sliding_speed: DVector<f64>,
+    /// X = M̃⁻¹J_cᵀ.
     pub(crate) x: DMatrix<f64>,
+    /// Y = M̃⁻¹Wᵀ.
     pub(crate) y: DMatrix<f64>,
     pub(crate) mc: DMatrix<f64>,
     pub(crate) mc_lu: DMatrix<f64>,
@@ -39,9 +54,52 @@ pub struct SystemData {
     pub(crate) mc_perm_inv: Vec<usize>,
     pub(crate) a: DVector<f64>,
     pub(crate) bt: DMatrix<f64>,
-    pub(crate) prepared: bool,
-    // Results of the last solve.
+}
+
+impl Prepared {
+    fn new(s: usize, p: usize) -> Self {
+        Prepared {
+            valid: false,
+            q: DVector::zeros(s),
+            qd: DVector::zeros(s),
+            mass: DMatrix::zeros(s, s),
+            chol: DMatrix::zeros(s, s),
+            factor: SpdFactor::Empty,
+            nle: DVector::zeros(s),
+            gravity: DVector::zeros(s),
+            jc: DMatrix::zeros(p, s),
+            jt: DMatrix::zeros(p, s),
+            w: DMatrix::zeros(p, s),
+            gamma: DVector::zeros(p),
+            residual: DVector::zeros(p),
+            residual_rate: DVector::zeros(p),
+            sliding_speed: DVector::zeros(p),
+            x: DMatrix::zeros(s, p),
+            y: DMatrix::zeros(s, p),
+            mc: DMatrix::zeros(p, p),
+            mc_lu: DMatrix::zeros(p, p),
+            mc_perm: vec![0; p],
+            mc_perm_inv: vec![0; p],
+            a: DVector::zeros(p),
+            bt: DMatrix::zeros(p, s),
+        }
+    }
+
+    /// `f_n = a − bᵀτ` into `out` (lengths s and p, checked by the caller).
+    #[inline]
+    pub(crate) fn reaction_force(&self, tau: &[f64], out: &mut [f64]) {
+        let s = tau.len();
+        for (i, f) in out.iter_mut().enumerate() {
+            *f = self.a[i] - (0..s).map(|j| self.bt[(i, j)] * tau[j]).sum::<f64>();
+        }
+    }
+}
+
+/// The results of the last solve (see the module docs).
+pub(crate) struct Solution {
+    /// The input after clipping.
     pub(crate) input: DVector<f64>,
+    /// The motor current used (the state in voltage mode, the input in current mode).
     pub(crate) current: DVector<f64>,
     pub(crate) tau: DVector<f64>,
     pub(crate) qdd: DVector<f64>,
@@ -49,19 +107,93 @@ pub struct SystemData {
     pub(crate) f_t: DVector<f64>,
     pub(crate) di_dt: DVector<f64>,
     pub(crate) saturated: Vec<Option<super::Limit>>,
-    // General (LU) path.
+}
+
+impl Solution {
+    fn new(s: usize, p: usize) -> Self {
+        Solution {
+            input: DVector::zeros(s),
+            current: DVector::zeros(s),
+            tau: DVector::zeros(s),
+            qdd: DVector::zeros(s),
+            f_n: DVector::zeros(p),
+            f_t: DVector::zeros(p),
+            di_dt: DVector::zeros(s),
+            saturated: vec![None; s],
+        }
+    }
+}
+
+/// The general path: the whole augmented system and its partial-pivot LU (n × n).
+pub(crate) struct GeneralLu {
+    /// M*.
     pub(crate) aug: DMatrix<f64>,
-    pub(crate) aug_rhs: DVector<f64>,
-    pub(crate) aug_lu: DMatrix<f64>,
-    pub(crate) aug_sol: DVector<f64>,
-    pub(crate) aug_perm: Vec<usize>,
-    pub(crate) aug_perm_inv: Vec<usize>,
-    // Constrained τ → q̈ map (computed on demand).
+    /// c.
+    pub(crate) rhs: DVector<f64>,
+    pub(crate) lu: DMatrix<f64>,
+    /// (q̈, f_n, di/dt).
+    pub(crate) sol: DVector<f64>,
+    pub(crate) perm: Vec<usize>,
+    pub(crate) perm_inv: Vec<usize>,
+}
+
+impl GeneralLu {
+    fn new(n: usize) -> Self {
+        GeneralLu {
+            aug: DMatrix::zeros(n, n),
+            rhs: DVector::zeros(n),
+            lu: DMatrix::zeros(n, n),
+            sol: DVector::zeros(n),
+            perm: vec![0; n],
+            perm_inv: vec![0; n],
+        }
+    }
+}
+
+/// The constrained map `q̈ = Q τ + q̈₀` of the prepared state (computed on demand).
+pub(crate) struct ConstrainedMap {
     pub(crate) minv: DMatrix<f64>,
-    pub(crate) cmap: DMatrix<f64>,
-    pub(crate) cmap_offset: DVector<f64>,
-    pub(crate) cmap_valid: bool,
+    /// Q = M̃⁻¹ − Y bᵀ.
+    pub(crate) map: DMatrix<f64>,
+    /// q̈₀ = Y a − M̃⁻¹ n.
+    pub(crate) offset: DVector<f64>,
+    /// Whether `map` and `offset` belong to the prepared state.
+    pub(crate) valid: bool,
+}
+
+impl ConstrainedMap {
+    fn new(s: usize) -> Self {
+        ConstrainedMap {
+            minv: DMatrix::zeros(s, s),
+            map: DMatrix::zeros(s, s),
+            offset: DVector::zeros(s),
+            valid: false,
+        }
+    }
+}
+
+/// Work memory without meaning between calls.
+pub(crate) struct Scratch {
+    /// A point's 3 × s Jacobian.
+    pub(crate) jp: Matrix3xX<f64>,
+    /// faer's work memory (Cholesky and LU factors and solves).
     pub(crate) stack: MemBuffer,
+}
+
+/// Preallocated buffers and the results of the last evaluation of a [`BracedSystem`].
+///
+/// Sizes: s joints, p contacts, n = [`BracedSystem::augmented_dim`]. The parts are described
+/// in the [module docs](self).
+pub struct SystemData {
+    pub(crate) system_id: u64,
+    pub(crate) data: Data,
+    pub(crate) s: usize,
+    pub(crate) p: usize,
+    pub(crate) prepared: Prepared,
+    pub(crate) solution: Solution,
+    pub(crate) general: GeneralLu,
+    pub(crate) map: ConstrainedMap,
+    pub(crate) scratch: Scratch,
 }
 
 impl std::fmt::Debug for SystemData {
@@ -69,9 +201,9 @@ impl std::fmt::Debug for SystemData {
         f.debug_struct("SystemData")
             .field("dof", &self.s)
             .field("contacts", &self.p)
-            .field("prepared", &self.prepared)
-            .field("qdd", &self.qdd.as_slice())
-            .field("f_n", &self.f_n.as_slice())
+            .field("prepared", &self.prepared.valid)
+            .field("qdd", &self.solution.qdd.as_slice())
+            .field("f_n", &self.solution.f_n.as_slice())
             .finish_non_exhaustive()
     }
 }
@@ -95,50 +227,27 @@ impl SystemData {
             data: system.model().create_data(),
             s,
             p,
-            q: DVector::zeros(s),
-            qd: DVector::zeros(s),
-            mass: DMatrix::zeros(s, s),
-            chol: DMatrix::zeros(s, s),
-            factor: crate::linalg::SpdFactor::Empty,
-            nle: DVector::zeros(s),
-            gravity: DVector::zeros(s),
-            jp: Matrix3xX::zeros(s),
-            jc: DMatrix::zeros(p, s),
-            jt: DMatrix::zeros(p, s),
-            w: DMatrix::zeros(p, s),
-            gamma: DVector::zeros(p),
-            residual: DVector::zeros(p),
-            residual_rate: DVector::zeros(p),
-            sliding_speed: DVector::zeros(p),
-            x: DMatrix::zeros(s, p),
-            y: DMatrix::zeros(s, p),
-            mc: DMatrix::zeros(p, p),
-            mc_lu: DMatrix::zeros(p, p),
-            mc_perm: vec![0; p],
-            mc_perm_inv: vec![0; p],
-            a: DVector::zeros(p),
-            bt: DMatrix::zeros(p, s),
-            prepared: false,
-            input: DVector::zeros(s),
-            current: DVector::zeros(s),
-            tau: DVector::zeros(s),
-            qdd: DVector::zeros(s),
-            f_n: DVector::zeros(p),
-            f_t: DVector::zeros(p),
-            di_dt: DVector::zeros(s),
-            saturated: vec![None; s],
-            aug: DMatrix::zeros(n, n),
-            aug_rhs: DVector::zeros(n),
-            aug_lu: DMatrix::zeros(n, n),
-            aug_sol: DVector::zeros(n),
-            aug_perm: vec![0; n],
-            aug_perm_inv: vec![0; n],
-            minv: DMatrix::zeros(s, s),
-            cmap: DMatrix::zeros(s, s),
-            cmap_offset: DVector::zeros(s),
-            cmap_valid: false,
-            stack: MemBuffer::new(req),
+            prepared: Prepared::new(s, p),
+            solution: Solution::new(s, p),
+            general: GeneralLu::new(n),
+            map: ConstrainedMap::new(s),
+            scratch: Scratch {
+                jp: Matrix3xX::zeros(s),
+                stack: MemBuffer::new(req),
+            },
         }
+    }
+
+    /// Marks every derived part stale (at the start of `prepare`, so that a failed `prepare`
+    /// leaves nothing usable behind).
+    pub(crate) fn invalidate(&mut self) {
+        self.prepared.valid = false;
+        self.map.valid = false;
+    }
+
+    /// Whether the last `prepare` succeeded.
+    pub fn is_prepared(&self) -> bool {
+        self.prepared.valid
     }
 
     /// The rigid-body work buffers (link poses, velocities, ... of the prepared state).
@@ -146,108 +255,124 @@ impl SystemData {
         &self.data
     }
 
+    /// Joint positions q of the last `prepare` (rad, length s).
+    pub fn positions(&self) -> &DVector<f64> {
+        &self.prepared.q
+    }
+
+    /// Joint velocities q̇ of the last `prepare` (rad/s, length s).
+    pub fn velocities(&self) -> &DVector<f64> {
+        &self.prepared.qd
+    }
+
     /// Joint accelerations q̈ of the last solve (length s).
     pub fn qdd(&self) -> &DVector<f64> {
-        &self.qdd
+        &self.solution.qdd
     }
 
     /// Normal contact forces f_n of the last solve (N, length p; > 0 when the surface pushes).
     pub fn normal_forces(&self) -> &DVector<f64> {
-        &self.f_n
+        &self.solution.f_n
     }
 
     /// Friction force magnitudes f_t = K f_n of the last solve (N, length p), acting against
     /// the sliding direction.
     pub fn friction_forces(&self) -> &DVector<f64> {
-        &self.f_t
+        &self.solution.f_t
     }
 
     /// Current derivatives di/dt of the last solve (A/s, length s; zeros unless voltage mode).
     pub fn current_rates(&self) -> &DVector<f64> {
-        &self.di_dt
+        &self.solution.di_dt
+    }
+
+    /// The motor currents of the last solve (A, length s): the state in voltage mode, the
+    /// clipped input in current mode, zeros in torque mode.
+    pub fn currents(&self) -> &DVector<f64> {
+        &self.solution.current
     }
 
     /// The joint torque τ applied by the actuators in the last solve (N·m, length s): the input
     /// in torque mode, `K_m i` otherwise.
     pub fn joint_torques(&self) -> &DVector<f64> {
-        &self.tau
+        &self.solution.tau
     }
 
     /// The input after saturation in the last solve (length s).
     pub fn applied_input(&self) -> &DVector<f64> {
-        &self.input
+        &self.solution.input
     }
 
     /// Per joint, the motor limit that clipped the input or held the current in the last
     /// solve (`None` where no limit was active).
     pub fn saturated(&self) -> &[Option<super::Limit>] {
-        &self.saturated
+        &self.solution.saturated
     }
 
     /// Reaction coefficients of the prepared state: `a` (N, length p) and `bᵀ` (p × s) with
     /// `f_n = a − bᵀ τ`.
     pub fn reaction_coefficients(&self) -> (&DVector<f64>, &DMatrix<f64>) {
-        (&self.a, &self.bt)
+        (&self.prepared.a, &self.prepared.bt)
     }
 
     /// `M̃ = M + J_m` of the prepared state (s × s).
     pub fn mass_matrix(&self) -> &DMatrix<f64> {
-        &self.mass
+        &self.prepared.mass
     }
 
     /// `n = h + g + D̃ q̇` of the prepared state (length s).
     pub fn nonlinear_effects(&self) -> &DVector<f64> {
-        &self.nle
+        &self.prepared.nle
     }
 
     /// Gravity torques g(q) of the prepared state (length s).
     pub fn gravity_torques(&self) -> &DVector<f64> {
-        &self.gravity
+        &self.prepared.gravity
     }
 
     /// Contact normal Jacobian J_c (p × s, unit-normal rows).
     pub fn contact_jacobian(&self) -> &DMatrix<f64> {
-        &self.jc
+        &self.prepared.jc
     }
 
     /// Sliding-direction Jacobian J_t (p × s).
     pub fn sliding_jacobian(&self) -> &DMatrix<f64> {
-        &self.jt
+        &self.prepared.jt
     }
 
     /// `W = J_c − K J_t` (p × s): `Wᵀ f_n` is the generalized contact force.
     pub fn contact_force_map(&self) -> &DMatrix<f64> {
-        &self.w
+        &self.prepared.w
     }
 
     /// Right-hand side γ of the constraints `J_c q̈ = γ` (m/s², length p), Baumgarte included.
     pub fn constraint_drift(&self) -> &DVector<f64> {
-        &self.gamma
+        &self.prepared.gamma
     }
 
     /// The contact matrix `m_c = J_c M̃⁻¹ Wᵀ` (p × p).
     pub fn contact_matrix(&self) -> &DMatrix<f64> {
-        &self.mc
+        &self.prepared.mc
     }
 
     /// Constraint residuals `C_i(r_i(q))` of the prepared state (m, length p).
     pub fn constraint_residual(&self) -> &DVector<f64> {
-        &self.residual
+        &self.prepared.residual
     }
 
     /// Constraint velocity residuals `Ċ_i = ∇C_i · ṙ_i` (m/s, length p).
     pub fn constraint_rate(&self) -> &DVector<f64> {
-        &self.residual_rate
+        &self.prepared.residual_rate
     }
 
     /// Sliding speeds |ṙ_t| of the contact points (m/s, length p).
     pub fn sliding_speeds(&self) -> &DVector<f64> {
-        &self.sliding_speed
+        &self.prepared.sliding_speed
     }
 
     /// The augmented matrix M* and right-hand side c of the last general solve or
     /// [`BracedSystem::augmented_system`] call (n × n, n).
     pub fn augmented(&self) -> (&DMatrix<f64>, &DVector<f64>) {
-        (&self.aug, &self.aug_rhs)
+        (&self.general.aug, &self.general.rhs)
     }
 }

@@ -24,40 +24,41 @@ impl BracedSystem {
     /// is not positive definite.
     pub fn prepare(&self, sd: &mut SystemData, q: &[f64], qd: &[f64]) -> Result<()> {
         self.check_data(sd)?;
-        sd.prepared = false;
-        sd.cmap_valid = false;
+        sd.invalidate();
         let s = self.dof();
         check_vector("q", q, s)?;
         check_vector("qd", qd, s)?;
-        sd.q.as_mut_slice().copy_from_slice(q);
-        sd.qd.as_mut_slice().copy_from_slice(qd);
+        let pr = &mut sd.prepared;
+        pr.q.as_mut_slice().copy_from_slice(q);
+        pr.qd.as_mut_slice().copy_from_slice(qd);
         let model = self.model();
         update_positions(model, &mut sd.data, q);
         update_velocities(model, &mut sd.data, qd);
         crba_pass(model, &mut sd.data);
         rnea_pass(model, &mut sd.data, None, true);
-        gravity_from_composites(model, &sd.data, sd.gravity.as_mut_slice());
-        sd.mass.copy_from(&sd.data.mass_matrix);
+        gravity_from_composites(model, &sd.data, pr.gravity.as_mut_slice());
+        pr.mass.copy_from(&sd.data.mass_matrix);
         for j in 0..s {
-            sd.mass[(j, j)] += self.armature[j];
-            sd.nle[j] = sd.data.tau[j] + self.damping[j] * qd[j];
+            pr.mass[(j, j)] += self.armature[j];
+            pr.nle[j] = sd.data.tau[j] + self.damping[j] * qd[j];
         }
         self.contact_rows(sd)?;
         self.factor(sd)?;
-        sd.prepared = true;
+        sd.prepared.valid = true;
         Ok(())
     }
 
     /// Solves for q̈, f_n, f_t and di/dt at the prepared state with input `u` (length s:
     /// torque, current or voltage by the actuation mode). `current` (length s) is the motor
     /// current state, required in voltage mode and ignored otherwise. Inputs beyond a motor's
-    /// voltage or current limit are clipped (see [`SystemData::saturated`]).
+    /// voltage or current limit are clipped (see [`clip_input`](Self::clip_input) and
+    /// [`SystemData::saturated`]).
     ///
     /// # Errors
     /// No preceding [`prepare`](Self::prepare); wrong lengths or non-finite entries.
     pub fn solve(&self, sd: &mut SystemData, u: &[f64], current: Option<&[f64]>) -> Result<()> {
         self.check_data(sd)?;
-        if !sd.prepared {
+        if !sd.prepared.valid {
             return Err(Error::invalid_parameter(
                 "system data",
                 "solve needs a successful prepare at the same state first",
@@ -101,7 +102,85 @@ impl BracedSystem {
         qd: &[f64],
     ) -> Result<(&'d DVector<f64>, &'d nalgebra::DMatrix<f64>)> {
         self.prepare(sd, q, qd)?;
-        Ok((&sd.a, &sd.bt))
+        Ok(sd.reaction_coefficients())
+    }
+
+    /// The normal forces `f_n = a − bᵀτ` (N, length p, into `out`) that the joint torque `tau`
+    /// (N·m, length s) would give at the prepared state: the algebraic reaction of eqs.
+    /// (16)–(20), without a solve. Allocation-free.
+    ///
+    /// # Errors
+    /// No preceding [`prepare`](Self::prepare); wrong lengths.
+    pub fn reaction_force(&self, sd: &SystemData, tau: &[f64], out: &mut [f64]) -> Result<()> {
+        self.check_data(sd)?;
+        if !sd.prepared.valid {
+            return Err(Error::invalid_parameter(
+                "system data",
+                "reaction_force needs a successful prepare first",
+            ));
+        }
+        check_length("tau", tau, self.dof())?;
+        check_length("reaction force buffer", out, self.contact_count())?;
+        sd.prepared.reaction_force(tau, out);
+        Ok(())
+    }
+
+    /// Clips an input `u` (length s) to the motor limits as [`solve`](Self::solve) does: motor
+    /// currents to ±i_max (A) in current mode, terminal voltages to ±v_max (V) in voltage mode;
+    /// torques pass unchanged. Writes the clipped input into `out` and, per joint, the limit
+    /// that clipped it into `saturated` (`None` where none did). Allocation-free.
+    ///
+    /// # Errors
+    /// Wrong lengths.
+    pub fn clip_input(
+        &self,
+        u: &[f64],
+        out: &mut [f64],
+        saturated: &mut [Option<Limit>],
+    ) -> Result<()> {
+        let s = self.dof();
+        check_length("u", u, s)?;
+        check_length("clipped input buffer", out, s)?;
+        if saturated.len() != s {
+            return Err(Error::DimensionMismatch {
+                argument: "saturation buffer",
+                expected: s,
+                actual: saturated.len(),
+            });
+        }
+        self.clip_into(u, out, saturated);
+        Ok(())
+    }
+
+    /// The joint torque τ (N·m, length s, into `tau`) that the input `u` (length s) applies,
+    /// after clipping as [`clip_input`](Self::clip_input): `τ = u` in torque mode, `K_m clip(u)`
+    /// in current mode, and `K_m i` with the current state `current` in voltage mode (the
+    /// voltage acts on τ only through di/dt). Allocation-free.
+    ///
+    /// # Errors
+    /// Wrong lengths; voltage mode without `current`.
+    pub fn input_torque(&self, u: &[f64], current: Option<&[f64]>, tau: &mut [f64]) -> Result<()> {
+        let s = self.dof();
+        check_length("u", u, s)?;
+        check_length("torque buffer", tau, s)?;
+        let km = &self.km;
+        match self.actuation() {
+            Actuation::Torque => tau.copy_from_slice(u),
+            Actuation::Current => {
+                for j in 0..s {
+                    let lim = self.current_limit[j];
+                    tau[j] = km[j] * u[j].clamp(-lim, lim);
+                }
+            }
+            Actuation::Voltage => {
+                let i = current_state(current)?;
+                check_length("current", i, s)?;
+                for j in 0..s {
+                    tau[j] = km[j] * i[j];
+                }
+            }
+        }
+        Ok(())
     }
 
     /// The constrained map from joint torque to acceleration at the prepared state:
@@ -115,24 +194,26 @@ impl BracedSystem {
         sd: &'d mut SystemData,
     ) -> Result<(&'d nalgebra::DMatrix<f64>, &'d DVector<f64>)> {
         self.check_data(sd)?;
-        if !sd.prepared {
+        if !sd.prepared.valid {
             return Err(Error::invalid_parameter(
                 "system data",
                 "constrained_map needs a successful prepare first",
             ));
         }
-        if !sd.cmap_valid {
-            sd.minv.fill_with_identity();
-            sd.factor.solve_mut(&sd.chol, &mut sd.minv, &mut sd.stack);
-            sd.cmap.copy_from(&sd.minv);
-            sd.cmap_offset.gemv(-1.0, &sd.minv, &sd.nle, 0.0);
+        let (pr, cm) = (&sd.prepared, &mut sd.map);
+        if !cm.valid {
+            cm.minv.fill_with_identity();
+            pr.factor
+                .solve_mut(&pr.chol, &mut cm.minv, &mut sd.scratch.stack);
+            cm.map.copy_from(&cm.minv);
+            cm.offset.gemv(-1.0, &cm.minv, &pr.nle, 0.0);
             if sd.p > 0 {
-                sd.cmap.gemm(-1.0, &sd.y, &sd.bt, 1.0);
-                sd.cmap_offset.gemv(1.0, &sd.y, &sd.a, 1.0);
+                cm.map.gemm(-1.0, &pr.y, &pr.bt, 1.0);
+                cm.offset.gemv(1.0, &pr.y, &pr.a, 1.0);
             }
-            sd.cmap_valid = true;
+            cm.valid = true;
         }
-        Ok((&sd.cmap, &sd.cmap_offset))
+        Ok((&cm.map, &cm.offset))
     }
 
     pub(crate) fn check_data(&self, sd: &SystemData) -> Result<()> {
@@ -144,12 +225,12 @@ impl BracedSystem {
         }
         if sd.s != self.dof()
             || sd.p != self.contact_count()
-            || sd.aug.nrows() != self.augmented_dim()
+            || sd.general.aug.nrows() != self.augmented_dim()
         {
             return Err(Error::DimensionMismatch {
                 argument: "system data (buffers made for another system)",
                 expected: self.augmented_dim(),
-                actual: sd.aug.nrows(),
+                actual: sd.general.aug.nrows(),
             });
         }
         Ok(())
@@ -159,9 +240,11 @@ impl BracedSystem {
         let model = self.model();
         let eps2 = self.settings().friction_regularization.powi(2);
         let baumgarte = self.settings().baumgarte;
+        let pr = &mut sd.prepared;
+        let jp = &mut sd.scratch.jp;
         for (i, c) in self.contacts().iter().enumerate() {
             let id = c.point();
-            let (r, rd, drift) = cached_point_terms(model, &sd.data, id, &mut sd.jp);
+            let (r, rd, drift) = cached_point_terms(model, &sd.data, id, jp);
             let surface = c.surface();
             let g = surface.gradient(&r);
             let gn = g.norm();
@@ -181,12 +264,12 @@ impl BracedSystem {
             let t = rt / (speed * speed + eps2).sqrt();
             let k = c.friction();
             for j in 0..sd.s {
-                let col = sd.jp.column(j);
+                let col = jp.column(j);
                 let jc = n.dot(&col);
                 let jt = t.dot(&col);
-                sd.jc[(i, j)] = jc;
-                sd.jt[(i, j)] = jt;
-                sd.w[(i, j)] = jc - k * jt;
+                pr.jc[(i, j)] = jc;
+                pr.jt[(i, j)] = jt;
+                pr.w[(i, j)] = jc - k * jt;
             }
             let value = surface.value(&r);
             let rate = g.dot(&rd);
@@ -194,17 +277,19 @@ impl BracedSystem {
             if let Some(b) = baumgarte {
                 gamma -= (b.alpha * rate + b.beta * value) / gn;
             }
-            sd.gamma[i] = gamma;
-            sd.residual[i] = value;
-            sd.residual_rate[i] = rate;
-            sd.sliding_speed[i] = speed;
+            pr.gamma[i] = gamma;
+            pr.residual[i] = value;
+            pr.residual_rate[i] = rate;
+            pr.sliding_speed[i] = speed;
         }
         Ok(())
     }
 
     /// Cholesky of M̃, `X = M̃⁻¹J_cᵀ`, `Y = M̃⁻¹Wᵀ`, `m_c = J_c Y`, and `a`, `bᵀ`.
     fn factor(&self, sd: &mut SystemData) -> Result<()> {
-        if !sd.factor.refactor(&sd.mass, &mut sd.chol, &mut sd.stack) {
+        let pr = &mut sd.prepared;
+        let stack = &mut sd.scratch.stack;
+        if !pr.factor.refactor(&pr.mass, &mut pr.chol, stack) {
             return Err(Error::invalid_parameter(
                 "mass matrix",
                 "M + J_m is not positive definite at this configuration: a joint moves no inertia",
@@ -214,23 +299,23 @@ impl BracedSystem {
         if p == 0 {
             return Ok(());
         }
-        sd.x.tr_copy_from(&sd.jc);
-        sd.factor.solve_mut(&sd.chol, &mut sd.x, &mut sd.stack);
+        pr.x.tr_copy_from(&pr.jc);
+        pr.factor.solve_mut(&pr.chol, &mut pr.x, stack);
         if self.contacts().iter().any(|c| c.friction() != 0.0) {
-            sd.y.tr_copy_from(&sd.w);
-            sd.factor.solve_mut(&sd.chol, &mut sd.y, &mut sd.stack);
+            pr.y.tr_copy_from(&pr.w);
+            pr.factor.solve_mut(&pr.chol, &mut pr.y, stack);
         } else {
-            sd.y.copy_from(&sd.x);
+            pr.y.copy_from(&pr.x);
         }
         for i in 0..p {
             for k in 0..p {
-                sd.mc[(i, k)] = (0..s).map(|j| sd.jc[(i, j)] * sd.y[(j, k)]).sum();
+                pr.mc[(i, k)] = (0..s).map(|j| pr.jc[(i, j)] * pr.y[(j, k)]).sum();
             }
         }
         for (i, c) in self.contacts().iter().enumerate() {
             // The frictionless value J_c,i M̃⁻¹ J_c,iᵀ > 0 unless the point cannot move along n̂.
-            let frictionless: f64 = (0..s).map(|j| sd.jc[(i, j)] * sd.x[(j, i)]).sum();
-            let scale: f64 = (0..s).map(|j| sd.jc[(i, j)].powi(2)).sum();
+            let frictionless: f64 = (0..s).map(|j| pr.jc[(i, j)] * pr.x[(j, i)]).sum();
+            let scale: f64 = (0..s).map(|j| pr.jc[(i, j)].powi(2)).sum();
             if !(frictionless > 1e-12 * scale.max(1e-300)) {
                 return Err(Error::InconsistentContact {
                     contact: c.name().to_string(),
@@ -240,7 +325,7 @@ impl BracedSystem {
                     ),
                 });
             }
-            let mii = sd.mc[(i, i)];
+            let mii = pr.mc[(i, i)];
             if !(mii > 1e-9 * frictionless) {
                 return Err(Error::InconsistentContact {
                     contact: c.name().to_string(),
@@ -254,98 +339,111 @@ impl BracedSystem {
         }
         // a = m_c⁻¹ (γ + Xᵀ n),  bᵀ = m_c⁻¹ Xᵀ.
         for i in 0..p {
-            sd.a[i] = sd.gamma[i] + (0..s).map(|j| sd.x[(j, i)] * sd.nle[j]).sum::<f64>();
+            pr.a[i] = pr.gamma[i] + (0..s).map(|j| pr.x[(j, i)] * pr.nle[j]).sum::<f64>();
             for j in 0..s {
-                sd.bt[(i, j)] = sd.x[(j, i)];
+                pr.bt[(i, j)] = pr.x[(j, i)];
             }
         }
         if p == 1 {
-            let inv = 1.0 / sd.mc[(0, 0)];
-            sd.a[0] *= inv;
+            let inv = 1.0 / pr.mc[(0, 0)];
+            pr.a[0] *= inv;
             for j in 0..s {
-                sd.bt[(0, j)] *= inv;
+                pr.bt[(0, j)] *= inv;
             }
             return Ok(());
         }
-        sd.mc_lu.copy_from(&sd.mc);
+        pr.mc_lu.copy_from(&pr.mc);
         let (_, perm) = plu::factor::lu_in_place(
-            view_mut(&mut sd.mc_lu),
-            &mut sd.mc_perm,
-            &mut sd.mc_perm_inv,
+            view_mut(&mut pr.mc_lu),
+            &mut pr.mc_perm,
+            &mut pr.mc_perm_inv,
             Par::Seq,
-            MemStack::new(&mut sd.stack),
+            MemStack::new(stack),
             Default::default(),
         );
-        let scale = (0..p).map(|i| sd.mc[(i, i)].abs()).fold(0.0, f64::max);
+        let scale = (0..p).map(|i| pr.mc[(i, i)].abs()).fold(0.0, f64::max);
         for k in 0..p {
-            if !(sd.mc_lu[(k, k)].abs() > 1e-10 * scale) {
-                let row = sd.mc_perm[k];
+            if !(pr.mc_lu[(k, k)].abs() > 1e-10 * scale) {
+                let row = pr.mc_perm[k];
                 return Err(Error::InconsistentContact {
                     contact: self.contacts()[row].name().to_string(),
                     reason: format!(
                         "the contact matrix m_c is singular (pivot {k} = {:e}): this contact's \
                          constraint depends on the others (redundant or conflicting contacts)",
-                        sd.mc_lu[(k, k)]
+                        pr.mc_lu[(k, k)]
                     ),
                 });
             }
         }
-        let lu = view(&sd.mc_lu);
+        let lu = view(&pr.mc_lu);
         plu::solve::solve_in_place(
             lu,
             lu,
             perm,
-            col_mut(&mut sd.a),
+            col_mut(&mut pr.a),
             Par::Seq,
-            MemStack::new(&mut sd.stack),
+            MemStack::new(stack),
         );
         plu::solve::solve_in_place(
             lu,
             lu,
             perm,
-            view_mut(&mut sd.bt),
+            view_mut(&mut pr.bt),
             Par::Seq,
-            MemStack::new(&mut sd.stack),
+            MemStack::new(stack),
         );
         Ok(())
+    }
+
+    /// The clipping of [`clip_input`](Self::clip_input) without the length checks.
+    #[inline]
+    fn clip_into(&self, u: &[f64], out: &mut [f64], saturated: &mut [Option<Limit>]) {
+        let (limits, limit) = match self.actuation() {
+            Actuation::Torque => {
+                out.copy_from_slice(u);
+                saturated.fill(None);
+                return;
+            }
+            Actuation::Current => (&self.current_limit, Limit::Current),
+            Actuation::Voltage => (&self.voltage_limit, Limit::Voltage),
+        };
+        for j in 0..u.len() {
+            let lim = limits[j];
+            let v = u[j].clamp(-lim, lim);
+            saturated[j] = (v != u[j]).then_some(limit);
+            out[j] = v;
+        }
     }
 
     /// Clips the input, sets τ and the current used this evaluation.
     fn apply_input(&self, sd: &mut SystemData, u: &[f64], current: Option<&[f64]>) -> Result<()> {
         let s = self.dof();
         check_vector("u", u, s)?;
-        sd.saturated.fill(None);
-        match self.actuation() {
-            Actuation::Torque => {
-                sd.input.as_mut_slice().copy_from_slice(u);
-                sd.tau.copy_from(&sd.input);
-                sd.current.fill(0.0);
+        let so = &mut sd.solution;
+        let i = match self.actuation() {
+            Actuation::Voltage => {
+                let i = current_state(current)?;
+                check_vector("current", i, s)?;
+                Some(i)
             }
-            Actuation::Current => {
+            _ => None,
+        };
+        self.clip_into(u, so.input.as_mut_slice(), &mut so.saturated);
+        match i {
+            None if self.actuation() == Actuation::Torque => {
+                so.tau.copy_from(&so.input);
+                so.current.fill(0.0);
+            }
+            None => {
+                so.current.copy_from(&so.input);
                 for j in 0..s {
-                    let lim = self.current_limit[j];
-                    let i = u[j].clamp(-lim, lim);
-                    sd.saturated[j] = (i != u[j]).then_some(Limit::Current);
-                    sd.input[j] = i;
-                    sd.current[j] = i;
-                    sd.tau[j] = self.km[j] * i;
+                    so.tau[j] = self.km[j] * so.input[j];
                 }
             }
-            Actuation::Voltage => {
-                let Some(i) = current else {
-                    return Err(Error::invalid_parameter(
-                        "current",
-                        "voltage actuation needs the motor current state",
-                    ));
-                };
-                check_vector("current", i, s)?;
+            Some(i) => {
+                so.current.as_mut_slice().copy_from_slice(i);
                 for j in 0..s {
-                    let lim = self.voltage_limit[j];
-                    let v = u[j].clamp(-lim, lim);
-                    sd.saturated[j] = (v != u[j]).then_some(Limit::Voltage);
-                    sd.input[j] = v;
-                    sd.current[j] = i[j];
-                    sd.tau[j] = self.km[j] * i[j];
+                    so.tau[j] = self.km[j] * i[j];
                 }
             }
         }
@@ -355,18 +453,18 @@ impl BracedSystem {
     /// `f_n = a − bᵀτ`, `q̈ = M̃⁻¹(τ − n + Wᵀ f_n)`.
     fn solve_structured(&self, sd: &mut SystemData) {
         let (s, p) = (sd.s, sd.p);
-        for i in 0..p {
-            sd.f_n[i] = sd.a[i] - (0..s).map(|j| sd.bt[(i, j)] * sd.tau[j]).sum::<f64>();
-        }
+        let (pr, so) = (&sd.prepared, &mut sd.solution);
+        pr.reaction_force(so.tau.as_slice(), so.f_n.as_mut_slice());
         for j in 0..s {
-            sd.qdd[j] =
-                sd.tau[j] - sd.nle[j] + (0..p).map(|i| sd.w[(i, j)] * sd.f_n[i]).sum::<f64>();
+            so.qdd[j] =
+                so.tau[j] - pr.nle[j] + (0..p).map(|i| pr.w[(i, j)] * so.f_n[i]).sum::<f64>();
         }
-        sd.factor.solve_mut(&sd.chol, &mut sd.qdd, &mut sd.stack);
+        pr.factor
+            .solve_mut(&pr.chol, &mut so.qdd, &mut sd.scratch.stack);
         if self.actuation().has_current_state() {
-            for j in 0..sd.s {
-                sd.di_dt[j] =
-                    (sd.input[j] - self.resistance[j] * sd.current[j] - self.km[j] * sd.qd[j])
+            for j in 0..s {
+                so.di_dt[j] =
+                    (so.input[j] - self.resistance[j] * so.current[j] - self.km[j] * pr.qd[j])
                         / self.inductance[j];
             }
         }
@@ -375,20 +473,40 @@ impl BracedSystem {
     /// Friction magnitudes, and the current limit in voltage mode (di/dt = 0 at the limit when
     /// it would push further out).
     fn finish_currents(&self, sd: &mut SystemData) {
+        let so = &mut sd.solution;
         for (i, c) in self.contacts().iter().enumerate() {
-            sd.f_t[i] = c.friction() * sd.f_n[i];
+            so.f_t[i] = c.friction() * so.f_n[i];
         }
         if self.actuation().has_current_state() {
             for j in 0..sd.s {
                 let lim = self.current_limit[j];
-                let i = sd.current[j];
-                if (i >= lim && sd.di_dt[j] > 0.0) || (i <= -lim && sd.di_dt[j] < 0.0) {
-                    sd.di_dt[j] = 0.0;
-                    sd.saturated[j] = Some(Limit::Current);
+                let i = so.current[j];
+                if (i >= lim && so.di_dt[j] > 0.0) || (i <= -lim && so.di_dt[j] < 0.0) {
+                    so.di_dt[j] = 0.0;
+                    so.saturated[j] = Some(Limit::Current);
                 }
             }
         } else {
-            sd.di_dt.fill(0.0);
+            so.di_dt.fill(0.0);
         }
     }
+}
+
+/// The current state that voltage actuation needs.
+fn current_state(current: Option<&[f64]>) -> Result<&[f64]> {
+    current.ok_or_else(|| {
+        Error::invalid_parameter("current", "voltage actuation needs the motor current state")
+    })
+}
+
+/// A length check for buffers and inputs that need not be finite-checked.
+fn check_length(argument: &'static str, values: &[f64], expected: usize) -> Result<()> {
+    if values.len() != expected {
+        return Err(Error::DimensionMismatch {
+            argument,
+            expected,
+            actual: values.len(),
+        });
+    }
+    Ok(())
 }

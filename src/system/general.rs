@@ -28,7 +28,7 @@ impl BracedSystem {
         current: Option<&[f64]>,
     ) -> Result<(&'d DMatrix<f64>, &'d DVector<f64>)> {
         self.check_data(sd)?;
-        if !sd.prepared {
+        if !sd.prepared.valid {
             return Err(Error::invalid_parameter(
                 "system data",
                 "augmented_system needs a successful prepare first",
@@ -36,30 +36,31 @@ impl BracedSystem {
         }
         self.solve(sd, u, current)?;
         self.assemble(sd);
-        Ok((&sd.aug, &sd.aug_rhs))
+        Ok(sd.augmented())
     }
 
     pub(crate) fn assemble(&self, sd: &mut SystemData) {
         let (s, p) = (sd.s, sd.p);
-        sd.aug.fill(0.0);
-        sd.aug.view_mut((0, 0), (s, s)).copy_from(&sd.mass);
+        let (pr, so, g) = (&sd.prepared, &sd.solution, &mut sd.general);
+        g.aug.fill(0.0);
+        g.aug.view_mut((0, 0), (s, s)).copy_from(&pr.mass);
         for i in 0..p {
             for j in 0..s {
-                sd.aug[(j, s + i)] = -sd.w[(i, j)];
-                sd.aug[(s + i, j)] = sd.jc[(i, j)];
+                g.aug[(j, s + i)] = -pr.w[(i, j)];
+                g.aug[(s + i, j)] = pr.jc[(i, j)];
             }
         }
         for j in 0..s {
-            sd.aug_rhs[j] = sd.tau[j] - sd.nle[j];
+            g.rhs[j] = so.tau[j] - pr.nle[j];
         }
         for i in 0..p {
-            sd.aug_rhs[s + i] = sd.gamma[i];
+            g.rhs[s + i] = pr.gamma[i];
         }
         if self.actuation() == Actuation::Voltage {
             for j in 0..s {
-                sd.aug[(s + p + j, s + p + j)] = self.inductance[j];
-                sd.aug_rhs[s + p + j] =
-                    sd.input[j] - self.resistance[j] * sd.current[j] - self.km[j] * sd.qd[j];
+                g.aug[(s + p + j, s + p + j)] = self.inductance[j];
+                g.rhs[s + p + j] =
+                    so.input[j] - self.resistance[j] * so.current[j] - self.km[j] * pr.qd[j];
             }
         }
     }
@@ -67,18 +68,19 @@ impl BracedSystem {
     pub(crate) fn solve_general(&self, sd: &mut SystemData) -> Result<()> {
         self.assemble(sd);
         let (s, p) = (sd.s, sd.p);
-        sd.aug_lu.copy_from(&sd.aug);
+        let g = &mut sd.general;
+        g.lu.copy_from(&g.aug);
         let (_, perm) = plu::factor::lu_in_place(
-            view_mut(&mut sd.aug_lu),
-            &mut sd.aug_perm,
-            &mut sd.aug_perm_inv,
+            view_mut(&mut g.lu),
+            &mut g.perm,
+            &mut g.perm_inv,
             Par::Seq,
-            MemStack::new(&mut sd.stack),
+            MemStack::new(&mut sd.scratch.stack),
             Default::default(),
         );
-        let n = sd.aug_lu.nrows();
-        let scale = sd.aug.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        if let Some(k) = (0..n).find(|&k| !(sd.aug_lu[(k, k)].abs() > 1e-14 * scale)) {
+        let n = g.lu.nrows();
+        let scale = g.aug.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        if let Some(k) = (0..n).find(|&k| !(g.lu[(k, k)].abs() > 1e-14 * scale)) {
             let contact = if p > 0 {
                 self.contacts()[0].name().to_string()
             } else {
@@ -89,25 +91,26 @@ impl BracedSystem {
                 reason: format!("the augmented matrix is singular (LU pivot {k})"),
             });
         }
-        sd.aug_sol.copy_from(&sd.aug_rhs);
-        let lu = view(&sd.aug_lu);
+        g.sol.copy_from(&g.rhs);
+        let lu = view(&g.lu);
         plu::solve::solve_in_place(
             lu,
             lu,
             perm,
-            col_mut(&mut sd.aug_sol),
+            col_mut(&mut g.sol),
             Par::Seq,
-            MemStack::new(&mut sd.stack),
+            MemStack::new(&mut sd.scratch.stack),
         );
+        let so = &mut sd.solution;
         for j in 0..s {
-            sd.qdd[j] = sd.aug_sol[j];
+            so.qdd[j] = g.sol[j];
         }
         for i in 0..p {
-            sd.f_n[i] = sd.aug_sol[s + i];
+            so.f_n[i] = g.sol[s + i];
         }
         if self.actuation() == Actuation::Voltage {
             for j in 0..s {
-                sd.di_dt[j] = sd.aug_sol[s + p + j];
+                so.di_dt[j] = g.sol[s + p + j];
             }
         }
         Ok(())
