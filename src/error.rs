@@ -117,6 +117,46 @@ pub enum Error {
         reason: String,
     },
 
+    /// A call that needs a successful [`prepare`](crate::BracedSystem::prepare) of the same
+    /// [`SystemData`](crate::SystemData) first (`solve`, `constrained_map`, ...): none was made,
+    /// or the last one failed.
+    #[error("{call} needs a successful prepare of this system data first")]
+    NotPrepared {
+        /// The call that was made out of order.
+        call: &'static str,
+    },
+
+    /// A matrix that must be symmetric positive definite failed its Cholesky factorization,
+    /// e.g. the mass matrix `M + J_m` of a model with a joint that moves no inertia.
+    #[error("{matrix} is not positive definite{}", hint(matrix))]
+    NotPositiveDefinite {
+        /// Which matrix (e.g. `"the mass matrix M + J_m"`).
+        matrix: &'static str,
+    },
+
+    /// A matrix of the contact problem is singular: the augmented matrix M* (eqs. (36)–(41))
+    /// or, equivalently while M̃ is positive definite, the contact matrix
+    /// `m_c = J_c M̃⁻¹ Wᵀ`. `contacts` names the contacts whose constraint rows are linearly
+    /// dependent (redundant or conflicting contacts, e.g. two on one point); it is empty when
+    /// the dependence involves no contact row.
+    #[error("{matrix} is singular: {}", dependent(contacts))]
+    SingularMatrix {
+        /// Which matrix (`"the augmented matrix M*"`, `"the contact matrix m_c"`, ...).
+        matrix: &'static str,
+        /// The contacts whose rows are dependent (possibly none).
+        contacts: Vec<String>,
+    },
+
+    /// [`Simulation::step`](crate::sim::Simulation::step) after the run has taken all its
+    /// steps.
+    #[error("the simulation has finished: it has taken all its {steps} steps (t = {time} s)")]
+    SimulationFinished {
+        /// Steps of the run.
+        steps: usize,
+        /// The final time (s).
+        time: f64,
+    },
+
     /// A contact would have to pull (f_n < 0) and the simulation is set to stop on it.
     #[error("contact {contact:?} would pull at t = {time} s (step {step}): f_n = {force} N < 0")]
     PullingContact {
@@ -140,6 +180,22 @@ pub enum Error {
         /// Which quantity, e.g. `qd[2]`.
         quantity: String,
     },
+}
+
+fn hint(matrix: &str) -> &'static str {
+    if matrix.starts_with("the mass matrix") {
+        " at this configuration: a joint moves no inertia"
+    } else {
+        ""
+    }
+}
+
+fn dependent(contacts: &[String]) -> String {
+    match contacts {
+        [] => "the dependence involves no contact".into(),
+        [c] => format!("the constraint of contact {c:?} depends on the others"),
+        cs => format!("the constraints of contacts {cs:?} are linearly dependent"),
+    }
 }
 
 fn position(line: Option<usize>, column: Option<usize>) -> String {

@@ -306,8 +306,16 @@ fn bad_evaluation_arguments() {
     let i = [0.1, 0.2, 0.3, 0.4];
 
     eprintln!("solve before prepare:");
-    assert_invalid_parameter(&err(system.solve(&mut sd, &u, Some(&i))), "system data");
-    assert_invalid_parameter(&err(system.constrained_map(&mut sd)), "system data");
+    assert!(matches!(
+        err(system.solve(&mut sd, &u, Some(&i))),
+        Error::NotPrepared { call: "solve" }
+    ));
+    assert!(matches!(
+        err(system.constrained_map(&mut sd)),
+        Error::NotPrepared {
+            call: "constrained_map"
+        }
+    ));
 
     eprintln!("q, qd of the wrong length / non-finite:");
     assert_dimension(&err(system.prepare(&mut sd, &q[..3], &qd)), "q", 4, 3);
@@ -1042,4 +1050,33 @@ fn stepping_past_the_end() {
         r.is_err() || t.windows(2).all(|w| w[1] > w[0]),
         "sample times not increasing: {t:?}"
     );
+}
+
+/// `step` after the last step is `SimulationFinished` with the run's steps and final time, and
+/// changes nothing.
+#[test]
+fn stepping_a_finished_run_is_simulation_finished() {
+    let system = braced(
+        Model::paper_arm(),
+        &[elbow_on_table(0.1)],
+        Actuation::Torque,
+    );
+    let mut sim = Simulation::new(
+        system,
+        Box::new(ConstantInput::new(vec![0.0; 4])),
+        settings(0.01, 0.05, SampleMode::ZeroOrderHold),
+        &initial(&PAPER_INITIAL_Q, &[0.0; 4]),
+    )
+    .unwrap();
+    sim.run().unwrap();
+    let state = sim.state().to_vec();
+    match err(sim.step()) {
+        Error::SimulationFinished { steps, time } => {
+            assert_eq!(steps, 5);
+            assert!((time - 0.05).abs() < 1e-12, "{time}");
+        }
+        other => panic!("expected SimulationFinished, got {other:?}"),
+    }
+    assert_eq!(sim.state(), &state[..]);
+    assert_eq!((sim.step_index(), sim.recorder().rows()), (5, 6));
 }

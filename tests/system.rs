@@ -213,3 +213,163 @@ fn braced_paper_arm_matches_pinocchio() {
         );
     }
 }
+
+/// `solve`, `constrained_map`, `augmented_system` and `reaction_force` before any `prepare`
+/// (and after a failed one) are `NotPrepared`, naming the call.
+#[test]
+fn calls_before_prepare_are_not_prepared() {
+    use bracing::Error;
+    let sys = system(
+        &[plane("elbow", [0.0, 0.0, 1.0], 0.0, 0.1)],
+        Actuation::Torque,
+        Solver::Structured,
+    );
+    let mut sd = sys.create_data();
+    let u = [0.0; 4];
+    let call = |e: Error| match e {
+        Error::NotPrepared { call } => call,
+        other => panic!("expected NotPrepared, got {other:?}"),
+    };
+    assert!(!sd.is_prepared());
+    assert_eq!(call(sys.solve(&mut sd, &u, None).unwrap_err()), "solve");
+    assert_eq!(
+        call(sys.constrained_map(&mut sd).err().unwrap()),
+        "constrained_map"
+    );
+    assert_eq!(
+        call(sys.augmented_system(&mut sd, &u, None).err().unwrap()),
+        "augmented_system"
+    );
+    let mut f = [0.0; 1];
+    assert_eq!(
+        call(sys.reaction_force(&sd, &u, &mut f).unwrap_err()),
+        "reaction_force"
+    );
+    let e = sys.solve(&mut sd, &u, None).unwrap_err();
+    assert!(
+        e.to_string().contains("solve needs a successful prepare"),
+        "{e}"
+    );
+    // After a failed prepare the data is unprepared again.
+    sys.prepare(&mut sd, &PAPER_Q, &[0.0; 4]).unwrap();
+    assert!(sd.is_prepared());
+    assert!(sys.prepare(&mut sd, &[f64::NAN; 4], &[0.0; 4]).is_err());
+    assert_eq!(call(sys.solve(&mut sd, &u, None).unwrap_err()), "solve");
+}
+
+const PAPER_Q: [f64; 4] = bracing::model::PAPER_INITIAL_Q;
+
+/// A last link whose mass sits on its joint axis with no rotational inertia: that joint moves
+/// no inertia, M is singular, and `prepare` says `NotPositiveDefinite` for the mass matrix.
+#[test]
+fn a_joint_without_inertia_is_not_positive_definite() {
+    use bracing::Error;
+    use bracing::model::Inertia;
+    let mut spec = Model::paper_arm().spec().clone();
+    let last = spec.links.last_mut().unwrap();
+    last.inertial.com = [0.0, 0.0, 0.0];
+    last.inertial.inertia = Inertia::diagonal(0.0, 0.0, 0.0);
+    let model = Model::new(spec).unwrap();
+    let sys = BracedSystem::new(model, vec![], Actuation::Torque).unwrap();
+    let mut sd = sys.create_data();
+    let e = sys.prepare(&mut sd, &PAPER_Q, &[0.0; 4]).unwrap_err();
+    eprintln!("{e}");
+    match &e {
+        Error::NotPositiveDefinite { matrix } => assert!(matrix.contains("M + J_m"), "{matrix}"),
+        other => panic!("expected NotPositiveDefinite, got {other:?}"),
+    }
+    assert!(e.to_string().contains("a joint moves no inertia"), "{e}");
+    assert!(!sd.is_prepared());
+}
+
+/// Two contacts on the same point and plane have identical constraint rows: m_c is singular
+/// and both are named, the independent third contact is not; with both solvers.
+#[test]
+fn dependent_contacts_are_named() {
+    use bracing::Error;
+    let twin = |name: &str| ContactSpec {
+        name: name.into(),
+        ..plane("elbow", [0.0, 0.0, 1.0], 0.0, 0.1)
+    };
+    let specs = [
+        plane("hand", [0.0, -0.6, 1.0], 0.3, 0.0),
+        twin("elbow_a"),
+        twin("elbow_b"),
+    ];
+    for solver in [Solver::Structured, Solver::General] {
+        let sys = system(&specs, Actuation::Torque, solver);
+        let mut sd = sys.create_data();
+        let e = sys
+            .prepare(&mut sd, &PAPER_Q, &[0.1, 0.0, 0.2, 0.0])
+            .unwrap_err();
+        eprintln!("{solver:?}: {e}");
+        match &e {
+            Error::SingularMatrix { matrix, contacts } => {
+                assert!(matrix.contains("m_c"), "{matrix}");
+                assert_eq!(contacts, &["elbow_a", "elbow_b"]);
+            }
+            other => panic!("expected SingularMatrix, got {other:?}"),
+        }
+        assert!(e.to_string().contains("\"elbow_a\""), "{e}");
+    }
+}
+
+/// `clip_input` clips currents (current mode) and voltages (voltage mode) as `solve` records
+/// them, `input_torque` gives the τ of `solve`, and `reaction_force` its f_n.
+#[test]
+fn clip_input_input_torque_and_reaction_force_match_solve() {
+    use bracing::system::Limit;
+    let mut spec = Model::paper_arm().spec().clone();
+    for l in &mut spec.links {
+        let m = l.joint.motor.as_mut().unwrap();
+        m.current_limit = Some(0.5);
+        m.voltage_limit = Some(2.0);
+    }
+    let model = Model::new(spec).unwrap();
+    let contacts = vec![Contact::new(&model, &plane("elbow", [0.0, 0.0, 1.0], 0.0, 0.2)).unwrap()];
+    let (qd, i) = ([0.2, -0.1, 0.3, 0.0], [0.1, -0.4, 0.5, 0.0]);
+    for actuation in [Actuation::Torque, Actuation::Current, Actuation::Voltage] {
+        let sys = BracedSystem::new(model.clone(), contacts.clone(), actuation).unwrap();
+        let mut sd = sys.create_data();
+        let u = [0.3, -0.9, 3.0, -2.5];
+        let current = actuation.has_current_state().then_some(&i[..]);
+        sys.forward_dynamics(&mut sd, &PAPER_Q, &qd, &u, current)
+            .unwrap();
+        let (mut clipped, mut sat) = ([0.0; 4], [None; 4]);
+        sys.clip_input(&u, &mut clipped, &mut sat).unwrap();
+        assert_eq!(&clipped[..], sd.applied_input().as_slice(), "{actuation:?}");
+        match actuation {
+            Actuation::Torque => assert_eq!(clipped, u),
+            Actuation::Current => {
+                assert_eq!(clipped, [0.3, -0.5, 0.5, -0.5]);
+                assert_eq!(
+                    sat,
+                    [
+                        None,
+                        Some(Limit::Current),
+                        Some(Limit::Current),
+                        Some(Limit::Current)
+                    ]
+                );
+            }
+            Actuation::Voltage => {
+                assert_eq!(clipped, [0.3, -0.9, 2.0, -2.0]);
+                assert_eq!(
+                    sat,
+                    [None, None, Some(Limit::Voltage), Some(Limit::Voltage)]
+                );
+            }
+        }
+        let mut tau = [0.0; 4];
+        sys.input_torque(&u, current, &mut tau).unwrap();
+        assert_eq!(&tau[..], sd.joint_torques().as_slice(), "{actuation:?}");
+        let mut f = [0.0; 1];
+        sys.reaction_force(&sd, &tau, &mut f).unwrap();
+        assert_eq!(f[0], sd.normal_forces()[0], "{actuation:?}");
+        // Wrong lengths are typed errors.
+        assert!(sys.clip_input(&u[..3], &mut clipped, &mut sat).is_err());
+        assert!(sys.reaction_force(&sd, &tau, &mut [0.0; 2]).is_err());
+    }
+    let sys = BracedSystem::new(model, contacts, Actuation::Voltage).unwrap();
+    assert!(sys.input_torque(&[0.0; 4], None, &mut [0.0; 4]).is_err());
+}

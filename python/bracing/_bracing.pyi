@@ -82,7 +82,9 @@ class ModelError(BracingError):
     Invalid values (the message names the field, e.g. ``links[1].inertial.mass``, and for TOML
     the line and column), a syntax error (line and column), an unsupported file extension, a
     file that cannot be read or written (the ``OSError``, e.g. ``FileNotFoundError``, is the
-    ``__cause__``), or an unknown point or link name (the message lists the known names).
+    ``__cause__``), an unknown point or link name (the message lists the known names), or a
+    mass matrix M + J_m that is not positive definite at a configuration (a joint moves no
+    inertia).
     """
 
 class ScenarioError(BracingError):
@@ -109,12 +111,13 @@ class ContactError(BracingError):
     """The rigid-contact problem has no consistent solution, or a contact would have to pull.
 
     Inconsistent: the contact matrix m_c = J_c M̃⁻¹ (J_c − K J_t)ᵀ has a non-positive diagonal
-    entry (Painlevé's paradox: large friction) or is singular, the point cannot move along the
+    entry (Painlevé's paradox: large friction) or is singular (the constraints of some
+    contacts are dependent: the message names them all), the point cannot move along the
     surface normal, or the surface normal is undefined. Pulling: f_n < 0 at a sample under
     ``on_pull="stop"``.
 
-    Attributes (None where unknown): ``contact`` (name), ``step`` and ``time`` (s) where a run
-    stopped, ``force`` (N, a pulling contact's f_n).
+    Attributes (None where unknown): ``contact`` (name; the first of dependent contacts),
+    ``step`` and ``time`` (s) where a run stopped, ``force`` (N, a pulling contact's f_n).
     """
 
     contact: str | None

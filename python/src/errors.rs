@@ -5,16 +5,25 @@
 //! └── BracingError                  every error raised by bracing
 //!     ├── ModelError                a model description that cannot be read or used:
 //!     │                             InvalidModel, Parse (of a model), UnsupportedFormat and Io
-//!     │                             (model files), UnknownPoint, UnknownLink
+//!     │                             (model files), UnknownPoint, UnknownLink,
+//!     │                             NotPositiveDefinite (a mass matrix M + J_m that is singular
+//!     │                             at a configuration: a joint moves no inertia)
 //!     ├── ScenarioError             a scenario document or file that cannot be read or written:
 //!     │                             Parse (of a scenario), UnsupportedFormat and Io (scenario
 //!     │                             files)
 //!     ├── InputError(ValueError)    a bad argument: wrong shape or dtype, NaN/inf
-//!     │                             (DimensionMismatch, NonFinite, InvalidParameter, and the
-//!     │                             binding's own argument checks)
-//!     ├── ContactError              the rigid-contact problem (InconsistentContact, PullingContact)
-//!     └── SimulationError           a run that cannot go on (NonFiniteState)
+//!     │                             (DimensionMismatch, NonFinite, InvalidParameter, NotPrepared
+//!     │                             — system data in the wrong state —, and the binding's own
+//!     │                             argument checks)
+//!     ├── ContactError              the rigid-contact problem (InconsistentContact,
+//!     │                             SingularMatrix — dependent contacts —, PullingContact)
+//!     └── SimulationError           a run that cannot go on (NonFiniteState, SimulationFinished)
 //! ```
+//!
+//! The binding always prepares before it solves and never steps a finished run, so NotPrepared
+//! and SimulationFinished only reach Python through a bug; their classes are the ones a caller
+//! would expect (InputError as for data made by another system, SimulationError as for a run
+//! that cannot go on).
 //!
 //! `InputError` also derives from the built-in `ValueError`, so `except ValueError` catches a
 //! wrong shape as Python code expects, and `except BracingError` catches everything of ours.
@@ -24,9 +33,13 @@
 //!
 //! The fields of a core error are also exception attributes (class attributes default to
 //! `None`, so every attribute can be read on every instance of the class):
-//! - `ContactError`: `contact` (name), `step`, `time` (s), `force` (N, pulling contacts);
-//! - `SimulationError`: `step`, `time` (s), `quantity` (e.g. ``"qd[2]"``);
-//! - `InputError`: `argument` (the argument or parameter named in the message);
+//! - `ContactError`: `contact` (name; for SingularMatrix the first of the dependent contacts,
+//!   None when the dependence involves none — the message names them all), `step`, `time` (s),
+//!   `force` (N, pulling contacts);
+//! - `SimulationError`: `step`, `time` (s), `quantity` (e.g. ``"qd[2]"``; None for
+//!   SimulationFinished, whose `step` is the run's last);
+//! - `InputError`: `argument` (the argument or parameter named in the message; `"system data"`
+//!   for NotPrepared);
 //! - `BracingError` (so every class): `result`, the partial `Result` of a run that stopped
 //!   (set by `Scenario.run`); `index`, the scenario's position in a `sweep`, and `results`,
 //!   the sweep's whole list when it raises.
@@ -58,7 +71,8 @@ create_exception!(
     "A model description that cannot be read or used: invalid values (the message names the \
      field, e.g. ``links[1].inertial.mass``), a syntax error (with line and column), an \
      unsupported file extension, a file that cannot be read or written (the OS error is the \
-     ``__cause__``), or an unknown point or link name (the message lists the known names)."
+     ``__cause__``), an unknown point or link name (the message lists the known names), or a \
+     mass matrix that is not positive definite at a configuration (a joint moves no inertia)."
 );
 create_exception!(
     bracing,
@@ -74,9 +88,11 @@ create_exception!(
     bracing,
     ContactError,
     BracingError,
-    "The rigid-contact problem has no consistent solution (Painlevé: large friction, or a point \
-     that cannot move along the surface normal), or a contact would have to pull. Attributes \
-     ``contact`` (name), ``step``, ``time`` (s) and ``force`` (N), None where unknown."
+    "The rigid-contact problem has no consistent solution (Painlevé: large friction, a point \
+     that cannot move along the surface normal, or dependent contacts: a singular contact or \
+     augmented matrix, the message names the contacts), or a contact would have to pull. \
+     Attributes ``contact`` (name; the first dependent one), ``step``, ``time`` (s) and \
+     ``force`` (N), None where unknown."
 );
 create_exception!(
     bracing,
@@ -209,6 +225,19 @@ pub(crate) fn to_pyerr_in(err: bracing::Error, files: Files) -> PyErr {
         }
         E::InvalidParameter { what, .. } => {
             with_attrs(input_error(message), |_, v| v.setattr("argument", what))
+        }
+        E::NotPrepared { .. } => with_attrs(input_error(message), |_, v| {
+            v.setattr("argument", "system data")
+        }),
+        E::NotPositiveDefinite { .. } => ModelError::new_err(message),
+        E::SingularMatrix { contacts, .. } => with_attrs(ContactError::new_err(message), |_, v| {
+            v.setattr("contact", contacts.into_iter().next())
+        }),
+        E::SimulationFinished { steps, time } => {
+            with_attrs(SimulationError::new_err(message), |_, v| {
+                v.setattr("step", steps)?;
+                v.setattr("time", time)
+            })
         }
         E::InconsistentContact { contact, .. } => {
             with_attrs(ContactError::new_err(message), |_, v| {

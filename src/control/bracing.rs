@@ -377,10 +377,11 @@ impl BracingController {
         fp.gb_factor = match SpdFactor::factor(&fp.gb, &mut fp.gb_dense, stack) {
             Some(f) => f,
             None => {
-                return Err(Error::InconsistentContact {
-                    contact: ctx.system().contacts()[0].name().to_string(),
-                    reason: "bᵀb is singular: the contact forces cannot be set independently"
-                        .into(),
+                // Rows of bᵀ are dependent: the contact forces cannot be set independently.
+                let rows = crate::linalg::dependent_rows(&fp.gb, 0..p);
+                return Err(Error::SingularMatrix {
+                    matrix: "bᵀb of the reaction coefficients",
+                    contacts: ctx.system().contact_names(rows),
                 });
             }
         };

@@ -28,6 +28,28 @@ pub(crate) fn col_mut(v: &mut DVector<f64>) -> MatMut<'_, f64> {
     MatMut::from_column_major_slice_mut(v.as_mut_slice(), n, 1)
 }
 
+/// The rows among `rows` of a singular square matrix `m` that take part in a linear
+/// dependence: the support of its left null vectors (yᵀm = 0), from an SVD. The null space is
+/// spanned by the left singular vectors with σ ≤ 1e-8 σ_max, or by the one of the smallest σ
+/// when none is that small (a matrix a pivot test found singular). For error reports only: it
+/// allocates.
+pub(crate) fn dependent_rows(m: &DMatrix<f64>, rows: std::ops::Range<usize>) -> Vec<usize> {
+    if m.is_empty() || m.iter().any(|v| !v.is_finite()) {
+        return Vec::new();
+    }
+    let svd = m.clone().svd(true, false);
+    let (Some(u), sv) = (svd.u, svd.singular_values) else {
+        return Vec::new();
+    };
+    let smax = sv.max();
+    let smallest = sv.imin();
+    let null: Vec<usize> = (0..sv.len())
+        .filter(|&k| sv[k] <= 1e-8 * smax || k == smallest)
+        .collect();
+    rows.filter(|&i| null.iter().any(|&k| u[(i, k)].abs() > 1e-6))
+        .collect()
+}
+
 /// Smallest eigenvalue of a small symmetric matrix `g` (m × m): closed form for m ≤ 3 (the
 /// trigonometric solution of the characteristic cubic for m = 3; absolute error of order
 /// ε·max|g|, enough for damping and singularity measures), faer's eigensolver for larger m (with
@@ -109,5 +131,34 @@ mod tests {
                 "m = {m}: {got} vs {reference}"
             );
         }
+    }
+}
+
+#[cfg(test)]
+mod dependent_rows_tests {
+    use super::dependent_rows;
+    use nalgebra::DMatrix;
+
+    /// An augmented matrix `[M −Wᵀ; J_c 0]` (s = 2, p = 3) whose contact rows 2 and 4 are
+    /// equal: those two are named, the independent contact row 3 is not; a singular block that
+    /// involves no contact row names none.
+    #[test]
+    fn dependent_rows_of_an_augmented_matrix() {
+        #[rustfmt::skip]
+        let aug = DMatrix::from_row_slice(5, 5, &[
+            2.0, 0.5, -1.0, -0.0, -1.0,
+            0.5, 1.0, -0.3, -1.0, -0.3,
+            1.0, 0.3,  0.0,  0.0,  0.0,
+            0.0, 1.0,  0.0,  0.0,  0.0,
+            1.0, 0.3,  0.0,  0.0,  0.0,
+        ]);
+        assert_eq!(dependent_rows(&aug, 2..5), vec![2, 4]);
+        #[rustfmt::skip]
+        let joints = DMatrix::from_row_slice(3, 3, &[
+            1.0, 1.0, -1.0,
+            1.0, 1.0, -1.0,
+            0.0, 1.0,  0.0,
+        ]);
+        assert_eq!(dependent_rows(&joints, 2..3), Vec::<usize>::new());
     }
 }

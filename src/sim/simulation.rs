@@ -320,18 +320,16 @@ impl Simulation {
     /// One step: sample (prepare, controller, record), then RK4 to t + h. Allocation-free.
     ///
     /// # Errors
-    /// [`Error::NonFiniteState`] naming the step and quantity, [`Error::PullingContact`] under
-    /// [`PullPolicy::Stop`], [`Error::InconsistentContact`], controller errors. After an error
-    /// the state is the one at the start of the failed step.
+    /// [`Error::SimulationFinished`] after the last step; [`Error::NonFiniteState`] naming the
+    /// step and quantity, [`Error::PullingContact`] under [`PullPolicy::Stop`],
+    /// [`Error::InconsistentContact`], controller errors. After an error the state is the one
+    /// at the start of the failed step.
     pub fn step(&mut self) -> Result<()> {
         if self.finished() {
-            return Err(Error::invalid_parameter(
-                "simulation",
-                format!(
-                    "the run has taken all its {} steps (t = {} s)",
-                    self.steps, self.t
-                ),
-            ));
+            return Err(Error::SimulationFinished {
+                steps: self.steps,
+                time: self.t,
+            });
         }
         let h = self.settings.dt;
         let t = self.t;

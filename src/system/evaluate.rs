@@ -19,9 +19,10 @@ impl BracedSystem {
     /// `q`, `qd`: length s.
     ///
     /// # Errors
-    /// Wrong lengths or non-finite entries; [`Error::InconsistentContact`] when m_c is singular
-    /// or has a non-positive diagonal entry, or a surface gradient vanishes; a mass matrix that
-    /// is not positive definite.
+    /// Wrong lengths or non-finite entries; [`Error::InconsistentContact`] when m_c has a
+    /// non-positive diagonal entry or a surface gradient vanishes; [`Error::SingularMatrix`]
+    /// when m_c is singular (naming the dependent contacts); [`Error::NotPositiveDefinite`]
+    /// for a mass matrix M̃ that is not positive definite.
     pub fn prepare(&self, sd: &mut SystemData, q: &[f64], qd: &[f64]) -> Result<()> {
         self.check_data(sd)?;
         sd.invalidate();
@@ -55,14 +56,12 @@ impl BracedSystem {
     /// [`SystemData::saturated`]).
     ///
     /// # Errors
-    /// No preceding [`prepare`](Self::prepare); wrong lengths or non-finite entries.
+    /// [`Error::NotPrepared`] without a preceding successful [`prepare`](Self::prepare); wrong
+    /// lengths or non-finite entries; in the general solver, [`Error::SingularMatrix`].
     pub fn solve(&self, sd: &mut SystemData, u: &[f64], current: Option<&[f64]>) -> Result<()> {
         self.check_data(sd)?;
         if !sd.prepared.valid {
-            return Err(Error::invalid_parameter(
-                "system data",
-                "solve needs a successful prepare at the same state first",
-            ));
+            return Err(Error::NotPrepared { call: "solve" });
         }
         self.apply_input(sd, u, current)?;
         match self.settings().solver {
@@ -110,14 +109,14 @@ impl BracedSystem {
     /// (16)–(20), without a solve. Allocation-free.
     ///
     /// # Errors
-    /// No preceding [`prepare`](Self::prepare); wrong lengths.
+    /// [`Error::NotPrepared`] without a preceding successful [`prepare`](Self::prepare); wrong
+    /// lengths.
     pub fn reaction_force(&self, sd: &SystemData, tau: &[f64], out: &mut [f64]) -> Result<()> {
         self.check_data(sd)?;
         if !sd.prepared.valid {
-            return Err(Error::invalid_parameter(
-                "system data",
-                "reaction_force needs a successful prepare first",
-            ));
+            return Err(Error::NotPrepared {
+                call: "reaction_force",
+            });
         }
         check_length("tau", tau, self.dof())?;
         check_length("reaction force buffer", out, self.contact_count())?;
@@ -188,17 +187,16 @@ impl BracedSystem {
     /// Computed on first use after each `prepare` and cached.
     ///
     /// # Errors
-    /// No preceding `prepare`.
+    /// [`Error::NotPrepared`] without a preceding successful `prepare`.
     pub fn constrained_map<'d>(
         &self,
         sd: &'d mut SystemData,
     ) -> Result<(&'d nalgebra::DMatrix<f64>, &'d DVector<f64>)> {
         self.check_data(sd)?;
         if !sd.prepared.valid {
-            return Err(Error::invalid_parameter(
-                "system data",
-                "constrained_map needs a successful prepare first",
-            ));
+            return Err(Error::NotPrepared {
+                call: "constrained_map",
+            });
         }
         let (pr, cm) = (&sd.prepared, &mut sd.map);
         if !cm.valid {
@@ -214,6 +212,14 @@ impl BracedSystem {
             cm.valid = true;
         }
         Ok((&cm.map, &cm.offset))
+    }
+
+    /// The names of the contacts with indices `indices`.
+    pub(crate) fn contact_names(&self, indices: Vec<usize>) -> Vec<String> {
+        indices
+            .into_iter()
+            .map(|i| self.contacts()[i].name().to_string())
+            .collect()
     }
 
     pub(crate) fn check_data(&self, sd: &SystemData) -> Result<()> {
@@ -290,10 +296,9 @@ impl BracedSystem {
         let pr = &mut sd.prepared;
         let stack = &mut sd.scratch.stack;
         if !pr.factor.refactor(&pr.mass, &mut pr.chol, stack) {
-            return Err(Error::invalid_parameter(
-                "mass matrix",
-                "M + J_m is not positive definite at this configuration: a joint moves no inertia",
-            ));
+            return Err(Error::NotPositiveDefinite {
+                matrix: "the mass matrix M + J_m",
+            });
         }
         let (s, p) = (sd.s, sd.p);
         if p == 0 {
@@ -362,18 +367,11 @@ impl BracedSystem {
             Default::default(),
         );
         let scale = (0..p).map(|i| pr.mc[(i, i)].abs()).fold(0.0, f64::max);
-        for k in 0..p {
-            if !(pr.mc_lu[(k, k)].abs() > 1e-10 * scale) {
-                let row = pr.mc_perm[k];
-                return Err(Error::InconsistentContact {
-                    contact: self.contacts()[row].name().to_string(),
-                    reason: format!(
-                        "the contact matrix m_c is singular (pivot {k} = {:e}): this contact's \
-                         constraint depends on the others (redundant or conflicting contacts)",
-                        pr.mc_lu[(k, k)]
-                    ),
-                });
-            }
+        if (0..p).any(|k| !(pr.mc_lu[(k, k)].abs() > 1e-10 * scale)) {
+            return Err(Error::SingularMatrix {
+                matrix: "the contact matrix m_c",
+                contacts: self.contact_names(crate::linalg::dependent_rows(&pr.mc, 0..p)),
+            });
         }
         let lu = view(&pr.mc_lu);
         plu::solve::solve_in_place(

@@ -29,10 +29,9 @@ impl BracedSystem {
     ) -> Result<(&'d DMatrix<f64>, &'d DVector<f64>)> {
         self.check_data(sd)?;
         if !sd.prepared.valid {
-            return Err(Error::invalid_parameter(
-                "system data",
-                "augmented_system needs a successful prepare first",
-            ));
+            return Err(Error::NotPrepared {
+                call: "augmented_system",
+            });
         }
         self.solve(sd, u, current)?;
         self.assemble(sd);
@@ -80,15 +79,12 @@ impl BracedSystem {
         );
         let n = g.lu.nrows();
         let scale = g.aug.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        if let Some(k) = (0..n).find(|&k| !(g.lu[(k, k)].abs() > 1e-14 * scale)) {
-            let contact = if p > 0 {
-                self.contacts()[0].name().to_string()
-            } else {
-                String::new()
-            };
-            return Err(Error::InconsistentContact {
-                contact,
-                reason: format!("the augmented matrix is singular (LU pivot {k})"),
+        if (0..n).any(|k| !(g.lu[(k, k)].abs() > 1e-14 * scale)) {
+            // The contact rows are s..s+p (the constraint rows J_c).
+            let rows = crate::linalg::dependent_rows(&g.aug, s..s + p);
+            return Err(Error::SingularMatrix {
+                matrix: "the augmented matrix M*",
+                contacts: self.contact_names(rows.into_iter().map(|r| r - s).collect()),
             });
         }
         g.sol.copy_from(&g.rhs);

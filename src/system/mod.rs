@@ -21,8 +21,12 @@
 //! [`Solver::General`] (faer's partial-pivot LU of the whole matrix, the reference). The
 //! structured solve is several times faster (see the benches and README).
 //!
-//! The rigid contact problem needs `m_c` invertible with a positive diagonal; otherwise (large
-//! friction: Painlevé) [`Error::InconsistentContact`] names the contact.
+//! The rigid contact problem needs `m_c` invertible with a positive diagonal: a non-positive
+//! diagonal entry (large friction: Painlevé) gives [`Error::InconsistentContact`] naming the
+//! contact, a singular `m_c` (dependent contacts) [`Error::SingularMatrix`] naming the contacts
+//! whose constraint rows are dependent. A mass matrix M̃ that is not positive definite gives
+//! [`Error::NotPositiveDefinite`]; `solve` and the calls after it without a successful
+//! `prepare`, [`Error::NotPrepared`].
 
 mod data;
 mod evaluate;
