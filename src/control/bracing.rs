@@ -41,6 +41,7 @@
 //! The torque is finally converted to the actuation's input by [`MotorInversion`].
 
 use super::task::{Task, TaskSpec};
+use super::telemetry::{self, Meaning, TelemetryChannel};
 use super::{ControlContext, Controller, MotorInversion, State, VoltageLaw};
 use crate::error::{Error, Result};
 use crate::linalg::{SpdFactor, smallest_eigenvalue};
@@ -151,7 +152,20 @@ pub struct BracingController {
     lambda2: Vec<f64>,
     manipulability: Manipulability,
     scratch: Scratch,
-    contact_names: Vec<String>,
+    /// The telemetry channels, declared once at construction, and what fills each.
+    channels: Vec<TelemetryChannel>,
+    sources: Vec<Source>,
+}
+
+/// What fills a telemetry channel (indices into the controller's tasks and force targets).
+#[derive(Clone, Copy, Debug)]
+enum Source {
+    Target(usize),
+    Error(usize),
+    Sigma(usize),
+    Manipulability,
+    ForceTarget(usize),
+    Torque,
 }
 
 /// The force part: `G = bᵀb` (p × p) and its factor, `K = G⁻¹bᵀ` (p × s), τ_f (s), M₁ (s × s).
@@ -295,6 +309,7 @@ impl BracingController {
                 Default::default(),
             ),
         ]);
+        let (channels, sources) = telemetry_channels(system, &tasks);
         Ok(BracingController {
             form: spec.form,
             f_nd: DVector::from_column_slice(&spec.force_target),
@@ -332,11 +347,8 @@ impl BracingController {
                 eig: vec![0.0; mmax],
                 stack: MemBuffer::new(req),
             },
-            contact_names: system
-                .contacts()
-                .iter()
-                .map(|c| c.name().to_string())
-                .collect(),
+            channels,
+            sources,
             tasks,
         })
     }
@@ -548,6 +560,68 @@ impl BracingController {
     }
 }
 
+/// The controller's telemetry: per task its target r_d (3) and error |S(r_d − r)|, then per
+/// task σ_min of B_k, the task manipulability, f_nd per contact, and τ (s).
+fn telemetry_channels(
+    system: &BracedSystem,
+    tasks: &[Task],
+) -> (Vec<TelemetryChannel>, Vec<Source>) {
+    let mut channels = Vec::new();
+    let mut sources = Vec::new();
+    let mut declare = |name: String, width: usize, meaning: Meaning, source: Source| {
+        channels.push(TelemetryChannel::new(name, width, meaning));
+        sources.push(source);
+    };
+    for (k, t) in tasks.iter().enumerate() {
+        let point = || t.name.clone();
+        declare(
+            format!("{}_target", t.name),
+            3,
+            Meaning::TaskTarget { point: point() },
+            Source::Target(k),
+        );
+        declare(
+            format!("{}_error", t.name),
+            1,
+            Meaning::TaskError { point: point() },
+            Source::Error(k),
+        );
+    }
+    for (k, t) in tasks.iter().enumerate() {
+        declare(
+            format!("{}_sigma", t.name),
+            1,
+            Meaning::TaskSingularValue {
+                point: t.name.clone(),
+            },
+            Source::Sigma(k),
+        );
+    }
+    declare(
+        "task_manipulability".into(),
+        1,
+        Meaning::TaskManipulability,
+        Source::Manipulability,
+    );
+    for (c, contact) in system.contacts().iter().enumerate() {
+        declare(
+            format!("f_nd_{}", contact.name()),
+            1,
+            Meaning::ForceTarget {
+                contact: contact.name().to_string(),
+            },
+            Source::ForceTarget(c),
+        );
+    }
+    declare(
+        "tau_cmd".into(),
+        system.dof(),
+        Meaning::JointTorque,
+        Source::Torque,
+    );
+    (channels, sources)
+}
+
 /// `out = a bᵀ` without temporaries (a: m × k, b: n × k, out: m × n).
 fn mul_abt(out: &mut DMatrix<f64>, a: &DMatrix<f64>, b: &DMatrix<f64>) {
     for i in 0..a.nrows() {
@@ -586,46 +660,29 @@ impl Controller for BracingController {
         Some(self.motor.desired_current())
     }
 
+    fn telemetry_channels(&self) -> Vec<TelemetryChannel> {
+        self.channels.clone()
+    }
+
     fn telemetry_names(&self) -> Vec<String> {
-        let mut names = Vec::new();
-        for t in &self.tasks {
-            for a in ["x", "y", "z"] {
-                names.push(format!("{}_target_{a}", t.name));
-            }
-            names.push(format!("{}_error", t.name));
-        }
-        for t in &self.tasks {
-            names.push(format!("{}_sigma", t.name));
-        }
-        names.push("task_manipulability".into());
-        for c in &self.contact_names {
-            names.push(format!("f_nd_{c}"));
-        }
-        for j in 0..self.tau.len() {
-            names.push(format!("tau_cmd_{j}"));
-        }
-        names
+        telemetry::column_names(&self.channels)
     }
 
     fn telemetry(&mut self, ctx: &mut ControlContext<'_>, out: &mut [f64]) {
         self.manipulability.value = self.task_manipulability(ctx);
         let mut k = 0;
-        for t in &self.tasks {
-            out[k..k + 3].copy_from_slice(t.target.as_slice());
-            out[k + 3] = t.error_norm();
-            k += 4;
+        for (c, &source) in self.channels.iter().zip(&self.sources) {
+            let out = &mut out[k..k + c.width];
+            k += c.width;
+            match source {
+                Source::Target(t) => out.copy_from_slice(self.tasks[t].target.as_slice()),
+                Source::Error(t) => out[0] = self.tasks[t].error_norm(),
+                Source::Sigma(t) => out[0] = self.sigma[t],
+                Source::Manipulability => out[0] = self.manipulability.value,
+                Source::ForceTarget(i) => out[0] = self.f_nd[i],
+                Source::Torque => out.copy_from_slice(self.tau.as_slice()),
+            }
         }
-        for &s in &self.sigma {
-            out[k] = s;
-            k += 1;
-        }
-        out[k] = self.manipulability.value;
-        k += 1;
-        for c in 0..self.f_nd.len() {
-            out[k] = self.f_nd[c];
-            k += 1;
-        }
-        out[k..k + self.tau.len()].copy_from_slice(self.tau.as_slice());
     }
 }
 

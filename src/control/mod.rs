@@ -11,12 +11,14 @@ mod basic;
 mod bracing;
 mod motor;
 mod task;
+pub mod telemetry;
 mod trajectory;
 
 pub use basic::{ConstantInput, GravityCompensation};
 pub use bracing::{BracingController, BracingForm, BracingSpec, DampedLeastSquares, FeedForward};
 pub use motor::{MotorInversion, VoltageLaw};
 pub use task::TaskSpec;
+pub use telemetry::{Meaning, TelemetryChannel};
 pub use trajectory::{
     Circle, ConstantPoint, Interpolation, Line, LineProfile, Sampled, Trajectory, TrajectoryPoint,
     TrajectorySpec,
@@ -187,12 +189,28 @@ pub trait Controller: Send {
         None
     }
 
-    /// Names of extra per-sample channels this controller records (targets, errors, ...).
+    /// The extra per-sample channels this controller records (targets, errors, ...), in
+    /// order, with their widths and meanings ([`telemetry`]).
+    ///
+    /// Implement this or [`telemetry_names`](Self::telemetry_names). The default makes one
+    /// width-1 channel per name of `telemetry_names`, its meaning read from the name
+    /// ([`TelemetryChannel::from_name`]: `f_nd_<contact>`, `<point>_error`,
+    /// `task_manipulability`).
+    fn telemetry_channels(&self) -> Vec<TelemetryChannel> {
+        self.telemetry_names()
+            .iter()
+            .map(|n| TelemetryChannel::from_name(n))
+            .collect()
+    }
+
+    /// Names of the extra columns, for a controller that does not declare
+    /// [`telemetry_channels`](Self::telemetry_channels) (none by default). A controller that
+    /// declares channels should return their [`column_names`](telemetry::column_names) here.
     fn telemetry_names(&self) -> Vec<String> {
         Vec::new()
     }
 
-    /// Writes the extra channels (length `telemetry_names().len()`) at a sample, right after
-    /// the `control` call of that sample, with the same context.
+    /// Writes the extra columns (as many as the channels' widths add up to) at a sample,
+    /// right after the `control` call of that sample, with the same context.
     fn telemetry(&mut self, _ctx: &mut ControlContext<'_>, _out: &mut [f64]) {}
 }

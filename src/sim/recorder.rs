@@ -1,6 +1,7 @@
 //! Recorded time series, events, and their CSV/JSON output.
 
 use super::simulation::{SampleMode, SimulationSettings};
+use crate::control::TelemetryChannel;
 use crate::dynamics::kinematics::{cached_point_position, cached_point_velocity};
 use crate::error::{Error, Result};
 use crate::model::PointId;
@@ -66,8 +67,12 @@ pub struct RunInfo {
     pub friction: Vec<f64>,
     /// Named points whose position and velocity are recorded.
     pub points: Vec<String>,
-    /// Extra channels recorded by the controller.
+    /// Extra columns recorded by the controller (the column names of `telemetry_channels`).
     pub telemetry: Vec<String>,
+    /// The controller's telemetry channels, side by side in `telemetry` (empty in results
+    /// written before channels were declared; the summary then reads meanings from the names).
+    #[serde(default)]
+    pub telemetry_channels: Vec<TelemetryChannel>,
     /// Actuation mode.
     pub actuation: Actuation,
     /// Controller sampling.
@@ -98,7 +103,7 @@ impl RunInfo {
     pub(crate) fn new(
         system: &BracedSystem,
         settings: &SimulationSettings,
-        telemetry: Vec<String>,
+        telemetry_channels: Vec<TelemetryChannel>,
     ) -> Self {
         let model = system.model();
         RunInfo {
@@ -111,7 +116,8 @@ impl RunInfo {
                 .collect(),
             friction: system.contacts().iter().map(|c| c.friction()).collect(),
             points: model.point_names().map(String::from).collect(),
-            telemetry,
+            telemetry: crate::control::telemetry::column_names(&telemetry_channels),
+            telemetry_channels,
             actuation: system.actuation(),
             sample: settings.sample,
             dt: settings.dt,

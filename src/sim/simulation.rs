@@ -198,8 +198,8 @@ impl Simulation {
         x[..s].copy_from_slice(&initial.q);
         x[s..2 * s].copy_from_slice(&qd);
         let steps = settings.steps();
-        let telemetry_names = controller.telemetry_names();
-        let info = RunInfo::new(&system, &settings, telemetry_names.clone());
+        let info = RunInfo::new(&system, &settings, controller.telemetry_channels());
+        let telemetry_width = info.telemetry.len();
         let recorder = Recorder::with_capacity(info, steps + 1);
         let mut sim = Simulation {
             sd: system.create_data(),
@@ -218,7 +218,7 @@ impl Simulation {
                 stage_forces: vec![0.0; 4 * p],
                 pulling: vec![false; p],
                 saturated: vec![None; s],
-                telemetry: vec![0.0; telemetry_names.len()],
+                telemetry: vec![0.0; telemetry_width],
             },
             recorder,
             zeros: vec![0.0; s],

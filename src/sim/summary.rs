@@ -1,6 +1,17 @@
 //! The figures that describe a run: force tracking, task errors, residuals, events, speed.
+//!
+//! The force and task figures come from the controller's telemetry, found by the
+//! [`Meaning`] of its declared channels ([`RunInfo::telemetry_channels`](super::RunInfo::telemetry_channels))
+//! at their offsets: a [`Meaning::ForceTarget`] channel gives the target f_nd of its contact, a
+//! [`Meaning::TaskError`] channel a task (in the controller's order), the first
+//! [`Meaning::TaskManipulability`] channel the closest approach to a singularity. A result whose
+//! channels are missing (written before channels were declared) or do not add up to its
+//! telemetry columns falls back to the documented column names, read by
+//! [`TelemetryChannel::from_name`]: `f_nd_<contact>`, `<point>_error` and
+//! `task_manipulability`.
 
 use super::recorder::{EventKind, SimulationResult};
+use crate::control::telemetry::{Meaning, TelemetryChannel, with_offsets};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
@@ -28,7 +39,7 @@ impl Default for SummaryOptions {
 pub struct ForceSummary {
     /// Contact name.
     pub contact: String,
-    /// Target f_nd (N), from the controller's `f_nd_<contact>` telemetry.
+    /// Target f_nd (N), from the controller's [`Meaning::ForceTarget`] telemetry channel.
     pub target: f64,
     /// max |f_n − f_nd| at the samples, whole run.
     pub sample_max: f64,
@@ -123,11 +134,27 @@ impl Summary {
         let nt = info.telemetry.len();
         let end = ts.t.last().copied().unwrap_or(0.0);
         let in_window = |k: usize, w: f64| ts.t[k] >= end - w - 1e-9;
-        let tel = |name: &str| info.telemetry.iter().position(|t| t == name);
+        let declared = &info.telemetry_channels;
+        let channels: Vec<TelemetryChannel> =
+            if !declared.is_empty() && declared.iter().map(|c| c.width).sum::<usize>() == nt {
+                declared.clone()
+            } else {
+                info.telemetry
+                    .iter()
+                    .map(|n| TelemetryChannel::from_name(n))
+                    .collect()
+            };
+        let channels: Vec<(usize, &TelemetryChannel)> = if consistent {
+            with_offsets(&channels).collect()
+        } else {
+            Vec::new()
+        };
         let mut forces = Vec::new();
-        let contacts = if consistent { &info.contacts[..] } else { &[] };
-        for (c, contact) in contacts.iter().enumerate() {
-            let Some(ti) = tel(&format!("f_nd_{contact}")) else {
+        for (c, contact) in info.contacts.iter().enumerate() {
+            let Some(ti) = channels.iter().find_map(|(at, ch)| match &ch.meaning {
+                Meaning::ForceTarget { contact: name } if name == contact => Some(*at),
+                _ => None,
+            }) else {
                 continue;
             };
             let target = if n > 0 { ts.telemetry[ti] } else { f64::NAN };
@@ -147,31 +174,30 @@ impl Summary {
             });
         }
         let mut tasks = Vec::new();
-        let channels = if consistent { &info.telemetry[..] } else { &[] };
-        for name in channels {
-            let Some(point) = name.strip_suffix("_error") else {
+        for (ti, ch) in &channels {
+            let Meaning::TaskError { point } = &ch.meaning else {
                 continue;
             };
-            let ti = tel(name).unwrap_or(0);
+            let ti = *ti;
             let e = |k: usize| ts.telemetry[k * nt + ti];
             let window = |k: &usize| in_window(*k, options.position_window);
             tasks.push(TaskSummary {
-                point: point.to_string(),
+                point: point.clone(),
                 final_error: if n > 0 { e(n - 1) } else { f64::NAN },
                 rms: rms((0..n).filter(window).map(e)),
                 window_max: max_abs((0..n).filter(window).map(e)),
                 max: max_abs((0..n).map(e)),
             });
         }
-        let closest_singularity =
-            tel("task_manipulability")
-                .filter(|_| consistent)
-                .and_then(|ti| {
-                    (0..n)
-                        .map(|k| (ts.telemetry[k * nt + ti], ts.t[k]))
-                        .filter(|(v, _)| v.is_finite())
-                        .min_by(|a, b| a.0.total_cmp(&b.0))
-                });
+        let closest_singularity = channels
+            .iter()
+            .find(|(_, ch)| ch.meaning == Meaning::TaskManipulability)
+            .and_then(|&(ti, _)| {
+                (0..n)
+                    .map(|k| (ts.telemetry[k * nt + ti], ts.t[k]))
+                    .filter(|(v, _)| v.is_finite())
+                    .min_by(|a, b| a.0.total_cmp(&b.0))
+            });
         let pulls = result
             .events
             .iter()

@@ -1,19 +1,5 @@
-//! Work buffers and results of one [`BracedSystem`](super::BracedSystem).
-//!
-//! [`SystemData`] is split by what fills each part and when it is valid (s joints, p contacts,
-//! n = [`BracedSystem::augmented_dim`](super::BracedSystem::augmented_dim)):
-//!
-//! - [`Prepared`]: the input-independent terms at the state (q, q̇) of the last successful
-//!   `prepare` — M̃ = M + J_m (s × s) and its Cholesky factor, n = h + g + D̃q̇, g (s), J_c,
-//!   J_t, W = J_c − K J_t (p × s), γ, the residuals C, Ċ and sliding speeds (p),
-//!   X = M̃⁻¹J_cᵀ, Y = M̃⁻¹Wᵀ (s × p), m_c = J_c Y (p × p) and its LU, the reaction
-//!   coefficients a (p) and bᵀ (p × s) of `f_n = a − bᵀτ`;
-//! - [`Solution`]: the last `solve` — the clipped input and the current used, τ, q̈ (s),
-//!   f_n, f_t = K f_n (p), di/dt (s) and the active limits;
-//! - [`GeneralLu`]: the general path, M* (n × n), its right-hand side, LU and solution (n);
-//! - [`ConstrainedMap`]: `q̈ = Q τ + q̈₀` with M̃⁻¹, Q (s × s) and q̈₀ (s), built on demand
-//!   and valid until the next `prepare`;
-//! - [`Scratch`]: the point-Jacobian buffer (3 × s) and faer's work memory.
+//! Work buffers and results of one [`BracedSystem`](super::BracedSystem), in named parts (see
+//! [`SystemData`]).
 
 use super::BracedSystem;
 use crate::linalg::SpdFactor;
@@ -182,8 +168,20 @@ pub(crate) struct Scratch {
 
 /// Preallocated buffers and the results of the last evaluation of a [`BracedSystem`].
 ///
-/// Sizes: s joints, p contacts, n = [`BracedSystem::augmented_dim`]. The parts are described
-/// in the [module docs](self).
+/// Sizes: s joints, p contacts, n = [`BracedSystem::augmented_dim`]. The buffers are split by
+/// what fills each part and when it is valid (read through the accessors below):
+///
+/// - prepared terms: the input-independent terms at the state (q, q̇) of the last successful
+///   [`BracedSystem::prepare`] — M̃ = M + J_m (s × s) and its Cholesky factor,
+///   n = h + g + D̃q̇, g (s), J_c, J_t, W = J_c − K J_t (p × s), γ, the residuals C, Ċ and
+///   sliding speeds (p), X = M̃⁻¹J_cᵀ, Y = M̃⁻¹Wᵀ (s × p), m_c = J_c Y (p × p) and its LU, the
+///   reaction coefficients a (p) and bᵀ (p × s) of `f_n = a − bᵀτ`;
+/// - the solution of the last [`BracedSystem::solve`]: the clipped input and the current used,
+///   τ, q̈ (s), f_n, f_t = K f_n (p), di/dt (s) and the active limits;
+/// - the general path: M* (n × n), its right-hand side, LU and solution (n);
+/// - the constrained map `q̈ = Q τ + q̈₀`: M̃⁻¹, Q (s × s) and q̈₀ (s), built on demand by
+///   [`BracedSystem::constrained_map`] and valid until the next `prepare`;
+/// - scratch: the point-Jacobian buffer (3 × s) and faer's work memory.
 pub struct SystemData {
     pub(crate) system_id: u64,
     pub(crate) data: Data,
