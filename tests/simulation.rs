@@ -1188,3 +1188,41 @@ fn inconsistent_results_are_refused_when_read() {
     let s = bracing::sim::Summary::new(&broken);
     assert!(s.forces.is_empty() && s.tasks.is_empty());
 }
+
+/// The bracing controller declares its telemetry channels once: their column names are the
+/// recorded columns, and the summary finds the same figures from the declared channels as from
+/// the documented names alone (a result written before channels were declared, or a
+/// controller that only names its columns).
+#[test]
+fn telemetry_channels_declare_the_columns_the_summary_reads() {
+    use bracing::control::{Meaning, telemetry};
+    use bracing::sim::{Scenario, Summary};
+    let mut sc = Scenario::paper();
+    sc.simulation.duration = 1.0;
+    let r = sc.run().unwrap();
+    let channels = &r.info.telemetry_channels;
+    assert_eq!(telemetry::column_names(channels), r.info.telemetry);
+    assert_eq!(
+        channels.iter().map(|c| c.width).sum::<usize>(),
+        r.info.telemetry.len()
+    );
+    assert!(channels.iter().any(|c| c.meaning
+        == Meaning::ForceTarget {
+            contact: "elbow_on_table".into()
+        }));
+    let declared = Summary::new(&r);
+    let mut by_name = r.clone();
+    by_name.info.telemetry_channels.clear();
+    let named = Summary::new(&by_name);
+    let points: Vec<&str> = declared.tasks.iter().map(|t| t.point.as_str()).collect();
+    assert_eq!(points, ["hand", "elbow"]);
+    assert_eq!(declared.forces.len(), 1);
+    assert_eq!(declared.forces, named.forces);
+    assert_eq!(declared.tasks, named.tasks);
+    assert_eq!(declared.closest_singularity, named.closest_singularity);
+    assert!(declared.closest_singularity.is_some());
+    // The channels survive the JSON round trip.
+    let back =
+        bracing::SimulationResult::from_json_str(&serde_json::to_string(&r).unwrap()).unwrap();
+    assert_eq!(&back.info.telemetry_channels, channels);
+}
