@@ -167,8 +167,7 @@ impl BracedSystem {
             Actuation::Torque => tau.copy_from_slice(u),
             Actuation::Current => {
                 for j in 0..s {
-                    let lim = self.current_limit[j];
-                    tau[j] = km[j] * u[j].clamp(-lim, lim);
+                    tau[j] = km[j] * self.clipped(j, u[j]).0;
                 }
             }
             Actuation::Voltage => {
@@ -393,23 +392,24 @@ impl BracedSystem {
         Ok(())
     }
 
+    /// Input `u` of joint j clipped to its limit, and the limit if it clipped (the one rule
+    /// of [`clip_input`](Self::clip_input), `solve` and [`input_torque`](Self::input_torque)).
+    #[inline]
+    fn clipped(&self, j: usize, u: f64) -> (f64, Option<Limit>) {
+        let (lim, limit) = match self.actuation() {
+            Actuation::Torque => return (u, None),
+            Actuation::Current => (self.current_limit[j], Limit::Current),
+            Actuation::Voltage => (self.voltage_limit[j], Limit::Voltage),
+        };
+        let v = u.clamp(-lim, lim);
+        (v, (v != u).then_some(limit))
+    }
+
     /// The clipping of [`clip_input`](Self::clip_input) without the length checks.
     #[inline]
     fn clip_into(&self, u: &[f64], out: &mut [f64], saturated: &mut [Option<Limit>]) {
-        let (limits, limit) = match self.actuation() {
-            Actuation::Torque => {
-                out.copy_from_slice(u);
-                saturated.fill(None);
-                return;
-            }
-            Actuation::Current => (&self.current_limit, Limit::Current),
-            Actuation::Voltage => (&self.voltage_limit, Limit::Voltage),
-        };
         for j in 0..u.len() {
-            let lim = limits[j];
-            let v = u[j].clamp(-lim, lim);
-            saturated[j] = (v != u[j]).then_some(limit);
-            out[j] = v;
+            (out[j], saturated[j]) = self.clipped(j, u[j]);
         }
     }
 
