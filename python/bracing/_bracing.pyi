@@ -656,7 +656,8 @@ class Result:
     @property
     def info(self) -> dict[str, Any]:
         """What was run: ``dof``, ``joints``, ``contacts``, ``friction``, ``points``,
-        ``telemetry``, ``actuation``, ``sample``, ``dt``, ``duration``, ``baumgarte``,
+        ``telemetry``, ``telemetry_channels`` (dicts with ``name``, ``width`` and ``meaning``),
+        ``actuation``, ``sample``, ``dt``, ``duration``, ``baumgarte``,
         ``friction_regularization``, ``solver``."""
     @property
     def columns(self) -> list[str]:
