@@ -20,7 +20,7 @@ class ForceSummary(Record):
     contact: str
     """Contact name."""
     target: float
-    """Target f_nd (N), from the controller's ``f_nd_<contact>`` telemetry."""
+    """Target f_nd (N), from the controller's ``Meaning::ForceTarget`` telemetry channel."""
     sample_max: float
     """max |f_n − f_nd| at the samples, whole run."""
     sample_rms: float

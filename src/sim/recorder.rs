@@ -1,6 +1,7 @@
 //! Recorded time series, events, and their CSV/JSON output.
 
 use super::simulation::{SampleMode, SimulationSettings};
+use crate::control::TelemetryChannel;
 use crate::dynamics::kinematics::{cached_point_position, cached_point_velocity};
 use crate::error::{Error, Result};
 use crate::model::{Data, Model, PointId};
@@ -67,8 +68,12 @@ pub struct RunInfo {
     pub friction: Vec<f64>,
     /// Named points whose position and velocity are recorded.
     pub points: Vec<String>,
-    /// Extra channels recorded by the controller.
+    /// Extra columns recorded by the controller (the column names of `telemetry_channels`).
     pub telemetry: Vec<String>,
+    /// The controller's telemetry channels, side by side in `telemetry` (empty in results
+    /// written before channels were declared; the summary then reads meanings from the names).
+    #[serde(default)]
+    pub telemetry_channels: Vec<TelemetryChannel>,
     /// Actuation mode.
     pub actuation: Actuation,
     /// Controller sampling.
@@ -99,7 +104,7 @@ impl RunInfo {
     pub(crate) fn new(
         system: &BracedSystem,
         settings: &SimulationSettings,
-        telemetry: Vec<String>,
+        telemetry_channels: Vec<TelemetryChannel>,
     ) -> Self {
         let model = system.model();
         RunInfo {
@@ -112,7 +117,8 @@ impl RunInfo {
                 .collect(),
             friction: system.contacts().iter().map(|c| c.friction()).collect(),
             points: model.point_names().map(String::from).collect(),
-            telemetry,
+            telemetry: crate::control::telemetry::column_names(&telemetry_channels),
+            telemetry_channels,
             actuation: system.actuation(),
             sample: settings.sample,
             dt: settings.dt,
@@ -281,12 +287,12 @@ time_series! {
     t: Scalar, "s", "Sample times",
         |x, out| out.push(x.t);
     q: Joints, "rad or m", "Joint positions",
-        |x, out| out.extend_from_slice(x.sd.q.as_slice());
+        |x, out| out.extend_from_slice(x.sd.positions().as_slice());
     qd: Joints, "rad/s or m/s", "Joint velocities",
-        |x, out| out.extend_from_slice(x.sd.qd.as_slice());
+        |x, out| out.extend_from_slice(x.sd.velocities().as_slice());
     current: Joints, "A",
         "Motor currents: the state in voltage mode, the input in current mode",
-        |x, out| out.extend_from_slice(x.sd.current.as_slice());
+        |x, out| out.extend_from_slice(x.sd.currents().as_slice());
     input: Joints, "N·m, A or V by the actuation mode", "The input after saturation",
         |x, out| out.extend_from_slice(x.sd.applied_input().as_slice());
     tau: Joints, "N·m or N", "Joint torques applied by the actuators",

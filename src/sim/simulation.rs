@@ -4,7 +4,7 @@ use super::recorder::{Event, EventKind, Recorder, RunInfo, SimulationResult};
 use crate::control::{ControlContext, Controller, State};
 use crate::error::{Error, Result, check_vector};
 use crate::integrate::{OdeSystem, Rk4};
-use crate::system::{Actuation, BracedSystem, SystemData};
+use crate::system::{BracedSystem, SystemData};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
@@ -199,8 +199,8 @@ impl Simulation {
         x[..s].copy_from_slice(&initial.q);
         x[s..2 * s].copy_from_slice(&qd);
         let steps = settings.steps();
-        let telemetry_names = controller.telemetry_names();
-        let info = RunInfo::new(&system, &settings, telemetry_names.clone());
+        let info = RunInfo::new(&system, &settings, controller.telemetry_channels());
+        let telemetry_width = info.telemetry.len();
         let recorder = Recorder::with_capacity(info, steps + 1);
         let mut sim = Simulation {
             sd: system.create_data(),
@@ -219,7 +219,7 @@ impl Simulation {
                 stage_forces: vec![0.0; 4 * p],
                 pulling: vec![false; p],
                 saturated: vec![None; s],
-                telemetry: vec![0.0; telemetry_names.len()],
+                telemetry: vec![0.0; telemetry_width],
             },
             recorder,
             zeros: vec![0.0; s],
@@ -321,18 +321,16 @@ impl Simulation {
     /// One step: sample (prepare, controller, record), then RK4 to t + h. Allocation-free.
     ///
     /// # Errors
-    /// [`Error::NonFiniteState`] naming the step and quantity, [`Error::PullingContact`] under
-    /// [`PullPolicy::Stop`], [`Error::InconsistentContact`], controller errors. After an error
-    /// the state is the one at the start of the failed step.
+    /// [`Error::SimulationFinished`] after the last step; [`Error::NonFiniteState`] naming the
+    /// step and quantity, [`Error::PullingContact`] under [`PullPolicy::Stop`],
+    /// [`Error::InconsistentContact`], controller errors. After an error the state is the one
+    /// at the start of the failed step.
     pub fn step(&mut self) -> Result<()> {
         if self.finished() {
-            return Err(Error::invalid_parameter(
-                "simulation",
-                format!(
-                    "the run has taken all its {} steps (t = {} s)",
-                    self.steps, self.t
-                ),
-            ));
+            return Err(Error::SimulationFinished {
+                steps: self.steps,
+                time: self.t,
+            });
         }
         let h = self.settings.dt;
         let t = self.t;
@@ -448,32 +446,19 @@ impl Evaluator<'_> {
         }
     }
 
-    /// f_n at the sample with the input held from the previous step.
-    fn held_force(&mut self, current: &[f64]) {
+    /// f_n at the sample with the input held from the previous step: the torque that input
+    /// applies now (clipped as in `solve`; in voltage mode `K_m i` of the current state) through
+    /// `f_n = a − bᵀτ` of the prepared state.
+    fn held_force(&mut self, current: &[f64]) -> Result<()> {
         let sys = self.system;
         let sh = &mut *self.shared;
         if !sh.has_prev {
             sh.f_n_end.fill(f64::NAN);
-            return;
+            return Ok(());
         }
-        let km = sys.motor_torque_constants();
-        for j in 0..sh.tau_end.len() {
-            sh.tau_end[j] = match sys.actuation() {
-                Actuation::Torque => sh.u[j],
-                Actuation::Current => {
-                    let lim = sys.current_limits()[j];
-                    km[j] * sh.u[j].clamp(-lim, lim)
-                }
-                Actuation::Voltage => km[j] * current[j],
-            };
-        }
-        let (a, bt) = self.sd.reaction_coefficients();
-        for c in 0..sh.f_n_end.len() {
-            sh.f_n_end[c] = a[c]
-                - (0..sh.tau_end.len())
-                    .map(|j| bt[(c, j)] * sh.tau_end[j])
-                    .sum::<f64>();
-        }
+        let current = sys.actuation().has_current_state().then_some(current);
+        sys.input_torque(&sh.u, current, &mut sh.tau_end)?;
+        sys.reaction_force(self.sd, &sh.tau_end, &mut sh.f_n_end)
     }
 
     fn events(&mut self, t: f64) -> Result<()> {
@@ -548,7 +533,7 @@ impl OdeSystem for Evaluator<'_> {
             .map_err(|e| self.nonfinite(t, stage, e))?;
         let sample = stage == 0;
         if sample {
-            self.held_force(current);
+            self.held_force(current)?;
         }
         if sample || self.sample == SampleMode::Continuous {
             let state = State { t, q, qd, current };
