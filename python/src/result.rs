@@ -248,8 +248,8 @@ impl PyRunResult {
     }
 
     /// What was run: ``dof``, ``joints``, ``contacts``, ``friction``, ``points``,
-    /// ``telemetry``, ``actuation``, ``sample``, ``dt``, ``duration``, ``baumgarte``,
-    /// ``friction_regularization``, ``solver``.
+    /// ``telemetry``, ``telemetry_channels``, ``actuation``, ``sample``, ``dt``, ``duration``,
+    /// ``baumgarte``, ``friction_regularization``, ``solver`` (``bracing::sim::RunInfo``).
     #[getter]
     fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         conv::to_python(py, &self.result.info)
