@@ -74,9 +74,12 @@ impl Prepared {
     /// `f_n = a − bᵀτ` into `out` (lengths s and p, checked by the caller).
     #[inline]
     pub(crate) fn reaction_force(&self, tau: &[f64], out: &mut [f64]) {
-        let s = tau.len();
+        // bᵀ is p × s, column-major: row i is bt[i], bt[i + p], ... (slices, not (i, j)
+        // indexing, which costs a bounds check per element on this once-per-step path).
+        let (p, bt) = (out.len(), self.bt.as_slice());
         for (i, f) in out.iter_mut().enumerate() {
-            *f = self.a[i] - (0..s).map(|j| self.bt[(i, j)] * tau[j]).sum::<f64>();
+            let row = bt[i..].iter().step_by(p);
+            *f = self.a[i] - row.zip(tau).map(|(b, t)| b * t).sum::<f64>();
         }
     }
 }
