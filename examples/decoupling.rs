@@ -18,7 +18,8 @@ use bracing::control::{BracingForm, VoltageLaw};
 use bracing::sim::{ControllerSpec, Scenario, Summary, sweep};
 use bracing::{Actuation, SimulationResult};
 use indicatif::{ProgressBar, ProgressStyle};
-use std::io::Write;
+use std::fmt::Write;
+use std::path::Path;
 
 const KP: [f64; 4] = [100.0, 200.0, 300.0, 500.0];
 const KD: [f64; 3] = [20.0, 50.0, 80.0];
@@ -60,7 +61,7 @@ fn force_deviation(r: &SimulationResult) -> f64 {
         .map_or(f64::NAN, |f| f.sample_max)
 }
 
-fn main() -> std::io::Result<()> {
+fn main() -> Result<(), Box<dyn std::error::Error>> {
     std::fs::create_dir_all("out")?;
     // 1. Hand-gain sweep.
     let mut grid = Vec::new();
@@ -80,7 +81,7 @@ fn main() -> std::io::Result<()> {
     }
     let scenarios: Vec<Scenario> = grid.iter().map(|g| g.3.clone()).collect();
     let results = run_all("hand-gain sweep", &scenarios);
-    let mut csv = std::fs::File::create("out/decoupling.csv")?;
+    let mut csv = String::new();
     writeln!(
         csv,
         "form,kp,kd,force_max_dev_samples,force_max_dev_held,hand_rms,hand_max,elbow_rms"
@@ -111,6 +112,7 @@ fn main() -> std::io::Result<()> {
             s.forces[0].sample_max, s.forces[0].held_max, hand.rms, hand.window_max, elbow.rms
         )?;
     }
+    bracing::model::write_text(Path::new("out/decoupling.csv"), &csv)?;
     for form in FORMS {
         let devs: Vec<f64> = grid
             .iter()
@@ -173,7 +175,7 @@ fn main() -> std::io::Result<()> {
     }
     let scenarios: Vec<Scenario> = laws.iter().map(|l| l.1.clone()).collect();
     let results = run_all("voltage laws", &scenarios);
-    let mut csv = std::fs::File::create("out/voltage_laws.csv")?;
+    let mut csv = String::new();
     writeln!(
         csv,
         "scenario,force_max_samples,force_rms_last15,held_rms_last15,hand_rms,elbow_rms,pull_onsets"
@@ -206,6 +208,7 @@ fn main() -> std::io::Result<()> {
             s.pull_events
         )?;
     }
+    bracing::model::write_text(Path::new("out/voltage_laws.csv"), &csv)?;
     println!("\nwritten out/decoupling.csv, out/voltage_laws.csv");
     Ok(())
 }

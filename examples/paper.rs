@@ -228,9 +228,9 @@ fn main() -> std::result::Result<(), Box<dyn std::error::Error>> {
         std::process::exit(1);
     }
     let summary = Summary::new(&result);
-    std::fs::write(
-        path("_summary.json"),
-        serde_json::to_string_pretty(&summary)?,
+    bracing::model::write_text(
+        &path("_summary.json"),
+        &serde_json::to_string_pretty(&summary)?,
     )?;
     if let ControllerSpec::Bracing(b) = &sc.controller {
         println!(

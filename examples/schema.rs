@@ -18,7 +18,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     std::fs::create_dir_all(&dir)?;
     for (name, schema) in bracing::schema::schemas() {
         let path = dir.join(format!("{name}.schema.json"));
-        std::fs::write(&path, bracing::schema::render(&schema))?;
+        bracing::model::write_text(&path, &bracing::schema::render(&schema))?;
         println!("wrote {}", path.display());
     }
     Ok(())

@@ -49,6 +49,31 @@ pub enum Error {
         source: std::io::Error,
     },
 
+    /// A file cannot be written because a path above it exists and is not a directory.
+    #[error("cannot write {}: {} is not a directory", file.display(), path.display())]
+    NotADirectory {
+        /// The path that is not a directory (a regular file, for instance).
+        path: PathBuf,
+        /// The file that was to be written.
+        file: PathBuf,
+    },
+
+    /// A scenario's `model` that names no built-in model and no file (and has no `.toml` or
+    /// `.json` extension, so it is not a missing model file either).
+    #[error(
+        "no built-in model or model file {name:?} ({} does not exist): the built-in models are \
+         {built_in:?}; a model file needs a .toml or .json extension",
+        path.display()
+    )]
+    UnknownModel {
+        /// The name as written.
+        name: String,
+        /// The path it was looked for at (resolved against the scenario's folder).
+        path: PathBuf,
+        /// The built-in model names.
+        built_in: Vec<String>,
+    },
+
     /// A file extension that is neither `.json` nor `.toml`.
     #[error("unsupported file format for {}: expected a .json or .toml extension", path.display())]
     UnsupportedFormat {
@@ -105,6 +130,17 @@ pub enum Error {
         reason: String,
     },
 
+    /// A [`SimulationResult`](crate::SimulationResult) whose fields do not fit together (a
+    /// series whose length is not `rows × width`, e.g. after editing the fields by hand); found
+    /// by [`check`](crate::SimulationResult::check) before a result is written or read.
+    #[error("inconsistent result: {field}: {reason}")]
+    InvalidResult {
+        /// The field, e.g. `series.q` or `info`.
+        field: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+
     /// The rigid-contact problem has no consistent solution at this state: the contact matrix
     /// `m_c = J_c (M+J_m)⁻¹ (J_c − K J_t)ᵀ` is singular or has a non-positive diagonal entry
     /// (possible with large friction: Painlevé's paradox), or a contact's surface gradient
@@ -115,6 +151,30 @@ pub enum Error {
         contact: String,
         /// What is wrong, with the numbers.
         reason: String,
+    },
+
+    /// A contact that does not start on its surface (|C(q₀)| above
+    /// [`initial_gap_tolerance`](crate::sim::SimulationSettings::initial_gap_tolerance)) or
+    /// starts moving off it (|Ċ(q₀, q̇₀)| above
+    /// [`initial_rate_tolerance`](crate::sim::SimulationSettings::initial_rate_tolerance)):
+    /// every contact is bilateral, so a run from there would hold the point off the surface
+    /// and report the force as if it were braced.
+    #[error(
+        "contact {contact:?} does not start on its surface: C(q0) = {gap} m, dC/dt = {rate} m/s \
+         (tolerances {gap_tolerance} m and {rate_tolerance} m/s: \
+         simulation.initial_gap_tolerance and initial_rate_tolerance)"
+    )]
+    ContactNotClosed {
+        /// Name of the contact.
+        contact: String,
+        /// The gap C(q₀) (m; positive: off the surface on the side of the normal).
+        gap: f64,
+        /// Its rate Ċ(q₀, q̇₀) (m/s).
+        rate: f64,
+        /// The gap tolerance (m).
+        gap_tolerance: f64,
+        /// The rate tolerance (m/s).
+        rate_tolerance: f64,
     },
 
     /// A call that needs a successful [`prepare`](crate::BracedSystem::prepare) of the same
@@ -170,6 +230,19 @@ pub enum Error {
         force: f64,
     },
 
+    /// Memory that a run needs could not be had: its recording is larger than
+    /// [`MAX_RECORDING_BYTES`](crate::sim::MAX_RECORDING_BYTES), or the allocator refused it
+    /// (checked before the run starts, and again each time the recording grows).
+    #[error("out of memory: {what} needs {} ({reason})", bytes_text(*bytes))]
+    OutOfMemory {
+        /// What needed the memory (e.g. `"the recording of 200000001 samples × 61 values"`).
+        what: String,
+        /// How much it needed (bytes).
+        bytes: u64,
+        /// Why it could not be had (the limit, or the allocator's refusal).
+        reason: String,
+    },
+
     /// The integrated state (or a quantity derived from it) became NaN or infinite.
     #[error("non-finite {quantity} at step {step} (t = {time} s)")]
     NonFiniteState {
@@ -180,6 +253,16 @@ pub enum Error {
         /// Which quantity, e.g. `qd[2]`.
         quantity: String,
     },
+}
+
+/// A byte count in human units (decimal: 1 GB = 1e9 bytes).
+pub(crate) fn bytes_text(bytes: u64) -> String {
+    let b = bytes as f64;
+    match b {
+        b if b >= 1e9 => format!("{:.1} GB", b / 1e9),
+        b if b >= 1e6 => format!("{:.1} MB", b / 1e6),
+        _ => format!("{bytes} bytes"),
+    }
 }
 
 fn hint(matrix: &str) -> &'static str {

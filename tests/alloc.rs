@@ -90,7 +90,13 @@ fn stepping_allocations(
     sample: SampleMode,
 ) -> (usize, usize) {
     let init = moving_start();
-    let mut sim = Simulation::new(system, controller, settings(0.005, 1.5, sample), &init).unwrap();
+    let mut sim = Simulation::new(
+        system,
+        controller,
+        moving_settings(0.005, 1.5, sample),
+        &init,
+    )
+    .unwrap();
     let (steps, rest) = count_steps_and_rest(&mut sim);
     assert!(sim.finished());
     assert_eq!(sim.recorder().rows(), sim.total_steps() + 1);

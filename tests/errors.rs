@@ -643,7 +643,12 @@ fn painleve_inconsistent_contact() {
     let mut sim = Simulation::new(
         system,
         Box::new(ConstantInput::new(vec![0.0; 4])),
-        settings(0.005, 0.1, SampleMode::ZeroOrderHold),
+        // A random state, off the table: the contact problem is what is tested here.
+        SimulationSettings {
+            initial_gap_tolerance: f64::INFINITY,
+            initial_rate_tolerance: f64::INFINITY,
+            ..settings(0.005, 0.1, SampleMode::ZeroOrderHold)
+        },
         &initial(&q, &qd),
     )
     .unwrap();

@@ -474,6 +474,8 @@ fn residual_run_eps(
     controller.kd = 0.5;
     let mut st = settings(0.005, 20.0, SampleMode::ZeroOrderHold);
     st.on_pull = PullPolicy::Stop;
+    // One case starts 1e-4 m off the table on purpose (Baumgarte pulls it back).
+    st.initial_gap_tolerance = 1e-3;
     let r = run(system, controller, st, &initial(q0, &[0.0; 4]));
     let ts = &r.series;
     let late = (2.0 / 0.005) as usize;
@@ -821,6 +823,10 @@ fn scenarios() -> Vec<Scenario> {
             sample: SampleMode::ZeroOrderHold,
             on_pull: PullPolicy::Continue,
             pull_tolerance: 1e-6,
+            // Starts 8.5e-6 m off the ball (its centre has 4 digits) and moving off both
+            // surfaces, on purpose: Baumgarte pulls the contacts closed.
+            initial_gap_tolerance: 1e-4,
+            initial_rate_tolerance: 1.0,
         },
         system: SystemSettings {
             friction_regularization: 2e-3,
@@ -849,6 +855,7 @@ fn scenarios() -> Vec<Scenario> {
             sample: SampleMode::Continuous,
             on_pull: PullPolicy::Continue,
             pull_tolerance: 0.0,
+            ..Default::default()
         },
         system: SystemSettings {
             solver: Solver::General,
@@ -1085,7 +1092,7 @@ fn voltage_law_run(law: bracing::control::VoltageLaw, sample: SampleMode) -> bra
     let mut sim = Simulation::new(
         system,
         Box::new(controller),
-        settings(0.005, 1.0, sample),
+        moving_settings(0.005, 1.0, sample),
         &init,
     )?;
     sim.run()?;

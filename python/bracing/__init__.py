@@ -34,7 +34,8 @@ file's keys, their defaults the core's.
 Array arguments accept any array-like of real numbers (float64 arrays are read in place; other
 integer or floating dtypes, lists and tuples are converted to float64). Results are new float64
 arrays (a :class:`Result`'s series are read-only arrays it keeps). Errors derive from
-:class:`BracingError`; bad arguments raise :class:`InputError`, which is also a ``ValueError``.
+:class:`BracingError`; bad arguments raise :class:`InputError`, which is also a ``ValueError``;
+a run too long to record raises :class:`OutOfMemoryError`, which is also a ``MemoryError``.
 """
 
 from ._bracing import (
@@ -49,6 +50,7 @@ from ._bracing import (
     InputError,
     Model,
     ModelError,
+    OutOfMemoryError,
     Result,
     ScenarioError,
     SimulationError,
@@ -112,6 +114,7 @@ __all__ = [
     "Line",
     "Model",
     "ModelError",
+    "OutOfMemoryError",
     "Plane",
     "Predictive",
     "QuasiStatic",

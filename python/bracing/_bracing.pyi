@@ -44,6 +44,7 @@ __all__ = [
     "InputError",
     "Model",
     "ModelError",
+    "OutOfMemoryError",
     "Result",
     "ScenarioError",
     "SimulationError",
@@ -106,6 +107,18 @@ class InputError(BracingError, ValueError):
 
     argument: str | None
 
+class OutOfMemoryError(BracingError, MemoryError):
+    """A run whose recording does not fit in memory: larger than the core's limit (16 GB of
+    time series, ``MAX_RECORDING_BYTES``) or refused by the allocator, found before the run
+    starts (e.g. ``duration = 1e6`` at 5 ms: 2e8 samples, 88 GB) or while its recording grows
+    (the partial result is then ``result``). The message names the size. Also a
+    ``MemoryError``.
+
+    ``bytes``: the memory it needed.
+    """
+
+    bytes: int | None
+
 class ContactError(BracingError):
     """The rigid-contact problem has no consistent solution, or a contact would have to pull.
 
@@ -113,7 +126,9 @@ class ContactError(BracingError):
     entry (Painlevé's paradox: large friction) or is singular (the constraints of some
     contacts are dependent: the message names them all), the point cannot move along the
     surface normal, or the surface normal is undefined. Pulling: f_n < 0 at a sample under
-    ``on_pull="stop"``.
+    ``on_pull="stop"``. Not closed: a contact that does not start on its surface (|C(q₀)|
+    above ``simulation.initial_gap_tolerance``, 1e-6 m by default) or starts moving off it
+    (|Ċ| above ``simulation.initial_rate_tolerance``, 1e-6 m/s); the message gives C and Ċ.
 
     Attributes (None where unknown): ``contact`` (name; the first of dependent contacts),
     ``step`` and ``time`` (s) where a run stopped, ``force`` (N, a pulling contact's f_n).
@@ -179,7 +194,12 @@ class Model:
         """The model as a TOML document."""
 
     def save(self, path: str | os.PathLike[str]) -> None:
-        """Writes the model to a file (``.toml`` or ``.json``), creating parent directories."""
+        """Writes the model to a file (``.toml`` or ``.json``), creating parent directories.
+
+        Atomic: written to a temporary file in the same folder, fsynced, then renamed over
+        ``path``, so a failed write keeps the previous file. Raises ModelError for a file that
+        cannot be written (the ``OSError``, with ``errno``, ``strerror`` and ``filename``, is
+        the ``__cause__``; ``NotADirectoryError`` when a path above it is a file)."""
 
     # ---- description --------------------------------------------------------------------
     @property
@@ -659,9 +679,16 @@ class Result:
         and force errors over the last ``force_window``."""
     def to_csv(self, path: str | os.PathLike[str]) -> None:
         """Writes the series as CSV (one row per sample, columns ``columns``), creating
-        folders."""
+        folders.
+
+        Atomic: written to a temporary file in the same folder, fsynced, then renamed over
+        ``path``, so a failed write (disk full, a file-size limit) keeps the previous file
+        and leaves no temporary one. Raises BracingError for a file that cannot be written
+        (the ``OSError``, with ``errno``, ``strerror`` and ``filename``, is the
+        ``__cause__``; ``NotADirectoryError`` when a path above it is a file)."""
     def to_json(self, path: str | os.PathLike[str]) -> None:
-        """Writes the whole result (info, series, events) as JSON (NaN as null)."""
+        """Writes the whole result (info, series, events) as JSON (NaN as null); atomic and
+        raising as ``to_csv``."""
     @staticmethod
     def from_json(path: str | os.PathLike[str]) -> Result:
         """Reads a result written by ``to_json`` (or by ``cargo run --example paper``); null

@@ -174,7 +174,11 @@ class Scenario(_specs.Scenario):
         return _bracing._scenario_render(self._json(), "toml")
 
     def save(self, path: str | os.PathLike[str]) -> None:
-        """Writes the scenario (``.toml`` or ``.json`` by extension), creating folders."""
+        """Writes the scenario (``.toml`` or ``.json`` by extension), creating folders.
+
+        Atomic (a temporary file renamed into place: a failed write keeps the previous file).
+        Raises ScenarioError for a file that cannot be written (the ``OSError`` is the
+        ``__cause__``)."""
         _bracing._scenario_save(self._json(), path)
 
     def copy(self) -> Scenario:
@@ -202,10 +206,13 @@ class Scenario(_specs.Scenario):
         installed), or a callable ``progress(step, total)`` called about 100 times.
         Ctrl-C stops the run (KeyboardInterrupt).
 
-        Raises: InputError (settings that do not fit the model, bad controller output),
-        ModelError, ContactError (inconsistent or pulling contact), SimulationError
-        (non-finite state); ContactError and SimulationError carry ``step`` and ``time`` and
-        every BracingError from the run carries the partial Result as ``result``. An exception
+        Raises: InputError (settings that do not fit the model, a step longer than the
+        duration, bad controller output), ModelError (also for a model name that is neither
+        built in nor a file), ContactError (inconsistent or pulling contact, or a contact that
+        does not start on its surface), SimulationError (non-finite state), OutOfMemoryError
+        (also a MemoryError: a recording larger than 16 GB, or refused by the allocator);
+        ContactError and SimulationError carry ``step`` and ``time`` and every BracingError
+        from the run carries the partial Result as ``result``. An exception
         raised by a Python controller propagates unchanged.
         """
         callback = _progress_callback(progress, self.name or "run", "steps")

@@ -79,12 +79,18 @@ class SimulationSettings(Spec):
     """Integrator and run settings."""
 
     dt = Field[float, float](
-        _real, "Step and sample time h (s), > 0.", required=False, default=0.005
+        _real,
+        "Step and sample time h (s), > 0, and no longer than a non-zero duration.",
+        required=False,
+        default=0.005,
     )
 
     duration = Field[float, float](
         _real,
-        "Duration (s), ≥ 0; the run takes ``round(duration / dt)`` steps.",
+        (
+            "Duration (s), ≥ 0 (0: only the initial sample); the run takes ``round(duration / "
+            "dt)`` steps."
+        ),
         required=False,
         default=20.0,
     )
@@ -110,6 +116,29 @@ class SimulationSettings(Spec):
         default=1e-09,
     )
 
+    initial_gap_tolerance = Field[float, float](
+        _real,
+        (
+            "Every contact (bilateral: it holds its point on the surface) must start on its "
+            "surface: |C(q₀)| ≤ initial_gap_tolerance (m), else the run is refused with "
+            "``ContactNotClosed`` naming the contact and the gap. Default 1e-6 m; ≥ 0 (infinite: "
+            "no check)."
+        ),
+        required=False,
+        default=1e-06,
+    )
+
+    initial_rate_tolerance = Field[float, float](
+        _real,
+        (
+            "Every contact must start at rest along its normal: |Ċ(q₀, q̇₀)| ≤ "
+            "initial_rate_tolerance (m/s), else ``ContactNotClosed``. Default 1e-6 m/s; ≥ 0 "
+            "(infinite: no check)."
+        ),
+        required=False,
+        default=1e-06,
+    )
+
     def __init__(
         self,
         *,
@@ -118,6 +147,8 @@ class SimulationSettings(Spec):
         sample: _SampleMode = "zero_order_hold",
         on_pull: _PullPolicy = "stop",
         pull_tolerance: float = 1e-09,
+        initial_gap_tolerance: float = 1e-06,
+        initial_rate_tolerance: float = 1e-06,
     ) -> None:
         self._init(locals())
 
@@ -637,6 +668,8 @@ class Scenario(Spec):
             "sample": "zero_order_hold",
             "on_pull": "stop",
             "pull_tolerance": 1e-09,
+            "initial_gap_tolerance": 1e-06,
+            "initial_rate_tolerance": 1e-06,
         },
         none_is_default=True,
     )

@@ -4,20 +4,25 @@
 //! Exception
 //! └── BracingError                  every error raised by bracing
 //!     ├── ModelError                a model description that cannot be read or used:
-//!     │                             InvalidModel, Parse (of a model), UnsupportedFormat and Io
-//!     │                             (model files), UnknownPoint, UnknownLink,
+//!     │                             InvalidModel, Parse (of a model), UnsupportedFormat, Io and
+//!     │                             NotADirectory (model files), UnknownPoint, UnknownLink,
+//!     │                             UnknownModel (a scenario's model name),
 //!     │                             NotPositiveDefinite (a mass matrix M + J_m that is singular
 //!     │                             at a configuration: a joint moves no inertia)
 //!     ├── ScenarioError             a scenario document or file that cannot be read or written:
-//!     │                             Parse (of a scenario), UnsupportedFormat and Io (scenario
-//!     │                             files)
+//!     │                             Parse (of a scenario), UnsupportedFormat, Io and
+//!     │                             NotADirectory (scenario files)
 //!     ├── InputError(ValueError)    a bad argument: wrong shape or dtype, NaN/inf
 //!     │                             (DimensionMismatch, NonFinite, InvalidParameter, NotPrepared
-//!     │                             — system data in the wrong state —, and the binding's own
+//!     │                             — system data in the wrong state —, InvalidResult — a result
+//!     │                             whose series do not fit together —, and the binding's own
 //!     │                             argument checks)
 //!     ├── ContactError              the rigid-contact problem (InconsistentContact,
-//!     │                             SingularMatrix — dependent contacts —, PullingContact)
-//!     └── SimulationError           a run that cannot go on (NonFiniteState, SimulationFinished)
+//!     │                             SingularMatrix — dependent contacts —, PullingContact,
+//!     │                             ContactNotClosed — a contact off its surface at t = 0)
+//!     ├── SimulationError           a run that cannot go on (NonFiniteState, SimulationFinished)
+//!     └── OutOfMemoryError          a run whose recording does not fit (OutOfMemory: larger
+//!         (MemoryError)             than the core's limit or refused by the allocator)
 //! ```
 //!
 //! The binding always prepares before it solves and never steps a finished run, so NotPrepared
@@ -25,10 +30,14 @@
 //! would expect (InputError as for data made by another system, SimulationError as for a run
 //! that cannot go on).
 //!
+//! `OutOfMemoryError` also derives from the built-in `MemoryError`, so `except MemoryError`
+//! catches it (with `bytes`, the memory the recording needed).
+//!
 //! `InputError` also derives from the built-in `ValueError`, so `except ValueError` catches a
 //! wrong shape as Python code expects, and `except BracingError` catches everything of ours.
-//! An `Io` error keeps the operating system's error (e.g. `FileNotFoundError`, with `errno` and
-//! `filename`) as `__cause__`. Io and UnsupportedFormat carry no hint of what the file was, so
+//! An `Io` error keeps the operating system's error (e.g. `FileNotFoundError`, with `errno`,
+//! `strerror` and `filename`) as `__cause__`; a `NotADirectory` error has a
+//! `NotADirectoryError` naming the path in the way. Io and UnsupportedFormat carry no hint of what the file was, so
 //! the call site says it ([`Files`]); a Parse error names what was being read (`what`).
 //!
 //! The fields of a core error are also exception attributes (class attributes default to
@@ -52,7 +61,7 @@
 //! the hierarchy stays in one place. New core variants only need a new arm here.
 
 use pyo3::create_exception;
-use pyo3::exceptions::{PyException, PyOSError, PyValueError};
+use pyo3::exceptions::{PyException, PyMemoryError, PyOSError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyDict, PyTuple, PyType};
@@ -107,29 +116,66 @@ const INPUT_ERROR_DOC: &str = "A bad argument: wrong shape, ndim or dtype of an 
     infinite entry, or a parameter outside its valid range. The message names the argument and \
     the expected shape; ``argument`` holds the name where known. Also a ``ValueError``.";
 
-static INPUT_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+const OUT_OF_MEMORY_ERROR_DOC: &str = "A run whose recording does not fit: larger than the \
+    core's limit (16 GB of time series) or refused by the allocator, before the run starts or \
+    while its recording grows. The message names the size. Also a ``MemoryError``. \
+    ``bytes``: the memory it needed.";
 
-/// `class InputError(BracingError, ValueError)`, created once.
+static INPUT_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+static OUT_OF_MEMORY_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+
+/// `class <name>(BracingError, <builtin>)` with `attr = None` on the class, created once in
+/// `cell`.
 ///
 /// `create_exception!` allows one base only, so this class is made by calling `type(...)`.
+fn dual_type<'py>(
+    py: Python<'py>,
+    cell: &'static PyOnceLock<Py<PyType>>,
+    name: &str,
+    builtin: Bound<'py, PyType>,
+    doc: &str,
+    attr: &str,
+) -> PyResult<&'py Bound<'py, PyType>> {
+    cell.get_or_try_init(py, || {
+        let bases = PyTuple::new(py, [py.get_type::<BracingError>(), builtin])?;
+        let dict = PyDict::new(py);
+        dict.set_item("__module__", "bracing")?;
+        dict.set_item("__doc__", doc)?;
+        dict.set_item(attr, py.None())?;
+        let ty = py
+            .get_type::<PyType>()
+            .call1((name, bases, dict))?
+            .cast_into::<PyType>()?;
+        Ok(ty.unbind())
+    })
+    .map(|t| t.bind(py))
+}
+
+/// `class InputError(BracingError, ValueError)`.
 fn input_error_type(py: Python<'_>) -> PyResult<&Bound<'_, PyType>> {
-    INPUT_ERROR
-        .get_or_try_init(py, || {
-            let bases = PyTuple::new(
-                py,
-                [py.get_type::<BracingError>(), py.get_type::<PyValueError>()],
-            )?;
-            let dict = PyDict::new(py);
-            dict.set_item("__module__", "bracing")?;
-            dict.set_item("__doc__", INPUT_ERROR_DOC)?;
-            dict.set_item("argument", py.None())?;
-            let ty = py
-                .get_type::<PyType>()
-                .call1(("InputError", bases, dict))?
-                .cast_into::<PyType>()?;
-            Ok(ty.unbind())
-        })
-        .map(|t| t.bind(py))
+    let builtin = py.get_type::<PyValueError>();
+    dual_type(
+        py,
+        &INPUT_ERROR,
+        "InputError",
+        builtin,
+        INPUT_ERROR_DOC,
+        "argument",
+    )
+}
+
+/// `class OutOfMemoryError(BracingError, MemoryError)`.
+fn out_of_memory_error_type(py: Python<'_>) -> PyResult<&Bound<'_, PyType>> {
+    let builtin = py.get_type::<PyMemoryError>();
+    let doc = OUT_OF_MEMORY_ERROR_DOC;
+    dual_type(
+        py,
+        &OUT_OF_MEMORY_ERROR,
+        "OutOfMemoryError",
+        builtin,
+        doc,
+        "bytes",
+    )
 }
 
 /// Adds the exception classes to the module, with their attributes' class-level defaults.
@@ -154,6 +200,7 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("InputError", input_error_type(py)?)?;
     m.add("ContactError", contact)?;
     m.add("SimulationError", simulation)?;
+    m.add("OutOfMemoryError", out_of_memory_error_type(py)?)?;
     Ok(())
 }
 
@@ -212,19 +259,28 @@ pub(crate) fn to_pyerr_in(err: bracing::Error, files: Files) -> PyErr {
             e
         }),
         E::UnsupportedFormat { .. } => file_error(message),
+        E::NotADirectory { path, .. } => Python::attach(|py| {
+            let e = file_error(message);
+            e.set_cause(py, Some(not_a_directory(py, &path)));
+            e
+        }),
         E::Parse { what, .. } => match what {
             "model" => ModelError::new_err(message),
             "scenario" => ScenarioError::new_err(message),
             _ => file_error(message),
         },
-        E::InvalidModel { .. } | E::UnknownPoint { .. } | E::UnknownLink { .. } => {
-            ModelError::new_err(message)
-        }
+        E::InvalidModel { .. }
+        | E::UnknownPoint { .. }
+        | E::UnknownLink { .. }
+        | E::UnknownModel { .. } => ModelError::new_err(message),
         E::DimensionMismatch { argument, .. } | E::NonFinite { argument, .. } => {
             with_attrs(input_error(message), |_, v| v.setattr("argument", argument))
         }
         E::InvalidParameter { what, .. } => {
             with_attrs(input_error(message), |_, v| v.setattr("argument", what))
+        }
+        E::InvalidResult { field, .. } => {
+            with_attrs(input_error(message), |_, v| v.setattr("argument", field))
         }
         E::NotPrepared { .. } => with_attrs(input_error(message), |_, v| {
             v.setattr("argument", "system data")
@@ -239,7 +295,7 @@ pub(crate) fn to_pyerr_in(err: bracing::Error, files: Files) -> PyErr {
                 v.setattr("time", time)
             })
         }
-        E::InconsistentContact { contact, .. } => {
+        E::InconsistentContact { contact, .. } | E::ContactNotClosed { contact, .. } => {
             with_attrs(ContactError::new_err(message), |_, v| {
                 v.setattr("contact", contact)
             })
@@ -264,6 +320,13 @@ pub(crate) fn to_pyerr_in(err: bracing::Error, files: Files) -> PyErr {
             v.setattr("time", time)?;
             v.setattr("quantity", quantity)
         }),
+        E::OutOfMemory { bytes, .. } => {
+            let err = Python::attach(|py| match out_of_memory_error_type(py) {
+                Ok(ty) => PyErr::from_type(ty.clone(), message),
+                Err(e) => e,
+            });
+            with_attrs(err, |_, v| v.setattr("bytes", bytes))
+        }
         // `bracing::Error` is non-exhaustive: a variant added later without an arm here is
         // still a BracingError.
         _ => BracingError::new_err(message),
@@ -299,6 +362,19 @@ fn os_error(path: &std::path::Path, source: std::io::Error) -> PyErr {
         }
         None => PyErr::from(source),
     }
+}
+
+/// `NotADirectoryError(ENOTDIR, strerror, path)` for a path that is in the way of a write.
+fn not_a_directory(py: Python<'_>, path: &std::path::Path) -> PyErr {
+    let made = || -> PyResult<PyErr> {
+        let code: i32 = py.import("errno")?.getattr("ENOTDIR")?.extract()?;
+        let strerror: String = py
+            .import("os")?
+            .call_method1("strerror", (code,))?
+            .extract()?;
+        Ok(PyOSError::new_err((code, strerror, path.to_path_buf())))
+    };
+    made().unwrap_or_else(|e| e)
 }
 
 /// `bracing::Result<T>` → `PyResult<T>` through [`to_pyerr`].

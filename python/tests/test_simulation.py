@@ -206,11 +206,11 @@ def test_files(paper_result: bracing.Result, tmp_path: pathlib.Path) -> None:
     assert isinstance(info.value.__cause__, FileNotFoundError)
     doc["series"]["q"] = doc["series"]["q"][:-1]
     (tmp_path / "short.json").write_text(json.dumps(doc))
-    with pytest.raises(bracing.InputError, match="result series q: has 16003 entries"):
+    with pytest.raises(bracing.InputError, match=r"result: series\.q: has 16003 entries"):
         bracing.Result.from_json(tmp_path / "short.json")
-    with pytest.raises(bracing.BracingError, match="cannot access") as info:
+    with pytest.raises(bracing.BracingError, match=r"run\.csv is not a directory$") as info:
         r.to_csv(tmp_path / "out" / "run.csv" / "x.csv")  # a file in the way
-    assert isinstance(info.value.__cause__, OSError)
+    assert isinstance(info.value.__cause__, NotADirectoryError)
 
 
 def test_to_pandas(paper_result: bracing.Result) -> None:
@@ -240,7 +240,7 @@ def test_result_pickles_exactly(paper_result: bracing.Result) -> None:
     # A corrupted pickle is refused, not trusted.
     ctor, (header, series) = paper_result.__reduce__()
     series = dict(series, q=series["q"][:-8])
-    with pytest.raises(bracing.InputError, match="result series q: has 16003 entries"):
+    with pytest.raises(bracing.InputError, match=r"result: series\.q: has 16003 entries"):
         ctor(header, series)
 
 
@@ -362,14 +362,23 @@ def test_run_releases_the_gil() -> None:
 
 
 def test_ctrl_c_stops_a_run() -> None:
-    sc = paper(2000.0)
-    timer = threading.Timer(0.05, _thread.interrupt_main)
+    # 2e4 s at 5 ms (4e6 steps, about 12 s): long enough that the run cannot end before a
+    # late timer on a busy machine sends the signal; the stop is timed from the signal, which
+    # the run checks at least every 50 ms.
+    sc = paper(2e4)
+    sent: list[float] = []
+
+    def send() -> None:
+        sent.append(time.perf_counter())
+        _thread.interrupt_main()
+
+    timer = threading.Timer(0.05, send)
     timer.start()
-    start = time.perf_counter()
     with pytest.raises(KeyboardInterrupt):
         sc.run()
+    stopped = time.perf_counter()
     timer.join()
-    assert time.perf_counter() - start < 5.0
+    assert sent and stopped - sent[0] < 2.0
 
 
 # ---- errors of a run ----------------------------------------------------------------------

@@ -113,16 +113,91 @@ pub(crate) fn read_text(path: &Path) -> Result<String> {
     })
 }
 
-/// Writes a string to a file, creating parent directories.
-pub(crate) fn write_text(path: &Path, text: &str) -> Result<()> {
+/// Creates the missing directories above `path`; a path above it that exists but is not a
+/// directory is [`Error::NotADirectory`] naming it.
+fn create_parents(path: &Path) -> Result<()> {
+    let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) else {
+        return Ok(());
+    };
+    if let Some(blocker) = dir
+        .ancestors()
+        .filter(|a| !a.as_os_str().is_empty())
+        .find(|a| a.symlink_metadata().is_ok())
+        .filter(|a| !a.is_dir())
+    {
+        return Err(Error::NotADirectory {
+            path: blocker.to_path_buf(),
+            file: path.to_path_buf(),
+        });
+    }
+    std::fs::create_dir_all(dir).map_err(|source| Error::Io {
+        path: dir.to_path_buf(),
+        source,
+    })
+}
+
+/// Writes a file atomically: `write` fills a temporary file in the same directory
+/// (`.<name>.<pid>.<n>.tmp`), which is flushed, fsynced and then renamed over `path`, so the
+/// file at `path` is either the old one, whole, or the new one, whole: a write that fails
+/// midway (disk full, a file-size limit, an error of `write`, a crash) leaves the previous file
+/// intact, and the temporary file is removed (unless the process dies). Missing parent
+/// directories are created. The new file has the default permissions of a new file (the old
+/// file's mode is not kept).
+///
+/// This is the one writer of the crate: results (`to_csv`, `to_json`), scenarios and models
+/// (`save`), and the examples' outputs all go through it.
+///
+/// # Errors
+/// [`Error::NotADirectory`] when a path above `path` is a file; [`Error::Io`] (with `path`)
+/// for an error of `write`, of the temporary file or of the rename.
+pub fn write_atomic(
+    path: &Path,
+    write: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>,
+) -> Result<()> {
+    use std::io::Write;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    static COUNTER: AtomicUsize = AtomicUsize::new(0);
+    create_parents(path)?;
     let io = |source| Error::Io {
         path: path.to_path_buf(),
         source,
     };
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(io)?;
+    let name = path
+        .file_name()
+        .ok_or_else(|| io(std::io::Error::from(std::io::ErrorKind::InvalidInput)))?;
+    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+    let mut temp_name = std::ffi::OsString::from(".");
+    temp_name.push(name);
+    temp_name.push(format!(".{}.{n}.tmp", std::process::id()));
+    let temp = path.with_file_name(temp_name);
+    let file = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&temp)
+        .map_err(io)?;
+    let mut w = std::io::BufWriter::new(file);
+    let written = write(&mut w)
+        .and_then(|()| w.flush())
+        .and_then(|()| w.get_ref().sync_all())
+        .and_then(|()| std::fs::rename(&temp, path));
+    if let Err(e) = written {
+        drop(w);
+        let _ = std::fs::remove_file(&temp);
+        return Err(io(e));
     }
-    std::fs::write(path, text).map_err(io)
+    // Makes the rename itself durable (best effort: not every platform can open a directory).
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        let _ = std::fs::File::open(dir).and_then(|d| d.sync_all());
+    }
+    Ok(())
+}
+
+/// Writes a string to a file atomically ([`write_atomic`]), creating parent directories.
+///
+/// # Errors
+/// As [`write_atomic`].
+pub fn write_text(path: &Path, text: &str) -> Result<()> {
+    write_atomic(path, |w| std::io::Write::write_all(w, text.as_bytes()))
 }
 
 /// Finds the position of a field path like `links[2].inertial.mass` in a TOML document.
@@ -224,6 +299,65 @@ impl Model {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The files in `dir`, sorted.
+    fn listing(dir: &Path) -> Vec<String> {
+        let mut names: Vec<String> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        names.sort();
+        names
+    }
+
+    #[test]
+    fn a_write_that_fails_midway_keeps_the_old_file_and_leaves_no_temporary() {
+        let dir = std::env::temp_dir().join(format!("bracing-atomic-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let path = dir.join("sub").join("out.csv");
+        write_text(&path, "old, good\n").unwrap();
+        let e = write_atomic(&path, |w| {
+            std::io::Write::write_all(w, &[b'x'; 100_000])?;
+            Err(std::io::Error::other("the disk is full (simulated)"))
+        })
+        .unwrap_err();
+        assert!(
+            matches!(&e, Error::Io { path: p, .. } if *p == path),
+            "{e:?}"
+        );
+        assert!(e.to_string().contains("simulated"), "{e}");
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "old, good\n");
+        assert_eq!(listing(path.parent().unwrap()), ["out.csv"]);
+        write_text(&path, "new\n").unwrap();
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "new\n");
+        assert_eq!(listing(path.parent().unwrap()), ["out.csv"]);
+        // A rename that fails (onto a directory) leaves no temporary either.
+        let e = write_text(&dir.join("sub"), "x").unwrap_err();
+        assert!(matches!(e, Error::Io { .. }), "{e:?}");
+        assert_eq!(listing(&dir), ["sub"]);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_parent_that_is_a_file_is_named() {
+        let dir = std::env::temp_dir().join(format!("bracing-notdir-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let file = dir.join("plain.txt");
+        write_text(&file, "x").unwrap();
+        let target = file.join("deeper").join("out.json");
+        let e = write_text(&target, "{}").unwrap_err();
+        match &e {
+            Error::NotADirectory { path, file: f } => {
+                assert_eq!((path, f), (&file, &target));
+            }
+            other => panic!("expected NotADirectory, got {other:?}"),
+        }
+        assert!(
+            e.to_string().contains("plain.txt is not a directory"),
+            "{e}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn line_col_counts_from_one() {

@@ -15,7 +15,8 @@ mod paper;
 mod spec;
 
 pub use data::Data;
-pub(crate) use io::{Format, parse, read_text, render, write_text};
+pub(crate) use io::{Format, parse, read_text, render};
+pub use io::{write_atomic, write_text};
 pub use paper::{PAPER_ARM_TOML, PAPER_INITIAL_Q};
 pub use spec::{
     DcMotor, Inertia, Inertial, Joint, JointType, Limits, Link, ModelSpec, Origin, Point,

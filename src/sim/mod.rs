@@ -9,7 +9,8 @@ mod sweep;
 
 pub use paper::PAPER_SCENARIO_TOML;
 pub use recorder::{
-    Event, EventKind, Limit, Recorder, RunInfo, Series, SimulationResult, TimeSeries, Width,
+    Event, EventKind, Limit, MAX_RECORDING_BYTES, RESERVE_CHUNK_ROWS, Recorder, RunInfo, Series,
+    SimulationResult, TimeSeries, Width,
 };
 pub use scenario::{ControllerSpec, ModelSource, Scenario};
 pub use simulation::{

@@ -39,6 +39,8 @@ impl Scenario {
                 sample: SampleMode::ZeroOrderHold,
                 on_pull: PullPolicy::Stop,
                 pull_tolerance: 1e-9,
+                initial_gap_tolerance: 1e-6,
+                initial_rate_tolerance: 1e-6,
             },
             system: SystemSettings {
                 friction_regularization: 1e-2,

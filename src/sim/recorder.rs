@@ -1,4 +1,13 @@
 //! Recorded time series, events, and their CSV/JSON output.
+//!
+//! Memory: a recording holds `rows × values per row` f64 (8 bytes each; one row per sample,
+//! the values of every [`TimeSeries::SERIES`] side by side). A run reserves room for
+//! min(its samples, [`RESERVE_CHUNK_ROWS`]) rows up front, so a run of up to that many samples
+//! never allocates while it steps; a longer one grows its storage geometrically (doubling, at
+//! most to the run's samples) as samples arrive, with fallible reservation. A run whose whole
+//! recording would be larger than [`MAX_RECORDING_BYTES`], or that the allocator refuses, is
+//! refused before it starts with [`Error::OutOfMemory`] naming its size; an allocation refused
+//! while it grows stops the run with the same error (the samples so far are kept).
 
 use super::simulation::{SampleMode, SimulationSettings};
 use crate::control::TelemetryChannel;
@@ -358,23 +367,82 @@ pub struct Recorder {
     events: Vec<Event>,
     events_dropped: usize,
     rows: usize,
+    /// Rows every series has room for.
+    capacity: usize,
+    /// Rows of the whole run.
+    planned: usize,
 }
 
 const EVENT_CAPACITY: usize = 4096;
 
+/// Rows (samples) a recorder reserves up front at most: 65 536, i.e. 327 s of a run at 5 ms;
+/// the paper's arm records 55 values per row, so this is 29 MB. Longer runs grow their
+/// storage as samples arrive.
+pub const RESERVE_CHUNK_ROWS: usize = 1 << 16;
+
+/// The largest recording a run accepts: 16 GB (16e9 bytes) of time series, e.g. 3.6e7 samples
+/// of the paper's arm (55 values per sample), 1.8e5 s at 5 ms. A larger run is refused with
+/// [`Error::OutOfMemory`] before it starts.
+pub const MAX_RECORDING_BYTES: u64 = 16_000_000_000;
+
+/// Reserves room for `additional` more values in `column`, as [`Error::OutOfMemory`] when the
+/// allocator refuses.
+fn try_reserve(column: &mut Vec<f64>, additional: usize, what: impl Fn() -> String) -> Result<()> {
+    column
+        .try_reserve_exact(additional)
+        .map_err(|e| Error::OutOfMemory {
+            what: what(),
+            bytes: (additional as u64).saturating_mul(8),
+            reason: format!("the allocator refused: {e}"),
+        })
+}
+
 impl Recorder {
-    pub(crate) fn with_capacity(info: RunInfo, rows: usize) -> Self {
+    /// A recorder for a run of `rows` samples: refuses a recording larger than
+    /// [`MAX_RECORDING_BYTES`] or than the allocator can give, then reserves the first
+    /// [`RESERVE_CHUNK_ROWS`] rows.
+    pub(crate) fn with_capacity(info: RunInfo, rows: usize) -> Result<Self> {
         let mut series = TimeSeries::default();
-        for (column, width) in series.columns_mut(&info) {
-            column.reserve_exact(rows * width);
+        let width: usize = series.columns_mut(&info).map(|(_, w)| w).sum();
+        let what = || format!("the recording of {rows} samples × {width} values");
+        let bytes = (rows as u64).saturating_mul(width as u64).saturating_mul(8);
+        if bytes > MAX_RECORDING_BYTES {
+            return Err(Error::OutOfMemory {
+                what: what(),
+                bytes,
+                reason: format!(
+                    "more than the limit of {}, MAX_RECORDING_BYTES; shorten the run or \
+                     lengthen its step",
+                    crate::error::bytes_text(MAX_RECORDING_BYTES)
+                ),
+            });
         }
-        Recorder {
+        // Can the whole recording be had at all? (Address space only: nothing is touched.)
+        try_reserve(&mut Vec::new(), rows.saturating_mul(width), what)?;
+        let mut recorder = Recorder {
             series,
             info,
             events: Vec::with_capacity(EVENT_CAPACITY),
             events_dropped: 0,
             rows: 0,
+            capacity: 0,
+            planned: rows,
+        };
+        recorder.grow(rows.min(RESERVE_CHUNK_ROWS))?;
+        Ok(recorder)
+    }
+
+    /// Makes room for `rows` rows in every series.
+    fn grow(&mut self, rows: usize) -> Result<()> {
+        let planned = self.planned;
+        for (column, width) in self.series.columns_mut(&self.info) {
+            let additional = (rows * width).saturating_sub(column.len());
+            try_reserve(column, additional, || {
+                format!("the recording of {planned} samples (growing to {rows} samples)")
+            })?;
         }
+        self.capacity = rows;
+        Ok(())
     }
 
     /// Samples recorded so far.
@@ -425,7 +493,15 @@ impl Recorder {
         sd: &SystemData,
         f_n_held: &[f64],
         telemetry: &[f64],
-    ) {
+    ) -> Result<()> {
+        if self.rows >= self.capacity {
+            let rows = self
+                .capacity
+                .saturating_mul(2)
+                .min(self.planned)
+                .max(self.rows + 1);
+            self.grow(rows)?;
+        }
         self.series.record(&Sample {
             t,
             system,
@@ -434,6 +510,7 @@ impl Recorder {
             telemetry,
         });
         self.rows += 1;
+        Ok(())
     }
 
     pub(crate) fn into_result(self) -> SimulationResult {
@@ -510,24 +587,24 @@ impl SimulationResult {
     /// The first inconsistent series.
     pub fn check(&self) -> Result<()> {
         for (series, column, width) in self.series.columns(&self.info) {
-            if column.len() != self.rows * width {
-                return Err(Error::invalid_parameter(
-                    format!("result series {}", series.name),
-                    format!(
+            if Some(column.len()) != self.rows.checked_mul(width) {
+                return Err(Error::InvalidResult {
+                    field: format!("series.{}", series.name),
+                    reason: format!(
                         "has {} entries, expected {} rows × {width}",
                         column.len(),
                         self.rows
                     ),
-                ));
+                });
             }
         }
         if self.info.friction.len() != self.info.contacts.len()
             || self.info.joints.len() != self.info.dof
         {
-            return Err(Error::invalid_parameter(
-                "result info",
-                "joint or contact lists do not match their counts",
-            ));
+            return Err(Error::InvalidResult {
+                field: "info".into(),
+                reason: "joint or contact lists do not match their counts".into(),
+            });
         }
         Ok(())
     }
@@ -583,37 +660,30 @@ impl SimulationResult {
         h
     }
 
-    /// Writes the time series as CSV (one row per sample, columns [`csv_header`](Self::csv_header)).
+    /// Writes the time series as CSV (one row per sample, columns [`csv_header`](Self::csv_header)),
+    /// atomically ([`write_atomic`](crate::model::write_atomic): a failed write keeps the
+    /// previous file).
     ///
     /// # Errors
-    /// I/O errors.
+    /// [`Error::InvalidResult`] when the fields are inconsistent ([`check`](Self::check), e.g.
+    /// edited by hand), before anything is written; [`Error::Io`] (with the OS error) and
+    /// [`Error::NotADirectory`].
     pub fn to_csv(&self, path: impl AsRef<Path>) -> Result<()> {
-        let path = path.as_ref();
-        let io = |e: csv::Error| Error::Io {
-            path: path.to_path_buf(),
-            source: std::io::Error::other(e),
-        };
-        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).map_err(|source| Error::Io {
-                path: dir.to_path_buf(),
-                source,
-            })?;
-        }
-        let mut w = csv::Writer::from_path(path).map_err(io)?;
-        w.write_record(self.csv_header()).map_err(io)?;
+        self.check()?;
         let columns: Vec<_> = self.series.columns(&self.info).collect();
-        let mut row: Vec<f64> = Vec::new();
-        for k in 0..self.rows {
-            row.clear();
-            for (_, series, width) in &columns {
-                row.extend_from_slice(&series[k * width..(k + 1) * width]);
+        crate::model::write_atomic(path.as_ref(), |file| {
+            let mut w = csv::Writer::from_writer(file);
+            w.write_record(self.csv_header()).map_err(csv_io)?;
+            let mut row: Vec<f64> = Vec::new();
+            for k in 0..self.rows {
+                row.clear();
+                for (_, series, width) in &columns {
+                    row.extend_from_slice(&series[k * width..(k + 1) * width]);
+                }
+                w.write_record(row.iter().map(|v| format!("{v}")))
+                    .map_err(csv_io)?;
             }
-            w.write_record(row.iter().map(|v| format!("{v}")))
-                .map_err(io)?;
-        }
-        w.flush().map_err(|source| Error::Io {
-            path: path.to_path_buf(),
-            source,
+            w.flush()
         })
     }
 
@@ -640,14 +710,24 @@ impl SimulationResult {
         )
     }
 
-    /// Writes the whole result (info, series, events) as JSON.
+    /// Writes the whole result (info, series, events) as JSON, atomically (as
+    /// [`to_csv`](Self::to_csv)).
     ///
     /// # Errors
-    /// I/O errors.
+    /// As [`to_csv`](Self::to_csv).
     pub fn to_json(&self, path: impl AsRef<Path>) -> Result<()> {
-        let text = serde_json::to_string(self).map_err(|e| {
-            Error::invalid_parameter("result", format!("cannot be written as JSON: {e}"))
-        })?;
-        crate::model::write_text(path.as_ref(), &text)
+        self.check()?;
+        crate::model::write_atomic(path.as_ref(), |w| Ok(serde_json::to_writer(w, self)?))
+    }
+}
+
+/// The I/O error inside a CSV error (keeping its OS error code), or the CSV error as one.
+fn csv_io(e: csv::Error) -> std::io::Error {
+    if !e.is_io_error() {
+        return std::io::Error::other(e);
+    }
+    match e.into_kind() {
+        csv::ErrorKind::Io(io) => io,
+        other => std::io::Error::other(format!("{other:?}")),
     }
 }

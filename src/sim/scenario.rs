@@ -56,10 +56,15 @@ pub enum ModelSource {
 }
 
 impl ModelSource {
+    /// The names of the built-in models.
+    pub const BUILT_IN: &'static [&'static str] = &["paper_arm"];
+
     /// Builds the model (`base` resolves relative paths).
     ///
     /// # Errors
-    /// Unknown built-in name or the errors of [`Model::from_file`] / [`Model::new`].
+    /// [`Error::UnknownModel`] for a name that is neither built in nor an existing file and has
+    /// no `.toml` or `.json` extension (e.g. a misspelt `"paperarm"`); the errors of
+    /// [`Model::from_file`] / [`Model::new`].
     pub fn load(&self, base: Option<&Path>) -> Result<Model> {
         match self {
             ModelSource::Name(n) if n == "paper_arm" => Ok(Model::paper_arm()),
@@ -69,6 +74,13 @@ impl ModelSource {
                     Some(b) if path.is_relative() => b.join(path),
                     _ => path,
                 };
+                if Format::from_path(&path).is_err() && !path.exists() {
+                    return Err(Error::UnknownModel {
+                        name: n.clone(),
+                        path,
+                        built_in: Self::BUILT_IN.iter().map(|b| b.to_string()).collect(),
+                    });
+                }
                 Model::from_file(path)
             }
             ModelSource::Inline(spec) => Model::new((**spec).clone()),

@@ -34,9 +34,10 @@ pub enum PullPolicy {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct SimulationSettings {
-    /// Step and sample time h (s), > 0.
+    /// Step and sample time h (s), > 0, and no longer than a non-zero duration.
     pub dt: f64,
-    /// Duration (s), ≥ 0; the run takes `round(duration / dt)` steps.
+    /// Duration (s), ≥ 0 (0: only the initial sample); the run takes `round(duration / dt)`
+    /// steps.
     pub duration: f64,
     /// Controller sampling.
     pub sample: SampleMode,
@@ -45,6 +46,15 @@ pub struct SimulationSettings {
     /// A contact counts as pulling when f_n < −pull_tolerance (N), so that round-off at
     /// f_n ≈ 0 is not an event. Default 1e-9 N.
     pub pull_tolerance: f64,
+    /// Every contact (bilateral: it holds its point on the surface) must start on its surface:
+    /// |C(q₀)| ≤ initial_gap_tolerance (m), else the run is refused with
+    /// `ContactNotClosed` naming the contact and the gap. Default 1e-6 m; ≥ 0 (infinite: no
+    /// check).
+    pub initial_gap_tolerance: f64,
+    /// Every contact must start at rest along its normal: |Ċ(q₀, q̇₀)| ≤
+    /// initial_rate_tolerance (m/s), else `ContactNotClosed`. Default 1e-6 m/s; ≥ 0 (infinite:
+    /// no check).
+    pub initial_rate_tolerance: f64,
 }
 
 impl Default for SimulationSettings {
@@ -55,6 +65,8 @@ impl Default for SimulationSettings {
             sample: SampleMode::ZeroOrderHold,
             on_pull: PullPolicy::Stop,
             pull_tolerance: 1e-9,
+            initial_gap_tolerance: 1e-6,
+            initial_rate_tolerance: 1e-6,
         }
     }
 }
@@ -78,6 +90,17 @@ impl SimulationSettings {
                 format!("must be finite and non-negative, got {} s", self.duration),
             ));
         }
+        if self.duration > 0.0 && self.dt > self.duration {
+            return Err(Error::invalid_parameter(
+                "dt",
+                format!(
+                    "is longer than the duration ({} s > {} s): the run would take {} steps",
+                    self.dt,
+                    self.duration,
+                    self.steps()
+                ),
+            ));
+        }
         if !(self.pull_tolerance.is_finite() && self.pull_tolerance >= 0.0) {
             return Err(Error::invalid_parameter(
                 "pull_tolerance",
@@ -86,6 +109,17 @@ impl SimulationSettings {
                     self.pull_tolerance
                 ),
             ));
+        }
+        for (what, value, unit) in [
+            ("initial_gap_tolerance", self.initial_gap_tolerance, "m"),
+            ("initial_rate_tolerance", self.initial_rate_tolerance, "m/s"),
+        ] {
+            if value.is_nan() || value < 0.0 {
+                return Err(Error::invalid_parameter(
+                    what,
+                    format!("must be non-negative, got {value} {unit}"),
+                ));
+            }
         }
         if self.steps() > 500_000_000 {
             return Err(Error::invalid_parameter("duration", "more than 5e8 steps"));
@@ -177,7 +211,11 @@ impl Simulation {
     /// Sets up a run from `initial` (the state at t = 0).
     ///
     /// # Errors
-    /// Bad settings, wrong lengths or non-finite initial values, and any error of the first
+    /// Bad settings, wrong lengths or non-finite initial values; [`Error::ContactNotClosed`]
+    /// for a contact that does not start on its surface (|C(q₀)| above
+    /// [`initial_gap_tolerance`](SimulationSettings::initial_gap_tolerance)) or starts moving
+    /// off it (|Ċ| above [`initial_rate_tolerance`](SimulationSettings::initial_rate_tolerance));
+    /// [`Error::OutOfMemory`] for a run too long to record; and any error of the first
     /// evaluation (an inconsistent contact at the initial state, a controller error).
     pub fn new(
         system: BracedSystem,
@@ -201,7 +239,7 @@ impl Simulation {
         let steps = settings.steps();
         let info = RunInfo::new(&system, &settings, controller.telemetry_channels());
         let telemetry_width = info.telemetry.len();
-        let recorder = Recorder::with_capacity(info, steps + 1);
+        let recorder = Recorder::with_capacity(info, steps + 1)?;
         let mut sim = Simulation {
             sd: system.create_data(),
             rk4: Rk4::new(x.len()),
@@ -229,6 +267,7 @@ impl Simulation {
         };
         sim.dx = vec![0.0; sim.x.len()];
         sim.x_start = sim.x.clone();
+        sim.check_contacts_closed()?;
         if sim.system.actuation().has_current_state() {
             let i0 = match &initial.current {
                 InitialCurrent::Zero => vec![0.0; s],
@@ -261,6 +300,34 @@ impl Simulation {
             sim.x[2 * s..].copy_from_slice(&i0);
         }
         Ok(sim)
+    }
+
+    /// Refuses a contact that does not start on its surface, or that starts moving off it
+    /// (the tolerances of [`SimulationSettings`]).
+    fn check_contacts_closed(&self) -> Result<()> {
+        let s = self.system.dof();
+        let (q, rest) = self.x.split_at(s);
+        let model = self.system.model();
+        let mut data = model.create_data();
+        let st = &self.settings;
+        for contact in self.system.contacts() {
+            let r =
+                crate::dynamics::point_velocity(model, &mut data, q, &rest[..s], contact.point())?;
+            let at =
+                crate::dynamics::kinematics::cached_point_position(model, &data, contact.point());
+            let surface = contact.surface();
+            let (gap, rate) = (surface.value(&at), surface.gradient(&at).dot(&r));
+            if gap.abs() > st.initial_gap_tolerance || rate.abs() > st.initial_rate_tolerance {
+                return Err(Error::ContactNotClosed {
+                    contact: contact.name().to_string(),
+                    gap,
+                    rate,
+                    gap_tolerance: st.initial_gap_tolerance,
+                    rate_tolerance: st.initial_rate_tolerance,
+                });
+            }
+        }
+        Ok(())
     }
 
     /// The system.
@@ -586,7 +653,7 @@ impl OdeSystem for Evaluator<'_> {
                 self.sd,
                 &self.shared.f_n_end,
                 &self.shared.telemetry,
-            );
+            )?;
         }
         Ok(())
     }

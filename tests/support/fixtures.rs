@@ -176,6 +176,16 @@ pub fn settings(dt: f64, duration: f64, sample: SampleMode) -> SimulationSetting
         sample,
         on_pull: PullPolicy::Continue,
         pull_tolerance: 1e-9,
+        ..Default::default()
+    }
+}
+
+/// [`settings`] for a [`moving_start`]: its contacts start moving off their surfaces, which
+/// the run then keeps (Ċ constant), so the initial rate check is off.
+pub fn moving_settings(dt: f64, duration: f64, sample: SampleMode) -> SimulationSettings {
+    SimulationSettings {
+        initial_rate_tolerance: f64::INFINITY,
+        ..settings(dt, duration, sample)
     }
 }
 
@@ -189,7 +199,8 @@ pub fn initial(q: &[f64], qd: &[f64]) -> InitialState {
 }
 
 /// The paper's q0 (`PAPER_INITIAL_Q`) moving at q̇ = (0.05, −0.1, 0.2, −0.1) rad/s, the initial
-/// currents from the controller.
+/// currents from the controller. The velocity is not tangent to the contacts (Ċ ≠ 0): run it
+/// with [`moving_settings`].
 pub fn moving_start() -> InitialState {
     InitialState {
         q: PAPER_INITIAL_Q.to_vec(),
