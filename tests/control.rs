@@ -1170,3 +1170,60 @@ fn bad_controller_settings_are_typed_errors() {
     assert!(force_error_max(&r) < 1e-9);
     assert!(matches!(&sc.controller, ControllerSpec::Bracing(b) if b.tasks.len() == 1));
 }
+
+/// Two tasks on one point (the hand's y and z as separate tasks, issue 13 item 4): every
+/// telemetry column has its own name, and the summary reports each task's own error, checked
+/// against the error computed here from the recorded hand position and the circle's formula.
+#[test]
+fn two_tasks_on_one_point_have_their_own_columns_and_figures() {
+    use bracing::sim::SummaryOptions;
+    let mut sc = paper(BracingForm::InverseDynamics, Actuation::Torque);
+    sc.simulation.duration = 2.0;
+    let b = bracing(&mut sc);
+    let mut z_task = b.tasks[0].clone();
+    b.tasks[0].axes = Some(vec![[0.0, 1.0, 0.0]]);
+    z_task.axes = Some(vec![[0.0, 0.0, 1.0]]);
+    z_task.kp *= 0.5; // a different gain, so that the two errors differ
+    b.tasks.insert(1, z_task);
+    let r = sc.run().unwrap();
+    let names = &r.info.telemetry;
+    let unique: std::collections::HashSet<_> = names.iter().collect();
+    assert_eq!(unique.len(), names.len(), "{names:?}");
+    assert!(names.contains(&"hand_0_error".to_string()), "{names:?}");
+    assert!(names.contains(&"hand_1_error".to_string()), "{names:?}");
+    assert!(names.contains(&"elbow_error".to_string()), "{names:?}");
+
+    let window = 1.0;
+    let s = Summary::with_options(
+        &r,
+        &SummaryOptions {
+            position_window: window,
+            force_window: window,
+        },
+    );
+    assert_eq!(s.tasks.len(), 3);
+    // The paper's circle: c + R (cos θ ŷ + sin θ ẑ), θ = 2π t / T.
+    let (c, radius, period) = ([0.0, 1.1, 0.6], 0.2, 10.0);
+    let rms = |axis: usize| {
+        let e: Vec<f64> = last(&r, window)
+            .map(|k| {
+                let th = 2.0 * std::f64::consts::PI * r.series.t[k] / period;
+                let target = [c[0], c[1] + radius * th.cos(), c[2] + radius * th.sin()];
+                target[axis] - r.point_position("hand", k).unwrap()[axis]
+            })
+            .collect();
+        (e.iter().map(|v| v * v).sum::<f64>() / e.len() as f64).sqrt()
+    };
+    let (y, z) = (rms(1), rms(2));
+    assert!(
+        (s.tasks[0].rms - y).abs() <= 1e-9 * (1.0 + y),
+        "{} vs {y}",
+        s.tasks[0].rms
+    );
+    assert!(
+        (s.tasks[1].rms - z).abs() <= 1e-9 * (1.0 + z),
+        "{} vs {z}",
+        s.tasks[1].rms
+    );
+    assert!((y - z).abs() > 1e-9, "the two tasks should differ: {y} {z}");
+}

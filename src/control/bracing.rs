@@ -573,16 +573,27 @@ fn telemetry_channels(
         channels.push(TelemetryChannel::new(name, width, meaning));
         sources.push(source);
     };
+    // A task's channels are named by its point, with the task's index where two tasks share
+    // a point (`hand_0_error`, `hand_1_error`), so that every column name is unique.
+    let label = |k: usize, t: &Task| {
+        let shared = tasks.iter().filter(|o| o.name == t.name).count() > 1;
+        if shared {
+            format!("{}_{k}", t.name)
+        } else {
+            t.name.clone()
+        }
+    };
     for (k, t) in tasks.iter().enumerate() {
         let point = || t.name.clone();
+        let label = label(k, t);
         declare(
-            format!("{}_target", t.name),
+            format!("{label}_target"),
             3,
             Meaning::TaskTarget { point: point() },
             Source::Target(k),
         );
         declare(
-            format!("{}_error", t.name),
+            format!("{label}_error"),
             1,
             Meaning::TaskError { point: point() },
             Source::Error(k),
@@ -590,7 +601,7 @@ fn telemetry_channels(
     }
     for (k, t) in tasks.iter().enumerate() {
         declare(
-            format!("{}_sigma", t.name),
+            format!("{}_sigma", label(k, t)),
             1,
             Meaning::TaskSingularValue {
                 point: t.name.clone(),

@@ -100,6 +100,37 @@ pub struct RunInfo {
 }
 
 impl RunInfo {
+    /// The CSV column names of a result with this description, in order (one per value of a
+    /// row: `t`, `q_<joint>`, ..., then the telemetry names).
+    pub fn column_names(&self) -> Vec<String> {
+        let mut h = Vec::new();
+        for s in TimeSeries::SERIES {
+            s.width.column_names(s.name, self, &mut h);
+        }
+        h
+    }
+
+    /// Checks that every column name is used once: the controller's telemetry names must
+    /// differ from each other and from the result's own columns (a CSV file or a DataFrame
+    /// with two columns of one name loses one of them).
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming the first repeated column.
+    pub fn check_column_names(&self) -> Result<()> {
+        let names = self.column_names();
+        let mut seen = std::collections::HashSet::with_capacity(names.len());
+        match names.iter().find(|n| !seen.insert(n.as_str())) {
+            Some(n) => Err(Error::invalid_parameter(
+                "controller telemetry",
+                format!(
+                    "the column {n:?} appears twice in the recording: telemetry names must be \
+                     unique and differ from the result's own columns"
+                ),
+            )),
+            None => Ok(()),
+        }
+    }
+
     /// (joints s, contacts p, points, telemetry channels).
     pub fn widths(&self) -> (usize, usize, usize, usize) {
         (
@@ -653,11 +684,7 @@ impl SimulationResult {
 
     /// The column names of [`SimulationResult::to_csv`], in order (see [`Width`]).
     pub fn csv_header(&self) -> Vec<String> {
-        let mut h = Vec::new();
-        for s in TimeSeries::SERIES {
-            s.width.column_names(s.name, &self.info, &mut h);
-        }
-        h
+        self.info.column_names()
     }
 
     /// Writes the time series as CSV (one row per sample, columns [`csv_header`](Self::csv_header)),

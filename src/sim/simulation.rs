@@ -238,6 +238,7 @@ impl Simulation {
         x[s..2 * s].copy_from_slice(&qd);
         let steps = settings.steps();
         let info = RunInfo::new(&system, &settings, controller.telemetry_channels());
+        info.check_column_names()?;
         let telemetry_width = info.telemetry.len();
         let recorder = Recorder::with_capacity(info, steps + 1)?;
         let mut sim = Simulation {
