@@ -24,7 +24,7 @@ pub trait Surface: Debug + Send + Sync {
 pub struct Plane {
     /// Normal (any non-zero length; normalized on use), pointing to the free side; +z (a
     /// horizontal table) when omitted.
-    #[serde(default = "up")]
+    #[serde(default = "up", deserialize_with = "crate::model::de::de_finite3")]
     pub normal: [f64; 3],
     /// Signed distance of the plane from the origin along the unit normal (m).
     #[serde(default)]
@@ -59,6 +59,7 @@ impl Surface for Plane {
 #[serde(deny_unknown_fields)]
 pub struct Sphere {
     /// Centre (m).
+    #[serde(deserialize_with = "crate::model::de::de_finite3")]
     pub center: [f64; 3],
     /// Radius (m), > 0.
     pub radius: f64,
@@ -98,14 +99,17 @@ impl Surface for Sphere {
     }
 }
 
+crate::model::de::tagged_enum! {
+tag = "type", remote = "SurfaceSpec", expecting = "a surface table";
 /// The built-in surfaces, as written in scenario files (`{ type = "plane", ... }`).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[serde(tag = "type", rename_all = "lowercase")]
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[serde(rename_all = "lowercase")]
 pub enum SurfaceSpec {
     /// A plane.
     Plane(Plane),
     /// A sphere.
     Sphere(Sphere),
+}
 }
 
 impl SurfaceSpec {

@@ -2,12 +2,12 @@
 
 use crate::error::Result;
 use crate::system::{Actuation, BracedSystem};
-use schemars::JsonSchema;
-use serde::{Deserialize, Serialize};
 
+crate::model::de::tagged_enum! {
+tag = "law", remote = "VoltageLaw", expecting = "a voltage law table";
 /// How a voltage-mode controller turns its desired current `i_d = τ_d / K_m` into a voltage.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[serde(tag = "law", rename_all = "snake_case", deny_unknown_fields)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
 pub enum VoltageLaw {
     /// `v = R i_d + K_m q̇`: the steady-state motor model (ignores the inductance).
     #[default]
@@ -26,6 +26,7 @@ pub enum VoltageLaw {
     /// `v = K_m q̂̇ + R (î_d − e i) / (1 − e)`, `e = exp(−R h / L)`, with the back-EMF at the
     /// extrapolated mid-step velocity q̂̇. Falls back to the quasi-static law at the first call.
     Predictive,
+}
 }
 
 /// Converts desired joint torques into inputs for the system's actuation mode.

@@ -24,7 +24,7 @@ pub struct TaskSpec {
     pub point: String,
     /// World directions the task controls (rows of the selection S, normalized); all three
     /// axes when omitted.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "crate::model::de::de_opt_finite3_list")]
     pub axes: Option<Vec<[f64; 3]>>,
     /// Position gain K_p.
     pub kp: f64,

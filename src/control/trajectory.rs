@@ -46,13 +46,16 @@ pub enum Interpolation {
     Cubic,
 }
 
+crate::model::de::tagged_enum! {
+tag = "type", remote = "TrajectorySpec", expecting = "a trajectory table";
 /// The built-in trajectories, as written in scenario files (`{ type = "circle", ... }`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+#[derive(Clone, Debug, PartialEq)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
 pub enum TrajectorySpec {
     /// A fixed point.
     Constant {
         /// The point (m).
+        #[serde(deserialize_with = "crate::model::de::de_finite3")]
         position: [f64; 3],
     },
     /// `r_d = c + R (cos θ u + sin θ v)`, `θ = ±2π t / T + φ`: counter-clockwise seen from
@@ -60,6 +63,7 @@ pub enum TrajectorySpec {
     /// the y–z plane, counter-clockwise seen from +x.
     Circle {
         /// Centre c (m).
+        #[serde(deserialize_with = "crate::model::de::de_finite3")]
         center: [f64; 3],
         /// Radius R (m), > 0.
         radius: f64,
@@ -72,18 +76,20 @@ pub enum TrajectorySpec {
         #[serde(default)]
         clockwise: bool,
         /// First in-plane axis u (normalized).
-        #[serde(default = "unit_y")]
+        #[serde(default = "unit_y", deserialize_with = "crate::model::de::de_finite3")]
         u: [f64; 3],
         /// Second in-plane axis v (orthogonalized against u, normalized).
-        #[serde(default = "unit_z")]
+        #[serde(default = "unit_z", deserialize_with = "crate::model::de::de_finite3")]
         v: [f64; 3],
     },
     /// A straight line from `from` to `to`, starting at `start` and lasting `duration`; before
     /// it the point is at `from`, after it at `to`.
     Line {
         /// Start point (m).
+        #[serde(deserialize_with = "crate::model::de::de_finite3")]
         from: [f64; 3],
         /// End point (m).
+        #[serde(deserialize_with = "crate::model::de::de_finite3")]
         to: [f64; 3],
         /// Start time (s).
         #[serde(default)]
@@ -99,11 +105,13 @@ pub enum TrajectorySpec {
         /// Strictly increasing times (s), at least 2.
         t: Vec<f64>,
         /// Positions (m), one per time.
+        #[serde(deserialize_with = "crate::model::de::de_finite3_list")]
         positions: Vec<[f64; 3]>,
         /// Interpolation.
         #[serde(default)]
         interpolation: Interpolation,
     },
+}
 }
 
 fn unit_y() -> [f64; 3] {

@@ -56,10 +56,19 @@ pub(crate) fn parse<T: DeserializeOwned>(
     };
     match format {
         Format::Toml => {
-            let de = toml::de::Deserializer::parse(text).map_err(|e| {
+            let mut doc = toml::de::DeTable::parse(text).map_err(|e| {
                 let (l, c) = e.span().map(|s| line_col(text, s.start)).unzip();
                 fail(String::new(), l, c, e.message().trim().to_string())
             })?;
+            // TOML has `nan` and `inf`; no field takes them (JSON has neither).
+            if let Some((path, offset)) = super::de::toml_non_finite(doc.get_ref()) {
+                let (l, c) = line_col(text, offset);
+                let value = text[offset..].split([',', ' ', ']', '}', '\n', '#']).next();
+                let message = format!("must be finite, got {}", value.unwrap_or("?"));
+                return Err(fail(path, Some(l), Some(c), message));
+            }
+            super::de::tags_first(doc.get_mut());
+            let de = toml::de::Deserializer::from(doc);
             serde_path_to_error::deserialize(de).map_err(|e| {
                 let path = e.path().to_string();
                 let inner = e.into_inner();

@@ -10,6 +10,7 @@
 //! joints; m, m/s, m/s², N for prismatic ones).
 
 mod data;
+pub(crate) mod de;
 mod io;
 mod paper;
 mod spec;

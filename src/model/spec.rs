@@ -38,6 +38,7 @@
 //! Values are checked while a file is read (so the message carries the line and column) and again
 //! when a [`Model`](super::Model) is built from these types in code.
 
+use super::de::de_finite3;
 use schemars::JsonSchema;
 use serde::{Deserialize, Deserializer, Serialize};
 
@@ -428,7 +429,11 @@ macro_rules! checked {
 checked!(de_positive, f64, |v: &f64| positive(*v));
 checked!(de_nonnegative, f64, |v: &f64| nonnegative(*v));
 checked!(de_limit, Option<f64>, limit);
-checked!(de_finite3, [f64; 3], finite3);
-checked!(de_axis, [f64; 3], axis);
+
+fn de_axis<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 3], D::Error> {
+    let v = super::de::de_finite3(d)?;
+    axis(&v).map_err(serde::de::Error::custom)?;
+    Ok(v)
+}
 checked!(de_limits, Option<Limits>, limits);
 checked!(de_inertia, Inertia, inertia);

@@ -40,12 +40,14 @@ use crate::error::{Error, Result};
 use crate::model::{Format, Model, ModelSpec, parse, read_text, render, write_text};
 use crate::system::{Actuation, BracedSystem, SystemSettings};
 use schemars::JsonSchema;
-use serde::{Deserialize, Serialize};
+use serde::de::value::MapAccessDeserializer;
+use serde::de::{MapAccess, Visitor};
+use serde::{Deserialize, Deserializer, Serialize};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Where a scenario's model comes from.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[derive(Clone, Debug, PartialEq, Serialize, JsonSchema)]
 #[serde(untagged)]
 pub enum ModelSource {
     /// `"paper_arm"` (built in) or a path to a model file (relative paths are resolved
@@ -53,6 +55,34 @@ pub enum ModelSource {
     Name(String),
     /// The model itself.
     Inline(Box<ModelSpec>),
+}
+
+/// A string is a [`ModelSource::Name`]; a table is read as a [`ModelSpec`] by its own
+/// deserializer, so that an error in it keeps its path (`model.links[1].inertial.mass`) and line.
+impl<'de> Deserialize<'de> for ModelSource {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct SourceVisitor;
+        impl<'de> Visitor<'de> for SourceVisitor {
+            type Value = ModelSource;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a model name or file path, or an inline model table")
+            }
+            fn visit_str<E: serde::de::Error>(
+                self,
+                v: &str,
+            ) -> std::result::Result<ModelSource, E> {
+                Ok(ModelSource::Name(v.to_string()))
+            }
+            fn visit_map<A: MapAccess<'de>>(
+                self,
+                map: A,
+            ) -> std::result::Result<ModelSource, A::Error> {
+                let spec = ModelSpec::deserialize(MapAccessDeserializer::new(map))?;
+                Ok(ModelSource::Inline(Box::new(spec)))
+            }
+        }
+        d.deserialize_any(SourceVisitor)
+    }
 }
 
 impl ModelSource {
@@ -76,9 +106,11 @@ impl ModelSource {
     }
 }
 
+crate::model::de::tagged_enum! {
+tag = "type", remote = "ControllerSpec", expecting = "a controller table";
 /// The controller of a scenario.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+#[derive(Clone, Debug, PartialEq)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
 pub enum ControllerSpec {
     /// A constant input (actuation units).
     // Python has one namespace: `Constant` is the trajectory.
@@ -99,6 +131,7 @@ pub enum ControllerSpec {
     /// The bracing position/force controller.
     #[schemars(title = "BracingSpec")]
     Bracing(BracingSpec),
+}
 }
 
 impl ControllerSpec {
