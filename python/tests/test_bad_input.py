@@ -252,10 +252,13 @@ def test_wrong_type_names_the_field_and_line(tmp_path: pathlib.Path) -> None:
         match=rf"at line {line}, column \d+: simulation\.dt: invalid type: string",
     ):
         bracing.Scenario.from_toml(text)
-    # Inside the tagged controller table the core's path and line stop at `[controller]`.
+    # Inside the tagged controller table: the full path, the value's line.
     text = VALID.replace("kp = 300.0", "kp = [300.0]", 1)
-    line = text.splitlines().index("[controller]") + 1
-    pattern = rf"at line {line}, column \d+: controller: invalid type: sequence, expected f64"
+    line = next(i for i, t in enumerate(text.splitlines(), 1) if t.startswith("kp = [300.0]"))
+    pattern = (
+        rf"at line {line}, column \d+: controller\.tasks\[0\]\.kp: invalid type: sequence, "
+        "expected f64"
+    )
     with pytest.raises(bracing.ScenarioError, match=pattern):
         bracing.Scenario.from_toml(text)
 
@@ -317,3 +320,34 @@ def test_nan_sneaked_into_a_list() -> None:
         bracing.InputError, match="Out of range float values are not JSON compliant"
     ):
         sc.run()
+
+
+# ---- non-finite numbers, wrong lengths and nested errors in scenario files -----------------
+
+PAPER_TOML = pathlib.Path(__file__).resolve().parents[2] / "scenarios" / "paper.toml"
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "path"),
+    [
+        ("dt = 0.005", "dt = nan", "simulation.dt"),
+        ("friction = 0.1", "friction = -inf", "contacts[0].friction"),
+        ("kd = 20.0", "kd = inf", "controller.tasks[1].kd"),
+        ("kd = 20.0", "kd = 'x'", "controller.tasks[1].kd"),
+        ("normal = [0.0, 0.0, 1.0]", "normal = [0.0, 0.0, 1.0, 99]", "contacts[0].surface.normal"),
+    ],
+)
+def test_scenario_file_errors_name_file_path_and_line(
+    tmp_path: pathlib.Path, old: str, new: str, path: str
+) -> None:
+    text = PAPER_TOML.read_text()
+    assert old in text
+    text = text.replace(old, new)
+    line = next(i for i, t in enumerate(text.splitlines(), 1) if new in t)
+    file = tmp_path / "bad.toml"
+    file.write_text(text)
+    at = rf"at line {line}, column \d+: {re.escape(path)}: "
+    with pytest.raises(bracing.ScenarioError, match=rf"bad\.toml {at}"):
+        bracing.Scenario.from_file(file)
+    with pytest.raises(bracing.ScenarioError, match=at):
+        bracing.Scenario.from_toml(text)
