@@ -170,6 +170,15 @@ pub enum Error {
         force: f64,
     },
 
+    /// The run was cancelled (a sweep's cancel flag, e.g. on Ctrl-C) before it finished.
+    #[error("the run was cancelled at step {step} (t = {time} s)")]
+    Cancelled {
+        /// Steps taken.
+        step: usize,
+        /// Simulation time (s).
+        time: f64,
+    },
+
     /// The integrated state (or a quantity derived from it) became NaN or infinite.
     #[error("non-finite {quantity} at step {step} (t = {time} s)")]
     NonFiniteState {

@@ -1177,3 +1177,27 @@ fn telemetry_channels_declare_the_columns_the_summary_reads() {
         bracing::SimulationResult::from_json_str(&serde_json::to_string(&r).unwrap()).unwrap();
     assert_eq!(&back.info.telemetry_channels, channels);
 }
+
+/// A set cancel flag stops every run of a sweep with `Error::Cancelled`; a huge thread count is
+/// capped to the number of runs (5000 threads took a minute to start).
+#[test]
+fn sweeps_cancel_and_cap_their_threads() {
+    use bracing::sim::{Scenario, sweep, sweep_cancellable};
+    use std::sync::atomic::AtomicBool;
+    let mut sc = Scenario::paper();
+    sc.simulation.duration = 0.5;
+    let scenarios = vec![sc.clone(), sc];
+    let cancelled = sweep_cancellable(&scenarios, Some(2), &|_, _| {}, &AtomicBool::new(true));
+    for r in cancelled.unwrap() {
+        assert!(
+            matches!(r, Err(bracing::Error::Cancelled { step: 0, .. })),
+            "{r:?}"
+        );
+    }
+    let start = std::time::Instant::now();
+    for threads in [5000, usize::MAX] {
+        let results = sweep(&scenarios, Some(threads), &|_, _| {}).unwrap();
+        assert!(results.iter().all(Result::is_ok));
+    }
+    assert!(start.elapsed().as_secs_f64() < 30.0);
+}

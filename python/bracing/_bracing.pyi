@@ -62,6 +62,9 @@ PAPER_ARM_TOML: Final[str]
 PAPER_SCENARIO_TOML: Final[str]
 """The paper scenario as a scenario file (``scenarios/paper.toml``)."""
 
+_SWEEP_MAX_WORKERS: Final[int]
+"""The most worker threads a sweep starts (``bracing::sim::MAX_SWEEP_THREADS``)."""
+
 class BracingError(Exception):
     """Base class of every error raised by bracing.
 

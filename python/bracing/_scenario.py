@@ -239,6 +239,11 @@ def sweep(
     exception object instead. Scenarios with a Python controller cannot be swept (InputError):
     run them one by one, or in processes (scenarios pickle).
 
+    ``workers`` is capped to the number of scenarios and to 256 (the core's maximum). A
+    scenario the core cannot read is reported like a failing run (its slot, ``index``,
+    ``results``; the others run). Ctrl-C (KeyboardInterrupt) cancels the runs in progress and
+    raises at once.
+
     ``progress``: True shows a bar on stderr, or a callable ``progress(done, total)`` called
     after each run.
     """
@@ -254,8 +259,13 @@ def sweep(
                 "in parallel; run it with Scenario.run"
             )
         docs.append((sc._json(), None if sc.base_dir is None else os.fspath(sc.base_dir)))
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)):
-        raise InputError(f"workers must be a positive int or None, got {workers!r}")
+    if workers is not None:
+        if isinstance(workers, bool) or not isinstance(workers, int):
+            raise InputError(f"workers must be a positive int or None, got {workers!r}")
+        if workers < 1:
+            raise InputError(f"workers must be at least 1 (or None for all cores), got {workers}")
+        # More threads than runs would idle; the core caps at the same maximum.
+        workers = min(workers, max(len(docs), 1), _bracing._SWEEP_MAX_WORKERS)
     callback = _progress_callback(progress, "sweep", "runs")
     try:
         results: list[Result | BracingError] = _bracing._sweep(docs, workers, callback)

@@ -1,16 +1,85 @@
-//! Many runs in parallel (`_sweep`, behind `bracing.sweep`): the core's rayon sweep, with the
-//! thread detached from the interpreter; progress callbacks re-attach.
+//! Many runs in parallel (`_sweep`, behind `bracing.sweep`): the core's rayon sweep on a helper
+//! thread, detached from the interpreter; the calling thread waits for it and checks for
+//! signals every 50 ms, so that Ctrl-C cancels the remaining runs (through the core's cancel
+//! flag) and raises `KeyboardInterrupt` at once. Progress callbacks re-attach.
 
 use crate::errors::{IntoPyResult, input_error, to_pyerr};
 use crate::result::PyRunResult;
 use crate::scenario::scenario_from_json;
+use bracing::sim::{Scenario, SimulationResult};
 use pyo3::prelude::*;
 use pyo3::types::{PyList, PyTuple};
 use std::path::PathBuf;
 use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc;
+use std::time::Duration;
+
+/// How often the waiting thread checks for signals.
+const SIGNAL_POLL: Duration = Duration::from_millis(50);
+
+/// The name of the scenario in a JSON document, when it can be read.
+fn name_in(json: &str) -> String {
+    serde_json::from_str::<serde_json::Value>(json)
+        .ok()
+        .and_then(|v| v.get("name")?.as_str().map(str::to_string))
+        .unwrap_or_default()
+}
+
+/// Puts `scenario <i> ("<name>"): ` in front of the error's message and sets its `index`.
+fn indexed(py: Python<'_>, err: PyErr, i: usize, name: &str) -> PyResult<Py<PyAny>> {
+    let v = err.value(py);
+    let message = format!("scenario {i} ({name:?}): {}", v.str()?);
+    v.setattr("args", PyTuple::new(py, [message])?)?;
+    v.setattr("index", i)?;
+    Ok(err.into_value(py).into_any())
+}
+
+/// Runs the core sweep on a helper thread; the calling thread checks for signals while it waits.
+fn sweep_interruptible(
+    py: Python<'_>,
+    list: &[Scenario],
+    workers: Option<usize>,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> PyResult<bracing::Result<Vec<bracing::Result<SimulationResult>>>> {
+    let cancel = AtomicBool::new(false);
+    std::thread::scope(|s| {
+        let (tx, mut rx) = mpsc::channel();
+        let cancel = &cancel;
+        s.spawn(move || {
+            let _ = tx.send(bracing::sim::sweep_cancellable(
+                list, workers, progress, cancel,
+            ));
+        });
+        let mut interrupted: Option<PyErr> = None;
+        loop {
+            // (The receiver is Send but not Sync: it goes into the detached closure and back.)
+            let (received, back) = py.detach(move || (rx.recv_timeout(SIGNAL_POLL), rx));
+            rx = back;
+            match received {
+                Ok(results) => return interrupted.map_or(Ok(results), Err),
+                Err(mpsc::RecvTimeoutError::Timeout) => {
+                    if interrupted.is_none()
+                        && let Err(e) = py.check_signals()
+                    {
+                        // The runs stop at their next step; wait for them, then raise.
+                        cancel.store(true, Ordering::Relaxed);
+                        interrupted = Some(e);
+                    }
+                }
+                Err(mpsc::RecvTimeoutError::Disconnected) => {
+                    return Err(interrupted.unwrap_or_else(|| {
+                        pyo3::exceptions::PyRuntimeError::new_err("the sweep thread panicked")
+                    }));
+                }
+            }
+        }
+    })
+}
 
 /// Runs scenarios in parallel (the core's sweep, detached); returns one `Result` or exception
-/// object per scenario, in order.
+/// object per scenario, in order. A document the core cannot read is an error in its own slot,
+/// like a run error; the other scenarios still run.
 #[pyfunction]
 #[pyo3(signature = (scenarios, workers = None, progress = None))]
 fn _sweep(
@@ -24,54 +93,51 @@ fn _sweep(
             "workers must be at least 1 (or None for all cores)",
         ));
     }
-    let list = scenarios
-        .into_iter()
-        .enumerate()
-        .map(|(i, (json, dir))| {
-            scenario_from_json(&json, dir).inspect_err(|e| {
-                let _ = e.value(py).setattr("index", i);
-            })
-        })
-        .collect::<PyResult<Vec<_>>>()?;
-    let progress_error: Mutex<Option<PyErr>> = Mutex::new(None);
-    let results = py.detach(|| {
-        bracing::sim::sweep(&list, workers, &|done, total| {
-            if let Some(cb) = &progress {
-                Python::attach(|py| {
-                    if let Err(e) = cb.call1(py, (done, total)) {
-                        let mut slot = progress_error.lock().unwrap_or_else(|p| p.into_inner());
-                        slot.get_or_insert(e);
-                    }
-                });
+    let mut slots: Vec<Option<Py<PyAny>>> = Vec::with_capacity(scenarios.len());
+    let mut list = Vec::new();
+    let mut names = Vec::new();
+    for (i, (json, dir)) in scenarios.into_iter().enumerate() {
+        match scenario_from_json(&json, dir) {
+            Ok(sc) => {
+                slots.push(None);
+                names.push((i, sc.name.clone()));
+                list.push(sc);
             }
-        })
-    });
+            Err(e) => slots.push(Some(indexed(py, e, i, &name_in(&json))?)),
+        }
+    }
+    let progress_error: Mutex<Option<PyErr>> = Mutex::new(None);
+    let total = slots.len();
+    let failed = total - list.len();
+    let report = |done: usize, _: usize| {
+        if let Some(cb) = &progress {
+            Python::attach(|py| {
+                if let Err(e) = cb.call1(py, (done + failed, total)) {
+                    let mut slot = progress_error.lock().unwrap_or_else(|p| p.into_inner());
+                    slot.get_or_insert(e);
+                }
+            });
+        }
+    };
+    let results = sweep_interruptible(py, &list, workers, &report)?;
     if let Some(e) = progress_error
         .into_inner()
         .unwrap_or_else(|p| p.into_inner())
     {
         return Err(e);
     }
-    let results = results.into_py_result()?;
-    let out = PyList::empty(py);
-    for (i, (r, sc)) in results.into_iter().zip(&list).enumerate() {
-        match r {
-            Ok(r) => out.append(Py::new(py, PyRunResult::new(r))?)?,
-            Err(e) => {
-                let err = to_pyerr(e);
-                let v = err.value(py);
-                let message = format!("scenario {i} ({:?}): {}", sc.name, v.str()?);
-                v.setattr("args", PyTuple::new(py, [message])?)?;
-                v.setattr("index", i)?;
-                out.append(err.into_value(py))?;
-            }
-        }
+    for (r, (i, name)) in results.into_py_result()?.into_iter().zip(names) {
+        slots[i] = Some(match r {
+            Ok(r) => Py::new(py, PyRunResult::new(r))?.into_any(),
+            Err(e) => indexed(py, to_pyerr(e), i, &name)?,
+        });
     }
-    Ok(out)
+    PyList::new(py, slots.into_iter().flatten())
 }
 
-/// Adds `_sweep`.
+/// Adds `_sweep` and `_SWEEP_MAX_WORKERS`.
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(_sweep, m)?)?;
+    m.add("_SWEEP_MAX_WORKERS", bracing::sim::MAX_SWEEP_THREADS)?;
     Ok(())
 }

@@ -304,6 +304,88 @@ def test_sweep_errors() -> None:
         bracing.sweep(scenarios, errors="ignore")  # type: ignore[arg-type]
 
 
+def test_sweep_workers_are_checked_and_capped() -> None:
+    scenarios = variants()[:2]
+    for bad in (-1, -(10**20)):
+        with pytest.raises(bracing.InputError, match=r"^workers must be at least 1"):
+            bracing.sweep(scenarios, workers=bad)
+    start = time.perf_counter()
+    for workers in (5000, 10**20):  # capped to the two runs (5000 threads took a minute)
+        results = bracing.sweep(scenarios, workers=workers)
+        assert all(isinstance(r, bracing.Result) for r in results)
+    assert time.perf_counter() - start < 30.0
+
+
+def test_sweep_document_errors_are_run_errors(monkeypatch: pytest.MonkeyPatch) -> None:
+    scenarios = variants()[:3]
+    scenarios[1].name = "unreadable"
+    original = bracing.Scenario._json
+
+    def broken(self: bracing.Scenario, run: bool = False) -> str:
+        text = original(self, run)
+        return text.replace('"dt":', '"dt": "x", "oops":') if self.name == "unreadable" else text
+
+    monkeypatch.setattr(bracing.Scenario, "_json", broken)
+    with pytest.raises(bracing.ScenarioError, match=r'^scenario 1 \("unreadable"\): ') as e:
+        bracing.sweep(scenarios)
+    assert e.value.index == 1 and e.value.results is not None
+    assert isinstance(e.value.results[0], bracing.Result)
+    assert isinstance(e.value.results[2], bracing.Result)
+    assert e.value.results[1] is e.value
+    results = bracing.sweep(scenarios, errors="return")
+    assert [type(r) for r in results] == [bracing.Result, bracing.ScenarioError, bracing.Result]
+
+
+def chain_scenario(duration: float) -> bracing.Scenario:
+    """A 24-joint chain held upright by gravity compensation: slow steps, small records."""
+    n = 24
+    links = [
+        {
+            "name": f"l{i}",
+            "joint": {
+                "type": "revolute",
+                "axis": [1, 0, 0],
+                "origin": {"xyz": [0, 0, 0.1 if i else 0]},
+                "damping": 0.1,
+            },
+            "inertial": {
+                "mass": 0.1,
+                "com": [0, 0, 0.05],
+                "inertia": {"ixx": 1e-3, "iyy": 1e-3, "izz": 1e-4},
+            },
+        }
+        for i in range(n)
+    ]
+    return bracing.Scenario.from_dict(
+        {
+            "name": "chain",
+            "model": {"name": "chain", "links": links},
+            "actuation": "torque",
+            "simulation": {"dt": 0.005, "duration": duration},
+            "initial": {"q": [0.0] * n},
+            "controller": {"type": "gravity_compensation"},
+        }
+    )
+
+
+def test_ctrl_c_stops_a_sweep() -> None:
+    short = chain_scenario(5.0)
+    per_second = min(short.run().wall_time for _ in range(3)) / 5.0  # wall s per simulated s
+    # Four runs of about 10 s each on two workers: at least 20 s to the end.
+    scenarios = [chain_scenario(10.0 / per_second) for _ in range(4)]
+    timer = threading.Timer(0.5, _thread.interrupt_main)
+    start = time.perf_counter()
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            bracing.sweep(scenarios, workers=2)
+    finally:
+        timer.cancel()
+    assert time.perf_counter() - start < 8.0
+    # The interpreter and the core are usable afterwards.
+    assert isinstance(bracing.sweep([short])[0], bracing.Result)
+
+
 def test_sweep_progress(capsys: pytest.CaptureFixture[str]) -> None:
     calls: list[tuple[int, int]] = []
     bracing.sweep(variants()[:3], progress=lambda d, t: calls.append((d, t)))

@@ -16,4 +16,4 @@ pub use simulation::{
     InitialCurrent, InitialState, PullPolicy, SampleMode, Simulation, SimulationSettings,
 };
 pub use summary::{ForceSummary, Summary, SummaryOptions, TaskSummary};
-pub use sweep::sweep;
+pub use sweep::{MAX_SWEEP_THREADS, sweep, sweep_cancellable};

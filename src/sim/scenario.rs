@@ -44,6 +44,7 @@ use serde::de::value::MapAccessDeserializer;
 use serde::de::{MapAccess, Visitor};
 use serde::{Deserialize, Deserializer, Serialize};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 /// Where a scenario's model comes from.
@@ -292,9 +293,18 @@ impl Scenario {
     /// Any set-up or run error (the run's partial results are lost; use [`Scenario::build`] and
     /// [`Simulation::step`] to keep them).
     pub fn run(&self) -> Result<SimulationResult> {
+        self.run_cancellable(&AtomicBool::new(false))
+    }
+
+    /// As [`Scenario::run`], stopping with [`Error::Cancelled`] as soon as `cancel` is set
+    /// (checked before every step).
+    ///
+    /// # Errors
+    /// As [`Scenario::run`], and [`Error::Cancelled`].
+    pub fn run_cancellable(&self, cancel: &AtomicBool) -> Result<SimulationResult> {
         let mut sim = self.build()?;
         let start = Instant::now();
-        sim.run()?;
+        sim.run_cancellable(cancel)?;
         let wall = start.elapsed().as_secs_f64();
         let mut result = sim.into_result();
         result.wall_time = wall;

@@ -7,6 +7,7 @@ use crate::integrate::{OdeSystem, Rk4};
 use crate::system::{BracedSystem, SystemData};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// When the controller is evaluated.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
@@ -383,7 +384,30 @@ impl Simulation {
         every: usize,
         progress: &mut dyn FnMut(usize, usize),
     ) -> Result<()> {
+        self.run_until(every, progress, &AtomicBool::new(false))
+    }
+
+    /// Runs to the end unless `cancel` is set: it is checked before every step.
+    ///
+    /// # Errors
+    /// [`Error::Cancelled`] when `cancel` is set, and the errors of [`Simulation::step`].
+    pub fn run_cancellable(&mut self, cancel: &AtomicBool) -> Result<()> {
+        self.run_until(0, &mut |_, _| {}, cancel)
+    }
+
+    fn run_until(
+        &mut self,
+        every: usize,
+        progress: &mut dyn FnMut(usize, usize),
+        cancel: &AtomicBool,
+    ) -> Result<()> {
         while !self.finished() {
+            if cancel.load(Ordering::Relaxed) {
+                return Err(Error::Cancelled {
+                    step: self.step,
+                    time: self.t,
+                });
+            }
             self.step()?;
             if every > 0 && self.step % every == 0 {
                 progress(self.step, self.steps);

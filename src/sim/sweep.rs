@@ -4,11 +4,18 @@ use super::recorder::SimulationResult;
 use super::scenario::Scenario;
 use crate::error::{Error, Result};
 use rayon::prelude::*;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+/// The most worker threads a sweep starts (a larger request is capped to it, and to the number
+/// of scenarios).
+pub const MAX_SWEEP_THREADS: usize = 256;
 
 /// Runs every scenario, in parallel on `threads` worker threads (all cores when `None`), and
 /// returns the results in the input order. `progress(done, total)` is called from the workers
 /// after each run.
+///
+/// `threads` is capped to the number of scenarios and to [`MAX_SWEEP_THREADS`]; when it then
+/// equals the size of rayon's global pool (all cores), that pool is used.
 ///
 /// # Errors
 /// The outer error is a failure to start the thread pool; each run has its own result.
@@ -17,23 +24,37 @@ pub fn sweep(
     threads: Option<usize>,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<Vec<Result<SimulationResult>>> {
+    sweep_cancellable(scenarios, threads, progress, &AtomicBool::new(false))
+}
+
+/// As [`sweep`], and the runs stop as soon as `cancel` is set (a run checks it before every
+/// step): the runs not finished by then end with [`Error::Cancelled`].
+///
+/// # Errors
+/// As [`sweep`].
+pub fn sweep_cancellable(
+    scenarios: &[Scenario],
+    threads: Option<usize>,
+    progress: &(dyn Fn(usize, usize) + Sync),
+    cancel: &AtomicBool,
+) -> Result<Vec<Result<SimulationResult>>> {
     let total = scenarios.len();
     let done = AtomicUsize::new(0);
     let run = || {
         scenarios
             .par_iter()
             .map(|s| {
-                let r = s.run();
+                let r = s.run_cancellable(cancel);
                 progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
                 r
             })
             .collect()
     };
+    let threads = threads.map(|n| n.clamp(1, total.clamp(1, MAX_SWEEP_THREADS)));
     match threads {
-        None => Ok(run()),
-        Some(n) => {
+        Some(n) if n != rayon::current_num_threads() => {
             let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(n.max(1))
+                .num_threads(n)
                 .build()
                 .map_err(|e| {
                     Error::invalid_parameter(
@@ -43,5 +64,6 @@ pub fn sweep(
                 })?;
             Ok(pool.install(run))
         }
+        _ => Ok(run()),
     }
 }
