@@ -170,6 +170,21 @@ pub enum Error {
         force: f64,
     },
 
+    /// A computed quantity came out NaN or infinite although every input was finite: the
+    /// inputs or parameters are too large for `f64` (e.g. velocities of 1e200).
+    #[error(
+        "{quantity}[{index}] came out non-finite ({value}): the inputs or parameters are too \
+         large"
+    )]
+    NonFiniteOutput {
+        /// The quantity, e.g. `"gravity torques"`, `"qdd"`.
+        quantity: &'static str,
+        /// Index of the first non-finite entry (column-major for matrices).
+        index: usize,
+        /// Its value.
+        value: f64,
+    },
+
     /// The run was cancelled (a sweep's cancel flag, e.g. on Ctrl-C) before it finished.
     #[error("the run was cancelled at step {step} (t = {time} s)")]
     Cancelled {
@@ -243,14 +258,29 @@ pub(crate) fn check_vector(argument: &'static str, values: &[f64], expected: usi
     check_finite(argument, values)
 }
 
+/// Checks that every entry of a computed quantity is finite ([`Error::NonFiniteOutput`]).
+pub(crate) fn check_output(quantity: &'static str, values: &[f64]) -> Result<()> {
+    first_non_finite(values).map_or(Ok(()), |(index, value)| {
+        Err(Error::NonFiniteOutput {
+            quantity,
+            index,
+            value,
+        })
+    })
+}
+
+fn first_non_finite(values: &[f64]) -> Option<(usize, f64)> {
+    let index = values.iter().position(|v| !v.is_finite())?;
+    Some((index, values[index]))
+}
+
 /// Checks that every entry of `values` is finite.
 pub(crate) fn check_finite(argument: &'static str, values: &[f64]) -> Result<()> {
-    match values.iter().position(|v| !v.is_finite()) {
-        Some(index) => Err(Error::NonFinite {
+    first_non_finite(values).map_or(Ok(()), |(index, value)| {
+        Err(Error::NonFinite {
             argument,
             index,
-            value: values[index],
-        }),
-        None => Ok(()),
-    }
+            value,
+        })
+    })
 }

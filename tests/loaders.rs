@@ -244,3 +244,93 @@ fn json_tags_may_come_after_the_fields() {
     );
     assert_eq!(line, Some(1));
 }
+
+// Item 8: physical parameters are bounded, so that huge finite values cannot overflow.
+
+#[test]
+fn huge_parameters_are_rejected() {
+    let model = std::fs::read_to_string("models/paper_arm.toml").unwrap();
+    let text = model.replacen("mass = 1.0", "mass = 1e308", 1);
+    let (line, message) = parse_error(Model::from_toml_str(&text));
+    assert!(
+        message.starts_with("links[0].inertial.mass: must be at most"),
+        "{message}"
+    );
+    assert_eq!(line, Some(line_of(&text, "mass = 1e308")));
+    let mut spec = Model::paper_arm().spec().clone();
+    spec.links[1].inertial.mass = 1e308;
+    assert!(matches!(
+        Model::new(spec),
+        Err(Error::InvalidModel { field, .. }) if field == "links[1].inertial.mass"
+    ));
+    let mut spec = Model::paper_arm().spec().clone();
+    let motor = spec.links[0].joint.motor.as_mut().unwrap();
+    motor.gear_ratio = 1e200;
+    let e = Model::new(spec).unwrap_err();
+    assert!(e.to_string().contains("gear_ratio"), "{e}");
+
+    let circle = bracing::control::TrajectorySpec::Circle {
+        center: [0.0; 3],
+        radius: 0.1,
+        period: 1e-320,
+        phase: 0.0,
+        clockwise: false,
+        u: [0.0, 1.0, 0.0],
+        v: [0.0, 0.0, 1.0],
+    };
+    let e = circle.build().err().unwrap();
+    assert!(e.to_string().contains("the period at least 1e-6 s"), "{e}");
+}
+
+#[test]
+fn summary_windows_must_be_positive_and_finite() {
+    use bracing::sim::{Summary, SummaryOptions};
+    let mut sc = Scenario::paper();
+    sc.simulation.duration = 0.1;
+    let r = sc.run().unwrap();
+    for (position_window, force_window, name) in [
+        (-1.0, 15.0, "position_window"),
+        (10.0, f64::NAN, "force_window"),
+        (0.0, 1.0, "position_window"),
+        (1.0, f64::INFINITY, "force_window"),
+    ] {
+        let options = SummaryOptions {
+            position_window,
+            force_window,
+        };
+        let e = Summary::with_options(&r, &options).unwrap_err();
+        assert!(
+            matches!(&e, Error::InvalidParameter { what, .. } if what == name),
+            "{e:?}"
+        );
+    }
+    assert!(Summary::with_options(&r, &SummaryOptions::default()).is_ok());
+}
+
+#[test]
+fn non_finite_outputs_are_errors_naming_the_quantity() {
+    let model = Model::paper_arm();
+    let mut data = model.create_data();
+    let q = bracing::model::PAPER_INITIAL_Q;
+    let e = bracing::dynamics::bias_forces(&model, &mut data, &q, &[1e200; 4]).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            Error::NonFiniteOutput {
+                quantity: "bias forces",
+                ..
+            }
+        ),
+        "{e:?}"
+    );
+    let system = Scenario::paper().system().unwrap();
+    let mut sd = system.create_data();
+    let e = system
+        .forward_dynamics(&mut sd, &q, &[1e200; 4], &[0.0; 4], None)
+        .unwrap_err();
+    assert!(matches!(e, Error::NonFiniteOutput { .. }), "{e:?}");
+    // Ordinary values are fine.
+    system
+        .forward_dynamics(&mut sd, &q, &[0.0; 4], &[0.0; 4], None)
+        .unwrap();
+}

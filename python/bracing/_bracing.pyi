@@ -659,7 +659,8 @@ class Result:
     def summary(self, position_window: float = 10.0, force_window: float = 15.0) -> Summary:
         """The figures of the run (``bracing::sim::Summary``, as the dataclass
         ``bracing.Summary``), averaging task errors over the last ``position_window`` seconds
-        and force errors over the last ``force_window``."""
+        and force errors over the last ``force_window``. Raises InputError (naming the window)
+        for a window that is not positive and finite."""
     def to_csv(self, path: str | os.PathLike[str]) -> None:
         """Writes the series as CSV (one row per sample, columns ``columns``), creating
         folders."""

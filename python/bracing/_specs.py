@@ -395,7 +395,13 @@ class Circle(TrajectoryBase):
 
     radius = Field[float, float](_real, "Radius R (m), > 0.")
 
-    period = Field[float, float](_real, "Period T (s), > 0.")
+    period = Field[float, float](
+        _real,
+        (
+            "Period T (s), at least 1 µs (``MIN_TRAJECTORY_TIME``; shorter periods overflow the "
+            "angular rate 2π/T)."
+        ),
+    )
 
     phase = Field[float, float](_real, "Phase φ (rad) at t = 0.", required=False, default=0.0)
 
@@ -441,7 +447,7 @@ class Line(TrajectoryBase):
 
     start = Field[float, float](_real, "Start time (s).", required=False, default=0.0)
 
-    duration = Field[float, float](_real, "Duration (s), > 0.")
+    duration = Field[float, float](_real, "Duration (s), at least 1 µs (``MIN_TRAJECTORY_TIME``).")
 
     profile = Field["_LineProfile", "_LineProfile"](
         _choice("linear", "minimum_jerk"), "Speed profile.", required=False, default="minimum_jerk"

@@ -267,7 +267,8 @@ impl PyRunResult {
             position_window,
             force_window,
         };
-        conv::to_python(py, &Summary::with_options(&self.result, &options))
+        let summary = Summary::with_options(&self.result, &options).into_py_result()?;
+        conv::to_python(py, &summary)
     }
 
     /// Writes the time series as CSV (one row per sample; columns as in ``to_pandas``).

@@ -351,3 +351,41 @@ def test_scenario_file_errors_name_file_path_and_line(
         bracing.Scenario.from_file(file)
     with pytest.raises(bracing.ScenarioError, match=at):
         bracing.Scenario.from_toml(text)
+
+
+# ---- huge values and summary windows --------------------------------------------------------
+
+
+def test_huge_model_parameters_are_rejected() -> None:
+    text = bracing.PAPER_ARM_TOML.replace("mass = 1.0", "mass = 1e308", 1)
+    with pytest.raises(bracing.ModelError, match=r"links\[0\]\.inertial\.mass: must be at most"):
+        bracing.Model.from_toml(text)
+    text = bracing.PAPER_ARM_TOML.replace("gear_ratio = 3.0", "gear_ratio = 1e200", 1)
+    with pytest.raises(bracing.ModelError, match=r"motor\.gear_ratio: must be at most"):
+        bracing.Model.from_toml(text)
+
+
+@pytest.mark.parametrize(
+    ("position_window", "force_window", "name"),
+    [
+        (-1.0, -1.0, "position_window"),
+        (10.0, float("nan"), "force_window"),
+        (0.0, 1.0, "position_window"),
+    ],
+)
+def test_summary_windows_must_be_positive(
+    position_window: float, force_window: float, name: str
+) -> None:
+    sc = bracing.Scenario.paper()
+    sc.simulation.duration = 0.05
+    result = sc.run()
+    with pytest.raises(bracing.InputError, match=rf"{name}.*must be a positive, finite"):
+        result.summary(position_window, force_window)
+
+
+def test_non_finite_outputs_name_the_quantity(system: bracing.BracedSystem) -> None:
+    model = bracing.Model.paper_arm()
+    with pytest.raises(bracing.BracingError, match=r"^bias forces\[\d\] came out non-finite"):
+        model.bias(Q, [1e200] * 4)
+    with pytest.raises(bracing.BracingError, match=r"came out non-finite"):
+        system.forward_dynamics(Q, [1e200] * 4, Z, Z)

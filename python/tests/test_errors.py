@@ -174,8 +174,9 @@ def test_non_finite_entries_name_argument_and_index(
 
 def test_huge_values_do_not_panic(model: bracing.Model) -> None:
     big = np.full(4, 1e300)
-    tau = model.rnea(Q, big, big)  # overflows to inf/nan inside: a result, not a crash
-    assert tau.shape == (4,)
+    # Overflows to inf/nan inside: an error naming the quantity, not a crash or a silent NaN.
+    with pytest.raises(bracing.BracingError, match=r"^rnea torques\[\d\] came out non-finite"):
+        model.rnea(Q, big, big)
     assert model.point_position(big, "hand").shape == (3,)
 
 

@@ -20,8 +20,8 @@ pub use motor::{MotorInversion, VoltageLaw};
 pub use task::TaskSpec;
 pub use telemetry::{Meaning, TelemetryChannel};
 pub use trajectory::{
-    Circle, ConstantPoint, Interpolation, Line, LineProfile, Sampled, Trajectory, TrajectoryPoint,
-    TrajectorySpec,
+    Circle, ConstantPoint, Interpolation, Line, LineProfile, MIN_TRAJECTORY_TIME, Sampled,
+    Trajectory, TrajectoryPoint, TrajectorySpec,
 };
 
 use crate::dynamics::kinematics;

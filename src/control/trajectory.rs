@@ -67,7 +67,8 @@ pub enum TrajectorySpec {
         center: [f64; 3],
         /// Radius R (m), > 0.
         radius: f64,
-        /// Period T (s), > 0.
+        /// Period T (s), at least 1 µs (`MIN_TRAJECTORY_TIME`; shorter periods overflow the
+        /// angular rate 2π/T).
         period: f64,
         /// Phase φ (rad) at t = 0.
         #[serde(default)]
@@ -94,7 +95,7 @@ pub enum TrajectorySpec {
         /// Start time (s).
         #[serde(default)]
         start: f64,
-        /// Duration (s), > 0.
+        /// Duration (s), at least 1 µs (`MIN_TRAJECTORY_TIME`).
         duration: f64,
         /// Speed profile.
         #[serde(default)]
@@ -114,6 +115,10 @@ pub enum TrajectorySpec {
 }
 }
 
+/// The shortest circle period and line duration (s): 1 µs, far below any sample time, so that
+/// rates like 2π/T stay finite.
+pub const MIN_TRAJECTORY_TIME: f64 = 1e-6;
+
 fn unit_y() -> [f64; 3] {
     [0.0, 1.0, 0.0]
 }
@@ -126,7 +131,8 @@ impl TrajectorySpec {
     /// Checks the parameters and builds the trajectory.
     ///
     /// # Errors
-    /// Non-finite values, non-positive radius, period or duration, degenerate circle axes,
+    /// Non-finite values, non-positive radius, period or duration below
+    /// [`MIN_TRAJECTORY_TIME`], degenerate circle axes,
     /// sampled times not strictly increasing or lengths that differ.
     pub fn build(&self) -> Result<Box<dyn Trajectory>> {
         let bad = |r: String| Err(Error::invalid_parameter("trajectory", r));
@@ -152,9 +158,11 @@ impl TrajectorySpec {
                 if !(finite(center) && finite(u) && finite(v) && phase.is_finite()) {
                     return bad(format!("circle parameters must be finite: {self:?}"));
                 }
-                if !(*radius > 0.0 && radius.is_finite() && *period > 0.0 && period.is_finite()) {
+                let period_ok = *period >= MIN_TRAJECTORY_TIME && period.is_finite();
+                if !(*radius > 0.0 && radius.is_finite() && period_ok) {
                     return bad(format!(
-                        "circle radius and period must be positive, got {radius} m, {period} s"
+                        "circle radius and period must be positive (the period at least \
+                         {MIN_TRAJECTORY_TIME:e} s), got {radius} m, {period} s"
                     ));
                 }
                 let u = Vector3::from(*u);
@@ -190,8 +198,10 @@ impl TrajectorySpec {
                 if !(finite(from) && finite(to) && start.is_finite()) {
                     return bad(format!("line parameters must be finite: {self:?}"));
                 }
-                if !(*duration > 0.0 && duration.is_finite()) {
-                    return bad(format!("line duration must be positive, got {duration} s"));
+                if !(*duration >= MIN_TRAJECTORY_TIME && duration.is_finite()) {
+                    return bad(format!(
+                        "line duration must be at least {MIN_TRAJECTORY_TIME} s, got {duration} s"
+                    ));
                 }
                 Ok(Box::new(Line {
                     from: Vector3::from(*from),

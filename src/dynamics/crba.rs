@@ -8,7 +8,7 @@
 //! M(q) is s × s, symmetric positive definite (kg·m² / kg blocks); `T = ½ q̇ᵀ M q̇`.
 
 use super::kinematics::update_positions;
-use crate::error::{Result, check_vector};
+use crate::error::{Result, check_output, check_vector};
 use crate::model::{Data, Model};
 use nalgebra::DMatrix;
 
@@ -21,6 +21,7 @@ pub fn crba<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> Result<&'d DMat
     check_vector("q", q, model.dof())?;
     update_positions(model, data, q);
     crba_pass(model, data);
+    check_output("mass matrix", data.mass_matrix.as_slice())?;
     Ok(&data.mass_matrix)
 }
 
@@ -38,6 +39,7 @@ pub fn crba_with_armature<'d>(
     for (i, jm) in model.armature().iter().enumerate() {
         data.mass_matrix[(i, i)] += jm;
     }
+    check_output("mass matrix", data.mass_matrix.as_slice())?;
     Ok(&data.mass_matrix)
 }
 

@@ -10,7 +10,7 @@
 //! Joint viscous friction `D q̇` is not part of τ here; see [`damping_torques`].
 
 use super::kinematics::{update_poses, update_positions, update_velocities};
-use crate::error::{Error, Result, check_vector};
+use crate::error::{Error, Result, check_output, check_vector};
 use crate::model::{Data, Model};
 use crate::spatial::Motion;
 use nalgebra::{DVector, Vector3};
@@ -35,6 +35,7 @@ pub fn rnea<'d>(
     update_positions(model, data, q);
     update_velocities(model, data, qd);
     rnea_pass(model, data, Some(qdd), true);
+    check_output("rnea torques", data.tau.as_slice())?;
     Ok(&data.tau)
 }
 
@@ -54,6 +55,7 @@ pub fn bias_forces<'d>(
     update_positions(model, data, q);
     update_velocities(model, data, qd);
     rnea_pass(model, data, None, true);
+    check_output("bias forces", data.tau.as_slice())?;
     Ok(&data.tau)
 }
 
@@ -87,6 +89,7 @@ pub fn gravity_torques<'d>(
             data.composite[p].first_moment += h;
         }
     }
+    check_output("gravity torques", data.tau.as_slice())?;
     Ok(&data.tau)
 }
 

@@ -19,8 +19,8 @@ pub use data::Data;
 pub(crate) use io::{Format, parse, read_text, render, write_text};
 pub use paper::{PAPER_ARM_TOML, PAPER_INITIAL_Q};
 pub use spec::{
-    DcMotor, Inertia, Inertial, Joint, JointType, Limits, Link, ModelSpec, Origin, Point,
-    default_gravity,
+    DcMotor, Inertia, Inertial, Joint, JointType, Limits, Link, MAX_GEAR_RATIO, MAX_MASS,
+    ModelSpec, Origin, Point, default_gravity,
 };
 
 use crate::error::{Error, Result};

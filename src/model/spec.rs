@@ -94,8 +94,8 @@ pub struct DcMotor {
     /// Rotor inertia I_m (kg·m²). ≥ 0.
     #[serde(deserialize_with = "de_nonnegative")]
     pub rotor_inertia: f64,
-    /// Gear ratio k (motor side / joint side). > 0.
-    #[serde(deserialize_with = "de_positive")]
+    /// Gear ratio k (motor side / joint side), in (0, 10⁴] (`MAX_GEAR_RATIO`).
+    #[serde(deserialize_with = "de_gear_ratio")]
     pub gear_ratio: f64,
     /// Viscous friction of the motor and gear d_m on the motor side (N·m·s/rad). ≥ 0.
     #[serde(default, deserialize_with = "de_nonnegative")]
@@ -139,7 +139,7 @@ impl DcMotor {
             ("resistance", positive(self.resistance)),
             ("inductance", nonnegative(self.inductance)),
             ("rotor_inertia", nonnegative(self.rotor_inertia)),
-            ("gear_ratio", positive(self.gear_ratio)),
+            ("gear_ratio", at_most(self.gear_ratio, MAX_GEAR_RATIO)),
             ("gear_damping", nonnegative(self.gear_damping)),
             ("voltage_limit", limit(&self.voltage_limit)),
             ("current_limit", limit(&self.current_limit)),
@@ -260,8 +260,8 @@ impl Inertia {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Inertial {
-    /// Mass (kg), > 0.
-    #[serde(deserialize_with = "de_positive")]
+    /// Mass (kg), in (0, 10⁶] kg (`MAX_MASS`).
+    #[serde(deserialize_with = "de_mass")]
     pub mass: f64,
     /// Centre of mass in the link frame (m).
     #[serde(deserialize_with = "de_finite3")]
@@ -275,7 +275,7 @@ pub struct Inertial {
 impl Inertial {
     pub(crate) fn check(&self) -> Result<(), (String, String)> {
         let at = |f: &'static str| move |r: String| (f.to_string(), r);
-        positive(self.mass).map_err(at("mass"))?;
+        at_most(self.mass, MAX_MASS).map_err(at("mass"))?;
         finite3(&self.com).map_err(at("com"))?;
         inertia(&self.inertia).map_err(at("inertia"))?;
         Ok(())
@@ -340,6 +340,22 @@ fn positive(v: f64) -> Result<(), String> {
         Err(format!("must be finite, got {v}"))
     } else if v <= 0.0 {
         Err(format!("must be positive, got {v}"))
+    } else {
+        Ok(())
+    }
+}
+
+/// The largest link mass (kg): 10⁶ kg, so that the dynamics of any sane arm stay far from
+/// overflow.
+pub const MAX_MASS: f64 = 1e6;
+
+/// The largest motor gear ratio: 10⁴ (the reflected inertia grows with its square).
+pub const MAX_GEAR_RATIO: f64 = 1e4;
+
+fn at_most(v: f64, max: f64) -> Result<(), String> {
+    positive(v)?;
+    if v > max {
+        Err(format!("must be at most {max:e}, got {v:e}"))
     } else {
         Ok(())
     }
@@ -427,6 +443,8 @@ macro_rules! checked {
 }
 
 checked!(de_positive, f64, |v: &f64| positive(*v));
+checked!(de_mass, f64, |v: &f64| at_most(*v, MAX_MASS));
+checked!(de_gear_ratio, f64, |v: &f64| at_most(*v, MAX_GEAR_RATIO));
 checked!(de_nonnegative, f64, |v: &f64| nonnegative(*v));
 checked!(de_limit, Option<f64>, limit);
 

@@ -12,6 +12,7 @@
 
 use super::recorder::{EventKind, SimulationResult};
 use crate::control::telemetry::{Meaning, TelemetryChannel, with_offsets};
+use crate::error::{Error, Result};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -24,6 +25,27 @@ pub struct SummaryOptions {
     pub position_window: f64,
     /// Force errors: RMS over the last `force_window` seconds (15 s by default).
     pub force_window: f64,
+}
+
+impl SummaryOptions {
+    /// Checks the windows: each must be positive and finite (s).
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming `position_window` or `force_window`.
+    pub fn check(&self) -> Result<()> {
+        for (name, w) in [
+            ("position_window", self.position_window),
+            ("force_window", self.force_window),
+        ] {
+            if !(w > 0.0 && w.is_finite()) {
+                return Err(Error::invalid_parameter(
+                    name,
+                    format!("must be a positive, finite number of seconds, got {w}"),
+                ));
+            }
+        }
+        Ok(())
+    }
 }
 
 impl Default for SummaryOptions {
@@ -122,12 +144,20 @@ fn max_abs(v: impl Iterator<Item = f64>) -> f64 {
 impl Summary {
     /// Summarizes a result with the default windows.
     pub fn new(result: &SimulationResult) -> Self {
-        Self::with_options(result, &SummaryOptions::default())
+        Self::summarize(result, &SummaryOptions::default())
     }
 
     /// Summarizes a result. A result whose series are inconsistent (see
     /// [`SimulationResult::check`]) gives a summary without force and task figures.
-    pub fn with_options(result: &SimulationResult, options: &SummaryOptions) -> Self {
+    ///
+    /// # Errors
+    /// Windows that are not positive and finite ([`SummaryOptions::check`]).
+    pub fn with_options(result: &SimulationResult, options: &SummaryOptions) -> Result<Self> {
+        options.check()?;
+        Ok(Self::summarize(result, options))
+    }
+
+    fn summarize(result: &SimulationResult, options: &SummaryOptions) -> Self {
         let consistent = result.check().is_ok();
         let info = &result.info;
         let ts = &result.series;

@@ -4,7 +4,7 @@ use super::{Actuation, BracedSystem, Limit, Solver, SystemData};
 use crate::dynamics::crba::{crba_pass, gravity_from_composites};
 use crate::dynamics::kinematics::{cached_point_terms, update_positions, update_velocities};
 use crate::dynamics::rnea::rnea_pass;
-use crate::error::{Error, Result, check_vector};
+use crate::error::{Error, Result, check_output, check_vector};
 use crate::linalg::{col_mut, view, view_mut};
 use faer::Par;
 use faer::dyn_stack::MemStack;
@@ -76,7 +76,8 @@ impl BracedSystem {
     /// with input `u`. Results in `sd` ([`SystemData::qdd`], [`SystemData::normal_forces`], ...).
     ///
     /// # Errors
-    /// As `prepare` and `solve`.
+    /// As `prepare` and `solve`; [`Error::NonFiniteOutput`] when q̈ or f_n come out NaN or
+    /// infinite (inputs too large for `f64`).
     pub fn forward_dynamics(
         &self,
         sd: &mut SystemData,
@@ -86,7 +87,9 @@ impl BracedSystem {
         current: Option<&[f64]>,
     ) -> Result<()> {
         self.prepare(sd, q, qd)?;
-        self.solve(sd, u, current)
+        self.solve(sd, u, current)?;
+        check_output("qdd", sd.qdd().as_slice())?;
+        check_output("f_n", sd.normal_forces().as_slice())
     }
 
     /// The reaction coefficients `(a, bᵀ)` at `(q, q̇)`, `f_n = a − bᵀ τ`, with friction folded in
@@ -101,6 +104,9 @@ impl BracedSystem {
         qd: &[f64],
     ) -> Result<(&'d DVector<f64>, &'d nalgebra::DMatrix<f64>)> {
         self.prepare(sd, q, qd)?;
+        let (a, bt) = sd.reaction_coefficients();
+        check_output("a", a.as_slice())?;
+        check_output("bT", bt.as_slice())?;
         Ok(sd.reaction_coefficients())
     }
 
