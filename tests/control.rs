@@ -1200,7 +1200,8 @@ fn two_tasks_on_one_point_have_their_own_columns_and_figures() {
             position_window: window,
             force_window: window,
         },
-    );
+    )
+    .unwrap();
     assert_eq!(s.tasks.len(), 3);
     // The paper's circle: c + R (cos θ ŷ + sin θ ẑ), θ = 2π t / T.
     let (c, radius, period) = ([0.0, 1.1, 0.6], 0.2, 10.0);

@@ -15,12 +15,15 @@
 //!     ├── InputError(ValueError)    a bad argument: wrong shape or dtype, NaN/inf
 //!     │                             (DimensionMismatch, NonFinite, InvalidParameter, NotPrepared
 //!     │                             — system data in the wrong state —, InvalidResult — a result
-//!     │                             whose series do not fit together —, and the binding's own
+//!     │                             whose series do not fit together —, NonFiniteOutput — inputs
+//!     │                             or parameters too large for f64 —, and the binding's own
 //!     │                             argument checks)
 //!     ├── ContactError              the rigid-contact problem (InconsistentContact,
 //!     │                             SingularMatrix — dependent contacts —, PullingContact,
 //!     │                             ContactNotClosed — a contact off its surface at t = 0)
-//!     ├── SimulationError           a run that cannot go on (NonFiniteState, SimulationFinished)
+//!     ├── SimulationError           a run that cannot go on (NonFiniteState, SimulationFinished,
+//!     │                             Cancelled — a sweep's run stopped; the sweep itself raises
+//!     │                             KeyboardInterrupt)
 //!     └── OutOfMemoryError          a run whose recording does not fit (OutOfMemory: larger
 //!         (MemoryError)             than the core's limit or refused by the allocator)
 //! ```
@@ -48,7 +51,7 @@
 //! - `SimulationError`: `step`, `time` (s), `quantity` (e.g. ``"qd[2]"``; None for
 //!   SimulationFinished, whose `step` is the run's last);
 //! - `InputError`: `argument` (the argument or parameter named in the message; `"system data"`
-//!   for NotPrepared);
+//!   for NotPrepared, the quantity for NonFiniteOutput);
 //! - `BracingError` (so every class): `result`, the partial `Result` of a run that stopped
 //!   (set by `Scenario.run`); `index`, the scenario's position in a `sweep`, and `results`,
 //!   the sweep's whole list when it raises.
@@ -319,6 +322,13 @@ pub(crate) fn to_pyerr_in(err: bracing::Error, files: Files) -> PyErr {
             v.setattr("step", step)?;
             v.setattr("time", time)?;
             v.setattr("quantity", quantity)
+        }),
+        E::NonFiniteOutput { quantity, .. } => {
+            with_attrs(input_error(message), |_, v| v.setattr("argument", quantity))
+        }
+        E::Cancelled { step, time } => with_attrs(SimulationError::new_err(message), |_, v| {
+            v.setattr("step", step)?;
+            v.setattr("time", time)
         }),
         E::OutOfMemory { bytes, .. } => {
             let err = Python::attach(|py| match out_of_memory_error_type(py) {

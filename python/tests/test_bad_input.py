@@ -252,10 +252,13 @@ def test_wrong_type_names_the_field_and_line(tmp_path: pathlib.Path) -> None:
         match=rf"at line {line}, column \d+: simulation\.dt: invalid type: string",
     ):
         bracing.Scenario.from_toml(text)
-    # Inside the tagged controller table the core's path and line stop at `[controller]`.
+    # Inside the tagged controller table: the full path, the value's line.
     text = VALID.replace("kp = 300.0", "kp = [300.0]", 1)
-    line = text.splitlines().index("[controller]") + 1
-    pattern = rf"at line {line}, column \d+: controller: invalid type: sequence, expected f64"
+    line = next(i for i, t in enumerate(text.splitlines(), 1) if t.startswith("kp = [300.0]"))
+    pattern = (
+        rf"at line {line}, column \d+: controller\.tasks\[0\]\.kp: invalid type: sequence, "
+        "expected f64"
+    )
     with pytest.raises(bracing.ScenarioError, match=pattern):
         bracing.Scenario.from_toml(text)
 
@@ -317,3 +320,72 @@ def test_nan_sneaked_into_a_list() -> None:
         bracing.InputError, match="Out of range float values are not JSON compliant"
     ):
         sc.run()
+
+
+# ---- non-finite numbers, wrong lengths and nested errors in scenario files -----------------
+
+PAPER_TOML = pathlib.Path(__file__).resolve().parents[2] / "scenarios" / "paper.toml"
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "path"),
+    [
+        ("dt = 0.005", "dt = nan", "simulation.dt"),
+        ("friction = 0.1", "friction = -inf", "contacts[0].friction"),
+        ("kd = 20.0", "kd = inf", "controller.tasks[1].kd"),
+        ("kd = 20.0", "kd = 'x'", "controller.tasks[1].kd"),
+        ("normal = [0.0, 0.0, 1.0]", "normal = [0.0, 0.0, 1.0, 99]", "contacts[0].surface.normal"),
+    ],
+)
+def test_scenario_file_errors_name_file_path_and_line(
+    tmp_path: pathlib.Path, old: str, new: str, path: str
+) -> None:
+    text = PAPER_TOML.read_text()
+    assert old in text
+    text = text.replace(old, new)
+    line = next(i for i, t in enumerate(text.splitlines(), 1) if new in t)
+    file = tmp_path / "bad.toml"
+    file.write_text(text)
+    at = rf"at line {line}, column \d+: {re.escape(path)}: "
+    with pytest.raises(bracing.ScenarioError, match=rf"bad\.toml {at}"):
+        bracing.Scenario.from_file(file)
+    with pytest.raises(bracing.ScenarioError, match=at):
+        bracing.Scenario.from_toml(text)
+
+
+# ---- huge values and summary windows --------------------------------------------------------
+
+
+def test_huge_model_parameters_are_rejected() -> None:
+    text = bracing.PAPER_ARM_TOML.replace("mass = 1.0", "mass = 1e308", 1)
+    with pytest.raises(bracing.ModelError, match=r"links\[0\]\.inertial\.mass: must be at most"):
+        bracing.Model.from_toml(text)
+    text = bracing.PAPER_ARM_TOML.replace("gear_ratio = 3.0", "gear_ratio = 1e200", 1)
+    with pytest.raises(bracing.ModelError, match=r"motor\.gear_ratio: must be at most"):
+        bracing.Model.from_toml(text)
+
+
+@pytest.mark.parametrize(
+    ("position_window", "force_window", "name"),
+    [
+        (-1.0, -1.0, "position_window"),
+        (10.0, float("nan"), "force_window"),
+        (0.0, 1.0, "position_window"),
+    ],
+)
+def test_summary_windows_must_be_positive(
+    position_window: float, force_window: float, name: str
+) -> None:
+    sc = bracing.Scenario.paper()
+    sc.simulation.duration = 0.05
+    result = sc.run()
+    with pytest.raises(bracing.InputError, match=rf"{name}.*must be a positive, finite"):
+        result.summary(position_window, force_window)
+
+
+def test_non_finite_outputs_name_the_quantity(system: bracing.BracedSystem) -> None:
+    model = bracing.Model.paper_arm()
+    with pytest.raises(bracing.BracingError, match=r"^bias forces\[\d\] came out non-finite"):
+        model.bias(Q, [1e200] * 4)
+    with pytest.raises(bracing.BracingError, match=r"came out non-finite"):
+        system.forward_dynamics(Q, [1e200] * 4, Z, Z)

@@ -46,13 +46,16 @@ pub enum Interpolation {
     Cubic,
 }
 
+crate::model::de::tagged_enum! {
+tag = "type", remote = "TrajectorySpec", expecting = "a trajectory table";
 /// The built-in trajectories, as written in scenario files (`{ type = "circle", ... }`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+#[derive(Clone, Debug, PartialEq)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
 pub enum TrajectorySpec {
     /// A fixed point.
     Constant {
         /// The point (m).
+        #[serde(deserialize_with = "crate::model::de::de_finite3")]
         position: [f64; 3],
     },
     /// `r_d = c + R (cos θ u + sin θ v)`, `θ = ±2π t / T + φ`: counter-clockwise seen from
@@ -60,10 +63,12 @@ pub enum TrajectorySpec {
     /// the y–z plane, counter-clockwise seen from +x.
     Circle {
         /// Centre c (m).
+        #[serde(deserialize_with = "crate::model::de::de_finite3")]
         center: [f64; 3],
         /// Radius R (m), > 0.
         radius: f64,
-        /// Period T (s), > 0.
+        /// Period T (s), at least 1 µs (`MIN_TRAJECTORY_TIME`; shorter periods overflow the
+        /// angular rate 2π/T).
         period: f64,
         /// Phase φ (rad) at t = 0.
         #[serde(default)]
@@ -72,23 +77,25 @@ pub enum TrajectorySpec {
         #[serde(default)]
         clockwise: bool,
         /// First in-plane axis u (normalized).
-        #[serde(default = "unit_y")]
+        #[serde(default = "unit_y", deserialize_with = "crate::model::de::de_finite3")]
         u: [f64; 3],
         /// Second in-plane axis v (orthogonalized against u, normalized).
-        #[serde(default = "unit_z")]
+        #[serde(default = "unit_z", deserialize_with = "crate::model::de::de_finite3")]
         v: [f64; 3],
     },
     /// A straight line from `from` to `to`, starting at `start` and lasting `duration`; before
     /// it the point is at `from`, after it at `to`.
     Line {
         /// Start point (m).
+        #[serde(deserialize_with = "crate::model::de::de_finite3")]
         from: [f64; 3],
         /// End point (m).
+        #[serde(deserialize_with = "crate::model::de::de_finite3")]
         to: [f64; 3],
         /// Start time (s).
         #[serde(default)]
         start: f64,
-        /// Duration (s), > 0.
+        /// Duration (s), at least 1 µs (`MIN_TRAJECTORY_TIME`).
         duration: f64,
         /// Speed profile.
         #[serde(default)]
@@ -99,12 +106,18 @@ pub enum TrajectorySpec {
         /// Strictly increasing times (s), at least 2.
         t: Vec<f64>,
         /// Positions (m), one per time.
+        #[serde(deserialize_with = "crate::model::de::de_finite3_list")]
         positions: Vec<[f64; 3]>,
         /// Interpolation.
         #[serde(default)]
         interpolation: Interpolation,
     },
 }
+}
+
+/// The shortest circle period and line duration (s): 1 µs, far below any sample time, so that
+/// rates like 2π/T stay finite.
+pub const MIN_TRAJECTORY_TIME: f64 = 1e-6;
 
 fn unit_y() -> [f64; 3] {
     [0.0, 1.0, 0.0]
@@ -118,7 +131,8 @@ impl TrajectorySpec {
     /// Checks the parameters and builds the trajectory.
     ///
     /// # Errors
-    /// Non-finite values, non-positive radius, period or duration, degenerate circle axes,
+    /// Non-finite values, non-positive radius, period or duration below
+    /// [`MIN_TRAJECTORY_TIME`], degenerate circle axes,
     /// sampled times not strictly increasing or lengths that differ.
     pub fn build(&self) -> Result<Box<dyn Trajectory>> {
         let bad = |r: String| Err(Error::invalid_parameter("trajectory", r));
@@ -144,9 +158,11 @@ impl TrajectorySpec {
                 if !(finite(center) && finite(u) && finite(v) && phase.is_finite()) {
                     return bad(format!("circle parameters must be finite: {self:?}"));
                 }
-                if !(*radius > 0.0 && radius.is_finite() && *period > 0.0 && period.is_finite()) {
+                let period_ok = *period >= MIN_TRAJECTORY_TIME && period.is_finite();
+                if !(*radius > 0.0 && radius.is_finite() && period_ok) {
                     return bad(format!(
-                        "circle radius and period must be positive, got {radius} m, {period} s"
+                        "circle radius and period must be positive (the period at least \
+                         {MIN_TRAJECTORY_TIME:e} s), got {radius} m, {period} s"
                     ));
                 }
                 let u = Vector3::from(*u);
@@ -182,8 +198,10 @@ impl TrajectorySpec {
                 if !(finite(from) && finite(to) && start.is_finite()) {
                     return bad(format!("line parameters must be finite: {self:?}"));
                 }
-                if !(*duration > 0.0 && duration.is_finite()) {
-                    return bad(format!("line duration must be positive, got {duration} s"));
+                if !(*duration >= MIN_TRAJECTORY_TIME && duration.is_finite()) {
+                    return bad(format!(
+                        "line duration must be at least {MIN_TRAJECTORY_TIME} s, got {duration} s"
+                    ));
                 }
                 Ok(Box::new(Line {
                     from: Vector3::from(*from),

@@ -10,6 +10,7 @@
 //! joints; m, m/s, m/s², N for prismatic ones).
 
 mod data;
+pub(crate) mod de;
 mod io;
 mod paper;
 mod spec;
@@ -19,8 +20,8 @@ pub(crate) use io::{Format, parse, read_text, render};
 pub use io::{write_atomic, write_text};
 pub use paper::{PAPER_ARM_TOML, PAPER_INITIAL_Q};
 pub use spec::{
-    DcMotor, Inertia, Inertial, Joint, JointType, Limits, Link, ModelSpec, Origin, Point,
-    default_gravity,
+    DcMotor, Inertia, Inertial, Joint, JointType, Limits, Link, MAX_GEAR_RATIO, MAX_MASS,
+    ModelSpec, Origin, Point, default_gravity,
 };
 
 use crate::error::{Error, Result};

@@ -40,12 +40,15 @@ use crate::error::{Error, Result};
 use crate::model::{Format, Model, ModelSpec, parse, read_text, render, write_text};
 use crate::system::{Actuation, BracedSystem, SystemSettings};
 use schemars::JsonSchema;
-use serde::{Deserialize, Serialize};
+use serde::de::value::MapAccessDeserializer;
+use serde::de::{MapAccess, Visitor};
+use serde::{Deserialize, Deserializer, Serialize};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 /// Where a scenario's model comes from.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[derive(Clone, Debug, PartialEq, Serialize, JsonSchema)]
 #[serde(untagged)]
 pub enum ModelSource {
     /// `"paper_arm"` (built in) or a path to a model file (relative paths are resolved
@@ -53,6 +56,34 @@ pub enum ModelSource {
     Name(String),
     /// The model itself.
     Inline(Box<ModelSpec>),
+}
+
+/// A string is a [`ModelSource::Name`]; a table is read as a [`ModelSpec`] by its own
+/// deserializer, so that an error in it keeps its path (`model.links[1].inertial.mass`) and line.
+impl<'de> Deserialize<'de> for ModelSource {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct SourceVisitor;
+        impl<'de> Visitor<'de> for SourceVisitor {
+            type Value = ModelSource;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a model name or file path, or an inline model table")
+            }
+            fn visit_str<E: serde::de::Error>(
+                self,
+                v: &str,
+            ) -> std::result::Result<ModelSource, E> {
+                Ok(ModelSource::Name(v.to_string()))
+            }
+            fn visit_map<A: MapAccess<'de>>(
+                self,
+                map: A,
+            ) -> std::result::Result<ModelSource, A::Error> {
+                let spec = ModelSpec::deserialize(MapAccessDeserializer::new(map))?;
+                Ok(ModelSource::Inline(Box::new(spec)))
+            }
+        }
+        d.deserialize_any(SourceVisitor)
+    }
 }
 
 impl ModelSource {
@@ -88,9 +119,11 @@ impl ModelSource {
     }
 }
 
+crate::model::de::tagged_enum! {
+tag = "type", remote = "ControllerSpec", expecting = "a controller table";
 /// The controller of a scenario.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+#[derive(Clone, Debug, PartialEq)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
 pub enum ControllerSpec {
     /// A constant input (actuation units).
     // Python has one namespace: `Constant` is the trajectory.
@@ -111,6 +144,7 @@ pub enum ControllerSpec {
     /// The bracing position/force controller.
     #[schemars(title = "BracingSpec")]
     Bracing(BracingSpec),
+}
 }
 
 impl ControllerSpec {
@@ -271,9 +305,18 @@ impl Scenario {
     /// Any set-up or run error (the run's partial results are lost; use [`Scenario::build`] and
     /// [`Simulation::step`] to keep them).
     pub fn run(&self) -> Result<SimulationResult> {
+        self.run_cancellable(&AtomicBool::new(false))
+    }
+
+    /// As [`Scenario::run`], stopping with [`Error::Cancelled`] as soon as `cancel` is set
+    /// (checked before every step).
+    ///
+    /// # Errors
+    /// As [`Scenario::run`], and [`Error::Cancelled`].
+    pub fn run_cancellable(&self, cancel: &AtomicBool) -> Result<SimulationResult> {
         let mut sim = self.build()?;
         let start = Instant::now();
-        sim.run()?;
+        sim.run_cancellable(cancel)?;
         let wall = start.elapsed().as_secs_f64();
         let mut result = sim.into_result();
         result.wall_time = wall;
