@@ -155,7 +155,8 @@ pub struct BracingController {
     scratch: Scratch,
     /// The telemetry channels, declared once at construction, and what fills each.
     channels: Vec<TelemetryChannel>,
-    sources: Vec<Source>,
+    /// What each channel records, with its column offset and width (from `channels`).
+    sources: Vec<(Source, usize, usize)>,
 }
 
 /// What fills a telemetry channel (indices into the controller's tasks and force targets).
@@ -311,6 +312,10 @@ impl BracingController {
             ),
         ]);
         let (channels, sources) = telemetry_channels(system, &tasks);
+        let sources = telemetry::with_offsets(&channels)
+            .zip(sources)
+            .map(|((offset, c), source)| (source, offset, c.width))
+            .collect();
         Ok(BracingController {
             form: spec.form,
             f_nd: DVector::from_column_slice(&spec.force_target),
@@ -682,10 +687,8 @@ impl Controller for BracingController {
 
     fn telemetry(&mut self, ctx: &mut ControlContext<'_>, out: &mut [f64]) {
         self.manipulability.value = self.task_manipulability(ctx);
-        let mut k = 0;
-        for (c, &source) in self.channels.iter().zip(&self.sources) {
-            let out = &mut out[k..k + c.width];
-            k += c.width;
+        for &(source, offset, width) in &self.sources {
+            let out = &mut out[offset..offset + width];
             match source {
                 Source::Target(t) => out.copy_from_slice(self.tasks[t].target.as_slice()),
                 Source::Error(t) => out[0] = self.tasks[t].error_norm(),

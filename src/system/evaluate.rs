@@ -412,10 +412,22 @@ impl BracedSystem {
     }
 
     /// The clipping of [`clip_input`](Self::clip_input) without the length checks.
+    /// (The rule of [`clipped`](Self::clipped), with the mode matched once, not per joint.)
     #[inline]
     fn clip_into(&self, u: &[f64], out: &mut [f64], saturated: &mut [Option<Limit>]) {
-        for j in 0..u.len() {
-            (out[j], saturated[j]) = self.clipped(j, u[j]);
+        let (limits, kind) = match self.actuation() {
+            Actuation::Torque => {
+                out.copy_from_slice(u);
+                saturated.fill(None);
+                return;
+            }
+            Actuation::Current => (&self.current_limit[..], Limit::Current),
+            Actuation::Voltage => (&self.voltage_limit[..], Limit::Voltage),
+        };
+        let joints = out.iter_mut().zip(saturated.iter_mut()).zip(u).zip(limits);
+        for (((o, sat), &x), &lim) in joints {
+            *o = x.clamp(-lim, lim);
+            *sat = (*o != x).then_some(kind);
         }
     }
 
