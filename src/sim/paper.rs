@@ -1,7 +1,7 @@
 //! The paper's simulation (section 4) as a built-in scenario.
 
 use super::scenario::{ControllerSpec, ModelSource, Scenario};
-use super::simulation::{InitialCurrent, InitialState, PullPolicy, SampleMode, SimulationSettings};
+use super::simulation::{InitialCurrent, InitialState, SimulationSettings};
 use crate::contact::{ContactSpec, Plane, SurfaceSpec};
 use crate::control::{
     BracingForm, BracingSpec, DampedLeastSquares, FeedForward, TaskSpec, TrajectorySpec, VoltageLaw,
@@ -33,14 +33,12 @@ impl Scenario {
             name: "paper".into(),
             model: ModelSource::Name("paper_arm".into()),
             actuation: Actuation::Current,
+            // The paper's step and duration (section 4); the rest is the core's default
+            // (zero-order hold, stop on a pulling contact).
             simulation: SimulationSettings {
                 dt: 0.005,
                 duration: 20.0,
-                sample: SampleMode::ZeroOrderHold,
-                on_pull: PullPolicy::Stop,
-                pull_tolerance: 1e-9,
-                initial_gap_tolerance: 1e-6,
-                initial_rate_tolerance: 1e-6,
+                ..SimulationSettings::default()
             },
             system: SystemSettings {
                 friction_regularization: 1e-2,
