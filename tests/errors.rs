@@ -934,19 +934,24 @@ fn current_limit_in_voltage_mode_is_reported_as_current() {
     );
 }
 
-/// After the run has taken all its steps, `step` neither records a second sample at the final
-/// time nor grows the preallocated recorder: it refuses (or at least keeps the times increasing).
-#[test]
-fn stepping_past_the_end() {
-    let system = on_table(Model::paper_arm(), 0.1, Actuation::Torque);
+/// The paper arm, elbow on the table, zero torque, run to its end (5 steps of 10 ms).
+fn finished_run() -> Simulation {
     let mut sim = Simulation::new(
-        system,
+        on_table(Model::paper_arm(), 0.1, Actuation::Torque),
         Box::new(ConstantInput::new(vec![0.0; 4])),
         settings(0.01, 0.05, SampleMode::ZeroOrderHold),
         &initial(&PAPER_INITIAL_Q, &[0.0; 4]),
     )
     .unwrap();
     sim.run().unwrap();
+    sim
+}
+
+/// After the run has taken all its steps, `step` neither records a second sample at the final
+/// time nor grows the preallocated recorder: it refuses (or at least keeps the times increasing).
+#[test]
+fn stepping_past_the_end() {
+    let mut sim = finished_run();
     assert_eq!(sim.recorder().rows(), 6);
     let r = sim.step();
     let t = &sim.recorder().series().t;
@@ -961,19 +966,7 @@ fn stepping_past_the_end() {
 /// changes nothing.
 #[test]
 fn stepping_a_finished_run_is_simulation_finished() {
-    let system = braced(
-        Model::paper_arm(),
-        &[elbow_on_table(0.1)],
-        Actuation::Torque,
-    );
-    let mut sim = Simulation::new(
-        system,
-        Box::new(ConstantInput::new(vec![0.0; 4])),
-        settings(0.01, 0.05, SampleMode::ZeroOrderHold),
-        &initial(&PAPER_INITIAL_Q, &[0.0; 4]),
-    )
-    .unwrap();
-    sim.run().unwrap();
+    let mut sim = finished_run();
     let state = sim.state().to_vec();
     match err(sim.step()) {
         Error::SimulationFinished { steps, time } => {
