@@ -157,11 +157,13 @@ class Scenario(_specs.Scenario):
         """The document as JSON text; for a run, with a placeholder for a Python controller
         (which the core then calls instead)."""
         if run and self.uses_python_controller():
-            doc = self.copy()
-            doc.controller = ConstantInput(u=[])
-            return doc._json()
+            # The fields' form with a placeholder controller (no copy of the user's object).
+            doc = super().to_dict()
+            doc["controller"] = ConstantInput(u=[]).to_dict()
+        else:
+            doc = self.to_dict()
         try:
-            return json.dumps(self.to_dict(), allow_nan=False, default=_plain)
+            return json.dumps(doc, allow_nan=False, default=_plain)
         except (TypeError, ValueError) as e:  # something put into a list after assignment
             raise InputError(f"scenario {self.name!r}: {e}") from None
 
