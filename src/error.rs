@@ -277,6 +277,34 @@ pub enum Error {
         /// Which quantity, e.g. `qd[2]`.
         quantity: String,
     },
+
+    /// A URDF document uses something bracing does not support (a floating, planar or mimic
+    /// joint, an unknown joint type).
+    #[error("cannot load URDF {source_name}{}: {element}: {reason}", position(*line, None))]
+    UnsupportedUrdf {
+        /// File path or `"<string>"`.
+        source_name: String,
+        /// 1-based line of the element.
+        line: Option<usize>,
+        /// The element, e.g. `<joint name="j2">`.
+        element: String,
+        /// What is not supported, and what to do instead.
+        reason: String,
+    },
+
+    /// A URDF document is not a valid robot: a duplicate name, a missing link, a closed loop,
+    /// a non-physical inertia, a zero axis, a value that is not a finite number.
+    #[error("invalid URDF {source_name}{}: {element}: {reason}", position(*line, None))]
+    InvalidUrdf {
+        /// File path or `"<string>"`.
+        source_name: String,
+        /// 1-based line of the element.
+        line: Option<usize>,
+        /// The element, e.g. `<inertia>` of `<link name="l3">`.
+        element: String,
+        /// What is wrong with it.
+        reason: String,
+    },
 }
 
 /// A byte count in human units (decimal: 1 GB = 1e9 bytes).

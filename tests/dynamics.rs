@@ -592,6 +592,7 @@ fn two_link_planar_arm_matches_closed_form() {
     let g0 = 9.81;
     let model = Model::new(ModelSpec {
         name: "two_link".into(),
+        collisions: Vec::new(),
         gravity: [0.0, 0.0, -g0],
         links: vec![
             link(
@@ -670,6 +671,7 @@ fn single_prismatic_joint_is_a_point_mass() {
     for (axis, lift) in [([0.0, 0.0, 1.0], 1.0), ([3.0, 0.0, 3.0], 0.5f64.sqrt())] {
         let model = Model::new(ModelSpec {
             name: "slider".into(),
+            collisions: Vec::new(),
             gravity: [0.0, 0.0, -9.81],
             links: vec![link(
                 "slider",

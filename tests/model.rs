@@ -73,6 +73,7 @@ fn motor() -> DcMotor {
 fn two_link_spec() -> ModelSpec {
     ModelSpec {
         name: "two_link".into(),
+        collisions: Vec::new(),
         gravity: [0.0, 0.0, -9.81],
         links: vec![
             Link {
@@ -318,6 +319,7 @@ fn random_spec(rng: &mut rand_chacha::ChaCha8Rng, n: usize) -> ModelSpec {
         .collect();
     ModelSpec {
         name: "random".into(),
+        collisions: Vec::new(),
         gravity: v3(rng, 10.0),
         links,
         points,
@@ -1448,6 +1450,7 @@ fn joint_origin_and_motion_follow_the_documented_conventions() {
             joint.origin.rpy = rpy;
             let model = Model::new(ModelSpec {
                 name: "one".into(),
+                collisions: Vec::new(),
                 gravity: [0.0, 0.0, -9.81],
                 links: vec![Link {
                     name: "only".into(),

@@ -4,7 +4,8 @@
 //! Exception
 //! └── BracingError                  every error raised by bracing
 //!     ├── ModelError                a model description that cannot be read or used:
-//!     │                             InvalidModel, Parse (of a model), UnsupportedFormat, Io and
+//!     │                             InvalidModel, InvalidUrdf, UnsupportedUrdf, Parse (of a
+//!     │                             model or URDF), UnsupportedFormat, Io and
 //!     │                             NotADirectory (model files), UnknownPoint, UnknownLink,
 //!     │                             UnknownModel (a scenario's model name),
 //!     │                             NotPositiveDefinite (a mass matrix M + J_m that is singular
@@ -268,14 +269,16 @@ pub(crate) fn to_pyerr_in(err: bracing::Error, files: Files) -> PyErr {
             e
         }),
         E::Parse { what, .. } => match what {
-            "model" => ModelError::new_err(message),
+            "model" | "URDF" | "URDF overlay" => ModelError::new_err(message),
             "scenario" => ScenarioError::new_err(message),
             _ => file_error(message),
         },
         E::InvalidModel { .. }
         | E::UnknownPoint { .. }
         | E::UnknownLink { .. }
-        | E::UnknownModel { .. } => ModelError::new_err(message),
+        | E::UnknownModel { .. }
+        | E::UnsupportedUrdf { .. }
+        | E::InvalidUrdf { .. } => ModelError::new_err(message),
         E::DimensionMismatch { argument, .. } | E::NonFinite { argument, .. } => {
             with_attrs(input_error(message), |_, v| v.setattr("argument", argument))
         }

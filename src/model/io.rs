@@ -257,12 +257,20 @@ impl Model {
         Self::from_str_named(text, "<string>", Format::Json)
     }
 
-    /// Reads a model file; the format follows the extension (`.toml` or `.json`).
+    /// Reads a model file; the format follows the extension (`.toml` or `.json`; `.urdf` is read
+    /// by [`Model::from_urdf`] and `.overlay.toml` by [`Model::from_urdf_overlay`]).
     ///
     /// # Errors
     /// [`Error::Io`], [`Error::UnsupportedFormat`], and the errors of [`Model::from_toml_str`].
     pub fn from_file(path: impl AsRef<Path>) -> Result<Model> {
         let path = path.as_ref();
+        let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
+        if name.to_ascii_lowercase().ends_with(".urdf") {
+            return Model::from_urdf(path);
+        }
+        if name.to_ascii_lowercase().ends_with(".overlay.toml") {
+            return Model::from_urdf_overlay(path);
+        }
         let format = Format::from_path(path)?;
         let text = read_text(path)?;
         Self::from_str_named(&text, &path.display().to_string(), format)

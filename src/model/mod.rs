@@ -14,15 +14,17 @@ pub(crate) mod de;
 mod io;
 mod paper;
 mod spec;
+mod urdf;
 
 pub use data::Data;
 pub(crate) use io::{Format, parse, read_text, render};
 pub use io::{write_atomic, write_text};
 pub use paper::{PAPER_ARM_TOML, PAPER_INITIAL_Q};
 pub use spec::{
-    DcMotor, Inertia, Inertial, Joint, JointType, Limits, Link, MAX_GEAR_RATIO, MAX_MASS,
-    ModelSpec, Origin, Point, default_gravity,
+    Collision, DcMotor, Inertia, Inertial, Joint, JointType, Limits, Link, MAX_GEAR_RATIO,
+    MAX_MASS, ModelSpec, Origin, Point, Shape, default_gravity,
 };
+pub use urdf::{MimicPolicy, UrdfOverlay};
 
 use crate::error::{Error, Result};
 use crate::spatial::Pose;
@@ -171,6 +173,9 @@ impl Model {
         let mut coms = Vec::with_capacity(n);
         let mut damping = Vec::with_capacity(n);
         let mut armature = Vec::with_capacity(n);
+        // Name → index, so that a long chain (10⁴ links from a URDF) builds in linear time.
+        let mut index: std::collections::HashMap<&str, usize> =
+            std::collections::HashMap::with_capacity(n);
         for (i, link) in spec.links.iter().enumerate() {
             let at = |f: &str| format!("links[{i}].{f}");
             if link.name.trim().is_empty() {
@@ -182,7 +187,7 @@ impl Model {
                     "\"base\" is reserved for the fixed world",
                 ));
             }
-            if let Some(j) = spec.links[..i].iter().position(|l| l.name == link.name) {
+            if let Some(j) = index.insert(&link.name, i) {
                 return Err(Error::invalid_model(
                     at("name"),
                     format!("duplicate link name {:?} (also links[{j}])", link.name),
@@ -191,7 +196,7 @@ impl Model {
             let parent = match link.parent.as_deref() {
                 None => i.checked_sub(1),
                 Some("base") => None,
-                Some(p) => match spec.links[..i].iter().position(|l| l.name == p) {
+                Some(p) => match index.get(p).copied().filter(|&j| j < i) {
                     Some(j) => Some(j),
                     None => {
                         let later = spec.links[i..].iter().any(|l| l.name == p);
@@ -246,18 +251,20 @@ impl Model {
         }
         let mut point_links = Vec::with_capacity(spec.points.len());
         let mut point_offsets = Vec::with_capacity(spec.points.len());
+        let mut point_index: std::collections::HashMap<&str, usize> =
+            std::collections::HashMap::with_capacity(spec.points.len());
         for (k, p) in spec.points.iter().enumerate() {
             let at = |f: &str| format!("points[{k}].{f}");
             if p.name.trim().is_empty() {
                 return Err(Error::invalid_model(at("name"), "must not be empty"));
             }
-            if let Some(j) = spec.points[..k].iter().position(|o| o.name == p.name) {
+            if let Some(j) = point_index.insert(&p.name, k) {
                 return Err(Error::invalid_model(
                     at("name"),
                     format!("duplicate point name {:?} (also points[{j}])", p.name),
                 ));
             }
-            let Some(link) = spec.links.iter().position(|l| l.name == p.link) else {
+            let Some(&link) = index.get(p.link.as_str()) else {
                 return Err(Error::invalid_model(
                     at("link"),
                     format!("unknown link {:?}", p.link),
@@ -271,6 +278,18 @@ impl Model {
             }
             point_links.push(link);
             point_offsets.push(Vector3::from(p.position));
+        }
+        for (k, c) in spec.collisions.iter().enumerate() {
+            let at = |f: &str| format!("collisions[{k}].{f}");
+            if c.link != "base" && !index.contains_key(c.link.as_str()) {
+                return Err(Error::invalid_model(
+                    at("link"),
+                    format!("unknown link {:?}", c.link),
+                ));
+            }
+            c.shape
+                .check()
+                .map_err(|(f, r)| Error::invalid_model(at(&format!("shape.{f}")), r))?;
         }
         let is_chain = parents
             .iter()

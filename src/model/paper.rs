@@ -62,6 +62,7 @@ impl Model {
             gravity: [0.0, 0.0, -9.81],
             links,
             points: vec![point("elbow", "link2"), point("hand", "link4")],
+            collisions: Vec::new(),
         };
         Model::new(spec).expect("the built-in paper arm is valid")
     }

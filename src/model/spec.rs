@@ -177,6 +177,33 @@ pub struct Joint {
     /// Optional DC motor driving this joint.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub motor: Option<DcMotor>,
+    /// Coulomb joint friction (N·m or N), ≥ 0, as URDF's `<dynamics friction>`. Informational:
+    /// the dynamics do not apply it yet.
+    #[serde(
+        default,
+        skip_serializing_if = "is_zero",
+        deserialize_with = "de_nonnegative"
+    )]
+    pub friction: f64,
+    /// Optional speed limit |q̇| ≤ limit (rad/s or m/s), as URDF's `<limit velocity>`.
+    /// Informational.
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "de_limit"
+    )]
+    pub velocity_limit: Option<f64>,
+    /// Optional effort limit |τ| ≤ limit (N·m or N), as URDF's `<limit effort>`. Informational.
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "de_limit"
+    )]
+    pub effort_limit: Option<f64>,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 impl Joint {
@@ -189,6 +216,9 @@ impl Joint {
             damping: 0.0,
             limits: None,
             motor: None,
+            friction: 0.0,
+            velocity_limit: None,
+            effort_limit: None,
         }
     }
 
@@ -207,6 +237,9 @@ impl Joint {
         finite3(&self.origin.rpy).map_err(at("origin.rpy"))?;
         nonnegative(self.damping).map_err(at("damping"))?;
         limits(&self.limits).map_err(at("limits"))?;
+        nonnegative(self.friction).map_err(at("friction"))?;
+        limit(&self.velocity_limit).map_err(at("velocity_limit"))?;
+        limit(&self.effort_limit).map_err(at("effort_limit"))?;
         if let Some(m) = &self.motor {
             m.check().map_err(|(f, r)| (format!("motor.{f}"), r))?;
         }
@@ -326,6 +359,10 @@ pub struct ModelSpec {
     /// Named points.
     #[serde(default)]
     pub points: Vec<Point>,
+    /// Collision candidates: simple shapes fixed on links (see [`Collision`]). Not used by the
+    /// dynamics yet; kept for contact detection.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub collisions: Vec<Collision>,
 }
 
 /// Standard gravity along −z, 9.81 m/s².
@@ -455,3 +492,66 @@ fn de_axis<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 3], D::Error> {
 }
 checked!(de_limits, Option<Limits>, limits);
 checked!(de_inertia, Inertia, inertia);
+
+/// A collision shape, in the frame of the link it is fixed on (m).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(tag = "type", rename_all = "lowercase", deny_unknown_fields)]
+pub enum Shape {
+    /// A ball: the points within `radius` of `center`. `radius` ≥ 0 (0: a point).
+    Sphere {
+        /// Centre (m).
+        #[serde(deserialize_with = "de_finite3")]
+        center: [f64; 3],
+        /// Radius (m), ≥ 0.
+        #[serde(deserialize_with = "de_nonnegative")]
+        radius: f64,
+    },
+    /// A capsule: the points within `radius` of the segment from `a` to `b` (`a ≠ b`).
+    Capsule {
+        /// One end of the axis (m).
+        #[serde(deserialize_with = "de_finite3")]
+        a: [f64; 3],
+        /// The other end of the axis (m).
+        #[serde(deserialize_with = "de_finite3")]
+        b: [f64; 3],
+        /// Radius (m), ≥ 0.
+        #[serde(deserialize_with = "de_nonnegative")]
+        radius: f64,
+    },
+}
+
+impl Shape {
+    /// Checks the shape; `Err((field, reason))` names the first bad value.
+    pub(crate) fn check(&self) -> Result<(), (String, String)> {
+        let at = |f: &'static str| move |r: String| (f.to_string(), r);
+        match self {
+            Shape::Sphere { center, radius } => {
+                finite3(center).map_err(at("center"))?;
+                nonnegative(*radius).map_err(at("radius"))?;
+            }
+            Shape::Capsule { a, b, radius } => {
+                finite3(a).map_err(at("a"))?;
+                finite3(b).map_err(at("b"))?;
+                nonnegative(*radius).map_err(at("radius"))?;
+                let length = (0..3).map(|k| (b[k] - a[k]).powi(2)).sum::<f64>().sqrt();
+                if !(length > 0.0) {
+                    return Err((
+                        "b".into(),
+                        format!("capsule length must be positive, a = b = {a:?}"),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A collision candidate: a [`Shape`] fixed on a link (or on `"base"`, the fixed world).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Collision {
+    /// The link it is fixed on, or `"base"`.
+    pub link: String,
+    /// The shape, in that link's frame.
+    pub shape: Shape,
+}

@@ -1,0 +1,541 @@
+//! URDF import: the mapping on small documents checked by hand (closed forms), the overlay, and
+//! every unsupported or malformed input one by one (typed error, element, line).
+//! The real robots are compared against Pinocchio's own URDF parser in `tests/pinocchio.rs`.
+
+use bracing::model::{MimicPolicy, Shape, UrdfOverlay};
+use bracing::{Error, Model, dynamics};
+use nalgebra::Vector3;
+
+const LINK: &str = r#"<inertial><mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial>"#;
+
+/// A robot: `world` → (revolute `j1`) → `a` → (`rest`) …
+fn robot(body: &str) -> String {
+    format!(
+        "<?xml version=\"1.0\"?>\n<robot name=\"r\">\n<link name=\"world\"/>\n{body}\n</robot>\n"
+    )
+}
+
+fn link(name: &str) -> String {
+    format!("<link name=\"{name}\">{LINK}</link>")
+}
+
+fn joint(name: &str, kind: &str, parent: &str, child: &str) -> String {
+    format!(
+        "<joint name=\"{name}\" type=\"{kind}\"><parent link=\"{parent}\"/><child link=\"{child}\"/>\
+         <axis xyz=\"0 0 1\"/><limit lower=\"-1\" upper=\"1\" effort=\"10\" velocity=\"2\"/></joint>"
+    )
+}
+
+/// Line (1-based) of the first line of `text` containing `needle`.
+fn line_of(text: &str, needle: &str) -> usize {
+    text.lines().position(|l| l.contains(needle)).unwrap() + 1
+}
+
+/// Asserts an InvalidUrdf/UnsupportedUrdf/Parse error at `line` whose message contains `words`.
+fn expect(text: &str, unsupported: bool, line: usize, words: &[&str]) {
+    let err = Model::from_urdf_str(text).expect_err("must be refused");
+    let message = err.to_string();
+    let got = match (&err, unsupported) {
+        (Error::UnsupportedUrdf { line, .. }, true) | (Error::InvalidUrdf { line, .. }, false) => {
+            *line
+        }
+        _ => panic!("wrong variant: {err:?}"),
+    };
+    assert_eq!(got, Some(line), "{message}");
+    for w in words {
+        assert!(message.contains(w), "{message:?} lacks {w:?}");
+    }
+}
+
+#[test]
+fn a_two_link_arm_maps_joints_limits_dynamics_and_points() {
+    let text = robot(&format!(
+        "{}{}\n<joint name=\"j2\" type=\"continuous\"><parent link=\"a\"/><child link=\"b\"/>\
+         <origin xyz=\"0 0 0.5\" rpy=\"0.1 0.2 0.3\"/><axis xyz=\"0 2 0\"/>\
+         <dynamics damping=\"0.7\" friction=\"0.3\"/></joint>{}",
+        link("a"),
+        joint("j1", "revolute", "world", "a"),
+        link("b")
+    ));
+    let m = Model::from_urdf_str(&text).unwrap();
+    assert_eq!(m.dof(), 2);
+    assert_eq!(m.name(), "r");
+    let (a, b) = (&m.links()[0], &m.links()[1]);
+    assert_eq!((a.name.as_str(), b.name.as_str()), ("a", "b"));
+    let l = a.joint.limits.unwrap();
+    assert_eq!((l.lower, l.upper), (-1.0, 1.0));
+    assert_eq!(a.joint.effort_limit, Some(10.0));
+    assert_eq!(a.joint.velocity_limit, Some(2.0));
+    assert!(
+        b.joint.limits.is_none(),
+        "continuous joints have no position limits"
+    );
+    assert_eq!((b.joint.damping, b.joint.friction), (0.7, 0.3));
+    assert_eq!(b.joint.axis, [0.0, 1.0, 0.0]);
+    let rpy = b.joint.origin.rpy;
+    assert!(
+        (rpy[0] - 0.1).abs() < 1e-15
+            && (rpy[1] - 0.2).abs() < 1e-15
+            && (rpy[2] - 0.3).abs() < 1e-15
+    );
+    // Each link is a named point at its frame origin; the root is the world.
+    let names: Vec<&str> = m.point_names().collect();
+    assert_eq!(names, ["a", "b"]);
+    let mut data = m.create_data();
+    let q = [0.4, 0.0];
+    let id = m.point_id("b").unwrap();
+    let p = dynamics::point_position(&m, &mut data, &q, id).unwrap();
+    assert!((p - Vector3::new(0.0, 0.0, 0.5)).norm() < 1e-15);
+}
+
+/// A fixed joint merges the child into its parent: two point masses give the combined mass,
+/// centre of mass and inertia of the closed form, and the merged link is a point.
+#[test]
+fn fixed_joints_merge_inertia_and_frames() {
+    let point_mass = |m: f64, c: &str| {
+        format!(
+            "<inertial><origin xyz=\"{c}\" rpy=\"0.3 -0.2 1.0\"/><mass value=\"{m}\"/>\
+             <inertia ixx=\"0\" ixy=\"0\" ixz=\"0\" iyy=\"0\" iyz=\"0\" izz=\"0\"/></inertial>"
+        )
+    };
+    let text = robot(&format!(
+        "<link name=\"a\">{}</link>{}<link name=\"tool\">{}</link>\
+         <joint name=\"fix\" type=\"fixed\"><parent link=\"a\"/><child link=\"tool\"/>\
+         <origin xyz=\"0 0 1\" rpy=\"0 0 1.5707963267948966\"/></joint>\
+         <link name=\"tcp\"/><joint name=\"fix2\" type=\"fixed\"><parent link=\"tool\"/>\
+         <child link=\"tcp\"/><origin xyz=\"0.5 0 0\"/></joint>",
+        point_mass(1.0, "0 0 0"),
+        joint("j1", "revolute", "world", "a"),
+        point_mass(3.0, "0.2 0 0"),
+    ));
+    let m = Model::from_urdf_str(&text).unwrap();
+    assert_eq!(m.dof(), 1);
+    let ine = m.links()[0].inertial;
+    assert_eq!(ine.mass, 4.0);
+    // The tool's mass sits at (0, 0.2, 1) in a's frame (rotated 90° about z): c = 3/4 of that.
+    let c = Vector3::new(0.0, 0.15, 0.75);
+    assert!((Vector3::from(ine.com) - c).norm() < 1e-15, "{:?}", ine.com);
+    // Two point masses 1 and 3 at distance d = |(0, 0.2, 1)|: I = μ d² (1 − u uᵀ), μ = 3/4.
+    let d = Vector3::new(0.0, 0.2, 1.0);
+    let expected: nalgebra::Matrix3<f64> =
+        (nalgebra::Matrix3::identity() * d.norm_squared() - d * d.transpose()) * 0.75;
+    assert!((ine.inertia.matrix() - expected).norm() < 1e-14);
+    let names: Vec<&str> = m.point_names().collect();
+    assert_eq!(names, ["a", "tool", "tcp"]);
+    let mut data = m.create_data();
+    let p = dynamics::point_position(&m, &mut data, &[0.0], m.point_id("tcp").unwrap()).unwrap();
+    assert!((p - Vector3::new(0.0, 0.5, 1.0)).norm() < 1e-15, "{p}");
+}
+
+#[test]
+fn collision_geometry_becomes_spheres_and_capsules() {
+    let text = robot(&format!(
+        "<link name=\"a\">{LINK}\
+         <collision><origin xyz=\"1 0 0\"/><geometry><sphere radius=\"0.1\"/></geometry></collision>\
+         <collision><origin xyz=\"0 0 0.5\" rpy=\"1.5707963267948966 0 0\"/><geometry><cylinder radius=\"0.05\" length=\"0.4\"/></geometry></collision>\
+         <collision><geometry><box size=\"0.3 0.4 1.2\"/></geometry></collision>\
+         <collision><geometry><mesh filename=\"a.stl\"/></geometry></collision>\
+         </link>{}",
+        joint("j1", "revolute", "world", "a")
+    ));
+    let m = Model::from_urdf_str(&text).unwrap();
+    let c = &m.spec().collisions;
+    assert_eq!(c.len(), 3, "the mesh is skipped");
+    assert!(c.iter().all(|c| c.link == "a"));
+    assert_eq!(
+        c[0].shape,
+        Shape::Sphere {
+            center: [1.0, 0.0, 0.0],
+            radius: 0.1
+        }
+    );
+    let Shape::Capsule { a, b, radius } = c[1].shape else {
+        panic!("{:?}", c[1])
+    };
+    // The cylinder's z axis is turned onto −y by the roll of 90°.
+    assert!(
+        (Vector3::from(a) - Vector3::new(0.0, 0.2, 0.5)).norm() < 1e-15,
+        "{a:?}"
+    );
+    assert!(
+        (Vector3::from(b) - Vector3::new(0.0, -0.2, 0.5)).norm() < 1e-15,
+        "{b:?}"
+    );
+    assert_eq!(radius, 0.05);
+    assert_eq!(
+        c[2].shape,
+        Shape::Sphere {
+            center: [0.0; 3],
+            radius: 0.65
+        }
+    );
+    // The shapes survive a round trip through the model file.
+    let back = Model::from_toml_str(&m.to_toml_string().unwrap()).unwrap();
+    assert_eq!(back.spec().collisions, *c);
+}
+
+#[test]
+fn bad_collision_shapes_are_refused_by_the_model() {
+    let mut spec = Model::from_urdf_str(&robot(&format!(
+        "{}{}",
+        link("a"),
+        joint("j1", "revolute", "world", "a")
+    )))
+    .unwrap()
+    .spec()
+    .clone();
+    spec.collisions.push(bracing::model::Collision {
+        link: "a".into(),
+        shape: Shape::Capsule {
+            a: [0.0; 3],
+            b: [0.0; 3],
+            radius: 0.1,
+        },
+    });
+    let e = Model::new(spec.clone()).unwrap_err().to_string();
+    assert!(
+        e.contains("collisions[0].shape.b") && e.contains("length"),
+        "{e}"
+    );
+    spec.collisions[0].shape = Shape::Sphere {
+        center: [0.0; 3],
+        radius: -1.0,
+    };
+    let e = Model::new(spec.clone()).unwrap_err().to_string();
+    assert!(e.contains("collisions[0].shape.radius"), "{e}");
+    spec.collisions[0].link = "nowhere".into();
+    let e = Model::new(spec).unwrap_err().to_string();
+    assert!(e.contains("collisions[0].link"), "{e}");
+}
+
+#[test]
+fn the_overlay_adds_motors_points_locks_and_mimics() {
+    let mimic = "<joint name=\"j2\" type=\"revolute\"><parent link=\"a\"/><child link=\"b\"/>\
+                 <axis xyz=\"1 0 0\"/><mimic joint=\"j1\"/></joint>";
+    let text = robot(&format!(
+        "{}{}{}{mimic}<link name=\"c\">{LINK}</link>\
+         <joint name=\"j3\" type=\"prismatic\"><parent link=\"b\"/><child link=\"c\"/>\
+         <origin xyz=\"0 0 0.3\"/></joint>",
+        link("a"),
+        joint("j1", "revolute", "world", "a"),
+        link("b")
+    ));
+    assert!(matches!(
+        Model::from_urdf_str(&text),
+        Err(Error::UnsupportedUrdf { .. })
+    ));
+    let overlay = UrdfOverlay::from_toml_str(
+        r#"
+        name = "with_motors"
+        mimic = "independent"
+        [motors.j3]
+        torque_constant = 0.1
+        resistance = 1.0
+        inductance = 0.001
+        rotor_inertia = 1e-5
+        gear_ratio = 100.0
+        [[points]]
+        name = "pad"
+        link = "c"
+        position = [0.0, 0.1, 0.0]
+        "#,
+    )
+    .unwrap();
+    assert_eq!(overlay.mimic, MimicPolicy::Independent);
+    let m = Model::from_urdf_str_with(&text, &overlay).unwrap();
+    assert_eq!(m.name(), "with_motors");
+    assert_eq!(m.dof(), 3);
+    assert!(m.motor(2).is_some() && m.motor(0).is_none());
+    assert!((m.armature()[2] - 1e-5 * 1e4).abs() < 1e-15);
+    assert!(m.point_id("pad").is_ok());
+    // Locking j2 merges b into a (and carries c with it); the motor stays on j3.
+    let locked = UrdfOverlay {
+        lock: vec!["j2".into()],
+        ..overlay.clone()
+    };
+    let m = Model::from_urdf_str_with(&text, &locked).unwrap();
+    assert_eq!(m.dof(), 2);
+    assert_eq!(m.links()[0].inertial.mass, 2.0);
+    assert!(m.motor(1).is_some());
+    let bad = UrdfOverlay {
+        lock: vec!["nope".into()],
+        ..overlay
+    };
+    let e = Model::from_urdf_str_with(&text, &bad)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("unknown joint \"nope\""), "{e}");
+}
+
+#[test]
+fn an_overlay_file_names_its_urdf_and_from_file_reads_both() {
+    let dir = std::env::temp_dir().join(format!("bracing-urdf-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = robot(&format!(
+        "{}{}",
+        link("a"),
+        joint("j1", "revolute", "world", "a")
+    ));
+    std::fs::write(dir.join("arm.urdf"), &text).unwrap();
+    std::fs::write(
+        dir.join("arm.overlay.toml"),
+        "urdf = \"arm.urdf\"\nname = \"over\"\n",
+    )
+    .unwrap();
+    let plain = Model::from_file(dir.join("arm.urdf")).unwrap();
+    assert_eq!(plain.name(), "r");
+    let over = Model::from_file(dir.join("arm.overlay.toml")).unwrap();
+    assert_eq!(over.name(), "over");
+    assert_eq!(over.links(), plain.links());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_truncated_file_is_a_parse_error_with_its_line() {
+    let text = robot(&format!(
+        "{}{}",
+        link("a"),
+        joint("j1", "revolute", "world", "a")
+    ));
+    let cut = &text[..text.len() - 20];
+    match Model::from_urdf_str(cut) {
+        Err(
+            e @ Error::Parse {
+                what: "URDF",
+                line: Some(l),
+                ..
+            },
+        ) => {
+            assert_eq!(l, cut.trim_end().lines().count(), "{e}");
+            assert!(e.to_string().contains("truncated"), "{e}");
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn a_missing_inertia_entry_is_named() {
+    let text = robot(&format!(
+        "<link name=\"a\"><inertial><mass value=\"1\"/>\n<inertia ixx=\"0.1\" ixz=\"0\" iyy=\"0.1\" iyz=\"0\" izz=\"0.1\"/></inertial></link>{}",
+        joint("j1", "revolute", "world", "a")
+    ));
+    expect(
+        &text,
+        false,
+        line_of(&text, "<inertia "),
+        &["<inertia> of <link name=\"a\">", "ixy"],
+    );
+}
+
+#[test]
+fn a_cycle_is_refused() {
+    // b → c → b, unreachable from the root.
+    let text = robot(&format!(
+        "{}{}{}{}\n{}\n{}",
+        link("a"),
+        joint("j1", "revolute", "world", "a"),
+        link("b"),
+        link("c"),
+        joint("jb", "revolute", "c", "b"),
+        joint("jc", "revolute", "b", "c"),
+    ));
+    let err = Model::from_urdf_str(&text).unwrap_err().to_string();
+    assert!(err.contains("closed loop"), "{err}");
+    // A link that is the child of two joints.
+    let text = robot(&format!(
+        "{}{}{}\n{}\n{}",
+        link("a"),
+        link("b"),
+        joint("j1", "revolute", "world", "a"),
+        joint("j2", "revolute", "a", "b"),
+        joint("j3", "revolute", "world", "b"),
+    ));
+    expect(
+        &text,
+        false,
+        line_of(&text, "\"j3\""),
+        &["closed loop", "\"j2\""],
+    );
+}
+
+#[test]
+fn a_mimic_joint_is_refused() {
+    let text = robot(&format!(
+        "{}{}{}\n<joint name=\"j2\" type=\"revolute\"><parent link=\"a\"/><child link=\"b\"/>\n<mimic joint=\"j1\"/></joint>",
+        link("a"),
+        joint("j1", "revolute", "world", "a"),
+        link("b")
+    ));
+    expect(
+        &text,
+        true,
+        line_of(&text, "<mimic"),
+        &["<mimic> of <joint name=\"j2\">", "mimic"],
+    );
+}
+
+#[test]
+fn floating_and_planar_joints_are_refused() {
+    for kind in ["floating", "planar"] {
+        let text = robot(&format!(
+            "{}\n{}",
+            link("a"),
+            joint("j1", kind, "world", "a")
+        ));
+        expect(
+            &text,
+            true,
+            line_of(&text, "\"j1\""),
+            &["<joint name=\"j1\">", kind],
+        );
+    }
+}
+
+#[test]
+fn a_nan_and_a_negative_mass_are_refused() {
+    let text = robot(&format!(
+        "<link name=\"a\"><inertial>\n<origin xyz=\"0 nan 0\"/><mass value=\"1\"/><inertia ixx=\"1\" ixy=\"0\" ixz=\"0\" iyy=\"1\" iyz=\"0\" izz=\"1\"/></inertial></link>{}",
+        joint("j1", "revolute", "world", "a")
+    ));
+    expect(
+        &text,
+        false,
+        line_of(&text, "nan"),
+        &["<origin> of <link name=\"a\">", "finite"],
+    );
+    let text = robot(&format!(
+        "<link name=\"a\"><inertial>\n<mass value=\"-2\"/><inertia ixx=\"1\" ixy=\"0\" ixz=\"0\" iyy=\"1\" iyz=\"0\" izz=\"1\"/></inertial></link>{}",
+        joint("j1", "revolute", "world", "a")
+    ));
+    expect(
+        &text,
+        false,
+        line_of(&text, "-2"),
+        &["<mass>", "negative mass"],
+    );
+}
+
+#[test]
+fn a_non_positive_definite_inertia_is_refused() {
+    let text = robot(&format!(
+        "<link name=\"a\"><inertial><mass value=\"1\"/>\n<inertia ixx=\"1\" ixy=\"2\" ixz=\"0\" iyy=\"1\" iyz=\"0\" izz=\"1\"/></inertial></link>{}",
+        joint("j1", "revolute", "world", "a")
+    ));
+    expect(
+        &text,
+        false,
+        line_of(&text, "<inertia "),
+        &["<inertia>", "positive semi-definite"],
+    );
+}
+
+#[test]
+fn a_zero_axis_is_refused() {
+    let text = robot(&format!(
+        "{}<joint name=\"j1\" type=\"revolute\"><parent link=\"world\"/><child link=\"a\"/>\n<axis xyz=\"0 0 0\"/></joint>",
+        link("a")
+    ));
+    expect(
+        &text,
+        false,
+        line_of(&text, "<axis"),
+        &["<axis> of <joint name=\"j1\">", "zero axis"],
+    );
+}
+
+#[test]
+fn duplicate_names_and_missing_links_are_refused() {
+    let text = robot(&format!(
+        "{}\n{}{}",
+        link("a"),
+        link("a"),
+        joint("j1", "revolute", "world", "a")
+    ));
+    expect(
+        &text,
+        false,
+        5,
+        &["<link name=\"a\">", "duplicate link name", "line 4"],
+    );
+    let text = robot(&format!(
+        "{}{}{}\n{}",
+        link("a"),
+        link("b"),
+        joint("j1", "revolute", "world", "a"),
+        joint("j1", "revolute", "a", "b")
+    ));
+    expect(
+        &text,
+        false,
+        5,
+        &["<joint name=\"j1\">", "duplicate joint name"],
+    );
+    let text = robot(&format!(
+        "{}\n{}",
+        link("a"),
+        joint("j1", "revolute", "ghost", "a")
+    ));
+    expect(
+        &text,
+        false,
+        5,
+        &[
+            "<parent> of <joint name=\"j1\">",
+            "\"ghost\" is not defined",
+        ],
+    );
+}
+
+#[test]
+fn massless_links_are_fine_when_fixed_and_refused_when_moved() {
+    // A massless leaf fixed to its parent (like the Panda's panda_link8) is merged away.
+    let text = robot(&format!(
+        "{}{}<link name=\"flange\"/><joint name=\"f\" type=\"fixed\"><parent link=\"a\"/><child link=\"flange\"/></joint>",
+        link("a"),
+        joint("j1", "revolute", "world", "a")
+    ));
+    assert_eq!(Model::from_urdf_str(&text).unwrap().dof(), 1);
+    // A massless body moved by a joint would make the mass matrix singular.
+    let text = robot(&format!(
+        "{}{}<link name=\"tip\"/>\n{}",
+        link("a"),
+        joint("j1", "revolute", "world", "a"),
+        joint("j2", "revolute", "a", "tip")
+    ));
+    expect(
+        &text,
+        false,
+        line_of(&text, "\"j2\""),
+        &["\"tip\"", "no mass"],
+    );
+}
+
+/// 10⁴ links in a chain: no recursion over the depth, linear-time name look-ups.
+#[test]
+fn a_ten_thousand_link_chain_loads() {
+    let n = 10_000;
+    let mut body = String::with_capacity(n * 400);
+    let mut parent = "world".to_string();
+    for i in 0..n {
+        let name = format!("l{i}");
+        body.push_str(&link(&name));
+        body.push_str(&format!(
+            "<joint name=\"j{i}\" type=\"revolute\"><parent link=\"{parent}\"/><child link=\"{name}\"/>\
+             <origin xyz=\"0 0 0.01\"/><axis xyz=\"0 1 0\"/></joint>\n"
+        ));
+        parent = name;
+    }
+    let text = robot(&body);
+    let start = std::time::Instant::now();
+    let m = Model::from_urdf_str(&text).unwrap();
+    eprintln!(
+        "10,000-link chain: loaded in {:.3} s",
+        start.elapsed().as_secs_f64()
+    );
+    assert_eq!(m.dof(), n);
+    assert_eq!(m.point_count(), n);
+    let mut data = m.create_data();
+    let q = vec![0.0; n];
+    let p = dynamics::point_position(&m, &mut data, &q, m.point_id("l9999").unwrap()).unwrap();
+    assert!((p.z - 0.01 * n as f64).abs() < 1e-9, "{p}");
+}
