@@ -6,6 +6,7 @@
 
 mod support;
 
+use bracing::model::{MimicPolicy, UrdfOverlay};
 use bracing::{Model, dynamics};
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -16,6 +17,14 @@ struct Fixture {
     model: String,
     generator: String,
     states: Vec<State>,
+    /// For a URDF robot: the file Pinocchio read, its joint names and the link each moves,
+    /// in Pinocchio's order.
+    #[serde(default)]
+    urdf: Option<String>,
+    #[serde(default)]
+    joints: Vec<String>,
+    #[serde(default)]
+    bodies: Vec<String>,
 }
 
 #[derive(Deserialize)]
@@ -76,7 +85,30 @@ impl Worst {
 
 fn compare(name: &str) {
     let fx = fixture(name);
-    let model = Model::from_file(package_path(&fx.model)).unwrap();
+    let model = match &fx.urdf {
+        None => Model::from_file(package_path(&fx.model)).unwrap(),
+        Some(urdf) => {
+            // Pinocchio gives a mimic joint its own coordinate (the Panda's second finger).
+            let overlay = UrdfOverlay {
+                mimic: MimicPolicy::Independent,
+                ..UrdfOverlay::default()
+            };
+            let start = std::time::Instant::now();
+            let model = Model::from_urdf_with(urdf, &overlay).unwrap();
+            eprintln!(
+                "{name}: loaded {urdf} in {:.2} ms",
+                start.elapsed().as_secs_f64() * 1e3
+            );
+            // The joint order is mapped by name: link i is moved by Pinocchio's joint i.
+            let ours: Vec<&str> = model.links().iter().map(|l| l.name.as_str()).collect();
+            assert_eq!(
+                ours, fx.bodies,
+                "{name}: joint order differs from Pinocchio's ({:?})",
+                fx.joints
+            );
+            model
+        }
+    };
     let mut data = model.create_data();
     let n = model.dof();
     assert!(
@@ -146,4 +178,39 @@ fn spatial7_matches_pinocchio() {
 #[test]
 fn tree_matches_pinocchio() {
     compare("tree");
+}
+
+/// A URDF robot from the installed `example-robot-data`, read by Pinocchio's own parser: the
+/// reference files exist only when `./test.sh` writes them live (`BRACING_PINOCCHIO_DIR`).
+fn compare_urdf(name: &str) {
+    if std::env::var_os("BRACING_PINOCCHIO_DIR").is_none() {
+        eprintln!("{name}: skipped (BRACING_PINOCCHIO_DIR unset; ./test.sh runs it live)");
+        return;
+    }
+    compare(name);
+}
+
+#[test]
+fn panda_urdf_matches_pinocchio() {
+    compare_urdf("urdf_panda");
+}
+
+#[test]
+fn ur5_urdf_matches_pinocchio() {
+    compare_urdf("urdf_ur5");
+}
+
+#[test]
+fn kinova_urdf_matches_pinocchio() {
+    compare_urdf("urdf_kinova");
+}
+
+#[test]
+fn xarm7_urdf_matches_pinocchio() {
+    compare_urdf("urdf_xarm7");
+}
+
+#[test]
+fn z1_urdf_matches_pinocchio() {
+    compare_urdf("urdf_z1");
 }

@@ -246,6 +246,9 @@ struct UJoint<'a, 'i> {
     parent: usize,
     child: usize,
     origin: Frame,
+    /// `origin`'s rpy as written (kept when the joint hangs from a link's own frame: converting
+    /// a rotation back to rpy loses digits near pitch = ±π/2).
+    rpy: [f64; 3],
     axis: Vector3<f64>,
     limits: Option<Limits>,
     velocity: Option<f64>,
@@ -359,15 +362,21 @@ impl<'a> Reader<'a> {
     }
 
     fn origin(&self, parent: Node) -> Result<Frame> {
+        self.origin_rpy(parent).map(|(f, _)| f)
+    }
+
+    /// The `<origin>` child as a frame, and its rpy as written.
+    fn origin_rpy(&self, parent: Node) -> Result<(Frame, [f64; 3])> {
         let Some(o) = child(parent, "origin") else {
-            return Ok(Frame::IDENTITY);
+            return Ok((Frame::IDENTITY, [0.0; 3]));
         };
         let xyz = self.floats(o, "xyz", Some([0.0; 3]))?;
         let rpy = self.floats(o, "rpy", Some([0.0; 3]))?;
-        Ok(Frame {
+        let frame = Frame {
             r: *Rotation3::from_euler_angles(rpy[0], rpy[1], rpy[2]).matrix(),
             p: Vector3::from(xyz),
-        })
+        };
+        Ok((frame, rpy))
     }
 
     /// The link's `<inertial>` in its own frame, as a [`MassSum`] about the link origin.
@@ -633,6 +642,7 @@ fn urdf_model(text: &str, source: &str, overlay: &UrdfOverlay) -> Result<Model> 
                 return Err(rd.invalid(d, "damping and friction must not be negative"));
             }
         }
+        let (origin, rpy) = rd.origin_rpy(node)?;
         parent_joint[child_link] = Some(joints.len());
         joint_ix.insert(name, joints.len());
         joints.push(UJoint {
@@ -641,7 +651,8 @@ fn urdf_model(text: &str, source: &str, overlay: &UrdfOverlay) -> Result<Model> 
             kind: if locked { Kind::Fixed } else { kind },
             parent,
             child: child_link,
-            origin: rd.origin(node)?,
+            origin,
+            rpy,
             axis: axis / axis.norm(),
             limits,
             velocity,
@@ -736,7 +747,14 @@ fn urdf_model(text: &str, source: &str, overlay: &UrdfOverlay) -> Result<Model> 
                         JointType::Revolute
                     },
                     axis: joint.axis.into(),
-                    origin: origin_of(&at_joint),
+                    origin: if pframe.r == Matrix3::identity() {
+                        Origin {
+                            xyz: at_joint.p.into(),
+                            rpy: joint.rpy,
+                        }
+                    } else {
+                        origin_of(&at_joint)
+                    },
                     damping: joint.damping,
                     limits: joint.limits,
                     motor: overlay.motors.get(joint.name).copied(),
