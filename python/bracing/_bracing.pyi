@@ -183,6 +183,24 @@ class Model:
         """
 
     @classmethod
+    def from_urdf(
+        cls, path: str | os.PathLike[str], overlay: str | os.PathLike[str] | None = None
+    ) -> Model:
+        """Reads a robot from a URDF file (revolute, continuous, prismatic and fixed joints;
+        fixed joints merged), completed by an optional TOML overlay (motors by joint name,
+        extra points, ``lock``, ``mimic``). Raises :class:`ModelError` naming the element and
+        line for what is malformed or unsupported (floating, planar or mimic joints, loops,
+        duplicate names, bad inertias, NaN, a truncated file)."""
+    def link_origins(self, q: npt.ArrayLike) -> _Array:
+        """World positions of every link frame's origin (m): shape (s, 3) for q of shape (s,),
+        (T, s, 3) for q of shape (T, s)."""
+    @property
+    def parents(self) -> list[int]:
+        """Parent link index of every link (-1 for the fixed base)."""
+    @property
+    def point_links(self) -> list[int]:
+        """The link index each named point is fixed on, in point order."""
+    @classmethod
     def from_json(cls, text: str) -> Model:
         """Reads a model from a JSON document (same structure as the TOML format)."""
 
@@ -681,6 +699,18 @@ class Result:
         ``bracing.Summary``), averaging task errors over the last ``position_window`` seconds
         and force errors over the last ``force_window``. Raises InputError (naming the window)
         for a window that is not positive and finite."""
+    def animate(
+        self,
+        path: str | os.PathLike[str],
+        scenario: Any = None,
+        model: Model | None = None,
+        fps: float = 20.0,
+        max_frames: int = 120,
+    ) -> None:
+        """Writes a 3-D animation of the run: self-contained HTML (``.html``, matplotlib's
+        ``to_jshtml``, no network), or ``.gif``/``.mp4`` when matplotlib has the writer. Links
+        are drawn from ``model`` (or the scenario's) kinematics, contacts with their force
+        arrows and surfaces from ``scenario``, and the task points' paths."""
     def to_csv(self, path: str | os.PathLike[str]) -> None:
         """Writes the series as CSV (one row per sample, columns ``columns``), creating
         folders.

@@ -98,6 +98,78 @@ impl PyModel {
         Model::from_file(path).into_py_result().map(PyModel::new)
     }
 
+    /// Reads a robot from a URDF file, completed by an optional overlay file (TOML: motors,
+    /// extra points, locked joints, mimic policy).
+    #[classmethod]
+    #[pyo3(signature = (path, overlay=None))]
+    fn from_urdf(
+        _cls: &Bound<'_, PyType>,
+        path: PathBuf,
+        overlay: Option<PathBuf>,
+    ) -> PyResult<Self> {
+        let overlay = match overlay {
+            Some(o) => bracing::model::UrdfOverlay::from_file(o).into_py_result()?,
+            None => bracing::model::UrdfOverlay::default(),
+        };
+        Model::from_urdf_with(path, &overlay)
+            .into_py_result()
+            .map(PyModel::new)
+    }
+
+    /// World positions of every link frame's origin (m) at `q` (s,): shape (s, 3); at every
+    /// row of `q` (T, s): shape (T, s, 3).
+    fn link_origins<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let s = self.model.dof();
+        let rows: Vec<Vector> = match self.vec(q, "q") {
+            Ok(v) => vec![v],
+            Err(_) => {
+                let list: Vec<Bound<'py, PyAny>> = q.try_iter()?.collect::<PyResult<_>>()?;
+                list.iter()
+                    .map(|row| self.vec(row, "q"))
+                    .collect::<PyResult<_>>()?
+            }
+        };
+        let mut flat = Vec::with_capacity(rows.len() * s * 3);
+        for q in &rows {
+            self.with_data(|m, d| {
+                dynamics::forward_kinematics(m, d, q)?;
+                for i in 0..s {
+                    if let Some(pose) = d.link_pose(i) {
+                        flat.extend(pose.translation.iter());
+                    }
+                }
+                Ok(())
+            })?;
+        }
+        let array = conv::to_array(py, &flat);
+        let shape: Vec<usize> = if self.vec(q, "q").is_ok() {
+            vec![s, 3]
+        } else {
+            vec![rows.len(), s, 3]
+        };
+        array.call_method1("reshape", (shape,))
+    }
+
+    /// Parent link index of every link (-1 for the fixed base), length s.
+    #[getter]
+    fn parents(&self) -> Vec<i64> {
+        (0..self.model.dof())
+            .map(|i| self.model.parent(i).map_or(-1, |p| p as i64))
+            .collect()
+    }
+
+    /// The link index each named point is fixed on, in point order.
+    #[getter]
+    fn point_links(&self) -> Vec<usize> {
+        (0..self.model.point_count())
+            .filter_map(|k| self.model.point_link(PointId(k)))
+            .collect()
+    }
+
     /// Reads a model from a JSON document.
     #[classmethod]
     fn from_json(_cls: &Bound<'_, PyType>, text: &str) -> PyResult<Self> {

@@ -271,6 +271,24 @@ impl PyRunResult {
         conv::to_python(py, &summary)
     }
 
+    /// Writes a 3-D animation of the run (see ``bracing._animate.animate``): self-contained
+    /// HTML, or GIF/MP4 by the extension.
+    #[pyo3(signature = (path, scenario=None, model=None, fps=20.0, max_frames=120))]
+    fn animate(
+        slf: &Bound<'_, Self>,
+        path: PathBuf,
+        scenario: Option<Bound<'_, PyAny>>,
+        model: Option<Bound<'_, PyAny>>,
+        fps: f64,
+        max_frames: usize,
+    ) -> PyResult<()> {
+        let py = slf.py();
+        py.import("bracing._animate")?
+            .getattr("animate")?
+            .call1((slf, path, scenario, model, fps, max_frames))?;
+        Ok(())
+    }
+
     /// Writes the time series as CSV (one row per sample; columns as in ``to_pandas``).
     fn to_csv(&self, path: PathBuf) -> PyResult<()> {
         self.result.to_csv(path).into_py_result_in(Files::Output)
