@@ -16,6 +16,17 @@ step "python venv ($venv)"
 "$venv/bin/python" -m pip install -q -r python/requirements-test.txt
 export PYO3_PYTHON="$venv/bin/python"
 
+# The 3-D view's test opens its HTML in a real headless browser: Debian's chromium, installed
+# only when missing (and only where apt-get can run as root); otherwise that test skips.
+if ! command -v chromium >/dev/null 2>&1 && command -v apt-get >/dev/null 2>&1 \
+    && [ "$(id -u)" = 0 ]; then
+    step "apt-get install chromium (headless browser for the 3-D view test)"
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium >/dev/null \
+        || { apt-get update -q >/dev/null && \
+             DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium >/dev/null; } \
+        || echo "chromium could not be installed: the browser test will skip"
+fi
+
 step "cargo fmt --check"
 cargo fmt --all --check
 

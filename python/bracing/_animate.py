@@ -18,13 +18,34 @@ inline: no network); ``.gif`` uses Pillow, ``.mp4`` ffmpeg, when matplotlib has 
 
 from __future__ import annotations
 
+import itertools
 import os
 import pathlib
+import re
 from typing import Any
 
 import numpy as np
 
 FORCE_SCALE = 0.005  # m per N of normal force
+
+
+# matplotlib's player links Font Awesome from a CDN for its button icons; inline text glyphs
+# instead, so that the page needs no network.
+_ICONS = {
+    "fast-backward": "|<<",
+    "step-backward": "|<",
+    "pause": "||",
+    "play": ">",
+    "step-forward": ">|",
+    "fast-forward": ">>|",
+    "minus": "-",
+    "plus": "+",
+}
+
+
+def _offline(html: str) -> str:
+    css = "".join(f'.fa-{k}::before{{content:"{v}"}}' for k, v in _ICONS.items())
+    return re.sub(r"<link[^>]*font-awesome[^>]*>", lambda _: f"<style>{css}</style>", html)
 
 
 def _surfaces(scenario: Any) -> list[tuple[str, str, Any]]:
@@ -37,11 +58,11 @@ def _surfaces(scenario: Any) -> list[tuple[str, str, Any]]:
 
 def _normal(surface: Any, x: np.ndarray) -> np.ndarray:
     if hasattr(surface, "normal"):
-        n = np.asarray(surface.normal, dtype=float)
-        return n / np.linalg.norm(n)
-    d = x - np.asarray(surface.center, dtype=float)
-    n = d / max(float(np.linalg.norm(d)), 1e-12)
-    return -n if getattr(surface, "inside", False) else n
+        n: np.ndarray = np.asarray(surface.normal, dtype=float)
+        return n / float(np.linalg.norm(n))
+    d: np.ndarray = x - np.asarray(surface.center, dtype=float)
+    out: np.ndarray = d / max(float(np.linalg.norm(d)), 1e-12)
+    return -out if getattr(surface, "inside", False) else out
 
 
 def animate(
@@ -89,7 +110,7 @@ def animate(
     else:
         chain = [np.zeros((len(frames), 3))] + [v[frames] for v in points.values()]
         segments = np.stack(
-            [np.stack([a, b], axis=1) for a, b in zip(chain[:-1], chain[1:], strict=True)], axis=1
+            [np.stack([a, b], axis=1) for a, b in itertools.pairwise(chain)], axis=1
         )
 
     contacts = _surfaces(scenario)
@@ -160,11 +181,13 @@ def animate(
     path.parent.mkdir(parents=True, exist_ok=True)
     try:
         if ext in (".html", ".htm"):
-            path.write_text(anim.to_jshtml(fps=fps, embed_frames=True), encoding="utf-8")
+            path.write_text(
+                _offline(anim.to_jshtml(fps=round(fps), embed_frames=True)), encoding="utf-8"
+            )
         else:
             writer = "pillow" if ext == ".gif" else "ffmpeg"
             if not animation.writers.is_available(writer):
                 raise RuntimeError(f"animate: no {writer} writer for {ext} (try .html)")
-            anim.save(str(path), writer=writer, fps=fps)
+            anim.save(str(path), writer=writer, fps=round(fps))
     finally:
         plt.close(fig)

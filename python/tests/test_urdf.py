@@ -1,0 +1,186 @@
+"""URDF import from Python against Pinocchio's own parser, its errors (ModelError), and the 3-D
+view of a run rendered in a real headless browser (Chromium)."""
+
+from __future__ import annotations
+
+import importlib.metadata
+import pathlib
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import bracing
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+ROBOTS = {
+    "panda": "panda_description/urdf/panda.urdf",
+    "ur5": "ur_description/urdf/ur5_robot.urdf",
+    "kinova": "kinova_description/robots/kinova.urdf",
+    "xarm7": "xarm_description/urdf/xarm7.urdf",
+}
+STATES = 50
+TOL = 1e-10
+
+
+def robot_path(name: str) -> pathlib.Path:
+    """The URDF in the installed example-robot-data (nothing vendored)."""
+    dist = importlib.metadata.distribution("example-robot-data")
+    base = pathlib.Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots")))
+    return base / ROBOTS[name]
+
+
+@pytest.fixture(scope="module")
+def overlay(tmp_path_factory: pytest.TempPathFactory) -> pathlib.Path:
+    path = tmp_path_factory.mktemp("overlay") / "independent.toml"
+    path.write_text('mimic = "independent"\n')  # as Pinocchio's buildModelFromUrdf
+    return path
+
+
+@pytest.mark.parametrize("name", sorted(ROBOTS))
+def test_urdf_robot_matches_pinocchio(name: str, overlay: pathlib.Path) -> None:
+    urdf = robot_path(name)
+    ours = bracing.Model.from_urdf(urdf, overlay)
+    model = pin.buildModelFromUrdf(str(urdf))
+    data = model.createData()
+    joints = range(1, model.njoints)
+    bodies = [
+        next(f.name for f in model.frames if f.type == pin.FrameType.BODY and f.parentJoint == j)
+        for j in joints
+    ]
+    assert ours.link_names == bodies, "joint order differs from Pinocchio's"
+    rng = np.random.default_rng(7)
+    worst = {"M": 0.0, "rnea": 0.0, "g": 0.0, "origins": 0.0}
+    for _ in range(STATES):
+        theta = rng.uniform(-np.pi, np.pi, ours.dof)
+        qd = rng.uniform(-2, 2, ours.dof)
+        qdd = rng.uniform(-5, 5, ours.dof)
+        q = np.zeros(model.nq)
+        for j in joints:
+            jm = model.joints[j]
+            if jm.nq == 2:  # continuous joint: (cos q, sin q)
+                q[jm.idx_q : jm.idx_q + 2] = np.cos(theta[jm.idx_v]), np.sin(theta[jm.idx_v])
+            else:
+                q[jm.idx_q] = theta[jm.idx_v]
+        m = pin.crba(model, data, q)
+        m = np.triu(m) + np.triu(m, 1).T
+        worst["M"] = max(worst["M"], np.abs(ours.mass_matrix(theta) - m).max())
+        tau = pin.rnea(model, data, q, qd, qdd)
+        worst["rnea"] = max(worst["rnea"], np.abs(ours.rnea(theta, qd, qdd) - tau).max())
+        g = pin.computeGeneralizedGravity(model, data, q)
+        worst["g"] = max(worst["g"], np.abs(ours.gravity_torques(theta) - g).max())
+        pin.forwardKinematics(model, data, q)
+        origins = np.array([data.oMi[j].translation for j in joints])
+        worst["origins"] = max(worst["origins"], np.abs(ours.link_origins(theta) - origins).max())
+    print(name, {k: f"{v:.2e}" for k, v in worst.items()})
+    assert max(worst.values()) <= TOL, worst
+
+
+def robot(body: str) -> str:
+    return f'<?xml version="1.0"?>\n<robot name="r">\n<link name="world"/>\n{body}\n</robot>\n'
+
+
+GOOD_LINK = (
+    '<link name="a"><inertial><mass value="1"/>'
+    '<inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>'
+)
+
+
+def joint(kind: str, extra: str = "") -> str:
+    return (
+        f'<joint name="j1" type="{kind}"><parent link="world"/><child link="a"/>'
+        f'<axis xyz="0 0 1"/>{extra}</joint>'
+    )
+
+
+@pytest.mark.parametrize(
+    ("text", "words"),
+    [
+        (robot(GOOD_LINK + "\n" + joint("revolute"))[:-30], ["URDF", "line"]),
+        (robot(GOOD_LINK + "\n" + joint("floating")), ["floating", "line 5", 'joint name="j1"']),
+        (
+            robot(GOOD_LINK.replace('value="1"', 'value="-1"') + joint("revolute")),
+            ["negative mass", "line 4"],
+        ),
+        (robot(GOOD_LINK.replace('ixy="0" ', "") + joint("revolute")), ["ixy", "<inertia>"]),
+        (
+            robot(
+                GOOD_LINK + '\n<joint name="j1" type="revolute"><parent link="ghost"/>'
+                '<child link="a"/></joint>'
+            ),
+            ['"ghost" is not defined', "line 5"],
+        ),
+    ],
+    ids=["truncated", "floating", "negative mass", "missing ixy", "missing parent"],
+)
+def test_bad_urdf_raises_model_error(tmp_path: pathlib.Path, text: str, words: list[str]) -> None:
+    path = tmp_path / "bad.urdf"
+    path.write_text(text)
+    with pytest.raises(bracing.ModelError) as info:
+        bracing.Model.from_urdf(path)
+    for w in words:
+        assert w in str(info.value), str(info.value)
+
+
+def chromium() -> str | None:
+    return shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+def test_animate_writes_a_gif_when_asked(tmp_path: pathlib.Path) -> None:
+    scenario = bracing.Scenario.from_file(ROOT / "scenarios" / "paper.toml")
+    scenario.simulation.duration = 0.5
+    result = scenario.run()
+    gif = tmp_path / "run.gif"
+    result.animate(gif, scenario=scenario, max_frames=3)
+    assert gif.read_bytes()[:6] in (b"GIF89a", b"GIF87a")
+    with pytest.raises(ValueError, match="unsupported extension"):
+        result.animate(tmp_path / "run.txt")
+
+
+def test_animate_writes_html_that_a_browser_shows(tmp_path: pathlib.Path) -> None:
+    """The animate example's HTML of the paper run, opened in headless Chromium: the
+    screenshot must show the arm (link-blue pixels), not a blank or broken page."""
+    browser = chromium()
+    if browser is None:
+        pytest.skip("chromium is not installed (./test.sh installs it)")
+    from PIL import Image
+
+    html = tmp_path / "paper.html"
+    example = ROOT / "python" / "examples" / "animate.py"
+    subprocess.run(
+        [sys.executable, str(example), "--out", str(html), "--duration", "1", "--frames", "10"],
+        check=True,
+        capture_output=True,
+        timeout=120,
+    )
+    text = html.read_text()
+    assert "<script" in text and "data:image/png;base64" in text
+    assert "<link" not in text, "the page must need no network"
+    shot = tmp_path / "shot.png"
+    subprocess.run(
+        [
+            browser,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--hide-scrollbars",
+            "--window-size=800,800",
+            f"--screenshot={shot}",
+            html.as_uri(),
+        ],
+        check=True,
+        capture_output=True,
+        timeout=60,
+    )
+    pixels = np.asarray(Image.open(shot).convert("RGB"), dtype=float)
+    # matplotlib's tab:blue (31, 119, 180) is only drawn by the links.
+    blue = np.linalg.norm(pixels - np.array([31.0, 119.0, 180.0]), axis=2) < 40
+    assert pixels.std() > 10, "blank page"
+    assert blue.sum() > 200, f"no arm in the screenshot ({blue.sum()} link pixels)"
+    keep = ROOT / "target" / "animate"
+    keep.mkdir(parents=True, exist_ok=True)
+    shutil.copy(shot, keep / "paper_chromium.png")
+    print(f"screenshot: {blue.sum()} link pixels, std {pixels.std():.1f}", file=sys.stderr)
