@@ -287,6 +287,9 @@ fn an_overlay_file_names_its_urdf_and_from_file_reads_both() {
     let over = Model::from_file(dir.join("arm.overlay.toml")).unwrap();
     assert_eq!(over.name(), "over");
     assert_eq!(over.links(), plain.links());
+    // A scenario's model names either file, relative to the scenario's folder.
+    let source = bracing::sim::ModelSource::Name("arm.overlay.toml".into());
+    assert_eq!(source.load(Some(&dir)).unwrap().name(), "over");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

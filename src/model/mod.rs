@@ -14,7 +14,7 @@ pub(crate) mod de;
 mod io;
 mod paper;
 mod spec;
-mod urdf;
+pub mod urdf;
 
 pub use data::Data;
 pub(crate) use io::{Format, parse, read_text, render};

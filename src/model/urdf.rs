@@ -152,7 +152,7 @@ impl UrdfOverlay {
 }
 
 impl Model {
-    /// Reads a robot from a URDF file (see the [module docs](self) for the mapping).
+    /// Reads a robot from a URDF file (see [`model::urdf`](crate::model::urdf) for the mapping).
     ///
     /// # Errors
     /// [`Error::Io`]; [`Error::Parse`] (what = `"URDF"`) for malformed XML, with line and
