@@ -58,10 +58,16 @@ fn arms() -> Vec<(&'static str, Model, u64)> {
     let root = env!("CARGO_MANIFEST_DIR");
     let spatial7 = Model::from_file(format!("{root}/models/spatial7.toml"))
         .expect("models/spatial7.toml loads");
-    vec![
+    let mut arms = vec![
         ("paper_arm", Model::paper_arm(), 1),
         ("spatial7", spatial7, 2),
-    ]
+    ];
+    // The Franka Panda, when benches/pinocchio_cpp/run.sh exports it from example-robot-data.
+    if let Some(path) = std::env::var_os("BRACING_PANDA_MODEL") {
+        let panda = Model::from_file(&path).expect("BRACING_PANDA_MODEL loads");
+        arms.push(("panda", panda, 3));
+    }
+    arms
 }
 
 /// Runs `f` on the states of the pool in turn, one state per iteration.

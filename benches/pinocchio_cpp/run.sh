@@ -48,6 +48,21 @@ for arm in paper_arm spatial7; do
   "$py" "$here/export_model.py" "$root/models/$arm.toml" \
     "$root/tests/fixtures/pinocchio_$arm.json" >"$out/$arm.txt"
 done
+# The Franka Panda of the installed example-robot-data, through bracing's URDF import (checked
+# against Pinocchio's own parser in tests/pinocchio.rs): 7 joints, the fingers locked, "hand" at
+# the TCP. Needs the bracing package in the venv (./test.sh installs it).
+"$py" - "$out/panda.toml" <<'PY'
+import importlib.metadata, pathlib, sys, tempfile
+import bracing
+dist = importlib.metadata.distribution("example-robot-data")
+urdf = dist.locate_file("cmeel.prefix/share/example-robot-data/robots/panda_description/urdf/panda.urdf")
+overlay = pathlib.Path(tempfile.mkdtemp()) / "panda.overlay.toml"
+overlay.write_text('lock = ["panda_finger_joint1", "panda_finger_joint2"]\n'
+                   '[[points]]\nname = "hand"\nlink = "panda_hand_tcp"\nposition = [0.0, 0.0, 0.0]\n')
+bracing.Model.from_urdf(urdf, overlay).save(sys.argv[1])
+PY
+"$py" "$here/export_model.py" "$out/panda.toml" >"$out/panda.txt"
+export BRACING_PANDA_MODEL="$out/panda.toml"
 
 # Header-only build: without PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION every algorithm is
 # instantiated here, with -march=native, instead of calling the generic x86-64 instances in
@@ -80,7 +95,7 @@ echo "=== machine: $(nproc) cores, $(uptime | sed 's/.*load/load/')"
 echo "=== Pinocchio (C++)"
 "$out/bench" --seconds "$seconds" \
   "paper_arm=$out/paper_arm.txt" "paper_arm:aligned=$out/paper_arm.txt" \
-  "spatial7=$out/spatial7.txt" | tee "$out/pinocchio.txt"
+  "spatial7=$out/spatial7.txt" "panda=$out/panda.txt" "panda:aligned=$out/panda.txt" | tee "$out/pinocchio.txt"
 
 if [ "$rust" = 1 ]; then
   echo "=== bracing (cargo bench --bench dynamics), $(uptime | sed 's/.*load/load/')"

@@ -17,7 +17,7 @@ import sys
 
 ALGORITHMS = ["rnea", "crba", "bias_forces", "gravity_torques", "point_jacobian_drift"]
 BLOCKS = ["forward_kinematics", "forward_velocity"]
-ARMS = ["paper_arm", "spatial7"]
+ARMS = ["paper_arm", "spatial7", "panda"]
 NOTES = {
     "crba": "Pinocchio: upper triangle only",
     "point_jacobian_drift": "bracing: 2 position passes; Pinocchio: 1",
@@ -64,7 +64,7 @@ def table(title: str, rust: Results, native: Results, pin: Results) -> None:
         for arm in ARMS:
             r = rust.get((algorithm, arm))
             p = pin.get((algorithm, arm))
-            rx = pin.get((algorithm, f"{arm}:aligned")) if arm == "paper_arm" else None
+            rx = pin.get((algorithm, f"{arm}:aligned")) if arm in ("paper_arm", "panda") else None
             ratio = r / p if r is not None and p else None
             print(
                 f"{algorithm:<21} {arm:<10} {cell(r, 8)} {cell(native.get((algorithm, arm)), 7)}"

@@ -87,7 +87,8 @@ class ModelError(BracingError):
     file that cannot be read or written (the ``OSError``, e.g. ``FileNotFoundError``, is the
     ``__cause__``), an unknown point or link name (the message lists the known names), or a
     mass matrix M + J_m that is not positive definite at a configuration (a joint moves no
-    inertia).
+    inertia). A URDF that is malformed or uses what bracing does not support (floating, planar
+    or mimic joints, closed loops, ...) names the element and its line.
     """
 
 class ScenarioError(BracingError):
