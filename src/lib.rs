@@ -43,10 +43,12 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod bounds;
 pub mod contact;
 pub mod control;
 pub mod dynamics;
 mod error;
+pub mod fuzz;
 pub mod integrate;
 mod linalg;
 pub mod model;

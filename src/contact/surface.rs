@@ -114,12 +114,14 @@ pub enum SurfaceSpec {
 
 impl SurfaceSpec {
     pub(crate) fn check(&self) -> Result<(), String> {
+        use crate::bounds::{MAX_LENGTH, within, within3};
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
         match self {
             SurfaceSpec::Plane(p) => {
                 if !finite(&p.normal) || !p.offset.is_finite() {
                     return Err(format!("plane must be finite, got {p:?}"));
                 }
+                within(p.offset, MAX_LENGTH).map_err(|r| format!("plane offset {r} m"))?;
                 if Vector3::from(p.normal).norm() < 1e-12 {
                     return Err(format!("plane normal must be non-zero, got {:?}", p.normal));
                 }
@@ -131,6 +133,8 @@ impl SurfaceSpec {
                 if s.radius <= 0.0 {
                     return Err(format!("sphere radius must be positive, got {}", s.radius));
                 }
+                within(s.radius, MAX_LENGTH).map_err(|r| format!("sphere radius {r} m"))?;
+                within3(&s.center, MAX_LENGTH).map_err(|r| format!("sphere center {r} m"))?;
             }
         }
         Ok(())

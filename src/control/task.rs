@@ -69,6 +69,12 @@ impl Task {
                     format!("must be finite and non-negative, got {v}"),
                 ));
             }
+            if v > crate::bounds::MAX_GAIN {
+                return Err(Error::invalid_parameter(
+                    what(name),
+                    format!("must be at most {:e}, got {v:e}", crate::bounds::MAX_GAIN),
+                ));
+            }
         }
         let raw = spec
             .axes

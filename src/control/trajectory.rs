@@ -115,9 +115,7 @@ pub enum TrajectorySpec {
 }
 }
 
-/// The shortest circle period and line duration (s): 1 µs, far below any sample time, so that
-/// rates like 2π/T stay finite.
-pub const MIN_TRAJECTORY_TIME: f64 = 1e-6;
+pub use crate::bounds::MIN_TRAJECTORY_TIME;
 
 fn unit_y() -> [f64; 3] {
     [0.0, 1.0, 0.0]
@@ -163,6 +161,12 @@ impl TrajectorySpec {
                     return bad(format!(
                         "circle radius and period must be positive (the period at least \
                          {MIN_TRAJECTORY_TIME:e} s), got {radius} m, {period} s"
+                    ));
+                }
+                if *radius > crate::bounds::MAX_LENGTH {
+                    return bad(format!(
+                        "circle radius must be at most {:e} m, got {radius:e} m",
+                        crate::bounds::MAX_LENGTH
                     ));
                 }
                 let u = Vector3::from(*u);

@@ -13,7 +13,7 @@
 //! A point `r` on link `k` moves with `ṙ = v_k + ω_k × r` and, at q̈ = 0, accelerates with
 //! `J̇q̇ = c_k + α_k × r + ω_k × ṙ` (the classical acceleration, m/s², world frame).
 
-use crate::error::{Result, check_vector};
+use crate::error::{Result, check_output, check_vector};
 use crate::model::{Data, JointMotion, Model, PointId};
 use crate::spatial::{Motion, Pose, SpatialInertia};
 use nalgebra::{Matrix3, Matrix3xX, Vector3};
@@ -63,7 +63,8 @@ pub fn forward_velocity(model: &Model, data: &mut Data, q: &[f64], qd: &[f64]) -
 /// World position (m) of a named point at configuration `q` (length s).
 ///
 /// # Errors
-/// Bad `q` or point id.
+/// Bad `q` or point id; [`Error::NonFiniteOutput`](crate::Error::NonFiniteOutput) when the
+/// result overflows (a prismatic `q` beyond any length).
 pub fn point_position(
     model: &Model,
     data: &mut Data,
@@ -72,13 +73,16 @@ pub fn point_position(
 ) -> Result<Vector3<f64>> {
     model.check_point(point)?;
     poses(model, data, q, None)?;
-    Ok(cached_point_position(model, data, point))
+    let r = cached_point_position(model, data, point);
+    check_output("point position", r.as_slice())?;
+    Ok(r)
 }
 
 /// World linear velocity (m/s) of a named point, `J(q) q̇`.
 ///
 /// # Errors
-/// Bad `q`, `qd` or point id.
+/// Bad `q`, `qd` or point id; [`Error::NonFiniteOutput`](crate::Error::NonFiniteOutput) when
+/// the result overflows.
 pub fn point_velocity(
     model: &Model,
     data: &mut Data,
@@ -88,7 +92,9 @@ pub fn point_velocity(
 ) -> Result<Vector3<f64>> {
     model.check_point(point)?;
     poses(model, data, q, Some(qd))?;
-    Ok(cached_point_velocity(model, data, point))
+    let v = cached_point_velocity(model, data, point);
+    check_output("point velocity", v.as_slice())?;
+    Ok(v)
 }
 
 /// World-frame linear Jacobian of a named point, 3 × s (m/rad or m/m): `ṙ = J(q) q̇`.
@@ -96,7 +102,8 @@ pub fn point_velocity(
 /// The result lives in `data` (also [`Data::jacobian`]).
 ///
 /// # Errors
-/// Bad `q` or point id.
+/// Bad `q` or point id; [`Error::NonFiniteOutput`](crate::Error::NonFiniteOutput) when the
+/// result overflows (a prismatic `q` beyond any length).
 pub fn point_jacobian<'d>(
     model: &Model,
     data: &'d mut Data,
@@ -108,6 +115,7 @@ pub fn point_jacobian<'d>(
     let mut jac = std::mem::take(&mut data.jacobian);
     cached_point_jacobian(model, data, point, &mut jac);
     data.jacobian = jac;
+    check_output("point Jacobian", data.jacobian.as_slice())?;
     Ok(&data.jacobian)
 }
 
@@ -116,7 +124,8 @@ pub fn point_jacobian<'d>(
 /// `q̇ᵀ[∂/∂q(∂C/∂qᵀ)]q̇ = nᵀ J̇ q̇` of eq. (15).
 ///
 /// # Errors
-/// Bad `q`, `qd` or point id.
+/// Bad `q`, `qd` or point id; [`Error::NonFiniteOutput`](crate::Error::NonFiniteOutput) when
+/// the result overflows.
 pub fn point_drift(
     model: &Model,
     data: &mut Data,
@@ -126,7 +135,9 @@ pub fn point_drift(
 ) -> Result<Vector3<f64>> {
     model.check_point(point)?;
     poses(model, data, q, Some(qd))?;
-    Ok(cached_point_drift(model, data, point))
+    let a = cached_point_drift(model, data, point);
+    check_output("point drift", a.as_slice())?;
+    Ok(a)
 }
 
 /// Positions pass (no checks): poses, joint subspaces and world inertias.

@@ -210,7 +210,7 @@ pub fn write_text(path: &Path, text: &str) -> Result<()> {
 }
 
 /// Finds the position of a field path like `links[2].inertial.mass` in a TOML document.
-fn toml_position(text: &str, field: &str) -> Option<(usize, usize)> {
+pub(crate) fn toml_position(text: &str, field: &str) -> Option<(usize, usize)> {
     let doc = toml::de::DeTable::parse(text).ok()?;
     let mut span = doc.span();
     let mut table = Some(doc.get_ref());

@@ -16,7 +16,7 @@ mod paper;
 mod spec;
 
 pub use data::Data;
-pub(crate) use io::{Format, parse, read_text, render};
+pub(crate) use io::{Format, parse, read_text, render, toml_position};
 pub use io::{write_atomic, write_text};
 pub use paper::{PAPER_ARM_TOML, PAPER_INITIAL_Q};
 pub use spec::{
@@ -155,11 +155,8 @@ impl Model {
                 "a model needs at least one link",
             ));
         }
-        if spec.gravity.iter().any(|g| !g.is_finite()) {
-            return Err(Error::invalid_model(
-                "gravity",
-                format!("must be finite, got {:?}", spec.gravity),
-            ));
+        if let Err(reason) = crate::bounds::within3(&spec.gravity, crate::bounds::MAX_GRAVITY) {
+            return Err(Error::invalid_model("gravity", reason));
         }
         let n = spec.links.len();
         let mut parents = Vec::with_capacity(n);
@@ -263,11 +260,8 @@ impl Model {
                     format!("unknown link {:?}", p.link),
                 ));
             };
-            if p.position.iter().any(|v| !v.is_finite()) {
-                return Err(Error::invalid_model(
-                    at("position"),
-                    format!("must be finite, got {:?}", p.position),
-                ));
+            if let Err(reason) = crate::bounds::within3(&p.position, crate::bounds::MAX_LENGTH) {
+                return Err(Error::invalid_model(at("position"), reason));
             }
             point_links.push(link);
             point_offsets.push(Vector3::from(p.position));

@@ -39,6 +39,11 @@
 //! when a [`Model`](super::Model) is built from these types in code.
 
 use super::de::de_finite3;
+use crate::bounds::{
+    MAX_DAMPING, MAX_GRAVITY, MAX_INDUCTANCE, MAX_INERTIA, MAX_LENGTH, MAX_RESISTANCE,
+    MAX_ROTOR_INERTIA, MAX_TORQUE_CONSTANT, within, within3,
+};
+pub use crate::bounds::{MAX_GEAR_RATIO, MAX_MASS};
 use schemars::JsonSchema;
 use serde::{Deserialize, Deserializer, Serialize};
 
@@ -56,8 +61,8 @@ pub enum JointType {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Origin {
-    /// Translation (m).
-    #[serde(default, deserialize_with = "de_finite3")]
+    /// Translation (m), components at most 10³ m (`bounds::MAX_LENGTH`).
+    #[serde(default, deserialize_with = "de_length3")]
     pub xyz: [f64; 3],
     /// Roll, pitch, yaw (rad), `R = Rz(yaw)·Ry(pitch)·Rx(roll)`.
     #[serde(default, deserialize_with = "de_finite3")]
@@ -82,23 +87,26 @@ pub struct Limits {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct DcMotor {
-    /// Torque constant K (N·m/A), equal to the back-EMF constant (V·s/rad). > 0.
-    #[serde(deserialize_with = "de_positive")]
+    /// Torque constant K (N·m/A), equal to the back-EMF constant (V·s/rad), in (0, 10³]
+    /// (`bounds::MAX_TORQUE_CONSTANT`).
+    #[serde(deserialize_with = "de_torque_constant")]
     pub torque_constant: f64,
-    /// Armature resistance R (Ω). > 0.
-    #[serde(deserialize_with = "de_positive")]
+    /// Armature resistance R (Ω), in (0, 10⁶] (`bounds::MAX_RESISTANCE`).
+    #[serde(deserialize_with = "de_resistance")]
     pub resistance: f64,
-    /// Armature inductance L (H). ≥ 0 (voltage drive needs > 0).
-    #[serde(deserialize_with = "de_nonnegative")]
+    /// Armature inductance L (H), in [0, 10³] (`bounds::MAX_INDUCTANCE`;
+    /// voltage drive needs > 0).
+    #[serde(deserialize_with = "de_inductance")]
     pub inductance: f64,
-    /// Rotor inertia I_m (kg·m²). ≥ 0.
-    #[serde(deserialize_with = "de_nonnegative")]
+    /// Rotor inertia I_m (kg·m²), in [0, 10³] (`bounds::MAX_ROTOR_INERTIA`).
+    #[serde(deserialize_with = "de_rotor_inertia")]
     pub rotor_inertia: f64,
-    /// Gear ratio k (motor side / joint side), in (0, 10⁴] (`MAX_GEAR_RATIO`).
+    /// Gear ratio k (motor side / joint side), in (0, 10⁴] (`bounds::MAX_GEAR_RATIO`).
     #[serde(deserialize_with = "de_gear_ratio")]
     pub gear_ratio: f64,
-    /// Viscous friction of the motor and gear d_m on the motor side (N·m·s/rad). ≥ 0.
-    #[serde(default, deserialize_with = "de_nonnegative")]
+    /// Viscous friction of the motor and gear d_m on the motor side (N·m·s/rad), in [0, 10⁹]
+    /// (`bounds::MAX_DAMPING`).
+    #[serde(default, deserialize_with = "de_damping")]
     pub gear_damping: f64,
     /// Optional saturation of the terminal voltage |v| ≤ limit (V).
     #[serde(
@@ -135,12 +143,18 @@ impl DcMotor {
     /// Checks the constants; `Err((field, reason))` names the first bad one.
     pub(crate) fn check(&self) -> Result<(), (String, String)> {
         let fields = [
-            ("torque_constant", positive(self.torque_constant)),
-            ("resistance", positive(self.resistance)),
-            ("inductance", nonnegative(self.inductance)),
-            ("rotor_inertia", nonnegative(self.rotor_inertia)),
+            (
+                "torque_constant",
+                at_most(self.torque_constant, MAX_TORQUE_CONSTANT),
+            ),
+            ("resistance", at_most(self.resistance, MAX_RESISTANCE)),
+            ("inductance", bounded(self.inductance, MAX_INDUCTANCE)),
+            (
+                "rotor_inertia",
+                bounded(self.rotor_inertia, MAX_ROTOR_INERTIA),
+            ),
             ("gear_ratio", at_most(self.gear_ratio, MAX_GEAR_RATIO)),
-            ("gear_damping", nonnegative(self.gear_damping)),
+            ("gear_damping", bounded(self.gear_damping, MAX_DAMPING)),
             ("voltage_limit", limit(&self.voltage_limit)),
             ("current_limit", limit(&self.current_limit)),
         ];
@@ -164,8 +178,9 @@ pub struct Joint {
     /// Joint frame in the parent link's frame.
     #[serde(default)]
     pub origin: Origin,
-    /// Viscous joint friction D_i (N·m·s/rad or N·s/m). ≥ 0.
-    #[serde(default, deserialize_with = "de_nonnegative")]
+    /// Viscous joint friction D_i (N·m·s/rad or N·s/m), in [0, 10⁹]
+    /// (`bounds::MAX_DAMPING`).
+    #[serde(default, deserialize_with = "de_damping")]
     pub damping: f64,
     /// Optional position limits.
     #[serde(
@@ -203,9 +218,9 @@ impl Joint {
     pub(crate) fn check(&self) -> Result<(), (String, String)> {
         let at = |f: &'static str| move |r: String| (f.to_string(), r);
         axis(&self.axis).map_err(at("axis"))?;
-        finite3(&self.origin.xyz).map_err(at("origin.xyz"))?;
+        within3(&self.origin.xyz, MAX_LENGTH).map_err(at("origin.xyz"))?;
         finite3(&self.origin.rpy).map_err(at("origin.rpy"))?;
-        nonnegative(self.damping).map_err(at("damping"))?;
+        bounded(self.damping, MAX_DAMPING).map_err(at("damping"))?;
         limits(&self.limits).map_err(at("limits"))?;
         if let Some(m) = &self.motor {
             m.check().map_err(|(f, r)| (format!("motor.{f}"), r))?;
@@ -260,14 +275,16 @@ impl Inertia {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Inertial {
-    /// Mass (kg), in (0, 10⁶] kg (`MAX_MASS`).
+    /// Mass (kg), in (0, 10⁶] kg (`bounds::MAX_MASS`).
     #[serde(deserialize_with = "de_mass")]
     pub mass: f64,
-    /// Centre of mass in the link frame (m).
-    #[serde(deserialize_with = "de_finite3")]
+    /// Centre of mass in the link frame (m), components at most 10³ m
+    /// (`bounds::MAX_LENGTH`).
+    #[serde(deserialize_with = "de_length3")]
     pub com: [f64; 3],
     /// Inertia about the centre of mass, link axes (kg·m²): symmetric positive semi-definite and
-    /// satisfying the triangle inequality of principal moments.
+    /// satisfying the triangle inequality of principal moments, entries at most 10⁹ kg·m²
+    /// (`bounds::MAX_INERTIA`).
     #[serde(deserialize_with = "de_inertia")]
     pub inertia: Inertia,
 }
@@ -276,7 +293,7 @@ impl Inertial {
     pub(crate) fn check(&self) -> Result<(), (String, String)> {
         let at = |f: &'static str| move |r: String| (f.to_string(), r);
         at_most(self.mass, MAX_MASS).map_err(at("mass"))?;
-        finite3(&self.com).map_err(at("com"))?;
+        within3(&self.com, MAX_LENGTH).map_err(at("com"))?;
         inertia(&self.inertia).map_err(at("inertia"))?;
         Ok(())
     }
@@ -306,8 +323,9 @@ pub struct Point {
     pub name: String,
     /// The link it is fixed on.
     pub link: String,
-    /// Position in the link frame (m).
-    #[serde(deserialize_with = "de_finite3")]
+    /// Position in the link frame (m), components at most 10³ m
+    /// (`bounds::MAX_LENGTH`).
+    #[serde(deserialize_with = "de_length3")]
     pub position: [f64; 3],
 }
 
@@ -318,8 +336,9 @@ pub struct ModelSpec {
     /// A name for the robot.
     #[serde(default)]
     pub name: String,
-    /// Gravity acceleration in the world frame (m/s²).
-    #[serde(default = "default_gravity", deserialize_with = "de_finite3")]
+    /// Gravity acceleration in the world frame (m/s²), components at most 10³ m/s²
+    /// (`bounds::MAX_GRAVITY`).
+    #[serde(default = "default_gravity", deserialize_with = "de_gravity3")]
     pub gravity: [f64; 3],
     /// Links, parents before children.
     pub links: Vec<Link>,
@@ -345,13 +364,6 @@ fn positive(v: f64) -> Result<(), String> {
     }
 }
 
-/// The largest link mass (kg): 10⁶ kg, so that the dynamics of any sane arm stay far from
-/// overflow.
-pub const MAX_MASS: f64 = 1e6;
-
-/// The largest motor gear ratio: 10⁴ (the reflected inertia grows with its square).
-pub const MAX_GEAR_RATIO: f64 = 1e4;
-
 fn at_most(v: f64, max: f64) -> Result<(), String> {
     positive(v)?;
     if v > max {
@@ -359,6 +371,12 @@ fn at_most(v: f64, max: f64) -> Result<(), String> {
     } else {
         Ok(())
     }
+}
+
+/// Non-negative and at most `max`.
+fn bounded(v: f64, max: f64) -> Result<(), String> {
+    nonnegative(v)?;
+    within(v, max)
 }
 
 fn nonnegative(v: f64) -> Result<(), String> {
@@ -410,6 +428,11 @@ fn inertia(i: &Inertia) -> Result<(), String> {
     if entries.iter().any(|x| !x.is_finite()) {
         return Err(format!("must be finite, got {i:?}"));
     }
+    if let Some(x) = entries.iter().find(|x| x.abs() > MAX_INERTIA) {
+        return Err(format!(
+            "entries must be at most {MAX_INERTIA:e} kg·m² in magnitude, got {x:e}"
+        ));
+    }
     let m = i.matrix();
     let tol = 1e-9 * m.abs().max().max(f64::MIN_POSITIVE);
     let mut ev = nalgebra::SymmetricEigen::new(m).eigenvalues;
@@ -442,11 +465,32 @@ macro_rules! checked {
     };
 }
 
-checked!(de_positive, f64, |v: &f64| positive(*v));
+checked!(de_torque_constant, f64, |v: &f64| at_most(
+    *v,
+    MAX_TORQUE_CONSTANT
+));
+checked!(de_resistance, f64, |v: &f64| at_most(*v, MAX_RESISTANCE));
+checked!(de_inductance, f64, |v: &f64| bounded(*v, MAX_INDUCTANCE));
+checked!(de_rotor_inertia, f64, |v: &f64| bounded(
+    *v,
+    MAX_ROTOR_INERTIA
+));
+checked!(de_damping, f64, |v: &f64| bounded(*v, MAX_DAMPING));
 checked!(de_mass, f64, |v: &f64| at_most(*v, MAX_MASS));
 checked!(de_gear_ratio, f64, |v: &f64| at_most(*v, MAX_GEAR_RATIO));
-checked!(de_nonnegative, f64, |v: &f64| nonnegative(*v));
 checked!(de_limit, Option<f64>, limit);
+
+fn de_length3<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 3], D::Error> {
+    let v = de_finite3(d)?;
+    within3(&v, MAX_LENGTH).map_err(serde::de::Error::custom)?;
+    Ok(v)
+}
+
+fn de_gravity3<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 3], D::Error> {
+    let v = de_finite3(d)?;
+    within3(&v, MAX_GRAVITY).map_err(serde::de::Error::custom)?;
+    Ok(v)
+}
 
 fn de_axis<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 3], D::Error> {
     let v = super::de::de_finite3(d)?;

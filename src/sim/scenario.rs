@@ -226,7 +226,7 @@ impl Scenario {
     /// # Errors
     /// [`Error::Parse`] with the position.
     pub fn from_toml_str(text: &str) -> Result<Scenario> {
-        parse("scenario", "<string>", text, Format::Toml)
+        Self::from_str_named(text, "<string>", Format::Toml)
     }
 
     /// Reads a scenario from JSON text.
@@ -234,7 +234,31 @@ impl Scenario {
     /// # Errors
     /// [`Error::Parse`] with the position.
     pub fn from_json_str(text: &str) -> Result<Scenario> {
-        parse("scenario", "<string>", text, Format::Json)
+        Self::from_str_named(text, "<string>", Format::Json)
+    }
+
+    /// Parses, then builds an inline model so that its consistency errors (duplicate names,
+    /// unknown parents) are reported like the parser's: `model.links[1].name`, with the line
+    /// in TOML.
+    fn from_str_named(text: &str, source_name: &str, format: Format) -> Result<Scenario> {
+        let sc: Scenario = parse("scenario", source_name, text, format)?;
+        if let ModelSource::Inline(spec) = &sc.model
+            && let Err(Error::InvalidModel { field, reason }) = Model::new((**spec).clone())
+        {
+            let field = format!("model.{field}");
+            let position = match format {
+                Format::Toml => crate::model::toml_position(text, &field),
+                Format::Json => None,
+            };
+            return Err(Error::Parse {
+                what: "scenario",
+                source_name: source_name.to_string(),
+                line: position.map(|p| p.0),
+                column: position.map(|p| p.1),
+                message: format!("{field}: {reason}"),
+            });
+        }
+        Ok(sc)
     }
 
     /// Reads a scenario file (`.toml` or `.json`).
@@ -245,7 +269,7 @@ impl Scenario {
         let path = path.as_ref();
         let format = Format::from_path(path)?;
         let text = read_text(path)?;
-        let mut sc: Scenario = parse("scenario", &path.display().to_string(), &text, format)?;
+        let mut sc = Self::from_str_named(&text, &path.display().to_string(), format)?;
         sc.base_dir = path.parent().map(Path::to_path_buf);
         Ok(sc)
     }

@@ -534,6 +534,14 @@ impl Evaluator<'_> {
                     a => format!("{a}[{index}] (RK4 stage {stage})"),
                 },
             },
+            // The system's own overflow checks (prepare, solve): the state is too large.
+            Error::NonFiniteOutput {
+                quantity, index, ..
+            } => Error::NonFiniteState {
+                step: self.step,
+                time: t,
+                quantity: format!("{quantity}[{index}] (RK4 stage {stage})"),
+            },
             other => other,
         }
     }

@@ -22,7 +22,8 @@ impl BracedSystem {
     /// Wrong lengths or non-finite entries; [`Error::InconsistentContact`] when m_c has a
     /// non-positive diagonal entry or a surface gradient vanishes; [`Error::SingularMatrix`]
     /// when m_c is singular (naming the dependent contacts); [`Error::NotPositiveDefinite`]
-    /// for a mass matrix M̃ that is not positive definite.
+    /// for a mass matrix M̃ that is not positive definite; [`Error::NonFiniteOutput`] when M̃,
+    /// n, a or bᵀ overflow (a state too large for `f64`).
     pub fn prepare(&self, sd: &mut SystemData, q: &[f64], qd: &[f64]) -> Result<()> {
         self.check_data(sd)?;
         sd.invalidate();
@@ -43,8 +44,14 @@ impl BracedSystem {
             pr.mass[(j, j)] += self.armature[j];
             pr.nle[j] = sd.data.tau[j] + self.damping[j] * qd[j];
         }
+        // With parameters inside `bounds`, only state too large for f64 gets here.
+        check_output("mass matrix", sd.prepared.mass.as_slice())?;
+        check_output("nonlinear effects", sd.prepared.nle.as_slice())?;
         self.contact_rows(sd)?;
         self.factor(sd)?;
+        let (a, bt) = sd.reaction_coefficients();
+        check_output("a", a.as_slice())?;
+        check_output("bT", bt.as_slice())?;
         sd.prepared.valid = true;
         Ok(())
     }
@@ -57,7 +64,8 @@ impl BracedSystem {
     ///
     /// # Errors
     /// [`Error::NotPrepared`] without a preceding successful [`prepare`](Self::prepare); wrong
-    /// lengths or non-finite entries; in the general solver, [`Error::SingularMatrix`].
+    /// lengths or non-finite entries; in the general solver, [`Error::SingularMatrix`];
+    /// [`Error::NonFiniteOutput`] when q̈ or f_n overflow (inputs too large for `f64`).
     pub fn solve(&self, sd: &mut SystemData, u: &[f64], current: Option<&[f64]>) -> Result<()> {
         self.check_data(sd)?;
         if !sd.prepared.valid {
@@ -69,7 +77,8 @@ impl BracedSystem {
             Solver::General => self.solve_general(sd)?,
         }
         self.finish_currents(sd);
-        Ok(())
+        check_output("qdd", sd.qdd().as_slice())?;
+        check_output("f_n", sd.normal_forces().as_slice())
     }
 
     /// Forward dynamics: [`prepare`](Self::prepare) at `(q, q̇)` then [`solve`](Self::solve)
@@ -87,9 +96,7 @@ impl BracedSystem {
         current: Option<&[f64]>,
     ) -> Result<()> {
         self.prepare(sd, q, qd)?;
-        self.solve(sd, u, current)?;
-        check_output("qdd", sd.qdd().as_slice())?;
-        check_output("f_n", sd.normal_forces().as_slice())
+        self.solve(sd, u, current)
     }
 
     /// The reaction coefficients `(a, bᵀ)` at `(q, q̇)`, `f_n = a − bᵀ τ`, with friction folded in
@@ -104,9 +111,6 @@ impl BracedSystem {
         qd: &[f64],
     ) -> Result<(&'d DVector<f64>, &'d nalgebra::DMatrix<f64>)> {
         self.prepare(sd, q, qd)?;
-        let (a, bt) = sd.reaction_coefficients();
-        check_output("a", a.as_slice())?;
-        check_output("bT", bt.as_slice())?;
         Ok(sd.reaction_coefficients())
     }
 
@@ -192,7 +196,8 @@ impl BracedSystem {
     /// Computed on first use after each `prepare` and cached.
     ///
     /// # Errors
-    /// [`Error::NotPrepared`] without a preceding successful `prepare`.
+    /// [`Error::NotPrepared`] without a preceding successful `prepare`;
+    /// [`Error::NonFiniteOutput`] when Q or q̈₀ overflow (a nearly singular M̃).
     pub fn constrained_map<'d>(
         &self,
         sd: &'d mut SystemData,
@@ -214,6 +219,8 @@ impl BracedSystem {
                 cm.map.gemm(-1.0, &pr.y, &pr.bt, 1.0);
                 cm.offset.gemv(1.0, &pr.y, &pr.a, 1.0);
             }
+            check_output("constrained map", cm.map.as_slice())?;
+            check_output("constrained map offset", cm.offset.as_slice())?;
             cm.valid = true;
         }
         Ok((&cm.map, &cm.offset))

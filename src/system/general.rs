@@ -1,7 +1,7 @@
 //! The general path: the whole augmented matrix (36)–(41) and faer's partial-pivot LU.
 
 use super::{Actuation, BracedSystem, SystemData};
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, check_output};
 use crate::linalg::{col_mut, view, view_mut};
 use faer::Par;
 use faer::dyn_stack::MemStack;
@@ -20,7 +20,7 @@ impl BracedSystem {
     /// Unknowns are ordered (q̈, f_n, di/dt); n = [`augmented_dim`](Self::augmented_dim).
     ///
     /// # Errors
-    /// As [`solve`](Self::solve).
+    /// As [`solve`](Self::solve); [`Error::NonFiniteOutput`] when M* or c overflow.
     pub fn augmented_system<'d>(
         &self,
         sd: &'d mut SystemData,
@@ -35,6 +35,9 @@ impl BracedSystem {
         }
         self.solve(sd, u, current)?;
         self.assemble(sd);
+        let (m, c) = sd.augmented();
+        check_output("augmented matrix", m.as_slice())?;
+        check_output("augmented right-hand side", c.as_slice())?;
         Ok(sd.augmented())
     }
 

@@ -1,0 +1,124 @@
+//! The bodies of the fuzz targets in `fuzz/` (`cargo +nightly fuzz run <target>`), public so that
+//! `tests/fuzz_corpus.rs` replays the committed corpus through the same code on stable.
+//!
+//! Each entry reads arbitrary bytes as a document and returns its typed [`Error`](crate::Error) or `Ok(())`;
+//! it panics only when a property of the crate is broken, which is what the fuzzer looks for:
+//!
+//! - a document that loads must render and load again (TOML and JSON), since we write it;
+//! - a loaded model's dynamics at `q = q̇ = q̈ = 0` (gravity, RNEA, CRBA, point Jacobians)
+//!   return a value or a typed error;
+//! - a loaded scenario with a built-in or inline model builds and takes a few steps (or fails
+//!   with a typed error); it never reads files (named model files are skipped);
+//! - a loaded result checks, summarizes and writes back to JSON that loads.
+
+use crate::dynamics;
+use crate::error::Result;
+use crate::model::{Format, Model, render};
+use crate::sim::{ModelSource, Scenario, SimulationResult, Summary};
+
+/// Steps a fuzzed scenario is run for (enough to go through the controller and integrator).
+const SCENARIO_STEPS: usize = 3;
+
+/// The bytes as UTF-8 text; other bytes are not a document (`None`).
+fn text(data: &[u8]) -> Option<&str> {
+    std::str::from_utf8(data).ok()
+}
+
+/// Loads a model from TOML bytes and checks it (see the module docs).
+///
+/// # Errors
+/// The loader's and the dynamics' typed errors.
+pub fn model_toml(data: &[u8]) -> Result<()> {
+    let Some(text) = text(data) else {
+        return Ok(());
+    };
+    check_model(&Model::from_toml_str(text)?)
+}
+
+/// Loads a model from JSON bytes and checks it (see the module docs).
+///
+/// # Errors
+/// The loader's and the dynamics' typed errors.
+pub fn model_json(data: &[u8]) -> Result<()> {
+    let Some(text) = text(data) else {
+        return Ok(());
+    };
+    check_model(&Model::from_json_str(text)?)
+}
+
+/// Loads a scenario from TOML bytes and checks it (see the module docs).
+///
+/// # Errors
+/// The loader's and the set-up's typed errors.
+pub fn scenario_toml(data: &[u8]) -> Result<()> {
+    let Some(text) = text(data) else {
+        return Ok(());
+    };
+    check_scenario(&Scenario::from_toml_str(text)?)
+}
+
+/// Loads a scenario from JSON bytes and checks it (see the module docs).
+///
+/// # Errors
+/// The loader's and the set-up's typed errors.
+pub fn scenario_json(data: &[u8]) -> Result<()> {
+    let Some(text) = text(data) else {
+        return Ok(());
+    };
+    check_scenario(&Scenario::from_json_str(text)?)
+}
+
+/// Loads a simulation result from JSON bytes and checks it (see the module docs).
+///
+/// # Errors
+/// The reader's typed errors.
+pub fn result_json(data: &[u8]) -> Result<()> {
+    let Some(text) = text(data) else {
+        return Ok(());
+    };
+    let result = SimulationResult::from_json_str(text)?;
+    result.check()?;
+    let _ = result.csv_header();
+    let _ = Summary::new(&result);
+    let json = render("result", &result, Format::Json)?;
+    SimulationResult::from_json_str(&json).expect("a result that loads writes JSON that loads");
+    Ok(())
+}
+
+fn check_model(model: &Model) -> Result<()> {
+    let toml = model.to_toml_string()?;
+    Model::from_toml_str(&toml).expect("a model that loads writes TOML that loads");
+    let json = model.to_json_string()?;
+    Model::from_json_str(&json).expect("a model that loads writes JSON that loads");
+    let mut data = model.create_data();
+    let zero = vec![0.0; model.dof()];
+    dynamics::gravity_torques(model, &mut data, &zero)?;
+    dynamics::rnea(model, &mut data, &zero, &zero, &zero)?;
+    dynamics::crba(model, &mut data, &zero)?;
+    for name in model.point_names().map(str::to_string).collect::<Vec<_>>() {
+        let id = model.point_id(&name)?;
+        dynamics::point_position(model, &mut data, &zero, id)?;
+        dynamics::point_jacobian(model, &mut data, &zero, id)?;
+    }
+    Ok(())
+}
+
+fn check_scenario(scenario: &Scenario) -> Result<()> {
+    let toml = scenario.to_toml_string()?;
+    Scenario::from_toml_str(&toml).expect("a scenario that loads writes TOML that loads");
+    let json = scenario.to_json_string()?;
+    Scenario::from_json_str(&json).expect("a scenario that loads writes JSON that loads");
+    if let ModelSource::Name(name) = &scenario.model
+        && !ModelSource::BUILT_IN.contains(&name.as_str())
+    {
+        return Ok(());
+    }
+    let mut sim = scenario.build()?;
+    for _ in 0..SCENARIO_STEPS {
+        if sim.finished() {
+            break;
+        }
+        sim.step()?;
+    }
+    Ok(())
+}
