@@ -19,9 +19,17 @@ use crate::sim::{ModelSource, Scenario, SimulationResult, Summary};
 /// Steps a fuzzed scenario is run for (enough to go through the controller and integrator).
 const SCENARIO_STEPS: usize = 3;
 
-/// The bytes as UTF-8 text; other bytes are not a document (`None`).
-fn text(data: &[u8]) -> Option<&str> {
-    std::str::from_utf8(data).ok()
+/// Loads the bytes, if they are UTF-8 text (other bytes are no document: `Ok`), and checks what
+/// loads.
+fn load_and_check<T>(
+    data: &[u8],
+    load: fn(&str) -> Result<T>,
+    check: fn(&T) -> Result<()>,
+) -> Result<()> {
+    match std::str::from_utf8(data) {
+        Ok(text) => check(&load(text)?),
+        Err(_) => Ok(()),
+    }
 }
 
 /// Loads a model from TOML bytes and checks it (see the module docs).
@@ -29,10 +37,7 @@ fn text(data: &[u8]) -> Option<&str> {
 /// # Errors
 /// The loader's and the dynamics' typed errors.
 pub fn model_toml(data: &[u8]) -> Result<()> {
-    let Some(text) = text(data) else {
-        return Ok(());
-    };
-    check_model(&Model::from_toml_str(text)?)
+    load_and_check(data, Model::from_toml_str, check_model)
 }
 
 /// Loads a model from JSON bytes and checks it (see the module docs).
@@ -40,10 +45,7 @@ pub fn model_toml(data: &[u8]) -> Result<()> {
 /// # Errors
 /// The loader's and the dynamics' typed errors.
 pub fn model_json(data: &[u8]) -> Result<()> {
-    let Some(text) = text(data) else {
-        return Ok(());
-    };
-    check_model(&Model::from_json_str(text)?)
+    load_and_check(data, Model::from_json_str, check_model)
 }
 
 /// Loads a scenario from TOML bytes and checks it (see the module docs).
@@ -51,10 +53,7 @@ pub fn model_json(data: &[u8]) -> Result<()> {
 /// # Errors
 /// The loader's and the set-up's typed errors.
 pub fn scenario_toml(data: &[u8]) -> Result<()> {
-    let Some(text) = text(data) else {
-        return Ok(());
-    };
-    check_scenario(&Scenario::from_toml_str(text)?)
+    load_and_check(data, Scenario::from_toml_str, check_scenario)
 }
 
 /// Loads a scenario from JSON bytes and checks it (see the module docs).
@@ -62,10 +61,7 @@ pub fn scenario_toml(data: &[u8]) -> Result<()> {
 /// # Errors
 /// The loader's and the set-up's typed errors.
 pub fn scenario_json(data: &[u8]) -> Result<()> {
-    let Some(text) = text(data) else {
-        return Ok(());
-    };
-    check_scenario(&Scenario::from_json_str(text)?)
+    load_and_check(data, Scenario::from_json_str, check_scenario)
 }
 
 /// Loads a simulation result from JSON bytes and checks it (see the module docs).
@@ -73,14 +69,14 @@ pub fn scenario_json(data: &[u8]) -> Result<()> {
 /// # Errors
 /// The reader's typed errors.
 pub fn result_json(data: &[u8]) -> Result<()> {
-    let Some(text) = text(data) else {
-        return Ok(());
-    };
-    let result = SimulationResult::from_json_str(text)?;
+    load_and_check(data, SimulationResult::from_json_str, check_result)
+}
+
+fn check_result(result: &SimulationResult) -> Result<()> {
     result.check()?;
     let _ = result.csv_header();
-    let _ = Summary::new(&result);
-    let json = render("result", &result, Format::Json)?;
+    let _ = Summary::new(result);
+    let json = render("result", result, Format::Json)?;
     SimulationResult::from_json_str(&json).expect("a result that loads writes JSON that loads");
     Ok(())
 }

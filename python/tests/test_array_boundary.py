@@ -75,7 +75,11 @@ def outcome(call: Call, args: list[Any]) -> tuple[str, Any]:
 
 def same(a: Any, b: Any) -> bool:
     if isinstance(a, tuple):
-        return isinstance(b, tuple) and len(a) == len(b) and all(same(x, y) for x, y in zip(a, b))
+        return (
+            isinstance(b, tuple)
+            and len(a) == len(b)
+            and all(same(x, y) for x, y in zip(a, b, strict=True))
+        )
     if isinstance(a, np.ndarray):
         return (
             isinstance(b, np.ndarray)
@@ -152,7 +156,6 @@ def non_finite(draw: st.DrawFn, a: np.ndarray) -> np.ndarray:
     return b
 
 
-case_index = st.integers(0, len(CASES) - 1)
 SETTINGS = settings(
     max_examples=150,
     deadline=None,
@@ -161,26 +164,12 @@ SETTINGS = settings(
 )
 
 
-def args_for(names: tuple[str, ...], base: list[np.ndarray]) -> list[Any]:
-    return [base[k] for k in range(len(names))]
-
-
-@SETTINGS
-@given(
-    case=case_index,
-    which=st.integers(0, 3),
-    base=st.lists(states, min_size=4, max_size=4),
-    form=st.sampled_from(SAME_VALUES),
-)
-def test_same_values_in_any_layout_give_the_float64_result(
-    case: int, which: int, base: list[np.ndarray], form: tuple[str, Callable[[np.ndarray], Any]]
-) -> None:
-    _, names, call = CASES[case]
-    args = args_for(names, base)
-    k = which % len(names)
-    reference = outcome(call, args)
-    args[k] = form[1](args[k])
-    assert same(outcome(call, args), reference) or _same_error(outcome(call, args), reference)
+@st.composite
+def calls(draw: st.DrawFn) -> tuple[tuple[str, ...], Call, list[Any], int]:
+    """A case with valid arguments and the index of the argument to re-express."""
+    _, names, call = draw(st.sampled_from(CASES))
+    args = [draw(states) for _ in names]
+    return names, call, args, draw(st.integers(0, len(names) - 1))
 
 
 def _same_error(a: tuple[str, Any], b: tuple[str, Any]) -> bool:
@@ -188,84 +177,72 @@ def _same_error(a: tuple[str, Any], b: tuple[str, Any]) -> bool:
 
 
 @SETTINGS
-@given(
-    case=case_index,
-    which=st.integers(0, 3),
-    base=st.lists(states, min_size=4, max_size=4),
-    form=st.sampled_from(CONVERTED),
-)
-def test_other_real_dtypes_are_converted(
-    case: int, which: int, base: list[np.ndarray], form: tuple[str, Callable[[np.ndarray], Any]]
+@given(c=calls(), form=st.sampled_from(SAME_VALUES))
+def test_same_values_in_any_layout_give_the_float64_result(
+    c: tuple[tuple[str, ...], Call, list[Any], int], form: tuple[str, Callable[[np.ndarray], Any]]
 ) -> None:
-    _, names, call = CASES[case]
-    args = args_for(names, base)
-    k = which % len(names)
+    _, call, args, k = c
+    reference = outcome(call, args)
+    args[k] = form[1](args[k])
+    got = outcome(call, args)
+    assert same(got, reference) or _same_error(got, reference), form[0]
+
+
+@SETTINGS
+@given(c=calls(), form=st.sampled_from(CONVERTED))
+def test_other_real_dtypes_are_converted(
+    c: tuple[tuple[str, ...], Call, list[Any], int], form: tuple[str, Callable[[np.ndarray], Any]]
+) -> None:
+    _, call, args, k = c
     converted = form[1](args[k])
     reference_args = list(args)
     reference_args[k] = converted.astype(np.float64)
     args[k] = converted
     got, want = outcome(call, args), outcome(call, reference_args)
-    assert same(got, want) or _same_error(got, want)
+    assert same(got, want) or _same_error(got, want), form[0]
 
 
 @SETTINGS
-@given(
-    case=case_index,
-    which=st.integers(0, 3),
-    base=st.lists(states, min_size=4, max_size=4),
-    form=st.sampled_from(BAD),
-)
+@given(c=calls(), form=st.sampled_from(BAD))
 def test_bad_shapes_and_dtypes_raise_input_error(
-    case: int, which: int, base: list[np.ndarray], form: tuple[str, Callable[[np.ndarray], Any]]
+    c: tuple[tuple[str, ...], Call, list[Any], int], form: tuple[str, Callable[[np.ndarray], Any]]
 ) -> None:
-    name, names, call = CASES[case]
-    args = args_for(names, base)
-    k = which % len(names)
+    names, call, args, k = c
     args[k] = form[1](args[k])
     with pytest.raises(bracing.InputError, match=names[k]):
         call(*args)
 
 
 @SETTINGS
-@given(
-    case=case_index,
-    which=st.integers(0, 3),
-    base=st.lists(states, min_size=4, max_size=4),
-    data=st.data(),
-)
+@given(c=calls(), data=st.data())
 def test_nan_and_inf_raise_input_error_naming_the_argument(
-    case: int, which: int, base: list[np.ndarray], data: Any
+    c: tuple[tuple[str, ...], Call, list[Any], int], data: Any
 ) -> None:
-    _, names, call = CASES[case]
-    args = args_for(names, base)
-    k = which % len(names)
+    names, call, args, k = c
     args[k] = data.draw(non_finite(args[k]))
     with pytest.raises(bracing.InputError, match=rf"{names[k]}\[\d\] is not finite"):
         call(*args)
 
 
 @SETTINGS
-@given(
-    case=case_index,
-    which=st.integers(0, 3),
-    base=st.lists(states, min_size=4, max_size=4),
-    huge=st.sampled_from([1e200, -1e200, 1e300, 1.7e308, 1e155]),
-)
+@given(c=calls(), huge=st.sampled_from([1e200, -1e200, 1e300, 1.7e308, 1e155]))
 def test_huge_finite_values_give_finite_results_or_input_error(
-    case: int, which: int, base: list[np.ndarray], huge: float
+    c: tuple[tuple[str, ...], Call, list[Any], int], huge: float
 ) -> None:
-    _, names, call = CASES[case]
-    args = args_for(names, base)
-    k = which % len(names)
+    names, call, args, k = c
     args[k] = np.full(S, huge)
     kind, value = outcome(call, args)
     if kind == "error":
         assert issubclass(value, bracing.InputError), value
     else:
-        flat = value if isinstance(value, tuple) else (value,)
-        for v in flat:
-            for x in v if isinstance(v, tuple) else (v,):
-                assert np.all(np.isfinite(x)), (names[k], huge)
+        for x in _leaves(value):
+            assert np.all(np.isfinite(x)), (names[k], huge)
+
+
+def _leaves(value: Any) -> list[Any]:
+    if isinstance(value, tuple):
+        return [leaf for v in value for leaf in _leaves(v)]
+    return [value]
 
 
 @SETTINGS
