@@ -121,11 +121,14 @@ fn model_values_beyond_the_limits_are_parse_errors_with_path_and_line() {
     }
 }
 
+/// An edit of a model description.
+type Edit = Box<dyn Fn(&mut ModelSpec)>;
+
 /// A model built in code goes through the same limits in `Model::new`.
 #[test]
 fn model_new_applies_the_limits() {
     let ok = Model::paper_arm().spec().clone();
-    let edits: Vec<(&str, Box<dyn Fn(&mut ModelSpec)>)> = vec![
+    let edits: Vec<(&str, Edit)> = vec![
         (
             "links[1].joint.origin.xyz",
             Box::new(|s| s.links[1].joint.origin.xyz[2] = 2e3),

@@ -186,6 +186,19 @@ pub(crate) fn vector(value: &Bound<'_, PyAny>, name: &str, n: usize) -> PyResult
     copy_f64(&converted, name, n)
 }
 
+/// As [`vector`], also rejecting NaN and infinite entries with the core's message
+/// (`qd[2] is not finite (NaN)`), before any computation: a bad argument is then reported ahead
+/// of a problem of the state (a singular contact at `q`, say).
+pub(crate) fn finite_vector(value: &Bound<'_, PyAny>, name: &str, n: usize) -> PyResult<Vector> {
+    let v = vector(value, name, n)?;
+    if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+        let err = input_error(format!("{name}[{i}] is not finite ({})", v[i]));
+        err.value(value.py()).setattr("argument", name)?;
+        return Err(err);
+    }
+    Ok(v)
+}
+
 /// A float64 array created here and not yet handed to Python, so writing to it cannot alias.
 pub(crate) struct Fresh<'py, D>(Bound<'py, PyArray<f64, D>>);
 

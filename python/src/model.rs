@@ -63,7 +63,7 @@ impl PyModel {
     }
 
     fn vec(&self, value: &Bound<'_, PyAny>, name: &str) -> PyResult<Vector> {
-        conv::vector(value, name, self.model.dof())
+        conv::finite_vector(value, name, self.model.dof())
     }
 
     fn point(&self, name: &str) -> PyResult<PointId> {

@@ -212,7 +212,7 @@ impl PyBracedSystem {
     }
 
     fn vec(&self, value: &Bound<'_, PyAny>, name: &str) -> PyResult<Vector> {
-        conv::vector(value, name, self.system.dof())
+        conv::finite_vector(value, name, self.system.dof())
     }
 
     fn opt_vec(&self, value: Option<&Bound<'_, PyAny>>, name: &str) -> PyResult<Option<Vector>> {
