@@ -81,11 +81,21 @@ fn check_result(result: &SimulationResult) -> Result<()> {
     Ok(())
 }
 
+/// Panics unless the documents we wrote (TOML, JSON) load again with the matching loaders.
+fn reloads<T>(what: &str, texts: [String; 2], loaders: [fn(&str) -> Result<T>; 2]) {
+    for ((text, load), format) in texts.iter().zip(loaders).zip(["TOML", "JSON"]) {
+        if let Err(e) = load(text) {
+            panic!("a {what} that loads writes {format} that does not load: {e}\n{text}");
+        }
+    }
+}
+
 fn check_model(model: &Model) -> Result<()> {
-    let toml = model.to_toml_string()?;
-    Model::from_toml_str(&toml).expect("a model that loads writes TOML that loads");
-    let json = model.to_json_string()?;
-    Model::from_json_str(&json).expect("a model that loads writes JSON that loads");
+    reloads(
+        "model",
+        [model.to_toml_string()?, model.to_json_string()?],
+        [Model::from_toml_str, Model::from_json_str],
+    );
     let mut data = model.create_data();
     let zero = vec![0.0; model.dof()];
     dynamics::gravity_torques(model, &mut data, &zero)?;
@@ -100,10 +110,11 @@ fn check_model(model: &Model) -> Result<()> {
 }
 
 fn check_scenario(scenario: &Scenario) -> Result<()> {
-    let toml = scenario.to_toml_string()?;
-    Scenario::from_toml_str(&toml).expect("a scenario that loads writes TOML that loads");
-    let json = scenario.to_json_string()?;
-    Scenario::from_json_str(&json).expect("a scenario that loads writes JSON that loads");
+    reloads(
+        "scenario",
+        [scenario.to_toml_string()?, scenario.to_json_string()?],
+        [Scenario::from_toml_str, Scenario::from_json_str],
+    );
     if let ModelSource::Name(name) = &scenario.model
         && !ModelSource::BUILT_IN.contains(&name.as_str())
     {

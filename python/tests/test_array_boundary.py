@@ -230,10 +230,12 @@ def test_huge_finite_values_give_finite_results_or_input_error(
     c: tuple[tuple[str, ...], Call, list[Any], int], huge: float
 ) -> None:
     names, call, args, k = c
+    reference = outcome(call, args)
     args[k] = np.full(S, huge)
     kind, value = outcome(call, args)
     if kind == "error":
-        assert issubclass(value, bracing.InputError), value
+        # InputError, or the error the state gives with any input (a singular contact at q).
+        assert issubclass(value, bracing.InputError) or reference == (kind, value), value
     else:
         for x in _leaves(value):
             assert np.all(np.isfinite(x)), (names[k], huge)
@@ -268,5 +270,6 @@ def test_scenario_vector_fields_reject_bad_arrays(
         sc.initial.q = form[1](base)
     except bracing.InputError:
         return
-    with pytest.raises(bracing.BracingError):
-        sc.system().forward_dynamics(sc.initial.q, np.zeros(S), np.zeros(S), np.zeros(S))
+    sc.simulation.duration = 2 * sc.simulation.dt
+    with pytest.raises(bracing.InputError, match="q"):
+        sc.run()

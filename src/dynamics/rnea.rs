@@ -96,7 +96,7 @@ pub fn gravity_torques<'d>(
 /// Joint viscous friction torques `D q̇` (D from the model's joint `damping`), into `out`.
 ///
 /// # Errors
-/// Wrong lengths or non-finite `qd`.
+/// Wrong lengths or non-finite `qd`; [`Error::NonFiniteOutput`] when `D q̇` overflows.
 pub fn damping_torques(model: &Model, qd: &[f64], out: &mut [f64]) -> Result<()> {
     check_vector("qd", qd, model.dof())?;
     if out.len() != model.dof() {
@@ -109,6 +109,7 @@ pub fn damping_torques(model: &Model, qd: &[f64], out: &mut [f64]) -> Result<()>
     for ((o, d), v) in out.iter_mut().zip(model.damping()).zip(qd) {
         *o = d * v;
     }
+    check_output("damping torques", out)?;
     Ok(())
 }
 

@@ -65,7 +65,7 @@ impl BracedSystem {
     /// # Errors
     /// [`Error::NotPrepared`] without a preceding successful [`prepare`](Self::prepare); wrong
     /// lengths or non-finite entries; in the general solver, [`Error::SingularMatrix`];
-    /// [`Error::NonFiniteOutput`] when q̈ or f_n overflow (inputs too large for `f64`).
+    /// [`Error::NonFiniteOutput`] when q̈, f_n or di/dt overflow (inputs too large for `f64`).
     pub fn solve(&self, sd: &mut SystemData, u: &[f64], current: Option<&[f64]>) -> Result<()> {
         self.check_data(sd)?;
         if !sd.prepared.valid {
@@ -78,7 +78,8 @@ impl BracedSystem {
         }
         self.finish_currents(sd);
         check_output("qdd", sd.qdd().as_slice())?;
-        check_output("f_n", sd.normal_forces().as_slice())
+        check_output("f_n", sd.normal_forces().as_slice())?;
+        check_output("di/dt", sd.current_rates().as_slice())
     }
 
     /// Forward dynamics: [`prepare`](Self::prepare) at `(q, q̇)` then [`solve`](Self::solve)
