@@ -108,7 +108,7 @@ SAME_VALUES: list[tuple[str, Callable[[np.ndarray], Any]]] = [
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
-    b = a.copy()
+    b: np.ndarray = a.copy()
     b.flags.writeable = False
     return b
 
@@ -147,7 +147,7 @@ BAD: list[tuple[str, Callable[[np.ndarray], Any]]] = [
 @st.composite
 def non_finite(draw: st.DrawFn, a: np.ndarray) -> np.ndarray:
     """`a` with some entries NaN or ±inf (at least one)."""
-    b = a.copy()
+    b: np.ndarray = a.copy()
     mask = draw(st.lists(st.booleans(), min_size=S, max_size=S).filter(any))
     values = draw(st.lists(st.sampled_from([np.nan, np.inf, -np.inf]), min_size=S, max_size=S))
     for k in range(S):

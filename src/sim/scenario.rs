@@ -250,8 +250,9 @@ impl Scenario {
                 Format::Toml => crate::model::toml_position(text, &field),
                 Format::Json => None,
             };
+            // `what` is the model: the error is the inline model's (a ModelError in Python).
             return Err(Error::Parse {
-                what: "scenario",
+                what: "model",
                 source_name: source_name.to_string(),
                 line: position.map(|p| p.0),
                 column: position.map(|p| p.1),
