@@ -14,6 +14,7 @@
 //! | inertia tensor entries | ≤ 10⁹ kg·m² | [`MAX_INERTIA`] |
 //! | gravity, per component | ≤ 10³ m/s² | [`MAX_GRAVITY`] |
 //! | joint and gear viscous friction | ≤ 10⁹ N·m·s/rad | [`MAX_DAMPING`] |
+//! | joint Coulomb friction | ≤ 10⁹ N·m (N) | [`MAX_FRICTION`] |
 //! | motor torque constant | (0, 10³] N·m/A | [`MAX_TORQUE_CONSTANT`] |
 //! | armature resistance | (0, 10⁶] Ω | [`MAX_RESISTANCE`] |
 //! | armature inductance | ≤ 10³ H | [`MAX_INDUCTANCE`] |
@@ -21,6 +22,9 @@
 //! | gear ratio | (0, 10⁴] | [`MAX_GEAR_RATIO`] |
 //! | task gains K_p, K_d | ≤ 10⁹ | [`MAX_GAIN`] |
 //! | circle period, line duration | ≥ 10⁻⁶ s | [`MIN_TRAJECTORY_TIME`] |
+
+/// The largest joint Coulomb friction (N·m, or N for a prismatic joint).
+pub const MAX_FRICTION: f64 = 1e9;
 
 /// The largest length or position component (m).
 pub const MAX_LENGTH: f64 = 1e3;

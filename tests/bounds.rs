@@ -208,6 +208,7 @@ fn overflowing_kinematics_are_non_finite_output_errors() {
             link: "b".into(),
             position: [0.0; 3],
         }],
+        collisions: Vec::new(),
     })
     .unwrap();
     let mut data = model.create_data();

@@ -40,7 +40,7 @@
 
 use super::de::de_finite3;
 use crate::bounds::{
-    MAX_DAMPING, MAX_GRAVITY, MAX_INDUCTANCE, MAX_INERTIA, MAX_LENGTH, MAX_RESISTANCE,
+    MAX_DAMPING, MAX_FRICTION, MAX_GRAVITY, MAX_INDUCTANCE, MAX_INERTIA, MAX_LENGTH, MAX_RESISTANCE,
     MAX_ROTOR_INERTIA, MAX_TORQUE_CONSTANT, within, within3,
 };
 pub use crate::bounds::{MAX_GEAR_RATIO, MAX_MASS};
@@ -197,7 +197,7 @@ pub struct Joint {
     #[serde(
         default,
         skip_serializing_if = "is_zero",
-        deserialize_with = "de_nonnegative"
+        deserialize_with = "de_friction"
     )]
     pub friction: f64,
     /// Optional speed limit |q̇| ≤ limit (rad/s or m/s), as URDF's `<limit velocity>`.
@@ -252,7 +252,7 @@ impl Joint {
         finite3(&self.origin.rpy).map_err(at("origin.rpy"))?;
         bounded(self.damping, MAX_DAMPING).map_err(at("damping"))?;
         limits(&self.limits).map_err(at("limits"))?;
-        nonnegative(self.friction).map_err(at("friction"))?;
+        bounded(self.friction, MAX_FRICTION).map_err(at("friction"))?;
         limit(&self.velocity_limit).map_err(at("velocity_limit"))?;
         limit(&self.effort_limit).map_err(at("effort_limit"))?;
         if let Some(m) = &self.motor {
@@ -516,6 +516,8 @@ checked!(de_damping, f64, |v: &f64| bounded(*v, MAX_DAMPING));
 checked!(de_mass, f64, |v: &f64| at_most(*v, MAX_MASS));
 checked!(de_gear_ratio, f64, |v: &f64| at_most(*v, MAX_GEAR_RATIO));
 checked!(de_limit, Option<f64>, limit);
+checked!(de_friction, f64, |v: &f64| bounded(*v, MAX_FRICTION));
+checked!(de_radius, f64, |v: &f64| bounded(*v, MAX_LENGTH));
 
 fn de_length3<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 3], D::Error> {
     let v = de_finite3(d)?;
@@ -544,22 +546,22 @@ pub enum Shape {
     /// A ball: the points within `radius` of `center`. `radius` ≥ 0 (0: a point).
     Sphere {
         /// Centre (m).
-        #[serde(deserialize_with = "de_finite3")]
+        #[serde(deserialize_with = "de_length3")]
         center: [f64; 3],
         /// Radius (m), ≥ 0.
-        #[serde(deserialize_with = "de_nonnegative")]
+        #[serde(deserialize_with = "de_radius")]
         radius: f64,
     },
     /// A capsule: the points within `radius` of the segment from `a` to `b` (`a ≠ b`).
     Capsule {
         /// One end of the axis (m).
-        #[serde(deserialize_with = "de_finite3")]
+        #[serde(deserialize_with = "de_length3")]
         a: [f64; 3],
         /// The other end of the axis (m).
-        #[serde(deserialize_with = "de_finite3")]
+        #[serde(deserialize_with = "de_length3")]
         b: [f64; 3],
         /// Radius (m), ≥ 0.
-        #[serde(deserialize_with = "de_nonnegative")]
+        #[serde(deserialize_with = "de_radius")]
         radius: f64,
     },
 }
@@ -570,13 +572,13 @@ impl Shape {
         let at = |f: &'static str| move |r: String| (f.to_string(), r);
         match self {
             Shape::Sphere { center, radius } => {
-                finite3(center).map_err(at("center"))?;
-                nonnegative(*radius).map_err(at("radius"))?;
+                within3(center, MAX_LENGTH).map_err(at("center"))?;
+                bounded(*radius, MAX_LENGTH).map_err(at("radius"))?;
             }
             Shape::Capsule { a, b, radius } => {
-                finite3(a).map_err(at("a"))?;
-                finite3(b).map_err(at("b"))?;
-                nonnegative(*radius).map_err(at("radius"))?;
+                within3(a, MAX_LENGTH).map_err(at("a"))?;
+                within3(b, MAX_LENGTH).map_err(at("b"))?;
+                bounded(*radius, MAX_LENGTH).map_err(at("radius"))?;
                 let length = (0..3).map(|k| (b[k] - a[k]).powi(2)).sum::<f64>().sqrt();
                 if !(length > 0.0) {
                     return Err((
