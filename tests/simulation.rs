@@ -843,6 +843,8 @@ fn scenarios() -> Vec<Scenario> {
             compensate_damping: true,
             voltage_law: bracing::control::VoltageLaw::Compensated { current_gain: 2.5 },
         },
+        disturbances: Default::default(),
+        controller_model: None,
         base_dir: None,
     };
     let inline = Scenario {
@@ -870,6 +872,8 @@ fn scenarios() -> Vec<Scenario> {
         controller: ControllerSpec::Constant {
             u: vec![1.0 / 3.0, -0.1, PI / 7.0, 1e-7],
         },
+        disturbances: Default::default(),
+        controller_model: None,
         base_dir: None,
     };
     vec![voltage, inline]

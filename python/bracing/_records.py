@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 from ._records_base import Record, SummaryText
 
-__all__ = ["ForceSummary", "Summary", "TaskSummary"]
+__all__ = ["EffortSummary", "ForceSummary", "Summary", "TaskSummary"]
 
 
 @dataclass(frozen=True)
@@ -52,6 +52,37 @@ class TaskSummary(Record):
 
 
 @dataclass(frozen=True)
+class EffortSummary(Record):
+    """Effort and precision of a run (the whole run unless stated). Integrals are trapezoidal
+    over the samples.
+    """
+
+    torque_rms: float
+    """RMS over the samples of |τ| (N·m; τ the recorded joint torque, disturbance included)."""
+    torque_peak: float
+    """max |τ_j| over samples and joints (N·m)."""
+    torque_squared_integral: float
+    """∫ τᵀτ dt (N²·m²·s)."""
+    mechanical_work: float
+    """Mechanical work of the joint torques ∫ τᵀq̇ dt (J)."""
+    copper_loss: float
+    """Copper loss ∫ iᵀ R i dt (J; NaN in torque mode or without recorded resistances)."""
+    electrical_energy: float
+    """Electrical input energy (J): ∫ vᵀ i dt in voltage mode; in current mode its equivalent
+    with the inductance neglected, copper loss + mechanical work; NaN in torque mode.
+    """
+    current_peak: float
+    """max |i_j| over samples and joints (A; NaN in torque mode)."""
+    hand_error_rms: float
+    """RMS of the first task's true 3-D error |r_d − r| (m): the recorded position of its
+    point against its target channel, over the position window (NaN without one). Unlike
+    ``TaskSummary``, which reports the error the controller saw, this is the plant's.
+    """
+    hand_error_max: float
+    """Max of that error over the position window (m)."""
+
+
+@dataclass(frozen=True)
 class Summary(SummaryText):
     """The figures of a run."""
 
@@ -78,6 +109,8 @@ class Summary(SummaryText):
     null space, m/rad) and when (s), if the controller records it: ``(value, time)``, a
     list ``[value, time]`` in Python.
     """
+    effort: EffortSummary
+    """Effort and precision."""
     pull_events: int
     """Number of samples with a pulling contact."""
     saturation_events: int

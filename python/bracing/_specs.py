@@ -26,6 +26,7 @@ from ._spec_base import (
     _dump_model_source,
     _floats,
     _initial_current,
+    _int,
     _list_of,
     _model_source,
     _optional,
@@ -46,8 +47,10 @@ __all__ = [
     "Constant",
     "ConstantInput",
     "ContactSpec",
+    "ControllerModel",
     "ControllerSpec",
     "DampedLeastSquares",
+    "Disturbances",
     "GravityCompensation",
     "InitialState",
     "Line",
@@ -644,6 +647,100 @@ class BracingSpec(Spec):
         self._init(locals())
 
 
+class Disturbances(Spec):
+    """Seeded noise on the plant's torque and on the controller's measurements."""
+
+    seed = Field[int, int](_int, "Seed of the noise stream.", required=False, default=0)
+
+    torque_sigma = Field[list[float], npt.ArrayLike](
+        _floats,
+        "σ of the joint-torque noise per joint (N·m or N, length s; empty: none), ≥ 0.",
+        required=False,
+        default=[],
+        none_is_default=True,
+    )
+
+    q_sigma = Field[list[float], npt.ArrayLike](
+        _floats,
+        "σ of the position measurement noise per joint (rad or m, length s; empty: none), ≥ 0.",
+        required=False,
+        default=[],
+        none_is_default=True,
+    )
+
+    qd_sigma = Field[list[float], npt.ArrayLike](
+        _floats,
+        (
+            "σ of the velocity measurement noise per joint (rad/s or m/s, length s; empty: none),"
+            " ≥ 0."
+        ),
+        required=False,
+        default=[],
+        none_is_default=True,
+    )
+
+    def __init__(
+        self,
+        *,
+        seed: int = 0,
+        torque_sigma: npt.ArrayLike | None = None,
+        q_sigma: npt.ArrayLike | None = None,
+        qd_sigma: npt.ArrayLike | None = None,
+    ) -> None:
+        self._init(locals())
+
+
+class ControllerModel(Spec):
+    """The model the controller computes with, in place of the plant's."""
+
+    model = Field[str | Model | None, str | os.PathLike[str] | Model | Mapping[str, Any] | None](
+        _optional(_model_source),
+        (
+            "The controller's model (a built-in name, a file or an inline model); the plant's "
+            "when omitted. Must have the plant's joints and named points."
+        ),
+        required=False,
+        default=None,
+        dump=_dump_model_source,
+    )
+
+    mass_scale = Field[float, float](
+        _real, "Factor on every link mass and inertia (1: exact).", required=False, default=1.0
+    )
+
+    length_scale = Field[float, float](
+        _real,
+        (
+            "Factor on every length: joint origins, centres of mass, named points (inertias scale"
+            " by its square). 1: exact."
+        ),
+        required=False,
+        default=1.0,
+    )
+
+    friction_scale = Field[float, float](
+        _real,
+        "Factor on the contacts' friction coefficients K and the joints' viscous damping.",
+        required=False,
+        default=1.0,
+    )
+
+    motor_constant_scale = Field[float, float](
+        _real, "Factor on the motors' torque constants.", required=False, default=1.0
+    )
+
+    def __init__(
+        self,
+        *,
+        model: str | os.PathLike[str] | Model | Mapping[str, Any] | None = None,
+        mass_scale: float = 1.0,
+        length_scale: float = 1.0,
+        friction_scale: float = 1.0,
+        motor_constant_scale: float = 1.0,
+    ) -> None:
+        self._init(locals())
+
+
 ControllerSpec: TypeAlias = ConstantInput | GravityCompensation | BracingSpec
 
 
@@ -700,6 +797,25 @@ class Scenario(Spec):
         ControllerSpec | Controller, ControllerSpec | Mapping[str, Any] | str | Controller
     ](_or_python_controller(_union("ControllerSpec", ControllerSpec)), "The controller.")
 
+    disturbances = Field[Disturbances, Disturbances | Mapping[str, Any] | tuple[Any, ...]](
+        _struct(Disturbances),
+        "Seeded torque and measurement noise (none by default).",
+        required=False,
+        default=None,
+    )
+
+    controller_model = Field[
+        ControllerModel | None, ControllerModel | Mapping[str, Any] | tuple[Any, ...] | None
+    ](
+        _optional(_struct(ControllerModel)),
+        (
+            "The model the controller computes with, in place of the plant's (the plant's when "
+            "omitted)."
+        ),
+        required=False,
+        default=None,
+    )
+
     def __init__(
         self,
         model: str | os.PathLike[str] | Model | Mapping[str, Any],
@@ -711,5 +827,7 @@ class Scenario(Spec):
         simulation: SimulationSettings | Mapping[str, Any] | tuple[Any, ...] | None = None,
         system: SystemSettings | Mapping[str, Any] | tuple[Any, ...] | None = None,
         contacts: Sequence[ContactSpec | Mapping[str, Any] | tuple[Any, ...]] | None = None,
+        disturbances: Disturbances | Mapping[str, Any] | tuple[Any, ...] = None,
+        controller_model: ControllerModel | Mapping[str, Any] | tuple[Any, ...] | None = None,
     ) -> None:
         self._init(locals())

@@ -91,6 +91,7 @@ fn _run(
         Ok(sim) => sim,
         Err(e) => return Err(kept(&slot).unwrap_or_else(|| to_pyerr(e))),
     };
+    sc.attach_disturbances(&mut sim).into_py_result()?;
     let every = if every == 0 {
         (sim.total_steps() / 100).max(1)
     } else {

@@ -82,6 +82,23 @@ fn _paper_scenario_json() -> PyResult<String> {
     compact(&Scenario::paper())
 }
 
+/// The unbraced baseline of a scenario (its canonical JSON; see `Scenario::unbraced`).
+#[pyfunction]
+fn _scenario_unbraced(json: &str) -> PyResult<String> {
+    let sc = scenario_from_json(json, None)?;
+    compact(&sc.unbraced().into_py_result()?)
+}
+
+/// The scenario (canonical JSON) with the JSON `value` at the dotted `path` (see
+/// `Scenario::with_value`).
+#[pyfunction]
+fn _scenario_with_value(json: &str, path: &str, value: &str) -> PyResult<String> {
+    let sc = scenario_from_json(json, None)?;
+    let value: serde_json::Value = serde_json::from_str(value)
+        .map_err(|e| input_error(format!("{path}: the value is not JSON: {e}")))?;
+    compact(&sc.with_value(path, value).into_py_result()?)
+}
+
 /// Samples a trajectory (the JSON of its `to_dict()`) at times `t`: position, velocity and
 /// acceleration, each of shape (N, 3).
 #[allow(clippy::type_complexity)]
@@ -116,6 +133,8 @@ fn _sample_trajectory<'py>(
 /// Adds the scenario functions and `PAPER_SCENARIO_TOML`.
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(_scenario_parse, m)?)?;
+    m.add_function(wrap_pyfunction!(_scenario_unbraced, m)?)?;
+    m.add_function(wrap_pyfunction!(_scenario_with_value, m)?)?;
     m.add_function(wrap_pyfunction!(_scenario_load, m)?)?;
     m.add_function(wrap_pyfunction!(_scenario_render, m)?)?;
     m.add_function(wrap_pyfunction!(_scenario_save, m)?)?;

@@ -6,7 +6,7 @@
 use crate::errors::{IntoPyResult, input_error, to_pyerr};
 use crate::result::PyRunResult;
 use crate::scenario::scenario_from_json;
-use bracing::sim::{Scenario, SimulationResult};
+use bracing::sim::{Scenario, SimulationResult, Summary};
 use pyo3::prelude::*;
 use pyo3::types::{PyList, PyTuple};
 use std::path::PathBuf;
@@ -35,21 +35,28 @@ fn indexed(py: Python<'_>, err: PyErr, i: usize, name: &str) -> PyResult<Py<PyAn
     Ok(err.into_value(py).into_any())
 }
 
+/// A core sweep: [`bracing::sim::sweep_cancellable`] or [`bracing::sim::sweep_summaries`].
+type CoreSweep<T> = fn(
+    &[Scenario],
+    Option<usize>,
+    &(dyn Fn(usize, usize) + Sync),
+    &AtomicBool,
+) -> bracing::Result<Vec<bracing::Result<T>>>;
+
 /// Runs the core sweep on a helper thread; the calling thread checks for signals while it waits.
-fn sweep_interruptible(
+fn sweep_interruptible<T: Send>(
     py: Python<'_>,
     list: &[Scenario],
     workers: Option<usize>,
     progress: &(dyn Fn(usize, usize) + Sync),
-) -> PyResult<bracing::Result<Vec<bracing::Result<SimulationResult>>>> {
+    core: CoreSweep<T>,
+) -> PyResult<bracing::Result<Vec<bracing::Result<T>>>> {
     let cancel = AtomicBool::new(false);
     std::thread::scope(|s| {
         let (tx, mut rx) = mpsc::channel();
         let cancel = &cancel;
         s.spawn(move || {
-            let _ = tx.send(bracing::sim::sweep_cancellable(
-                list, workers, progress, cancel,
-            ));
+            let _ = tx.send(core(list, workers, progress, cancel));
         });
         let mut interrupted: Option<PyErr> = None;
         loop {
@@ -88,6 +95,50 @@ fn _sweep(
     workers: Option<usize>,
     progress: Option<Py<PyAny>>,
 ) -> PyResult<Bound<'_, PyList>> {
+    sweep_docs(
+        py,
+        scenarios,
+        workers,
+        progress,
+        bracing::sim::sweep_cancellable,
+        |py, r: SimulationResult| Ok(Py::new(py, PyRunResult::new(r))?.into_any()),
+    )
+}
+
+/// As `_sweep`, keeping only each run's summary (as its JSON text; the series are dropped in
+/// the core as soon as a run is summarized): one JSON string or exception object per scenario.
+#[pyfunction]
+#[pyo3(signature = (scenarios, workers = None, progress = None))]
+fn _sweep_summaries(
+    py: Python<'_>,
+    scenarios: Vec<(String, Option<PathBuf>)>,
+    workers: Option<usize>,
+    progress: Option<Py<PyAny>>,
+) -> PyResult<Bound<'_, PyList>> {
+    sweep_docs(
+        py,
+        scenarios,
+        workers,
+        progress,
+        bracing::sim::sweep_summaries,
+        |py, s: Summary| {
+            let text = serde_json::to_string(&s)
+                .map_err(|e| input_error(format!("the summary cannot be written: {e}")))?;
+            Ok(pyo3::types::PyString::new(py, &text).into_any().unbind())
+        },
+    )
+}
+
+/// Reads the documents, runs the core sweep and fills one slot per scenario with `wrap` of its
+/// outcome or its exception.
+fn sweep_docs<T: Send>(
+    py: Python<'_>,
+    scenarios: Vec<(String, Option<PathBuf>)>,
+    workers: Option<usize>,
+    progress: Option<Py<PyAny>>,
+    core: CoreSweep<T>,
+    wrap: impl Fn(Python<'_>, T) -> PyResult<Py<PyAny>>,
+) -> PyResult<Bound<'_, PyList>> {
     if workers == Some(0) {
         return Err(input_error(
             "workers must be at least 1 (or None for all cores)",
@@ -119,7 +170,7 @@ fn _sweep(
             });
         }
     };
-    let results = sweep_interruptible(py, &list, workers, &report)?;
+    let results = sweep_interruptible(py, &list, workers, &report, core)?;
     if let Some(e) = progress_error
         .into_inner()
         .unwrap_or_else(|p| p.into_inner())
@@ -128,7 +179,7 @@ fn _sweep(
     }
     for (r, (i, name)) in results.into_py_result()?.into_iter().zip(names) {
         slots[i] = Some(match r {
-            Ok(r) => Py::new(py, PyRunResult::new(r))?.into_any(),
+            Ok(r) => wrap(py, r)?,
             Err(e) => indexed(py, to_pyerr(e), i, &name)?,
         });
     }
@@ -138,6 +189,7 @@ fn _sweep(
 /// Adds `_sweep` and `_SWEEP_MAX_WORKERS`.
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(_sweep, m)?)?;
+    m.add_function(wrap_pyfunction!(_sweep_summaries, m)?)?;
     m.add("_SWEEP_MAX_WORKERS", bracing::sim::MAX_SWEEP_THREADS)?;
     Ok(())
 }

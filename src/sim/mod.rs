@@ -1,5 +1,6 @@
 //! Simulation: the RK4 loop with a sampled controller, recording, scenarios.
 
+mod disturbance;
 mod paper;
 mod recorder;
 mod scenario;
@@ -7,6 +8,7 @@ mod simulation;
 mod summary;
 mod sweep;
 
+pub use disturbance::{ControllerModel, Disturbances};
 pub use paper::PAPER_SCENARIO_TOML;
 pub use recorder::{
     Event, EventKind, Limit, MAX_RECORDING_BYTES, RESERVE_CHUNK_ROWS, Recorder, RunInfo, Series,
@@ -16,5 +18,5 @@ pub use scenario::{ControllerSpec, ModelSource, Scenario};
 pub use simulation::{
     InitialCurrent, InitialState, PullPolicy, SampleMode, Simulation, SimulationSettings,
 };
-pub use summary::{ForceSummary, Summary, SummaryOptions, TaskSummary};
-pub use sweep::{MAX_SWEEP_THREADS, sweep, sweep_cancellable};
+pub use summary::{EffortSummary, ForceSummary, Summary, SummaryOptions, TaskSummary};
+pub use sweep::{MAX_SWEEP_THREADS, sweep, sweep_cancellable, sweep_summaries};

@@ -93,6 +93,8 @@ impl Scenario {
                 null_damping: 0.0,
                 voltage_law: VoltageLaw::Compensated { current_gain: 10.0 },
             }),
+            disturbances: Default::default(),
+            controller_model: None,
             base_dir: None,
         }
     }

@@ -97,6 +97,10 @@ pub struct RunInfo {
     pub friction_regularization: f64,
     /// Linear solver.
     pub solver: Solver,
+    /// Armature resistance R of each joint's motor (Ω; empty in results written before it was
+    /// recorded), for the copper loss ∫iᵀRi dt of the summary.
+    #[serde(default)]
+    pub resistance: Vec<f64>,
 }
 
 impl RunInfo {
@@ -166,6 +170,7 @@ impl RunInfo {
             baumgarte: system.settings().baumgarte.map(|b| (b.alpha, b.beta)),
             friction_regularization: system.settings().friction_regularization,
             solver: system.settings().solver,
+            resistance: system.resistances().to_vec(),
         }
     }
 }

@@ -30,6 +30,7 @@
 //! type = "gravity_compensation"
 //! ```
 
+use super::disturbance::{ControllerModel, Disturbances, Perturbation};
 use super::recorder::SimulationResult;
 use super::simulation::{InitialState, Simulation, SimulationSettings};
 use crate::contact::{Contact, ContactSpec};
@@ -46,6 +47,14 @@ use serde::{Deserialize, Deserializer, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
+
+fn seen_or_top(seen: &str) -> &str {
+    if seen.is_empty() {
+        "the scenario"
+    } else {
+        seen
+    }
+}
 
 /// Where a scenario's model comes from.
 #[derive(Clone, Debug, PartialEq, Serialize, JsonSchema)]
@@ -202,6 +211,13 @@ pub struct Scenario {
     pub contacts: Vec<ContactSpec>,
     /// The controller.
     pub controller: ControllerSpec,
+    /// Seeded torque and measurement noise (none by default).
+    #[serde(default, skip_serializing_if = "Disturbances::is_default")]
+    pub disturbances: Disturbances,
+    /// The model the controller computes with, in place of the plant's (the plant's when
+    /// omitted).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub controller_model: Option<ControllerModel>,
     /// Folder that relative model paths are resolved against (set when loaded from a file).
     #[serde(skip)]
     pub base_dir: Option<PathBuf>,
@@ -217,6 +233,8 @@ impl PartialEq for Scenario {
             && self.initial == o.initial
             && self.contacts == o.contacts
             && self.controller == o.controller
+            && self.disturbances == o.disturbances
+            && self.controller_model == o.controller_model
     }
 }
 
@@ -296,7 +314,142 @@ impl Scenario {
     pub fn build(&self) -> Result<Simulation> {
         let system = self.system()?;
         let controller = self.controller.build(&system)?;
-        Simulation::new(system, controller, self.simulation, &self.initial)
+        let mut sim = Simulation::new(system, controller, self.simulation, &self.initial)?;
+        self.attach_disturbances(&mut sim)?;
+        Ok(sim)
+    }
+
+    /// Gives a simulation built from this scenario its [`disturbances`](Self::disturbances)
+    /// and [`controller_model`](Self::controller_model) (a no-op when there are none).
+    /// [`build`](Self::build) does it; a simulation built by hand (with another controller)
+    /// calls it after [`Simulation::new`].
+    ///
+    /// # Errors
+    /// A negative or non-finite σ, σ lists of the wrong length, bad scale factors, a
+    /// controller model that does not load or has other joints or points than the plant.
+    pub fn attach_disturbances(&self, sim: &mut Simulation) -> Result<()> {
+        let p = Perturbation::new(
+            sim.system(),
+            &self.disturbances,
+            self.controller_model.as_ref(),
+            &self.contacts,
+            self.base_dir.as_deref(),
+        )?;
+        sim.set_perturbation(p);
+        Ok(())
+    }
+
+    /// The unbraced baseline: the same arm, hand task and actuation with no contact, under the
+    /// inverse-dynamics (computed-torque) form of the bracing controller, its other tasks (the
+    /// elbow's) kept below the hand's as a posture task in the null space. The name gets
+    /// ` (unbraced)`; disturbances and the controller model are kept, so a braced run and its
+    /// baseline see the same noise stream.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for a scenario whose controller is not a bracing controller
+    /// (there is no hand task to keep).
+    pub fn unbraced(&self) -> Result<Scenario> {
+        let ControllerSpec::Bracing(spec) = &self.controller else {
+            return Err(Error::invalid_parameter(
+                "controller",
+                "the unbraced baseline needs a bracing controller (its hand task)",
+            ));
+        };
+        let mut spec = spec.clone();
+        spec.form = crate::control::BracingForm::InverseDynamics;
+        spec.feedforward = crate::control::FeedForward::None;
+        spec.force_target.clear();
+        let mut sc = self.clone();
+        sc.name = format!("{} (unbraced)", self.name);
+        sc.contacts.clear();
+        sc.controller = ControllerSpec::Bracing(spec);
+        Ok(sc)
+    }
+
+    /// The scenario with the value at a dotted `path` of its file form replaced, e.g.
+    /// `contacts[0].surface.offset`, `controller.force_target[0]` or
+    /// `disturbances.torque_sigma`: the scenario is written to JSON, the value set and the
+    /// document read back (so the new value is checked like a file's).
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming the path and the first part of it that does not
+    /// exist; the parse errors of a value of the wrong type.
+    pub fn with_value(&self, path: &str, value: serde_json::Value) -> Result<Scenario> {
+        let bad = |why: String| Error::invalid_parameter("path", format!("{path:?}: {why}"));
+        let mut doc = serde_json::to_value(self).map_err(|e| bad(e.to_string()))?;
+        // The optional sections, so that their fields have paths too.
+        let defaults = [
+            (
+                "disturbances",
+                serde_json::to_value(Disturbances::default()),
+            ),
+            (
+                "controller_model",
+                serde_json::to_value(ControllerModel::default()),
+            ),
+        ];
+        let mut added = Vec::new();
+        for (key, default) in &defaults {
+            if let (Some(map), Ok(d)) = (doc.as_object_mut(), default)
+                && !map.contains_key(*key)
+            {
+                map.insert(key.to_string(), d.clone());
+                added.push((*key, d.clone()));
+            }
+        }
+        let mut at = &mut doc;
+        let mut seen = String::new();
+        for part in path.split('.') {
+            let (key, indices) = match part.find('[') {
+                Some(i) => (&part[..i], &part[i..]),
+                None => (part, ""),
+            };
+            if key.is_empty() {
+                return Err(bad(format!("an empty name after {seen:?}")));
+            }
+            at = at
+                .as_object_mut()
+                .and_then(|m| m.get_mut(key))
+                .ok_or_else(|| bad(format!("no field {key:?} in {:?}", seen_or_top(&seen))))?;
+            seen = if seen.is_empty() {
+                key.to_string()
+            } else {
+                format!("{seen}.{key}")
+            };
+            let mut rest = indices;
+            while !rest.is_empty() {
+                let close = rest.find(']').filter(|_| rest.starts_with('['));
+                let Some(close) = close else {
+                    return Err(bad(format!("a malformed index in {part:?}")));
+                };
+                let i: usize = rest[1..close]
+                    .parse()
+                    .map_err(|_| bad(format!("a malformed index in {part:?}")))?;
+                let len = at.as_array().map(Vec::len);
+                at = at
+                    .as_array_mut()
+                    .and_then(|a| a.get_mut(i))
+                    .ok_or_else(|| match len {
+                        Some(n) => bad(format!("index {i} out of range: {seen} has {n} entries")),
+                        None => bad(format!("{seen} is not a list")),
+                    })?;
+                seen = format!("{seen}[{i}]");
+                rest = &rest[close + 1..];
+            }
+        }
+        *at = value;
+        // A section added above and left as it was is dropped again (no controller model).
+        for (key, d) in added {
+            if let Some(map) = doc.as_object_mut()
+                && map.get(key) == Some(&d)
+            {
+                map.remove(key);
+            }
+        }
+        let text = doc.to_string();
+        let mut sc: Scenario = parse("scenario", "<edited>", &text, Format::Json)?;
+        sc.base_dir = self.base_dir.clone();
+        Ok(sc)
     }
 
     /// Builds and runs the scenario to the end.

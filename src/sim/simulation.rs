@@ -1,5 +1,6 @@
 //! The simulation loop: RK4 over (q, q̇, i) with a sampled or continuous controller.
 
+use super::disturbance::Perturbation;
 use super::recorder::{Event, EventKind, Recorder, RunInfo, SimulationResult};
 use crate::control::{ControlContext, Controller, State};
 use crate::error::{Error, Result, check_vector};
@@ -171,6 +172,7 @@ macro_rules! evaluator {
             pull_tolerance: $sim.settings.pull_tolerance,
             step: $sim.step,
             zeros: &$sim.zeros,
+            perturb: $sim.perturb.as_deref_mut(),
         }
     };
 }
@@ -194,6 +196,8 @@ pub struct Simulation {
     zeros: Vec<f64>,
     dx: Vec<f64>,
     x_start: Vec<f64>,
+    /// Noise and the controller's own model ([`super::Disturbances`]), when set.
+    perturb: Option<Box<Perturbation>>,
 }
 
 /// Buffers the stage evaluations share.
@@ -265,6 +269,7 @@ impl Simulation {
             zeros: vec![0.0; s],
             dx: vec![0.0; 0],
             x_start: Vec::new(),
+            perturb: None,
             system,
         };
         sim.dx = vec![0.0; sim.x.len()];
@@ -330,6 +335,10 @@ impl Simulation {
             }
         }
         Ok(())
+    }
+
+    pub(crate) fn set_perturbation(&mut self, perturb: Option<Perturbation>) {
+        self.perturb = perturb.map(Box::new);
     }
 
     /// The system.
@@ -519,6 +528,7 @@ struct Evaluator<'a> {
     pull_tolerance: f64,
     step: usize,
     zeros: &'a [f64],
+    perturb: Option<&'a mut Perturbation>,
 }
 
 impl Evaluator<'_> {
@@ -550,6 +560,13 @@ impl Evaluator<'_> {
         }
         let current = sys.actuation().has_current_state().then_some(current);
         sys.input_torque(&sh.u, current, &mut sh.tau_end)?;
+        if let Some(p) = &self.perturb {
+            // The torque noise held over the step that ends here.
+            sh.tau_end
+                .iter_mut()
+                .zip(p.torque_noise())
+                .for_each(|(t, w)| *t += w);
+        }
         sys.reaction_force(self.sd, &sh.tau_end, &mut sh.f_n_end)
     }
 
@@ -629,11 +646,22 @@ impl OdeSystem for Evaluator<'_> {
         }
         if sample || self.sample == SampleMode::Continuous {
             let state = State { t, q, qd, current };
-            let mut ctx = ControlContext::new(self.system, self.sd);
-            self.controller
-                .control(&state, &mut ctx, &mut self.shared.u)?;
+            let u = &mut self.shared.u;
+            match self.perturb.as_deref_mut() {
+                Some(p) => {
+                    p.with_view(&state, |seen, ctx| self.controller.control(seen, ctx, u))?
+                }
+                None => {
+                    let mut ctx = ControlContext::new(self.system, self.sd);
+                    self.controller.control(&state, &mut ctx, u)?;
+                }
+            }
             if sample {
                 self.shared.has_prev = true;
+                if let Some(p) = self.perturb.as_deref_mut() {
+                    p.draw_torque();
+                    self.sd.set_disturbance_torque(p.torque_noise())?;
+                }
             }
         }
         let cur = if voltage { Some(current) } else { None };
@@ -669,9 +697,14 @@ impl OdeSystem for Evaluator<'_> {
                     .copy_from_slice(self.sd.normal_forces().as_slice());
             }
             self.events(t)?;
-            let mut ctx = ControlContext::new(self.system, self.sd);
-            self.controller
-                .telemetry(&mut ctx, &mut self.shared.telemetry);
+            match self.perturb.as_deref_mut() {
+                Some(p) => p.telemetry(self.controller, &mut self.shared.telemetry),
+                None => {
+                    let mut ctx = ControlContext::new(self.system, self.sd);
+                    self.controller
+                        .telemetry(&mut ctx, &mut self.shared.telemetry);
+                }
+            }
             self.recorder.record(
                 t,
                 self.system,

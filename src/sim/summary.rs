@@ -93,6 +93,34 @@ pub struct TaskSummary {
     pub max: f64,
 }
 
+/// Effort and precision of a run (the whole run unless stated). Integrals are trapezoidal over
+/// the samples.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct EffortSummary {
+    /// RMS over the samples of |τ| (N·m; τ the recorded joint torque, disturbance included).
+    pub torque_rms: f64,
+    /// max |τ_j| over samples and joints (N·m).
+    pub torque_peak: f64,
+    /// ∫ τᵀτ dt (N²·m²·s).
+    pub torque_squared_integral: f64,
+    /// Mechanical work of the joint torques ∫ τᵀq̇ dt (J).
+    pub mechanical_work: f64,
+    /// Copper loss ∫ iᵀ R i dt (J; NaN in torque mode or without recorded resistances).
+    pub copper_loss: f64,
+    /// Electrical input energy (J): ∫ vᵀ i dt in voltage mode; in current mode its
+    /// equivalent with the inductance neglected, copper loss + mechanical work; NaN in torque
+    /// mode.
+    pub electrical_energy: f64,
+    /// max |i_j| over samples and joints (A; NaN in torque mode).
+    pub current_peak: f64,
+    /// RMS of the first task's true 3-D error |r_d − r| (m): the recorded position of its
+    /// point against its target channel, over the position window (NaN without one). Unlike
+    /// [`TaskSummary`], which reports the error the controller saw, this is the plant's.
+    pub hand_error_rms: f64,
+    /// Max of that error over the position window (m).
+    pub hand_error_max: f64,
+}
+
 /// The figures of a run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct Summary {
@@ -118,6 +146,8 @@ pub struct Summary {
     /// null space, m/rad) and when (s), if the controller records it: `(value, time)`, a list
     /// `[value, time]` in Python.
     pub closest_singularity: Option<(f64, f64)>,
+    /// Effort and precision.
+    pub effort: EffortSummary,
     /// Number of samples with a pulling contact.
     pub pull_events: usize,
     /// Number of saturation onsets.
@@ -240,6 +270,7 @@ impl Summary {
             .iter()
             .filter(|e| matches!(e.kind, EventKind::SaturationStart { .. }))
             .count();
+        let effort = effort(result, &channels, |k| in_window(k, options.position_window));
         Summary {
             name: result.name.clone(),
             duration: end,
@@ -258,6 +289,7 @@ impl Summary {
             residual_max: max_abs(ts.residual.iter().copied()),
             residual_rate_max: max_abs(ts.residual_rate.iter().copied()),
             closest_singularity,
+            effort,
             pull_events: pulls,
             saturation_events: saturations,
             wall_time: result.wall_time,
@@ -267,6 +299,100 @@ impl Summary {
                 f64::NAN
             },
         }
+    }
+}
+
+/// Trapezoidal ∫ f(k) dt over the samples.
+fn trapezoid(t: &[f64], f: impl Fn(usize) -> f64) -> f64 {
+    (1..t.len())
+        .map(|k| 0.5 * (t[k] - t[k - 1]) * (f(k) + f(k - 1)))
+        .sum()
+}
+
+fn effort<'a>(
+    result: &'a SimulationResult,
+    channels: &[(usize, &TelemetryChannel)],
+    window: impl Fn(usize) -> bool,
+) -> EffortSummary {
+    let (info, ts, n) = (&result.info, &result.series, result.rows);
+    let s = info.dof;
+    let ok = ts.tau.len() == n * s && ts.qd.len() == n * s && ts.current.len() == n * s;
+    if !ok || n == 0 {
+        let nan = f64::NAN;
+        return EffortSummary {
+            torque_rms: nan,
+            torque_peak: nan,
+            torque_squared_integral: nan,
+            mechanical_work: nan,
+            copper_loss: nan,
+            electrical_energy: nan,
+            current_peak: nan,
+            hand_error_rms: nan,
+            hand_error_max: nan,
+        };
+    }
+    let row = |v: &'a [f64], k: usize| -> &'a [f64] { &v[k * s..(k + 1) * s] };
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+    let tt = |k: usize| {
+        let tau = row(&ts.tau, k);
+        dot(tau, tau)
+    };
+    let mechanical = trapezoid(&ts.t, |k| dot(row(&ts.tau, k), row(&ts.qd, k)));
+    let motors = info.actuation != crate::system::Actuation::Torque;
+    let copper = if motors && info.resistance.len() == s {
+        trapezoid(&ts.t, |k| {
+            let i = row(&ts.current, k);
+            (0..s)
+                .map(|j| info.resistance[j] * i[j] * i[j])
+                .sum::<f64>()
+        })
+    } else {
+        f64::NAN
+    };
+    let electrical = match info.actuation {
+        crate::system::Actuation::Voltage => {
+            trapezoid(&ts.t, |k| dot(row(&ts.input, k), row(&ts.current, k)))
+        }
+        crate::system::Actuation::Current => copper + mechanical,
+        crate::system::Actuation::Torque => f64::NAN,
+    };
+    // The first task's target channel and the recorded position of its point.
+    let nt = info.telemetry.len();
+    let hand = channels.iter().find_map(|(at, ch)| match &ch.meaning {
+        Meaning::TaskTarget { point } if ch.width == 3 => info
+            .points
+            .iter()
+            .position(|p| p == point)
+            .map(|i| (*at, i)),
+        _ => None,
+    });
+    let hand_error = |k: usize| {
+        let (at, i) = hand.expect("checked");
+        let r = &ts.point_position[k * 3 * info.points.len() + 3 * i..][..3];
+        let rd = &ts.telemetry[k * nt + at..][..3];
+        (0..3).map(|a| (rd[a] - r[a]).powi(2)).sum::<f64>().sqrt()
+    };
+    let (hand_error_rms, hand_error_max) = match hand {
+        Some(_) => (
+            rms((0..n).filter(|&k| window(k)).map(hand_error)),
+            max_abs((0..n).filter(|&k| window(k)).map(hand_error)),
+        ),
+        None => (f64::NAN, f64::NAN),
+    };
+    EffortSummary {
+        torque_rms: ((0..n).map(tt).sum::<f64>() / n as f64).sqrt(),
+        torque_peak: max_abs(ts.tau.iter().copied()),
+        torque_squared_integral: trapezoid(&ts.t, tt),
+        mechanical_work: mechanical,
+        copper_loss: copper,
+        electrical_energy: electrical,
+        current_peak: if motors {
+            max_abs(ts.current.iter().copied())
+        } else {
+            f64::NAN
+        },
+        hand_error_rms,
+        hand_error_max,
     }
 }
 
@@ -317,6 +443,24 @@ impl fmt::Display for Summary {
                 "  closest approach to a task singularity: manipulability {v:.4} m/rad at t = {t:.3} s"
             )?;
         }
+        let e = &self.effort;
+        writeln!(
+            f,
+            "  effort: |τ| RMS {:.3} N·m, peak {:.3} N·m, ∫τᵀτ dt {:.4e}, mechanical work {:.4} J, copper loss {:.4} J, electrical energy {:.4} J, peak current {:.3} A",
+            e.torque_rms,
+            e.torque_peak,
+            e.torque_squared_integral,
+            e.mechanical_work,
+            e.copper_loss,
+            e.electrical_energy,
+            e.current_peak
+        )?;
+        writeln!(
+            f,
+            "  hand (true) error  RMS (window) {:.3} mm   max (window) {:.3} mm",
+            mm(e.hand_error_rms),
+            mm(e.hand_error_max)
+        )?;
         writeln!(
             f,
             "  events: {} pulling-contact onsets, {} saturation onsets",

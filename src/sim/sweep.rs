@@ -2,6 +2,7 @@
 
 use super::recorder::SimulationResult;
 use super::scenario::Scenario;
+use super::summary::Summary;
 use crate::error::{Error, Result};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -38,13 +39,38 @@ pub fn sweep_cancellable(
     progress: &(dyn Fn(usize, usize) + Sync),
     cancel: &AtomicBool,
 ) -> Result<Vec<Result<SimulationResult>>> {
+    sweep_map(scenarios, threads, progress, cancel, &|r| r)
+}
+
+/// As [`sweep_cancellable`], keeping only the [`Summary`] of each run: a run's time series are
+/// dropped as soon as it is summarized, so memory stays flat in the number of runs.
+///
+/// # Errors
+/// As [`sweep`].
+pub fn sweep_summaries(
+    scenarios: &[Scenario],
+    threads: Option<usize>,
+    progress: &(dyn Fn(usize, usize) + Sync),
+    cancel: &AtomicBool,
+) -> Result<Vec<Result<Summary>>> {
+    sweep_map(scenarios, threads, progress, cancel, &|r| Summary::new(&r))
+}
+
+/// Runs every scenario in parallel and maps each finished run through `keep`.
+fn sweep_map<T: Send>(
+    scenarios: &[Scenario],
+    threads: Option<usize>,
+    progress: &(dyn Fn(usize, usize) + Sync),
+    cancel: &AtomicBool,
+    keep: &(dyn Fn(SimulationResult) -> T + Sync),
+) -> Result<Vec<Result<T>>> {
     let total = scenarios.len();
     let done = AtomicUsize::new(0);
     let run = || {
         scenarios
             .par_iter()
             .map(|s| {
-                let r = s.run_cancellable(cancel);
+                let r = s.run_cancellable(cancel).map(keep);
                 progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
                 r
             })

@@ -96,6 +96,9 @@ pub(crate) struct Solution {
     pub(crate) f_t: DVector<f64>,
     pub(crate) di_dt: DVector<f64>,
     pub(crate) saturated: Vec<Option<super::Limit>>,
+    /// A joint-torque disturbance w added to the actuators' torque (zero unless set).
+    pub(crate) disturbance: DVector<f64>,
+    pub(crate) disturbed: bool,
 }
 
 impl Solution {
@@ -109,6 +112,8 @@ impl Solution {
             f_t: DVector::zeros(p),
             di_dt: DVector::zeros(s),
             saturated: vec![None; s],
+            disturbance: DVector::zeros(s),
+            disturbed: false,
         }
     }
 }
@@ -293,10 +298,28 @@ impl SystemData {
         &self.solution.current
     }
 
-    /// The joint torque τ applied by the actuators in the last solve (N·m, length s): the input
-    /// in torque mode, `K_m i` otherwise.
+    /// The joint torque τ applied in the last solve (N·m, length s): the input in torque mode,
+    /// `K_m i` otherwise, plus the [disturbance](Self::set_disturbance_torque) if one is set.
     pub fn joint_torques(&self) -> &DVector<f64> {
         &self.solution.tau
+    }
+
+    /// Sets a joint-torque disturbance w (N·m or N, length s) that every following solve adds
+    /// to the actuators' torque: the dynamics and `f_n = a − bᵀ(τ + w)` see it. Zero by
+    /// default; persists until set again. Allocation-free.
+    ///
+    /// # Errors
+    /// A wrong length or a non-finite value.
+    pub fn set_disturbance_torque(&mut self, w: &[f64]) -> crate::error::Result<()> {
+        crate::error::check_vector("disturbance torque", w, self.s)?;
+        self.solution.disturbance.as_mut_slice().copy_from_slice(w);
+        self.solution.disturbed = w.iter().any(|&x| x != 0.0);
+        Ok(())
+    }
+
+    /// The joint-torque disturbance w (N·m or N, length s) that solves add.
+    pub fn disturbance_torque(&self) -> &DVector<f64> {
+        &self.solution.disturbance
     }
 
     /// The input after saturation in the last solve (length s).

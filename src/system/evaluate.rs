@@ -463,6 +463,9 @@ impl BracedSystem {
                 }
             }
         }
+        if so.disturbed {
+            so.tau += &so.disturbance;
+        }
         Ok(())
     }
 
