@@ -57,7 +57,7 @@ from ._bracing import (
     SystemTerms,
     __version__,
 )
-from ._records import ForceSummary, Summary, TaskSummary
+from ._records import EffortSummary, ForceSummary, Summary, TaskSummary
 from ._scenario import Scenario, sweep
 from ._spec_base import Controller
 
@@ -89,6 +89,7 @@ from ._specs import (
     TrajectorySpec,
     VoltageLaw,
 )
+from ._study import grid
 
 __all__ = [
     "PAPER_ARM_TOML",
@@ -110,6 +111,7 @@ __all__ = [
     "ControllerSpec",
     "DampedLeastSquares",
     "Disturbances",
+    "EffortSummary",
     "ForceSummary",
     "ForwardDynamics",
     "GravityCompensation",
@@ -138,6 +140,7 @@ __all__ = [
     "TrajectorySpec",
     "VoltageLaw",
     "__version__",
+    "grid",
     "sweep",
 ]
 # --- end of generated ---

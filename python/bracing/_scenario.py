@@ -3,6 +3,7 @@ runs in parallel)."""
 
 from __future__ import annotations
 
+import concurrent.futures
 import copy
 import importlib
 import json
@@ -14,7 +15,7 @@ from typing import Any, ClassVar, Literal, TypeGuard, cast
 
 import numpy as np
 
-from . import _bracing, _specs
+from . import _bracing, _specs, _study
 from ._bracing import BracedSystem, BracingError, InputError, Model, Result
 from ._spec_base import Controller
 from ._specs import BracingSpec, ConstantInput, ControllerSpec, GravityCompensation
@@ -183,6 +184,27 @@ class Scenario(_specs.Scenario):
         ``__cause__``)."""
         _bracing._scenario_save(self._json(), path)
 
+    def unbraced(self) -> Scenario:
+        """The unbraced baseline: the same arm, hand task, actuation, noise and controller
+        model with no contact, under the inverse-dynamics (computed-torque) form, the other
+        tasks kept below the hand's as a posture task in the null space; named
+        ``<name> (unbraced)``. Built by the core (``Scenario::unbraced``). InputError for a
+        controller that is not a bracing controller."""
+        return Scenario._from_canonical(_bracing._scenario_unbraced(self._json()), self.base_dir)
+
+    def with_value(self, path: str, value: Any) -> Scenario:
+        """A copy with the value at a dotted ``path`` of the scenario file replaced, e.g.
+        ``sc.with_value("contacts[0].surface.offset", 0.05)``; checked by the core
+        (``Scenario::with_value``): InputError naming an unknown path."""
+        if not isinstance(path, str):
+            raise InputError(f"path must be a string, got {path!r}")
+        try:
+            text = json.dumps(value, allow_nan=False, default=_plain)
+        except (TypeError, ValueError) as e:
+            raise InputError(f"{path}: {e}") from None
+        doc = _bracing._scenario_with_value(self._json(), path, text)
+        return Scenario._from_canonical(doc, self.base_dir)
+
     def copy(self) -> Scenario:
         """A deep copy (contacts and controller included)."""
         return copy.deepcopy(self)
@@ -236,7 +258,11 @@ def sweep(
     workers: int | None = None,
     progress: bool | Callable[[int, int], object] = False,
     errors: Literal["raise", "return"] = "raise",
-) -> list[Result | BracingError]:
+    *,
+    record: Literal["full", "summary"] = "full",
+    executor: concurrent.futures.Executor | None = None,
+    chunk_size: int | None = None,
+) -> Any:
     """Runs scenarios in parallel in the core (rayon, ``workers`` threads, all cores when
     None) with the GIL released; returns their results in order, bit-identical to running
     them one by one.
@@ -254,10 +280,27 @@ def sweep(
     raises at once.
 
     ``progress``: True shows a bar on stderr, or a callable ``progress(done, total)`` called
-    after each run.
+    after each run (after each chunk with ``record="summary"`` or an ``executor``).
+
+    ``record="summary"``: returns a pandas DataFrame, one row per scenario in order: ``name``,
+    ``error`` (None, or ``"<ErrorClass>: <message>"`` of a failed run, whose figures are NaN)
+    and the flattened summary (``forces[0].sample_max``, ``tasks[0].rms``,
+    ``effort.torque_rms``, ...). No time series is kept (the core drops each run's as soon as
+    it is summarized), so memory stays flat in the number of runs; ``errors`` does not apply.
+
+    ``executor``: any ``concurrent.futures.Executor`` (a ``ProcessPoolExecutor``, or a Dask
+    cluster's ``Client.get_executor()``). The scenarios go out in chunks of ``chunk_size``
+    (default: about 1 s of work on one core), each worker runs its chunk in the core across
+    its cores (``workers`` threads, default all it may use), and the rows (or Results) come
+    back in order, bit-identical to the in-process sweep. A chunk whose worker is lost is
+    resubmitted (up to 3 times); Dask also reschedules it itself.
     """
     if errors not in ("raise", "return"):
         raise InputError(f'errors must be "raise" or "return", got {errors!r}')
+    if record not in ("full", "summary"):
+        raise InputError(f'record must be "full" or "summary", got {record!r}')
+    executor = _study.check_executor(executor)
+    chunk_size = _study.check_chunk_size(chunk_size)
     docs = []
     for i, sc in enumerate(scenarios):
         if not isinstance(sc, Scenario):
@@ -275,18 +318,55 @@ def sweep(
             raise InputError(f"workers must be at least 1 (or None for all cores), got {workers}")
         # More threads than runs would idle; the core caps at the same maximum.
         workers = min(workers, max(len(docs), 1), _bracing._SWEEP_MAX_WORKERS)
+    if record == "summary" or executor is not None:
+        return _chunked(scenarios, docs, workers, progress, errors, record, executor, chunk_size)
     callback = _progress_callback(progress, "sweep", "runs")
     try:
         results: list[Result | BracingError] = _bracing._sweep(docs, workers, callback)
     finally:
         if isinstance(callback, _Bar):
             callback.close()
+    return _raise_first(results, errors)
+
+
+def _raise_first(results: list[Any], errors: str) -> list[Any]:
     if errors == "raise":
         for r in results:
             if isinstance(r, BaseException):
                 r.results = results
                 raise r
     return results
+
+
+def _chunked(
+    scenarios: Sequence[Scenario],
+    docs: list[tuple[str, str | None]],
+    workers: int | None,
+    progress: bool | Callable[[int, int], object],
+    errors: str,
+    record: str,
+    executor: concurrent.futures.Executor | None,
+    chunk_size: int | None,
+) -> Any:
+    """``sweep`` by chunks (summary mode, or on an executor)."""
+    names = [sc.name for sc in scenarios]
+    size = chunk_size or _study.default_chunk_size(scenarios)
+    callback = _progress_callback(progress, "sweep", "chunks")
+    try:
+        rows = _study.sweep_chunks(docs, names, record, executor, size, workers, callback)
+    finally:
+        if isinstance(callback, _Bar):
+            callback.close()
+    if record == "summary":
+        return _study.summary_frame(rows, names)
+    results: list[Any] = []
+    for i, r in enumerate(rows):
+        if isinstance(r, _study._ErrorText):
+            e = BracingError(f"scenario {i} ({names[i]!r}): {r}")
+            e.index = i
+            r = e
+        results.append(r)
+    return _raise_first(results, errors)
 
 
 # ---- progress -----------------------------------------------------------------------------

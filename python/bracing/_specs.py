@@ -801,7 +801,8 @@ class Scenario(Spec):
         _struct(Disturbances),
         "Seeded torque and measurement noise (none by default).",
         required=False,
-        default=None,
+        default={"seed": 0, "torque_sigma": [], "q_sigma": [], "qd_sigma": []},
+        none_is_default=True,
     )
 
     controller_model = Field[
@@ -827,7 +828,7 @@ class Scenario(Spec):
         simulation: SimulationSettings | Mapping[str, Any] | tuple[Any, ...] | None = None,
         system: SystemSettings | Mapping[str, Any] | tuple[Any, ...] | None = None,
         contacts: Sequence[ContactSpec | Mapping[str, Any] | tuple[Any, ...]] | None = None,
-        disturbances: Disturbances | Mapping[str, Any] | tuple[Any, ...] = None,
+        disturbances: Disturbances | Mapping[str, Any] | tuple[Any, ...] | None = None,
         controller_model: ControllerModel | Mapping[str, Any] | tuple[Any, ...] | None = None,
     ) -> None:
         self._init(locals())

@@ -43,11 +43,6 @@ pub struct Disturbances {
 }
 
 impl Disturbances {
-    /// The default (no noise, seed 0): left out of a scenario file.
-    pub fn is_default(&self) -> bool {
-        *self == Disturbances::default()
-    }
-
     /// No noise at all.
     pub fn is_none(&self) -> bool {
         [&self.torque_sigma, &self.q_sigma, &self.qd_sigma]

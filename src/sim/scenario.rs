@@ -212,7 +212,7 @@ pub struct Scenario {
     /// The controller.
     pub controller: ControllerSpec,
     /// Seeded torque and measurement noise (none by default).
-    #[serde(default, skip_serializing_if = "Disturbances::is_default")]
+    #[serde(default)]
     pub disturbances: Disturbances,
     /// The model the controller computes with, in place of the plant's (the plant's when
     /// omitted).
