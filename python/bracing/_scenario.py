@@ -11,7 +11,7 @@ import os
 import pathlib
 import sys
 from collections.abc import Callable, Mapping, Sequence
-from typing import Any, ClassVar, Literal, TypeGuard, cast
+from typing import TYPE_CHECKING, Any, ClassVar, Literal, TypeGuard, cast, overload
 
 import numpy as np
 
@@ -19,6 +19,9 @@ from . import _bracing, _specs, _study
 from ._bracing import BracedSystem, BracingError, InputError, Model, Result
 from ._spec_base import Controller
 from ._specs import BracingSpec, ConstantInput, ControllerSpec, GravityCompensation
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = ["Controller", "Scenario", "sweep"]
 
@@ -253,6 +256,28 @@ class Scenario(_specs.Scenario):
                 callback.close()
 
 
+@overload
+def sweep(
+    scenarios: Sequence[Scenario],
+    workers: int | None = None,
+    progress: bool | Callable[[int, int], object] = False,
+    errors: Literal["raise", "return"] = "raise",
+    *,
+    record: Literal["full"] = "full",
+    executor: concurrent.futures.Executor | None = None,
+    chunk_size: int | None = None,
+) -> list[Result | BracingError]: ...
+@overload
+def sweep(
+    scenarios: Sequence[Scenario],
+    workers: int | None = None,
+    progress: bool | Callable[[int, int], object] = False,
+    errors: Literal["raise", "return"] = "raise",
+    *,
+    record: Literal["summary"],
+    executor: concurrent.futures.Executor | None = None,
+    chunk_size: int | None = None,
+) -> pd.DataFrame: ...
 def sweep(
     scenarios: Sequence[Scenario],
     workers: int | None = None,
@@ -329,7 +354,7 @@ def sweep(
     return _raise_first(results, errors)
 
 
-def _raise_first(results: list[Any], errors: str) -> list[Any]:
+def _raise_first(results: list[Result | BracingError], errors: str) -> list[Result | BracingError]:
     if errors == "raise":
         for r in results:
             if isinstance(r, BaseException):
@@ -351,7 +376,7 @@ def _chunked(
     """``sweep`` by chunks (summary mode, or on an executor)."""
     names = [sc.name for sc in scenarios]
     size = chunk_size or _study.default_chunk_size(scenarios)
-    callback = _progress_callback(progress, "sweep", "chunks")
+    callback = _progress_callback(progress, "sweep", "runs" if executor is None else "chunks")
     try:
         rows = _study.sweep_chunks(docs, names, record, executor, size, workers, callback)
     finally:
@@ -359,7 +384,7 @@ def _chunked(
             callback.close()
     if record == "summary":
         return _study.summary_frame(rows, names)
-    results: list[Any] = []
+    results: list[Result | BracingError] = []
     for i, r in enumerate(rows):
         if isinstance(r, _study._ErrorText):
             e = BracingError(f"scenario {i} ({names[i]!r}): {r}")

@@ -33,7 +33,9 @@ def _pandas() -> Any:
     try:
         import pandas
     except ImportError:  # pragma: no cover - pandas is in the test requirements
-        raise InputError("grid and summary sweeps return pandas DataFrames: install pandas") from None
+        raise InputError(
+            "grid and summary sweeps return pandas DataFrames: install pandas"
+        ) from None
     return pandas
 
 
@@ -130,15 +132,19 @@ def summary_row(summary: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def run_chunk(
-    docs: list[tuple[str, str | None]], record: str, threads: int | None
+    docs: list[tuple[str, str | None]],
+    record: str,
+    threads: int | None,
+    progress: Callable[[int, int], object] | None = None,
 ) -> list[Any]:
     """Runs one chunk in the core across ``threads`` threads (all cores when None): per
     scenario a flat summary row (``record="summary"``) or a Result (``"full"``), or the
     ``"<ErrorClass>: <message>"`` text of its error. Runs in a worker of any executor."""
-    if record == "summary":
-        slots = _bracing._sweep_summaries(docs, threads, None)
-    else:
-        slots = _bracing._sweep(docs, threads, None)
+    slots: list[Any] = (
+        _bracing._sweep_summaries(docs, threads, progress)
+        if record == "summary"
+        else _bracing._sweep(docs, threads, progress)
+    )
     out: list[Any] = []
     for s in slots:
         if isinstance(s, BaseException):
@@ -177,37 +183,34 @@ def sweep_chunks(
     threads: int | None,
     progress: Callable[[int, int], object] | None,
 ) -> list[Any]:
-    """Runs the documents chunk by chunk, in process or on ``executor``; a chunk whose worker
-    was lost (any error of the executor) is resubmitted up to ``RETRIES`` times."""
+    """Runs the documents on ``executor`` chunk by chunk (progress over chunks), or in process
+    in one core sweep (no chunks: no idle cores at chunk ends; progress over runs); a chunk
+    whose worker was lost (any error of the executor) is resubmitted up to ``RETRIES``
+    times."""
+    if executor is None:
+        return run_chunk(docs, record, threads, progress)
     chunks = [docs[i : i + chunk_size] for i in range(0, len(docs), chunk_size)]
     results: list[list[Any] | None] = [None] * len(chunks)
     done = 0
     if progress is not None:
         progress(0, len(chunks))
-    if executor is None:
-        for k, chunk in enumerate(chunks):
-            results[k] = run_chunk(chunk, record, threads)
+    tries = [0] * len(chunks)
+    pending = {executor.submit(run_chunk, c, record, threads): k for k, c in enumerate(chunks)}
+    while pending:
+        finished, _ = cf.wait(list(pending), return_when=cf.FIRST_COMPLETED)
+        for f in finished:
+            k = pending.pop(f)
+            try:
+                results[k] = f.result()
+            except BaseException as e:
+                if not _is_lost_worker(e) or tries[k] >= RETRIES:
+                    raise
+                tries[k] += 1
+                pending[executor.submit(run_chunk, chunks[k], record, threads)] = k
+                continue
             done += 1
             if progress is not None:
                 progress(done, len(chunks))
-    else:
-        tries = [0] * len(chunks)
-        pending = {executor.submit(run_chunk, c, record, threads): k for k, c in enumerate(chunks)}
-        while pending:
-            finished, _ = cf.wait(list(pending), return_when=cf.FIRST_COMPLETED)
-            for f in finished:
-                k = pending.pop(f)
-                try:
-                    results[k] = f.result()
-                except BaseException as e:
-                    if not _is_lost_worker(e) or tries[k] >= RETRIES:
-                        raise
-                    tries[k] += 1
-                    pending[executor.submit(run_chunk, chunks[k], record, threads)] = k
-                    continue
-                done += 1
-                if progress is not None:
-                    progress(done, len(chunks))
     flat = [r for chunk in results for r in (chunk or [])]
     if len(flat) != len(names):  # pragma: no cover - a chunk always returns one slot per run
         raise RuntimeError("a chunk came back with the wrong number of runs")
@@ -217,7 +220,7 @@ def sweep_chunks(
 def summary_frame(rows: list[Any], names: list[str]) -> pd.DataFrame:
     """One row per scenario: ``name``, ``error`` (None, or the failed run's error text) and
     the flattened summary (NaN for a failed run)."""
-    records = []
+    records: list[dict[str, Any]] = []
     for name, r in zip(names, rows, strict=True):
         if isinstance(r, _ErrorText):
             records.append({"name": name, "error": str(r)})

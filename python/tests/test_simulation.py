@@ -301,7 +301,7 @@ def test_sweep_errors() -> None:
     with pytest.raises(bracing.InputError, match=r"scenarios\[0\] must be a Scenario"):
         bracing.sweep(["paper"])  # type: ignore[list-item]
     with pytest.raises(bracing.InputError, match='errors must be "raise" or "return"'):
-        bracing.sweep(scenarios, errors="ignore")  # type: ignore[arg-type]
+        bracing.sweep(scenarios, errors="ignore")  # type: ignore[call-overload]
 
 
 def test_sweep_workers_are_checked_and_capped() -> None:
