@@ -11,7 +11,7 @@ import os
 import pathlib
 import sys
 from collections.abc import Callable, Mapping, Sequence
-from typing import TYPE_CHECKING, Any, ClassVar, Literal, TypeGuard, cast, overload
+from typing import Any, ClassVar, Literal, TypeGuard, cast, overload
 
 import numpy as np
 
@@ -19,9 +19,6 @@ from . import _bracing, _specs, _study
 from ._bracing import BracedSystem, BracingError, InputError, Model, Result
 from ._spec_base import Controller
 from ._specs import BracingSpec, ConstantInput, ControllerSpec, GravityCompensation
-
-if TYPE_CHECKING:
-    import pandas as pd
 
 __all__ = ["Controller", "Scenario", "sweep"]
 
@@ -277,7 +274,7 @@ def sweep(
     record: Literal["summary"],
     executor: concurrent.futures.Executor | None = None,
     chunk_size: int | None = None,
-) -> pd.DataFrame: ...
+) -> Any: ...  # a pandas DataFrame
 def sweep(
     scenarios: Sequence[Scenario],
     workers: int | None = None,

@@ -5,6 +5,7 @@ on any ``concurrent.futures.Executor``, a Dask cluster's included)."""
 from __future__ import annotations
 
 import concurrent.futures as cf
+import importlib
 import itertools
 import json
 import math
@@ -16,8 +17,6 @@ from . import _bracing
 from ._bracing import BracingError, InputError
 
 if TYPE_CHECKING:
-    import pandas as pd
-
     from ._scenario import Scenario
 
 __all__ = ["grid"]
@@ -31,7 +30,7 @@ RETRIES = 3
 
 def _pandas() -> Any:
     try:
-        import pandas
+        pandas = importlib.import_module("pandas")
     except ImportError:  # pragma: no cover - pandas is in the test requirements
         raise InputError(
             "grid and summary sweeps return pandas DataFrames: install pandas"
@@ -43,7 +42,7 @@ def grid(
     base: Scenario,
     axes: Mapping[str, Sequence[Any]],
     mode: Literal["product", "zip"] = "product",
-) -> tuple[list[Scenario], pd.DataFrame]:
+) -> tuple[list[Scenario], Any]:
     """Scenarios over parameters given by their dotted paths in the scenario file, e.g.
     ``{"contacts[0].surface.offset": [0.0, 0.05], "controller.force_target[0]": [10, 30]}``.
 
@@ -217,7 +216,7 @@ def sweep_chunks(
     return flat
 
 
-def summary_frame(rows: list[Any], names: list[str]) -> pd.DataFrame:
+def summary_frame(rows: list[Any], names: list[str]) -> Any:
     """One row per scenario: ``name``, ``error`` (None, or the failed run's error text) and
     the flattened summary (NaN for a failed run)."""
     records: list[dict[str, Any]] = []

@@ -65,17 +65,20 @@ def main() -> None:
         distributed.Client(cluster) as client,
     ):
         # Each worker runs its chunk on one thread: two processes on two cores.
+        c_workers = sum(client.run(cpu_seconds).values())
         t0 = time.perf_counter()
         dask = bracing.sweep(scenarios, record="summary", executor=client.get_executor(), workers=1)
         dwall = time.perf_counter() - t0
-        worker_rss = client.run(lambda: peak_rss_mb())
+        dcpu = sum(client.run(cpu_seconds).values()) - c_workers
+        worker_rss = client.run(peak_rss_mb)
     same = dask.drop(columns=["wall_time", "real_time_factor"]).equals(
         local.drop(columns=["wall_time", "real_time_factor"])
     )
     print(
         f"Dask LocalCluster(2 processes): {n / dwall:.0f} runs/s = {wall / dwall:.0%} of in "
-        f"process; client peak RSS {peak_rss_mb():.0f} MB, workers "
-        f"{', '.join(f'{v:.0f}' for v in worker_rss.values())} MB; identical: {same}"
+        f"process; {dcpu / n * 1e3:.2f} ms worker CPU per run = {2 * n / dcpu:.0f} runs/s on 2 "
+        f"idle cores ({cpu / dcpu:.0%} of in process); client peak RSS {peak_rss_mb():.0f} MB, "
+        f"workers {', '.join(f'{v:.0f}' for v in worker_rss.values())} MB; identical: {same}"
     )
 
 

@@ -31,3 +31,36 @@ def test_paper_figures(tmp_path: pathlib.Path) -> None:
     assert sorted(p.stem for p in out.iterdir()) == sorted(FIGURES)
     assert "decoupling sweep: 12 runs" in run.stdout
     assert run.stdout.count("at the samples") == 3
+
+
+STUDY = ["study_paired", "study_heatmaps", "study_mass_error"]
+
+
+def test_bracing_study_quick(tmp_path: pathlib.Path) -> None:
+    out = tmp_path / "study"
+    script = ROOT / "python" / "examples" / "bracing_study.py"
+    run = subprocess.run(
+        [sys.executable, str(script), "--quick", "--out", out],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=600,
+    )
+    for name in STUDY:
+        data = (out / f"{name}.png").read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n", name
+    assert "paired difference" in run.stdout and "heat maps: 9 runs, 0 failed" in run.stdout
+    # The exact model keeps the force exact at the samples; a wrong mass does not.
+    assert "mass error  0.0%" in run.stdout and "mass error 20.0%" in run.stdout
+
+
+def test_sweep_scale_quick() -> None:
+    script = ROOT / "python" / "examples" / "sweep_scale.py"
+    run = subprocess.run(
+        [sys.executable, str(script), "--runs", "100"],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=600,
+    )
+    assert "(0 failed)" in run.stdout and "identical: True" in run.stdout, run.stdout
