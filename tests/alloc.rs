@@ -225,6 +225,29 @@ fn stepping_and_kernels_do_not_allocate() {
     }
     eprintln!("{cases} cases with the paper scenario included");
 
+    // With noise on the torque and the measurements and a mismatched controller model.
+    for sample in samples {
+        let mut sc = Scenario::paper();
+        sc.simulation.sample = sample;
+        sc.simulation.duration = 1.5;
+        sc.disturbances = bracing::sim::Disturbances {
+            seed: 1,
+            torque_sigma: vec![0.3; 4],
+            q_sigma: vec![1e-4; 4],
+            qd_sigma: vec![1e-3; 4],
+        };
+        sc.controller_model = Some(bracing::sim::ControllerModel {
+            mass_scale: 1.1,
+            ..Default::default()
+        });
+        let counts = count_steps_and_rest(&mut sc.build().unwrap());
+        report_case(
+            format!("noisy paper scenario, {sample:?}"),
+            counts,
+            &mut failures,
+        );
+    }
+
     // Negative control: a controller that allocates on every call is caught.
     let (steps, _) = stepping_allocations(
         system(
