@@ -307,6 +307,10 @@ fn edits_by_path_are_checked() {
         .unwrap();
     assert_eq!(seeded.disturbances.seed, 5);
     assert!(seeded.controller_model.is_none());
+    let heavier = sc
+        .with_value("controller_model.mass_scale", serde_json::json!(1.1))
+        .unwrap();
+    assert_eq!(heavier.controller_model.unwrap().mass_scale, 1.1);
     for (path, needle) in [
         ("contacts[0].surface.offst", "offst"),
         ("contacts[3].friction", "out of range"),

@@ -19,8 +19,9 @@ from . import _bracing, _specs, _study
 from ._bracing import BracedSystem, BracingError, InputError, Model, Result
 from ._spec_base import Controller
 from ._specs import BracingSpec, ConstantInput, ControllerSpec, GravityCompensation
+from ._study import grid
 
-__all__ = ["Controller", "Scenario", "sweep"]
+__all__ = ["Controller", "Scenario", "grid", "sweep"]
 
 
 def _plain(value: Any) -> Any:

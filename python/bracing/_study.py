@@ -10,6 +10,7 @@ import itertools
 import json
 import math
 import os
+import re
 from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -147,12 +148,17 @@ def run_chunk(
     out: list[Any] = []
     for s in slots:
         if isinstance(s, BaseException):
-            out.append(_ErrorText(f"{type(s).__name__}: {s}"))
+            # Without the core's "scenario <index in the chunk> (<name>): " in front.
+            message = _CHUNK_PREFIX.sub("", str(s), count=1)
+            out.append(_ErrorText(f"{type(s).__name__}: {message}"))
         elif isinstance(s, str):
             out.append(summary_row(json.loads(s)))
         else:
             out.append(s)
     return out
+
+
+_CHUNK_PREFIX = re.compile(r'^scenario \d+ \("(?:[^"\\]|\\.)*"\): ')
 
 
 class _ErrorText(str):

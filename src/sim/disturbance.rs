@@ -87,7 +87,6 @@ impl Disturbances {
 pub struct ControllerModel {
     /// The controller's model (a built-in name, a file or an inline model); the plant's when
     /// omitted. Must have the plant's joints and named points.
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub model: Option<ModelSource>,
     /// Factor on every link mass and inertia (1: exact).
     pub mass_scale: f64,

@@ -216,7 +216,7 @@ pub struct Scenario {
     pub disturbances: Disturbances,
     /// The model the controller computes with, in place of the plant's (the plant's when
     /// omitted).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default)]
     pub controller_model: Option<ControllerModel>,
     /// Folder that relative model paths are resolved against (set when loaded from a file).
     #[serde(skip)]
@@ -391,10 +391,10 @@ impl Scenario {
         let mut added = Vec::new();
         for (key, default) in &defaults {
             if let (Some(map), Ok(d)) = (doc.as_object_mut(), default)
-                && !map.contains_key(*key)
+                && map.get(*key).is_none_or(serde_json::Value::is_null)
             {
-                map.insert(key.to_string(), d.clone());
-                added.push((*key, d.clone()));
+                let old = map.insert(key.to_string(), d.clone());
+                added.push((*key, d.clone(), old));
             }
         }
         let mut at = &mut doc;
@@ -439,11 +439,14 @@ impl Scenario {
         }
         *at = value;
         // A section added above and left as it was is dropped again (no controller model).
-        for (key, d) in added {
+        for (key, d, old) in added {
             if let Some(map) = doc.as_object_mut()
                 && map.get(key) == Some(&d)
             {
-                map.remove(key);
+                match old {
+                    Some(v) => map.insert(key.to_string(), v),
+                    None => map.remove(key),
+                };
             }
         }
         let text = doc.to_string();
