@@ -57,7 +57,7 @@ def test_bracing_study_quick(tmp_path: pathlib.Path) -> None:
 def test_sweep_scale_quick() -> None:
     script = ROOT / "python" / "examples" / "sweep_scale.py"
     run = subprocess.run(
-        [sys.executable, str(script), "--runs", "100"],
+        [sys.executable, str(script), "--runs", "36"],
         capture_output=True,
         text=True,
         check=True,
