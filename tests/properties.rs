@@ -116,6 +116,7 @@ fn model_strategy() -> impl Strategy<Value = Model> {
                 gravity: [0.3, -0.2, -9.81],
                 links: Vec::new(),
                 points: Vec::new(),
+                collisions: Vec::new(),
             };
             for (i, d) in draws.iter().enumerate() {
                 let parent = if tree {

@@ -471,6 +471,9 @@ impl BracedSystem {
                 }
             }
         }
+        if so.disturbed {
+            so.tau += &so.disturbance;
+        }
         Ok(())
     }
 
