@@ -7,7 +7,7 @@
 //! Because all quantities are in one (world) frame, composite inertias add without transforms.
 //! M(q) is s × s, symmetric positive definite (kg·m² / kg blocks); `T = ½ q̇ᵀ M q̇`.
 
-use super::kinematics::update_positions;
+use super::kinematics::{sync_spatial, update_positions};
 use crate::error::{Result, check_output, check_vector};
 use crate::model::{Data, Model};
 use nalgebra::DMatrix;
@@ -20,6 +20,7 @@ pub fn crba<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> Result<&'d DMat
     data.check_model(model)?;
     check_vector("q", q, model.dof())?;
     update_positions(model, data, q);
+    sync_spatial(model, data, false);
     crba_pass(model, data);
     check_output("mass matrix", data.mass_matrix.as_slice())?;
     Ok(&data.mass_matrix)
@@ -45,6 +46,9 @@ pub fn crba_with_armature<'d>(
 
 /// CRBA on current link poses and inertias; writes `data.composite` and `data.mass_matrix`.
 pub(crate) fn crba_pass(model: &Model, data: &mut Data) {
+    if model.planar.is_some() {
+        return super::planar::crba(model, data);
+    }
     let n = model.dof();
     data.composite.copy_from_slice(&data.inertias);
     let m = data.mass_matrix.as_mut_slice(); // column-major n × n
@@ -94,6 +98,9 @@ fn zero_unrelated(model: &Model, m: &mut DMatrix<f64>) {
 /// `g_i = S_iᵀ I^c_i a_g` with `a_g = (0, −g)`. With `I^c a_g = (h × a, m a)` (h the
 /// composite first moment) this is `ω_i · (h_i × a) + m_i v_i · a`: O(s), no extra pass.
 pub(crate) fn gravity_from_composites(model: &Model, data: &Data, out: &mut [f64]) {
+    if let Some(pl) = &model.planar {
+        return super::planar::gravity_from_composites(pl, model, data, out);
+    }
     let a = -model.gravity;
     for i in 0..model.dof() {
         let c = &data.composite[i];

@@ -13,6 +13,7 @@
 //! A point `r` on link `k` moves with `ṙ = v_k + ω_k × r` and, at q̈ = 0, accelerates with
 //! `J̇q̇ = c_k + α_k × r + ω_k × ṙ` (the classical acceleration, m/s², world frame).
 
+use super::planar;
 use crate::error::{Result, check_vector};
 use crate::model::{Data, JointMotion, Model, PointId};
 use crate::spatial::{Motion, Pose, SpatialInertia};
@@ -28,6 +29,7 @@ pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) -> Result<(
     data.check_model(model)?;
     check_vector("q", q, model.dof())?;
     update_positions(model, data, q);
+    sync_spatial(model, data, false);
     Ok(())
 }
 
@@ -42,6 +44,7 @@ fn poses(model: &Model, data: &mut Data, q: &[f64], qd: Option<&[f64]>) -> Resul
     if let Some(qd) = qd {
         update_velocities(model, data, qd);
     }
+    sync_spatial(model, data, qd.is_some());
     Ok(())
 }
 
@@ -57,6 +60,7 @@ pub fn forward_velocity(model: &Model, data: &mut Data, q: &[f64], qd: &[f64]) -
     check_vector("qd", qd, model.dof())?;
     update_positions(model, data, q);
     update_velocities(model, data, qd);
+    sync_spatial(model, data, true);
     Ok(())
 }
 
@@ -129,14 +133,28 @@ pub fn point_drift(
     Ok(cached_point_drift(model, data, point))
 }
 
+/// On a planar model, the 6-D poses and subspaces (and velocities) of `data` from the planar
+/// passes, so that the public functions leave [`Data`]'s accessors as the general path does.
+pub(crate) fn sync_spatial(model: &Model, data: &mut Data, velocities: bool) {
+    if let Some(pl) = &model.planar {
+        planar::embed_spatial(pl, data, velocities);
+    }
+}
+
 /// Positions pass (no checks): poses, joint subspaces and world inertias.
 pub(crate) fn update_positions(model: &Model, data: &mut Data, q: &[f64]) {
+    if let Some(pl) = &model.planar {
+        return planar::positions(pl, model, data, q, true);
+    }
     update_poses(model, data, q);
     update_inertias(model, data);
 }
 
 /// Poses and joint subspaces only (no checks).
 pub(crate) fn update_poses(model: &Model, data: &mut Data, q: &[f64]) {
+    if let Some(pl) = &model.planar {
+        return planar::positions(pl, model, data, q, false);
+    }
     for i in 0..model.dof() {
         let parent = match model.parents[i] {
             Some(p) => data.poses[p],
@@ -236,6 +254,9 @@ fn rotate_about_axis(r: &Matrix3<f64>, k: usize, theta: f64) -> Matrix3<f64> {
 
 /// Velocity pass (no checks; positions must be current).
 pub(crate) fn update_velocities(model: &Model, data: &mut Data, qd: &[f64]) {
+    if model.planar.is_some() {
+        return planar::velocities(model, data, qd);
+    }
     for i in 0..model.dof() {
         let (vp, cp) = match model.parents[i] {
             Some(p) => (data.velocities[p], data.bias_accelerations[p]),
@@ -249,16 +270,25 @@ pub(crate) fn update_velocities(model: &Model, data: &mut Data, qd: &[f64]) {
 }
 
 pub(crate) fn cached_point_position(model: &Model, data: &Data, point: PointId) -> Vector3<f64> {
+    if let Some(pl) = &model.planar {
+        return planar::point_position(pl, model, data, point);
+    }
     let k = model.point_links[point.0];
     data.poses[k].transform_point(&model.point_offsets[point.0])
 }
 
 pub(crate) fn cached_point_velocity(model: &Model, data: &Data, point: PointId) -> Vector3<f64> {
+    if let Some(pl) = &model.planar {
+        return planar::point_velocity(pl, model, data, point);
+    }
     let k = model.point_links[point.0];
     data.velocities[k].linear_at(&cached_point_position(model, data, point))
 }
 
 pub(crate) fn cached_point_drift(model: &Model, data: &Data, point: PointId) -> Vector3<f64> {
+    if let Some(pl) = &model.planar {
+        return planar::point_drift(pl, model, data, point);
+    }
     let k = model.point_links[point.0];
     let r = cached_point_position(model, data, point);
     let v = &data.velocities[k];
@@ -274,6 +304,9 @@ pub(crate) fn cached_point_terms(
     point: PointId,
     jac: &mut Matrix3xX<f64>,
 ) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+    if let Some(pl) = &model.planar {
+        return planar::point_terms(pl, model, data, point, jac);
+    }
     let k = model.point_links[point.0];
     let r = data.poses[k].transform_point(&model.point_offsets[point.0]);
     let v = &data.velocities[k];
@@ -295,6 +328,9 @@ pub(crate) fn cached_point_jacobian(
     point: PointId,
     out: &mut Matrix3xX<f64>,
 ) {
+    if let Some(pl) = &model.planar {
+        return planar::point_jacobian(pl, model, data, point, out);
+    }
     out.fill(0.0);
     let r = cached_point_position(model, data, point);
     let mut j = Some(model.point_links[point.0]);

@@ -14,9 +14,15 @@
 //! | r, ṙ of a point | [`point_position`], [`point_velocity`] | 3 | m, m/s |
 //! | J of a point | [`point_jacobian`] | 3 × s | m/rad |
 //! | J̇q̇ of a point | [`point_drift`] | 3 | m/s² |
+//!
+//! On a planar model ([`Model::is_planar`](crate::Model::is_planar): every joint revolute about
+//! one world axis) all of these run in 3-D planar spatial algebra, (ω, v₁, v₂) and 3 × 3
+//! inertias, instead of 6-D; the results are the same to rounding (the planar module states the
+//! equations and why they are exact).
 
 pub(crate) mod crba;
 pub(crate) mod kinematics;
+pub(crate) mod planar;
 pub(crate) mod rnea;
 
 pub use crba::{crba, crba_with_armature};

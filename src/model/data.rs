@@ -1,6 +1,7 @@
 //! Work buffers for the algorithms of one [`Model`].
 
 use super::Model;
+use crate::dynamics::planar::PlanarLink;
 use crate::error::{Error, Result};
 use crate::spatial::{Force, Motion, Pose, SpatialInertia};
 use nalgebra::{DMatrix, DVector, Matrix3xX};
@@ -27,6 +28,8 @@ pub struct Data {
     pub(crate) tau: DVector<f64>,
     pub(crate) mass_matrix: DMatrix<f64>,
     pub(crate) jacobian: Matrix3xX<f64>,
+    /// The planar passes' per-link buffers (see [`planar`](crate::dynamics::planar)).
+    pub(crate) planar: Vec<PlanarLink>,
 }
 
 impl Data {
@@ -46,6 +49,7 @@ impl Data {
             tau: DVector::zeros(n),
             mass_matrix: DMatrix::zeros(n, n),
             jacobian: Matrix3xX::zeros(n),
+            planar: vec![PlanarLink::default(); n],
         }
     }
 

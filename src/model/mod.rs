@@ -24,6 +24,7 @@ pub use spec::{
     ModelSpec, Origin, Point, default_gravity,
 };
 
+use crate::dynamics::planar::Planar;
 use crate::error::{Error, Result};
 use crate::spatial::Pose;
 use nalgebra::{Matrix3, Rotation3, Vector3};
@@ -120,6 +121,8 @@ pub struct Model {
     pub(crate) gravity: Vector3<f64>,
     damping: Vec<f64>,
     armature: Vec<f64>,
+    /// The planar fast path's description when the model is planar (see [`Model::is_planar`]).
+    pub(crate) planar: Option<Planar>,
 }
 
 impl PartialEq for Model {
@@ -276,7 +279,7 @@ impl Model {
             .iter()
             .enumerate()
             .all(|(i, p)| *p == i.checked_sub(1));
-        Ok(Model {
+        let mut model = Model {
             is_chain,
             gravity: Vector3::from(spec.gravity),
             spec,
@@ -291,7 +294,30 @@ impl Model {
             point_offsets,
             damping,
             armature,
-        })
+            planar: None,
+        };
+        model.planar = Planar::detect(&model);
+        Ok(model)
+    }
+
+    /// `true` when the dynamics run on the planar fast path: every joint is revolute about the
+    /// same world axis ±e_k (k = x, y or z, the same for all joints) and every placement rotation
+    /// is a rotation about e_k (only `rpy[k]` non-zero), as on the paper arm. Detected once, when
+    /// the model is built. Translations, centres of mass and points may lie off the plane normal
+    /// to e_k, and gravity may have an e_k component: none of these reaches a joint torque, so the
+    /// planar algorithms are exact (see [`dynamics`](crate::dynamics) and the planar module's
+    /// equations). Prismatic joints, or axes that are not coordinate axes, take the general path.
+    pub fn is_planar(&self) -> bool {
+        self.planar.is_some()
+    }
+
+    /// This model with the planar fast path switched off: every algorithm takes the general 6-D
+    /// path. For checking one path against the other; the two agree to rounding.
+    pub fn general_path(&self) -> Model {
+        Model {
+            planar: None,
+            ..self.clone()
+        }
     }
 
     /// The description this model was built from.

@@ -1,0 +1,539 @@
+//! The planar fast path: kinematics, RNEA, CRBA, gravity and point terms in 3-D planar spatial
+//! algebra, for models whose joints all turn about one world axis (see [`Model::is_planar`]).
+//!
+//! Let `e_k` be the common axis and `(e₁, e₂)` the plane normal to it with `e_k × e₁ = e₂`
+//! (for the paper arm, k = x and the plane is y–z). Every link then rotates about `e_k` by the
+//! cumulative angle `θ_i = θ_λ + φ_i + σ_i q_i` (φ_i the placement's rotation about `e_k`,
+//! σ_i = ±1 the joint axis' sign), and the spatial quantities that the joints see have three
+//! components, written in the plane at the world origin as in [`spatial`](crate::spatial):
+//!
+//! ```text
+//! motion  (ω, v)  ω ∈ ℝ (about e_k, rad/s), v ∈ ℝ² (m/s)     S_i = σ_i (1, (p₂, −p₁))
+//! force   (n, f)  n ∈ ℝ (about e_k, N·m),   f ∈ ℝ² (N)        p_i: joint origin in the plane
+//! inertia (m, h, I_O)  h = m c ∈ ℝ² (kg·m), I_O = I_c,kk + m |c|² (kg·m²)
+//! I (ω, v) = (I_O ω + h × v, m v + ω J h)     J = [[0, −1], [1, 0]],  a × b = a₁b₂ − a₂b₁
+//! (ω, v) ×ₘ (ω', v') = (0, ω J v' − ω' J v)    (ω, v) ×* (n, f) = (v × f, ω J f)
+//! ```
+//!
+//! This is exact, not an approximation: with ω ∥ e_k and v ⊥ e_k, the out-of-plane components
+//! of the 6-D forces (moments about e₁, e₂ and forces along e_k, from products of inertia, COM
+//! offsets along e_k or gravity along e_k) never reach a joint torque `S_iᵀ f` and never feed
+//! back into the in-plane components. Consequently the out-of-plane parts of placements, COMs,
+//! point offsets and gravity are allowed: gravity along e_k produces no torque and is dropped,
+//! and a point keeps the constant coordinate `r_k` (its velocity, drift and Jacobian have zero
+//! e_k rows). The public dynamics functions also fill the 6-D poses, subspaces, velocities and
+//! bias accelerations of [`Data`] from the planar ones ([`embed_spatial`]), for its accessors;
+//! the braced system's `prepare` skips that and reads points through the planar functions.
+
+use crate::model::{Data, Model, PointId};
+use crate::spatial::{Motion, Pose};
+use nalgebra::{Matrix3, Matrix3xX, Vector2, Vector3};
+
+/// What the planar passes need from the model, compiled once by [`Planar::detect`].
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct Planar {
+    /// The common axis index k and the plane's coordinates (e₁, e₂).
+    pub(crate) axis: usize,
+    pub(crate) plane: [usize; 2],
+    /// Per joint: the axis sign σ_i, the placement's in-plane translation and rotation φ_i.
+    pub(crate) sign: Vec<f64>,
+    pub(crate) translation: Vec<Vector2<f64>>,
+    pub(crate) placement_angle: Vec<f64>,
+    /// Per link: the placement's cumulative offset along e_k (the link origin's r_k), the COM in
+    /// the plane (link frame), `I_c,kk` and the first moment's constant part.
+    pub(crate) axial: Vec<f64>,
+    pub(crate) com: Vec<Vector2<f64>>,
+    pub(crate) inertia_kk: Vec<f64>,
+    /// Per point: the in-plane offset (link frame) and the constant world coordinate r_k.
+    pub(crate) point_offset: Vec<Vector2<f64>>,
+    pub(crate) point_axial: Vec<f64>,
+    /// Gravity in the plane (m/s²); its e_k component exerts no joint torque.
+    pub(crate) gravity: Vector2<f64>,
+}
+
+impl Planar {
+    /// The planar description when every joint is revolute about ±e_k for one k, and every
+    /// placement rotation is a rotation about e_k (only `rpy[k]` non-zero); `None` otherwise.
+    pub(crate) fn detect(model: &Model) -> Option<Planar> {
+        let links = model.links();
+        let first = links.first()?;
+        let k = first.joint.axis.iter().position(|a| *a != 0.0)?;
+        let plane = [(k + 1) % 3, (k + 2) % 3];
+        let mut pl = Planar {
+            axis: k,
+            plane,
+            sign: Vec::with_capacity(links.len()),
+            translation: Vec::with_capacity(links.len()),
+            placement_angle: Vec::with_capacity(links.len()),
+            axial: Vec::with_capacity(links.len()),
+            com: Vec::with_capacity(links.len()),
+            inertia_kk: Vec::with_capacity(links.len()),
+            point_offset: Vec::new(),
+            point_axial: Vec::new(),
+            gravity: Vector2::new(model.gravity[plane[0]], model.gravity[plane[1]]),
+        };
+        let in_plane = |v: &[f64; 3]| Vector2::new(v[plane[0]], v[plane[1]]);
+        for (i, link) in links.iter().enumerate() {
+            let j = &link.joint;
+            let a = &j.axis;
+            let aligned = (0..3).all(|m| m == k || a[m] == 0.0) && a[k] != 0.0;
+            let about_axis = (0..3).all(|m| m == k || j.origin.rpy[m] == 0.0);
+            if j.kind != crate::model::JointType::Revolute || !aligned || !about_axis {
+                return None;
+            }
+            pl.sign.push(a[k].signum());
+            pl.translation.push(in_plane(&j.origin.xyz));
+            pl.placement_angle.push(j.origin.rpy[k]);
+            let parent_axial = model.parents[i].map_or(0.0, |p| pl.axial[p]);
+            pl.axial.push(parent_axial + j.origin.xyz[k]);
+            pl.com.push(in_plane(&link.inertial.com));
+            pl.inertia_kk.push(link.inertial.inertia.matrix()[(k, k)]);
+        }
+        for (p, &link) in model.point_offsets.iter().zip(&model.point_links) {
+            pl.point_offset.push(Vector2::new(p[plane[0]], p[plane[1]]));
+            pl.point_axial.push(pl.axial[link] + p[k]);
+        }
+        Some(pl)
+    }
+
+    /// A plane vector as a world 3-vector with e_k component `axial`.
+    #[inline]
+    fn embed(&self, v: &Vector2<f64>, axial: f64) -> Vector3<f64> {
+        let mut out = Vector3::zeros();
+        out[self.plane[0]] = v.x;
+        out[self.plane[1]] = v.y;
+        out[self.axis] = axial;
+        out
+    }
+
+    /// The rotation about e_k by the angle with cosine `c` and sine `s`.
+    #[inline]
+    fn rotation(&self, c: f64, s: f64) -> Matrix3<f64> {
+        let [a, b] = self.plane;
+        let mut r = Matrix3::zeros();
+        r[(self.axis, self.axis)] = 1.0;
+        r[(a, a)] = c;
+        r[(b, a)] = s;
+        r[(a, b)] = -s;
+        r[(b, b)] = c;
+        r
+    }
+}
+
+/// A planar motion `(ω, v)` at the world origin.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct PlanarMotion {
+    pub(crate) angular: f64,
+    pub(crate) linear: Vector2<f64>,
+}
+
+/// A planar force `(n, f)`: moment about e_k at the world origin, and force in the plane.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct PlanarForce {
+    pub(crate) angular: f64,
+    pub(crate) linear: Vector2<f64>,
+}
+
+/// A planar spatial inertia at the world origin: mass, first moment `m c`, inertia about e_k.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct PlanarInertia {
+    pub(crate) mass: f64,
+    pub(crate) first_moment: Vector2<f64>,
+    pub(crate) rotational: f64,
+}
+
+/// `J v`: v turned by +90° in the plane (`e_k × v`).
+#[inline]
+fn perp(v: &Vector2<f64>) -> Vector2<f64> {
+    Vector2::new(-v.y, v.x)
+}
+
+/// The e_k component of `a × b` for plane vectors.
+#[inline]
+fn cross(a: &Vector2<f64>, b: &Vector2<f64>) -> f64 {
+    a.x * b.y - a.y * b.x
+}
+
+impl PlanarMotion {
+    #[inline]
+    fn new(angular: f64, linear: Vector2<f64>) -> Self {
+        PlanarMotion { angular, linear }
+    }
+
+    #[inline]
+    fn scale(&self, s: f64) -> Self {
+        PlanarMotion::new(self.angular * s, self.linear * s)
+    }
+
+    #[inline]
+    fn add(&self, o: &Self) -> Self {
+        PlanarMotion::new(self.angular + o.angular, self.linear + o.linear)
+    }
+
+    /// `self ×ₘ m = (0, ω J v' − ω' J v)`.
+    #[inline]
+    fn cross_motion(&self, m: &Self) -> Self {
+        PlanarMotion::new(
+            0.0,
+            perp(&m.linear) * self.angular - perp(&self.linear) * m.angular,
+        )
+    }
+
+    /// `self ×* f = (v × f, ω J f)`.
+    #[inline]
+    fn cross_force(&self, f: &PlanarForce) -> PlanarForce {
+        PlanarForce {
+            angular: cross(&self.linear, &f.linear),
+            linear: perp(&f.linear) * self.angular,
+        }
+    }
+
+    #[inline]
+    fn dot(&self, f: &PlanarForce) -> f64 {
+        self.angular * f.angular + self.linear.dot(&f.linear)
+    }
+
+    /// `v + ω J r`: the velocity of the body point at plane position r.
+    #[inline]
+    fn linear_at(&self, r: &Vector2<f64>) -> Vector2<f64> {
+        self.linear + perp(r) * self.angular
+    }
+}
+
+impl PlanarInertia {
+    /// `I (ω, v) = (I_O ω + h × v, m v + ω J h)`.
+    #[inline]
+    fn mul_motion(&self, m: &PlanarMotion) -> PlanarForce {
+        PlanarForce {
+            angular: self.rotational * m.angular + cross(&self.first_moment, &m.linear),
+            linear: m.linear * self.mass + perp(&self.first_moment) * m.angular,
+        }
+    }
+
+    #[inline]
+    fn add(&self, o: &Self) -> Self {
+        PlanarInertia {
+            mass: self.mass + o.mass,
+            first_moment: self.first_moment + o.first_moment,
+            rotational: self.rotational + o.rotational,
+        }
+    }
+}
+
+/// Per-link work buffers of the planar passes (inside [`Data`]).
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct PlanarLink {
+    /// θ_i, cos θ_i, sin θ_i and the link origin in the plane.
+    pub(crate) angle: f64,
+    pub(crate) cos: f64,
+    pub(crate) sin: f64,
+    pub(crate) origin: Vector2<f64>,
+    pub(crate) subspace: PlanarMotion,
+    pub(crate) inertia: PlanarInertia,
+    pub(crate) composite: PlanarInertia,
+    pub(crate) velocity: PlanarMotion,
+    pub(crate) bias: PlanarMotion,
+    pub(crate) acceleration: PlanarMotion,
+    pub(crate) force: PlanarForce,
+}
+
+impl PlanarLink {
+    /// A link-frame plane vector in the world plane: `p + R(θ) x`.
+    #[inline]
+    fn transform(&self, x: &Vector2<f64>) -> Vector2<f64> {
+        self.origin
+            + Vector2::new(
+                self.cos * x.x - self.sin * x.y,
+                self.sin * x.x + self.cos * x.y,
+            )
+    }
+}
+
+/// Poses, subspaces and (with `inertias`) world inertias: one `sin_cos` per joint.
+pub(crate) fn positions(pl: &Planar, model: &Model, data: &mut Data, q: &[f64], inertias: bool) {
+    for i in 0..model.dof() {
+        let (theta0, origin) = match model.parents[i] {
+            Some(p) => (
+                data.planar[p].angle,
+                data.planar[p].transform(&pl.translation[i]),
+            ),
+            None => (0.0, pl.translation[i]),
+        };
+        let theta = theta0 + pl.placement_angle[i] + pl.sign[i] * q[i];
+        let (sin, cos) = theta.sin_cos();
+        let sigma = pl.sign[i];
+        let link = &mut data.planar[i];
+        link.angle = theta;
+        link.cos = cos;
+        link.sin = sin;
+        link.origin = origin;
+        link.subspace = PlanarMotion::new(sigma, Vector2::new(origin.y, -origin.x) * sigma);
+        if inertias {
+            let m = model.masses[i];
+            let c = link.transform(&pl.com[i]);
+            link.inertia = PlanarInertia {
+                mass: m,
+                first_moment: c * m,
+                rotational: pl.inertia_kk[i] + m * c.norm_squared(),
+            };
+        }
+    }
+}
+
+/// Writes the 6-D poses and subspaces (and with `velocities` the link velocities and bias
+/// accelerations) of `data` from the current planar ones, for the public accessors of [`Data`].
+pub(crate) fn embed_spatial(pl: &Planar, data: &mut Data, velocities: bool) {
+    for (i, link) in data.planar.iter().enumerate() {
+        data.poses[i] = Pose {
+            rotation: pl.rotation(link.cos, link.sin),
+            translation: pl.embed(&link.origin, pl.axial[i]),
+        };
+        data.subspaces[i] = embed_motion(pl, &link.subspace);
+        if velocities {
+            data.velocities[i] = embed_motion(pl, &link.velocity);
+            data.bias_accelerations[i] = embed_motion(pl, &link.bias);
+        }
+    }
+}
+
+fn embed_motion(pl: &Planar, m: &PlanarMotion) -> Motion {
+    let mut angular = Vector3::zeros();
+    angular[pl.axis] = m.angular;
+    Motion::new(angular, pl.embed(&m.linear, 0.0))
+}
+
+/// Link velocities and velocity-product accelerations (positions must be current).
+pub(crate) fn velocities(model: &Model, data: &mut Data, qd: &[f64]) {
+    for i in 0..model.dof() {
+        let (vp, cp) = match model.parents[i] {
+            Some(p) => (data.planar[p].velocity, data.planar[p].bias),
+            None => (PlanarMotion::default(), PlanarMotion::default()),
+        };
+        let link = &mut data.planar[i];
+        let sq = link.subspace.scale(qd[i]);
+        let v = vp.add(&sq);
+        let c = cp.add(&v.cross_motion(&sq));
+        link.velocity = v;
+        link.bias = c;
+    }
+}
+
+/// CRBA on current planar inertias: writes the mass matrix (composite inertias kept per link).
+pub(crate) fn crba(model: &Model, data: &mut Data) {
+    let n = model.dof();
+    if model.is_chain {
+        return crba_chain(data, n);
+    }
+    for link in data.planar.iter_mut() {
+        link.composite = link.inertia;
+    }
+    let m = data.mass_matrix.as_mut_slice(); // column-major n × n
+    if !model.is_chain {
+        m.fill(0.0);
+    }
+    for i in (0..n).rev() {
+        let ic = data.planar[i].composite;
+        if let Some(p) = model.parents[i] {
+            data.planar[p].composite = data.planar[p].composite.add(&ic);
+        }
+        let f = ic.mul_motion(&data.planar[i].subspace);
+        m[i * n + i] = data.planar[i].subspace.dot(&f);
+        let mut j = model.parents[i];
+        while let Some(k) = j {
+            let v = data.planar[k].subspace.dot(&f);
+            m[i * n + k] = v;
+            m[k * n + i] = v;
+            j = model.parents[k];
+        }
+    }
+}
+
+/// [`crba`] for a serial chain: the composite of link i is the running sum from the tip, and
+/// every joint before i is an ancestor.
+fn crba_chain(data: &mut Data, n: usize) {
+    let m = data.mass_matrix.as_mut_slice(); // column-major n × n
+    let links = &mut data.planar[..n];
+    let mut ic = PlanarInertia::default();
+    for i in (0..n).rev() {
+        ic = ic.add(&links[i].inertia);
+        links[i].composite = ic;
+        let f = ic.mul_motion(&links[i].subspace);
+        // Column i, rows k ≤ i: M_ki = S_kᵀ I^c_i S_i; the row i by symmetry.
+        for (k, l) in links[..=i].iter().enumerate() {
+            let v = l.subspace.dot(&f);
+            m[i * n + k] = v;
+            m[k * n + i] = v;
+        }
+    }
+}
+
+/// Forward (accelerations, forces) and backward (torques) RNEA passes on current planar
+/// kinematics, as the general `rnea_pass`: `qdd = None` means q̈ = 0, `gravity` adds the base
+/// acceleration −g (in the plane). Writes `data.tau`.
+pub(crate) fn rnea_pass(
+    pl: &Planar,
+    model: &Model,
+    data: &mut Data,
+    qdd: Option<&[f64]>,
+    gravity: bool,
+) {
+    let n = model.dof();
+    let ag = if gravity {
+        PlanarMotion::new(0.0, -pl.gravity)
+    } else {
+        PlanarMotion::default()
+    };
+    for i in 0..n {
+        let mut a = data.planar[i].bias.add(&ag);
+        if let Some(qdd) = qdd {
+            // u_i = u_λ + S_i q̈_i, kept apart from c_i so that children add only u.
+            let up =
+                model.parents[i].map_or(PlanarMotion::default(), |p| data.planar[p].acceleration);
+            let u = up.add(&data.planar[i].subspace.scale(qdd[i]));
+            data.planar[i].acceleration = u;
+            a = a.add(&u);
+        }
+        let link = &mut data.planar[i];
+        let v = link.velocity;
+        link.force = link
+            .inertia
+            .mul_motion(&a)
+            .add(&v.cross_force(&link.inertia.mul_motion(&v)));
+    }
+    for i in (0..n).rev() {
+        let f = data.planar[i].force;
+        data.tau[i] = data.planar[i].subspace.dot(&f);
+        if let Some(p) = model.parents[i] {
+            let fp = &mut data.planar[p].force;
+            *fp = fp.add(&f);
+        }
+    }
+}
+
+impl PlanarForce {
+    #[inline]
+    fn add(&self, o: &Self) -> Self {
+        PlanarForce {
+            angular: self.angular + o.angular,
+            linear: self.linear + o.linear,
+        }
+    }
+}
+
+/// Gravity torques from the composite inertias of the last [`crba`]:
+/// `g_i = S_iᵀ I^c_i a_g = ω_i (h_i × a) + m_i v_i · a`, `a = −g` in the plane.
+pub(crate) fn gravity_from_composites(pl: &Planar, model: &Model, data: &Data, out: &mut [f64]) {
+    let a = -pl.gravity;
+    for (i, o) in out.iter_mut().enumerate().take(model.dof()) {
+        let c = &data.planar[i].composite;
+        let s = &data.planar[i].subspace;
+        *o = s.angular * cross(&c.first_moment, &a) + c.mass * s.linear.dot(&a);
+    }
+}
+
+/// World position of a point: `p_k + R(θ_k) x` in the plane, the constant r_k along e_k.
+pub(crate) fn point_position(
+    pl: &Planar,
+    model: &Model,
+    data: &Data,
+    point: PointId,
+) -> Vector3<f64> {
+    let link = &data.planar[model.point_links[point.0]];
+    pl.embed(
+        &link.transform(&pl.point_offset[point.0]),
+        pl.point_axial[point.0],
+    )
+}
+
+/// World velocity of a point, `v + ω J r` (no e_k component).
+pub(crate) fn point_velocity(
+    pl: &Planar,
+    model: &Model,
+    data: &Data,
+    point: PointId,
+) -> Vector3<f64> {
+    let link = &data.planar[model.point_links[point.0]];
+    let r = link.transform(&pl.point_offset[point.0]);
+    pl.embed(&link.velocity.linear_at(&r), 0.0)
+}
+
+/// Drift J̇q̇ of a point, `c + α J r + ω J ṙ` with c the link's bias acceleration.
+pub(crate) fn point_drift(pl: &Planar, model: &Model, data: &Data, point: PointId) -> Vector3<f64> {
+    let link = &data.planar[model.point_links[point.0]];
+    let r = link.transform(&pl.point_offset[point.0]);
+    let rd = link.velocity.linear_at(&r);
+    pl.embed(
+        &(link.bias.linear_at(&r) + perp(&rd) * link.velocity.angular),
+        0.0,
+    )
+}
+
+/// Writes the point Jacobian into `out` (3 × s): columns `v_S + ω_S J r` in the plane rows,
+/// zero in the e_k row and outside the point's support.
+pub(crate) fn point_jacobian(
+    pl: &Planar,
+    model: &Model,
+    data: &Data,
+    point: PointId,
+    out: &mut Matrix3xX<f64>,
+) {
+    let k = model.point_links[point.0];
+    let r = data.planar[k].transform(&pl.point_offset[point.0]);
+    jacobian_columns(pl, model, data, k, &r, out);
+}
+
+fn jacobian_columns(
+    pl: &Planar,
+    model: &Model,
+    data: &Data,
+    link: usize,
+    r: &Vector2<f64>,
+    out: &mut Matrix3xX<f64>,
+) {
+    let [a, b] = pl.plane;
+    let cols = out.as_mut_slice(); // column-major 3 × s
+    if model.is_chain {
+        // Support = links 0..=link: every column written once, no fill.
+        for (i, (col, l)) in cols.chunks_exact_mut(3).zip(&data.planar).enumerate() {
+            let v = if i <= link {
+                l.subspace.linear_at(r)
+            } else {
+                Vector2::zeros()
+            };
+            col[pl.axis] = 0.0;
+            col[a] = v.x;
+            col[b] = v.y;
+        }
+        return;
+    }
+    cols.fill(0.0);
+    let mut j = Some(link);
+    while let Some(i) = j {
+        let v = data.planar[i].subspace.linear_at(r);
+        cols[3 * i + a] = v.x;
+        cols[3 * i + b] = v.y;
+        j = model.parents[i];
+    }
+}
+
+/// Position, velocity and drift of a point, and its Jacobian into `jac` (planar data current).
+pub(crate) fn point_terms(
+    pl: &Planar,
+    model: &Model,
+    data: &Data,
+    point: PointId,
+    jac: &mut Matrix3xX<f64>,
+) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+    let k = model.point_links[point.0];
+    let link = &data.planar[k];
+    let r = link.transform(&pl.point_offset[point.0]);
+    let v = &link.velocity;
+    let rd = v.linear_at(&r);
+    let drift = link.bias.linear_at(&r) + perp(&rd) * v.angular;
+    jacobian_columns(pl, model, data, k, &r, jac);
+    (
+        pl.embed(&r, pl.point_axial[point.0]),
+        pl.embed(&rd, 0.0),
+        pl.embed(&drift, 0.0),
+    )
+}
