@@ -68,7 +68,8 @@ fn planar_models_are_detected() {
     }
     assert!(!spatial7().is_planar());
     assert!(!tree().is_planar());
-    let edits: [(&str, fn(&mut ModelSpec)); 4] = [
+    type Edit = fn(&mut ModelSpec);
+    let edits: [(&str, Edit); 4] = [
         ("a tilted axis", |s| {
             s.links[2].joint.axis = [1.0, 1e-9, 0.0]
         }),
