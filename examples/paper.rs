@@ -5,14 +5,19 @@
 //! cargo run --release --example paper                       # the built-in paper scenario
 //! cargo run --release --example paper -- --form priority --actuation voltage
 //! cargo run --release --example paper -- --help             # every option
+//! cargo run --release --example paper -- --realtime 1        # paced at real time (20 s)
 //! ```
+//!
+//! With `--realtime F` the run is paced against the wall clock (`Simulation::run_paced`): each
+//! 5 ms step is due at k·h/F after the start; the example prints the missed deadlines and the
+//! wake jitter.
 //!
 //! Writes the time series to `out/paper.csv` and `out/paper.json`, the scenario that was run to
 //! `out/paper_scenario.toml` (load it with `--scenario` to repeat the run exactly) and the
 //! summary to `out/paper_summary.json`, then prints the summary.
 
 use bracing::control::{BracingForm, FeedForward, TrajectorySpec, VoltageLaw};
-use bracing::sim::{ControllerSpec, SampleMode, Scenario, Summary};
+use bracing::sim::{ControllerSpec, SampleMode, Scenario, Summary, WallClock};
 use bracing::system::Baumgarte;
 use bracing::{Actuation, Result};
 use clap::{Parser, ValueEnum};
@@ -106,6 +111,9 @@ struct Args {
     /// Step and sample time (s).
     #[arg(long)]
     dt: Option<f64>,
+    /// Pace the run against the wall clock at this real-time factor (1 = real time).
+    #[arg(long)]
+    realtime: Option<f64>,
     /// Output folder.
     #[arg(long, default_value = "out")]
     out: PathBuf,
@@ -205,7 +213,15 @@ fn main() -> std::result::Result<(), Box<dyn std::error::Error>> {
     );
     bar.set_message(format!("{} ({} s)", sc.name, sc.simulation.duration));
     let start = Instant::now();
-    let run = sim.run_with_progress((total / 200).max(1), &mut |k, _| bar.set_position(k as u64));
+    let mut pacing = None;
+    let run = match args.realtime {
+        Some(factor) => {
+            bar.finish_and_clear();
+            sim.run_paced(factor, &mut WallClock::new())
+                .map(|r| pacing = Some(r))
+        }
+        None => sim.run_with_progress((total / 200).max(1), &mut |k, _| bar.set_position(k as u64)),
+    };
     let wall = start.elapsed().as_secs_f64();
     bar.finish_and_clear();
     let steps = sim.step_index();
@@ -262,5 +278,19 @@ fn main() -> std::result::Result<(), Box<dyn std::error::Error>> {
         path(".json").display(),
         path("_scenario.toml").display()
     );
+    if let Some(r) = pacing {
+        println!(
+            "  paced at {}x: {} of {} deadlines missed (worst lateness {:.1} µs, least slack {:.1} µs); \
+             wake jitter mean {:.1} µs, RMS {:.1} µs, max {:.1} µs",
+            r.factor,
+            r.missed,
+            r.steps,
+            r.max_lateness * 1e6,
+            r.min_slack * 1e6,
+            r.jitter_mean * 1e6,
+            r.jitter_rms * 1e6,
+            r.jitter_max * 1e6
+        );
+    }
     Ok(())
 }

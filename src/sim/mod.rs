@@ -1,5 +1,6 @@
 //! Simulation: the RK4 loop with a sampled controller, recording, scenarios.
 
+mod pacing;
 mod paper;
 mod recorder;
 mod scenario;
@@ -7,6 +8,7 @@ mod simulation;
 mod summary;
 mod sweep;
 
+pub use pacing::{Clock, PacingReport, WallClock};
 pub use paper::PAPER_SCENARIO_TOML;
 pub use recorder::{
     Event, EventKind, Limit, MAX_RECORDING_BYTES, RESERVE_CHUNK_ROWS, Recorder, RunInfo, Series,

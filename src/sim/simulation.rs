@@ -485,7 +485,7 @@ impl Simulation {
     }
 
     /// Records the sample at the current (final) time without stepping.
-    fn record_final(&mut self) -> Result<()> {
+    pub(super) fn record_final(&mut self) -> Result<()> {
         if self.recorder.rows() > self.step {
             return Ok(());
         }
