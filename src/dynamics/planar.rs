@@ -35,10 +35,11 @@ pub(crate) struct Planar {
     /// The common axis index k and the plane's coordinates (e₁, e₂).
     pub(crate) axis: usize,
     pub(crate) plane: [usize; 2],
-    /// Per joint: the axis sign σ_i, the placement's in-plane translation and rotation φ_i.
+    /// Per joint: the axis sign σ_i, the placement's in-plane translation and, when it has
+    /// one, its rotation φ_i as (cos φ_i, sin φ_i).
     pub(crate) sign: Vec<f64>,
     pub(crate) translation: Vec<Vector2<f64>>,
-    pub(crate) placement_angle: Vec<f64>,
+    pub(crate) placement_rotation: Vec<Option<(f64, f64)>>,
     /// Per link: the placement's cumulative offset along e_k (the link origin's r_k), the COM in
     /// the plane (link frame), `I_c,kk` and the first moment's constant part.
     pub(crate) axial: Vec<f64>,
@@ -64,7 +65,7 @@ impl Planar {
             plane,
             sign: Vec::with_capacity(links.len()),
             translation: Vec::with_capacity(links.len()),
-            placement_angle: Vec::with_capacity(links.len()),
+            placement_rotation: Vec::with_capacity(links.len()),
             axial: Vec::with_capacity(links.len()),
             com: Vec::with_capacity(links.len()),
             inertia_kk: Vec::with_capacity(links.len()),
@@ -83,7 +84,9 @@ impl Planar {
             }
             pl.sign.push(a[k].signum());
             pl.translation.push(in_plane(&j.origin.xyz));
-            pl.placement_angle.push(j.origin.rpy[k]);
+            let phi = j.origin.rpy[k];
+            pl.placement_rotation
+                .push((phi != 0.0).then(|| (phi.cos(), phi.sin())));
             let parent_axial = model.parents[i].map_or(0.0, |p| pl.axial[p]);
             pl.axial.push(parent_axial + j.origin.xyz[k]);
             pl.com.push(in_plane(&link.inertial.com));
@@ -223,8 +226,7 @@ impl PlanarInertia {
 /// Per-link work buffers of the planar passes (inside [`Data`]).
 #[derive(Clone, Copy, Debug, Default)]
 pub(crate) struct PlanarLink {
-    /// θ_i, cos θ_i, sin θ_i and the link origin in the plane.
-    pub(crate) angle: f64,
+    /// cos θ_i, sin θ_i and the link origin in the plane.
     pub(crate) cos: f64,
     pub(crate) sin: f64,
     pub(crate) origin: Vector2<f64>,
@@ -251,19 +253,24 @@ impl PlanarLink {
 
 /// Poses, subspaces and (with `inertias`) world inertias: one `sin_cos` per joint.
 pub(crate) fn positions(pl: &Planar, model: &Model, data: &mut Data, q: &[f64], inertias: bool) {
+    // θ_i = θ_λ + φ_i + σ_i q_i by angle addition from sin_cos(σ_i q_i): one sin_cos per joint,
+    // rounded as the general path's rotation products.
     for i in 0..model.dof() {
-        let (theta0, origin) = match model.parents[i] {
-            Some(p) => (
-                data.planar[p].angle,
-                data.planar[p].transform(&pl.translation[i]),
-            ),
-            None => (0.0, pl.translation[i]),
+        let (cp, sp, origin) = match model.parents[i] {
+            Some(p) => {
+                let l = &data.planar[p];
+                (l.cos, l.sin, l.transform(&pl.translation[i]))
+            }
+            None => (1.0, 0.0, pl.translation[i]),
         };
-        let theta = theta0 + pl.placement_angle[i] + pl.sign[i] * q[i];
-        let (sin, cos) = theta.sin_cos();
+        let (cp, sp) = match pl.placement_rotation[i] {
+            Some((c, s)) => (cp * c - sp * s, sp * c + cp * s),
+            None => (cp, sp),
+        };
         let sigma = pl.sign[i];
+        let (s, c) = (sigma * q[i]).sin_cos();
+        let (cos, sin) = (cp * c - sp * s, sp * c + cp * s);
         let link = &mut data.planar[i];
-        link.angle = theta;
         link.cos = cos;
         link.sin = sin;
         link.origin = origin;

@@ -13,7 +13,6 @@
 
 use super::Simulation;
 use crate::error::{Error, Result};
-use serde::{Deserialize, Serialize};
 use std::time::{Duration, Instant};
 
 /// A monotonic clock that can sleep until a deadline (times from an arbitrary origin).
@@ -73,7 +72,7 @@ impl Clock for WallClock {
 }
 
 /// What a paced run measured (times in seconds).
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct PacingReport {
     /// The real-time factor F.
     pub factor: f64,
@@ -96,9 +95,9 @@ pub struct PacingReport {
 }
 
 impl Simulation {
-    /// Runs to the end paced against `clock` at real-time factor `factor` (see the
-    /// [module docs](self)): each step is computed, then the loop sleeps until the step's
-    /// deadline. Returns the missed deadlines and the jitter; the recorded run is the same as
+    /// Runs to the end paced against `clock` at real-time factor `factor`: step k is due
+    /// `k h / factor` after the start; each step is computed, then the loop sleeps until its
+    /// deadline (a step that finishes late counts as missed and the loop goes straight on). Returns the missed deadlines and the jitter; the recorded run is the same as
     /// [`run`](Simulation::run)'s.
     ///
     /// # Errors
