@@ -210,6 +210,16 @@ class Model:
         """Number of joints s (the length of q)."""
 
     @property
+    def is_planar(self) -> bool:
+        """Whether the dynamics run on the planar fast path.
+
+        True when every joint is revolute about the same world axis ±e_k and every placement
+        rotation is about e_k (the paper arm); the kinematics, RNEA, CRBA and point terms then
+        run in 3-D planar algebra, with the same results as the general 6-D path to rounding.
+        Detected once, when the model is built.
+        """
+
+    @property
     def name(self) -> str:
         """The robot's name."""
 

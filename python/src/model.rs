@@ -135,6 +135,13 @@ impl PyModel {
         self.model.dof()
     }
 
+    /// Whether the dynamics run on the planar fast path (every joint revolute about one world
+    /// coordinate axis, placements rotated only about it; detected when the model is built).
+    #[getter]
+    fn is_planar(&self) -> bool {
+        self.model.is_planar()
+    }
+
     /// The robot's name.
     #[getter]
     fn name(&self) -> &str {
