@@ -184,3 +184,10 @@ def test_package_docstring_example() -> None:
     failures, tried = doctest.testmod(bracing, verbose=False)
     assert tried > 0
     assert failures == 0
+
+
+def test_planar_fast_path_is_reported() -> None:
+    # The paper arm turns about +x only; spatial7's axes point every way (the Pinocchio checks
+    # above run on both paths).
+    assert bracing.Model.paper_arm().is_planar
+    assert not bracing.Model.from_file(MODEL_FILES["spatial7"]).is_planar
