@@ -7,7 +7,7 @@
 //! Because all quantities are in one (world) frame, composite inertias add without transforms.
 //! M(q) is s × s, symmetric positive definite (kg·m² / kg blocks); `T = ½ q̇ᵀ M q̇`.
 
-use super::kinematics::{sync_spatial, update_positions};
+use super::kinematics::update_positions;
 use crate::error::{Result, check_output, check_vector};
 use crate::model::{Data, Model};
 use nalgebra::DMatrix;
@@ -20,7 +20,6 @@ pub fn crba<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> Result<&'d DMat
     data.check_model(model)?;
     check_vector("q", q, model.dof())?;
     update_positions(model, data, q);
-    sync_spatial(model, data, false);
     crba_pass(model, data);
     check_output("mass matrix", data.mass_matrix.as_slice())?;
     Ok(&data.mass_matrix)

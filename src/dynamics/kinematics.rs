@@ -44,7 +44,6 @@ fn poses(model: &Model, data: &mut Data, q: &[f64], qd: Option<&[f64]>) -> Resul
     if let Some(qd) = qd {
         update_velocities(model, data, qd);
     }
-    sync_spatial(model, data, qd.is_some());
     Ok(())
 }
 
@@ -134,7 +133,8 @@ pub fn point_drift(
 }
 
 /// On a planar model, the 6-D poses and subspaces (and velocities) of `data` from the planar
-/// passes, so that the public functions leave [`Data`]'s accessors as the general path does.
+/// passes, so that [`forward_kinematics`] and [`forward_velocity`] fill [`Data`]'s accessors
+/// as the general path does (the other functions read the planar buffers only).
 pub(crate) fn sync_spatial(model: &Model, data: &mut Data, velocities: bool) {
     if let Some(pl) = &model.planar {
         planar::embed_spatial(pl, data, velocities);

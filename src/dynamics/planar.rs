@@ -21,9 +21,9 @@
 //! back into the in-plane components. Consequently the out-of-plane parts of placements, COMs,
 //! point offsets and gravity are allowed: gravity along e_k produces no torque and is dropped,
 //! and a point keeps the constant coordinate `r_k` (its velocity, drift and Jacobian have zero
-//! e_k rows). The public dynamics functions also fill the 6-D poses, subspaces, velocities and
-//! bias accelerations of [`Data`] from the planar ones ([`embed_spatial`]), for its accessors;
-//! the braced system's `prepare` skips that and reads points through the planar functions.
+//! e_k rows). `forward_kinematics` and `forward_velocity` also fill the 6-D poses, subspaces,
+//! velocities and bias accelerations of [`Data`] from the planar ones ([`embed_spatial`]), for
+//! its accessors; every other function reads the planar buffers only.
 
 use crate::model::{Data, Model, PointId};
 use crate::spatial::{Motion, Pose};
@@ -520,6 +520,31 @@ fn jacobian_columns(
         cols[3 * i + a] = v.x;
         cols[3 * i + b] = v.y;
         j = model.parents[i];
+    }
+}
+
+/// Gravity torques `g(q)` into `data.tau` (positions current): at rest only the masses and the
+/// centres of mass matter, accumulated from the tips as composite mass m_i and first moment
+/// h_i; `g_i = S_iᵀ (h_i × a, m_i a)` with `a = −g` in the plane.
+pub(crate) fn gravity_torques(pl: &Planar, model: &Model, data: &mut Data) {
+    for i in 0..model.dof() {
+        let m = model.masses[i];
+        let c = data.planar[i].transform(&pl.com[i]);
+        data.planar[i].composite = PlanarInertia {
+            mass: m,
+            first_moment: c * m,
+            rotational: 0.0,
+        };
+    }
+    let a = -pl.gravity;
+    for i in (0..model.dof()).rev() {
+        let c = data.planar[i].composite;
+        let s = &data.planar[i].subspace;
+        data.tau[i] = s.angular * cross(&c.first_moment, &a) + c.mass * s.linear.dot(&a);
+        if let Some(p) = model.parents[i] {
+            let cp = &mut data.planar[p].composite;
+            *cp = cp.add(&c);
+        }
     }
 }
 

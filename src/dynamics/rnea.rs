@@ -9,7 +9,7 @@
 //! `f_i = I_i a_i + v_i ×* I_i v_i`; backward pass: `τ_i = S_iᵀ f_i`, `f_λ += f_i`.
 //! Joint viscous friction `D q̇` is not part of τ here; see [`damping_torques`].
 
-use super::kinematics::{sync_spatial, update_poses, update_positions, update_velocities};
+use super::kinematics::{update_poses, update_positions, update_velocities};
 use crate::error::{Error, Result, check_output, check_vector};
 use crate::model::{Data, Model};
 use crate::spatial::Motion;
@@ -34,7 +34,6 @@ pub fn rnea<'d>(
     check_vector("qdd", qdd, model.dof())?;
     update_positions(model, data, q);
     update_velocities(model, data, qd);
-    sync_spatial(model, data, true);
     rnea_pass(model, data, Some(qdd), true);
     check_output("rnea torques", data.tau.as_slice())?;
     Ok(&data.tau)
@@ -55,7 +54,6 @@ pub fn bias_forces<'d>(
     check_vector("qd", qd, model.dof())?;
     update_positions(model, data, q);
     update_velocities(model, data, qd);
-    sync_spatial(model, data, true);
     rnea_pass(model, data, None, true);
     check_output("bias forces", data.tau.as_slice())?;
     Ok(&data.tau)
@@ -72,8 +70,13 @@ pub fn gravity_torques<'d>(
 ) -> Result<&'d DVector<f64>> {
     data.check_model(model)?;
     check_vector("q", q, model.dof())?;
+    if let Some(pl) = &model.planar {
+        super::planar::positions(pl, model, data, q, false);
+        super::planar::gravity_torques(pl, model, data);
+        check_output("gravity torques", data.tau.as_slice())?;
+        return Ok(&data.tau);
+    }
     update_poses(model, data, q);
-    sync_spatial(model, data, false);
     // At rest each link's force is (c × (−m g), −m g): only masses and centres of mass matter,
     // accumulated from the tips to the base as composite mass M_i and first moment H_i;
     // g_i = S_iᵀ (H_i × a, M_i a) with a = −g.

@@ -53,12 +53,15 @@ impl Data {
         }
     }
 
-    /// World pose of link `i` from the last kinematics pass.
+    /// World pose of link `i` from the last kinematics pass (on a planar model, see
+    /// [`Model::is_planar`], from the last [`forward_kinematics`](crate::dynamics::forward_kinematics)
+    /// or [`forward_velocity`](crate::dynamics::forward_velocity) call: the others fill planar buffers).
     pub fn link_pose(&self, i: usize) -> Option<&Pose> {
         self.poses.get(i)
     }
 
-    /// Spatial velocity of link `i` from the last pass that computed velocities.
+    /// Spatial velocity of link `i` from the last pass that computed velocities (on a planar
+    /// model, the last [`forward_velocity`](crate::dynamics::forward_velocity) call).
     pub fn link_velocity(&self, i: usize) -> Option<&Motion> {
         self.velocities.get(i)
     }
