@@ -45,6 +45,9 @@ pub fn crba_with_armature<'d>(
 
 /// CRBA on current link poses and inertias; writes `data.composite` and `data.mass_matrix`.
 pub(crate) fn crba_pass(model: &Model, data: &mut Data) {
+    if model.planar.is_some() {
+        return super::planar::crba(model, data);
+    }
     let n = model.dof();
     data.composite.copy_from_slice(&data.inertias);
     let m = data.mass_matrix.as_mut_slice(); // column-major n × n
@@ -94,6 +97,9 @@ fn zero_unrelated(model: &Model, m: &mut DMatrix<f64>) {
 /// `g_i = S_iᵀ I^c_i a_g` with `a_g = (0, −g)`. With `I^c a_g = (h × a, m a)` (h the
 /// composite first moment) this is `ω_i · (h_i × a) + m_i v_i · a`: O(s), no extra pass.
 pub(crate) fn gravity_from_composites(model: &Model, data: &Data, out: &mut [f64]) {
+    if let Some(pl) = &model.planar {
+        return super::planar::gravity_from_composites(pl, model, data, out);
+    }
     let a = -model.gravity;
     for i in 0..model.dof() {
         let c = &data.composite[i];

@@ -70,6 +70,12 @@ pub fn gravity_torques<'d>(
 ) -> Result<&'d DVector<f64>> {
     data.check_model(model)?;
     check_vector("q", q, model.dof())?;
+    if let Some(pl) = &model.planar {
+        super::planar::positions(pl, model, data, q, false);
+        super::planar::gravity_torques(pl, model, data);
+        check_output("gravity torques", data.tau.as_slice())?;
+        return Ok(&data.tau);
+    }
     update_poses(model, data, q);
     // At rest each link's force is (c × (−m g), −m g): only masses and centres of mass matter,
     // accumulated from the tips to the base as composite mass M_i and first moment H_i;
@@ -118,6 +124,9 @@ pub fn damping_torques(model: &Model, qd: &[f64], out: &mut [f64]) -> Result<()>
 /// With `qdd = None` the accelerations are the velocity products `c_i` (q̈ = 0). `gravity`
 /// adds the base acceleration `−g`. Writes `data.accelerations`, `data.forces`, `data.tau`.
 pub(crate) fn rnea_pass(model: &Model, data: &mut Data, qdd: Option<&[f64]>, gravity: bool) {
+    if let Some(pl) = &model.planar {
+        return super::planar::rnea_pass(pl, model, data, qdd, gravity);
+    }
     let n = model.dof();
     let ag = if gravity {
         Motion::new(Vector3::zeros(), -model.gravity)

@@ -1,6 +1,7 @@
 //! Work buffers for the algorithms of one [`Model`].
 
 use super::Model;
+use crate::dynamics::planar::PlanarLink;
 use crate::error::{Error, Result};
 use crate::spatial::{Force, Motion, Pose, SpatialInertia};
 use nalgebra::{DMatrix, DVector, Matrix3xX};
@@ -27,6 +28,8 @@ pub struct Data {
     pub(crate) tau: DVector<f64>,
     pub(crate) mass_matrix: DMatrix<f64>,
     pub(crate) jacobian: Matrix3xX<f64>,
+    /// The planar passes' per-link buffers (see [`planar`](crate::dynamics::planar)).
+    pub(crate) planar: Vec<PlanarLink>,
 }
 
 impl Data {
@@ -46,15 +49,19 @@ impl Data {
             tau: DVector::zeros(n),
             mass_matrix: DMatrix::zeros(n, n),
             jacobian: Matrix3xX::zeros(n),
+            planar: vec![PlanarLink::default(); n],
         }
     }
 
-    /// World pose of link `i` from the last kinematics pass.
+    /// World pose of link `i` from the last kinematics pass (on a planar model, see
+    /// [`Model::is_planar`], from the last [`forward_kinematics`](crate::dynamics::forward_kinematics)
+    /// or [`forward_velocity`](crate::dynamics::forward_velocity) call: the others fill planar buffers).
     pub fn link_pose(&self, i: usize) -> Option<&Pose> {
         self.poses.get(i)
     }
 
-    /// Spatial velocity of link `i` from the last pass that computed velocities.
+    /// Spatial velocity of link `i` from the last pass that computed velocities (on a planar
+    /// model, the last [`forward_velocity`](crate::dynamics::forward_velocity) call).
     pub fn link_velocity(&self, i: usize) -> Option<&Motion> {
         self.velocities.get(i)
     }

@@ -1,6 +1,7 @@
 //! Simulation: the RK4 loop with a sampled controller, recording, scenarios.
 
 mod disturbance;
+mod pacing;
 mod paper;
 mod recorder;
 mod scenario;
@@ -9,6 +10,7 @@ mod summary;
 mod sweep;
 
 pub use disturbance::{ControllerModel, Disturbances};
+pub use pacing::{Clock, PacingReport, WallClock};
 pub use paper::PAPER_SCENARIO_TOML;
 pub use recorder::{
     Event, EventKind, Limit, MAX_RECORDING_BYTES, RESERVE_CHUNK_ROWS, Recorder, RunInfo, Series,
