@@ -298,14 +298,7 @@ fn random_spec(rng: &mut rand_chacha::ChaCha8Rng, n: usize) -> ModelSpec {
                 inertial: Inertial {
                     mass: rng.random_range(0.1..10.0),
                     com: v3(rng, 0.3),
-                    inertia: Inertia {
-                        ixx: i_c[(0, 0)],
-                        iyy: i_c[(1, 1)],
-                        izz: i_c[(2, 2)],
-                        ixy: i_c[(0, 1)],
-                        ixz: i_c[(0, 2)],
-                        iyz: i_c[(1, 2)],
-                    },
+                    inertia: Inertia::from_matrix(&i_c),
                 },
             }
         })

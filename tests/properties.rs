@@ -153,14 +153,7 @@ fn model_strategy() -> impl Strategy<Value = Model> {
                     inertial: Inertial {
                         mass: d.mass,
                         com: d.com,
-                        inertia: Inertia {
-                            ixx: i_c[(0, 0)],
-                            iyy: i_c[(1, 1)],
-                            izz: i_c[(2, 2)],
-                            ixy: i_c[(0, 1)],
-                            ixz: i_c[(0, 2)],
-                            iyz: i_c[(1, 2)],
-                        },
+                        inertia: Inertia::from_matrix(&i_c),
                     },
                 });
                 spec.points.push(Point {

@@ -33,6 +33,15 @@ def _plain(value: Any) -> Any:
     raise TypeError(f"cannot write {value!r} into a scenario document")
 
 
+def _document_json(value: Any, what: str) -> str:
+    """``value`` as JSON for the core; InputError naming ``what`` for NaN, inf or an object
+    JSON cannot hold."""
+    try:
+        return json.dumps(value, allow_nan=False, default=_plain)
+    except (TypeError, ValueError) as e:
+        raise InputError(f"{what}: {e}") from None
+
+
 def _is_builtin(controller: object) -> TypeGuard[ControllerSpec]:
     return isinstance(controller, BracingSpec | GravityCompensation | ConstantInput)
 
@@ -107,10 +116,7 @@ class Scenario(_specs.Scenario):
         """
         if not isinstance(d, Mapping):
             raise InputError(f"a scenario document must be a dict, got {d!r}")
-        try:
-            text = json.dumps(d, allow_nan=False, default=_plain)
-        except (TypeError, ValueError) as e:
-            raise InputError(f"{what or 'scenario'}: {e}") from None
+        text = _document_json(d, what or "scenario")
         return cls._from_canonical(_bracing._scenario_parse(text, "json"), None)
 
     @classmethod
@@ -164,10 +170,8 @@ class Scenario(_specs.Scenario):
             doc["controller"] = ConstantInput(u=[]).to_dict()
         else:
             doc = self.to_dict()
-        try:
-            return json.dumps(doc, allow_nan=False, default=_plain)
-        except (TypeError, ValueError) as e:  # something put into a list after assignment
-            raise InputError(f"scenario {self.name!r}: {e}") from None
+        # (fails on something put into a list after assignment)
+        return _document_json(doc, f"scenario {self.name!r}")
 
     def to_json(self) -> str:
         """The scenario as a (pretty-printed) JSON document, as the core writes it."""
@@ -199,10 +203,7 @@ class Scenario(_specs.Scenario):
         (``Scenario::with_value``): InputError naming an unknown path."""
         if not isinstance(path, str):
             raise InputError(f"path must be a string, got {path!r}")
-        try:
-            text = json.dumps(value, allow_nan=False, default=_plain)
-        except (TypeError, ValueError) as e:
-            raise InputError(f"{path}: {e}") from None
+        text = _document_json(value, path)
         doc = _bracing._scenario_with_value(self._json(), path, text)
         return Scenario._from_canonical(doc, self.base_dir)
 

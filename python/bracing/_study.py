@@ -56,7 +56,7 @@ def grid(
     InputError; lists of different lengths in zip mode, an empty list, or axes that are not a
     mapping of paths to lists raise InputError.
     """
-    from ._scenario import Scenario
+    from ._scenario import Scenario, _document_json
 
     if not isinstance(base, Scenario):
         raise InputError(f"grid: base must be a Scenario, got {base!r}")
@@ -82,13 +82,13 @@ def grid(
     base_json = base._json()
     # Every path checked once, on the base, before anything is built.
     for p, v in zip(paths, values, strict=True):
-        _bracing._scenario_with_value(base_json, p, json.dumps(v[0]))
+        _bracing._scenario_with_value(base_json, p, _document_json(v[0], f"grid: {p}"))
     rows = itertools.product(*values) if mode == "product" else zip(*values, strict=True)
     scenarios, params = [], []
     for i, row in enumerate(rows):
         doc = base_json
         for p, v in zip(paths, row, strict=True):
-            doc = _bracing._scenario_with_value(doc, p, json.dumps(v))
+            doc = _bracing._scenario_with_value(doc, p, _document_json(v, f"grid: {p}"))
         sc = Scenario._from_canonical(doc, base.base_dir)
         sc.name = f"{base.name}[{i}]"
         scenarios.append(sc)

@@ -98,12 +98,18 @@ def test_grid_builds_every_combination() -> None:
         base, {"contacts[0].friction": [0.0, 0.1], "simulation.dt": [1e-3, 2e-3]}, mode="zip"
     )
     assert len(zipped) == 2 and zipped[1].simulation.dt == 2e-3 and len(p) == 2
+    # numpy values (np.linspace, np.arange) are grid values like floats and ints.
+    np_scs, _ = bracing.grid(base, {"controller.force_target[0]": np.arange(10, 30, 10)})
+    assert [sc.controller.force_target[0] for sc in np_scs] == [10.0, 20.0]  # type: ignore[union-attr]
 
 
 def test_bad_input_is_named() -> None:
     base = short()
     with pytest.raises(bracing.InputError, match="offst"):
         bracing.grid(base, {"contacts[0].surface.offst": [0.0]})
+    # A non-finite value is named with its path, before any scenario is built.
+    with pytest.raises(bracing.InputError, match=r"grid: contacts\[0\]\.friction"):
+        bracing.grid(base, {"contacts[0].friction": [0.1, math.nan]})
     with pytest.raises(bracing.InputError, match="one length"):
         bracing.grid(
             base, {"contacts[0].friction": [0.0, 0.1], "simulation.dt": [1e-3]}, mode="zip"

@@ -293,6 +293,18 @@ impl Inertia {
         )
     }
 
+    /// The tensor from a matrix: its diagonal and upper triangle (`m` is taken as symmetric).
+    pub fn from_matrix(m: &nalgebra::Matrix3<f64>) -> Self {
+        Inertia {
+            ixx: m[(0, 0)],
+            iyy: m[(1, 1)],
+            izz: m[(2, 2)],
+            ixy: m[(0, 1)],
+            ixz: m[(0, 2)],
+            iyz: m[(1, 2)],
+        }
+    }
+
     /// Diagonal inertia.
     pub fn diagonal(ixx: f64, iyy: f64, izz: f64) -> Self {
         Inertia {

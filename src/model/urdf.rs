@@ -851,14 +851,7 @@ fn urdf_model(text: &str, source: &str, overlay: &UrdfOverlay) -> Result<Model> 
         link.inertial = Inertial {
             mass: s.m,
             com: c.into(),
-            inertia: Inertia {
-                ixx: i[(0, 0)],
-                iyy: i[(1, 1)],
-                izz: i[(2, 2)],
-                ixy: i[(0, 1)],
-                ixz: i[(0, 2)],
-                iyz: i[(1, 2)],
-            },
+            inertia: Inertia::from_matrix(&i),
         };
     }
 
