@@ -94,7 +94,10 @@ pub struct TaskSummary {
 }
 
 /// Effort and precision of a run (the whole run unless stated). Integrals are trapezoidal over
-/// the samples.
+/// the samples, so they resolve only what changes slowly within a step: in voltage mode, when
+/// the current settles faster than a step (L/R ≪ dt, as on the paper's motors), the sampled
+/// vᵀi misses the transient inside each step and `electrical_energy` is not the energy drawn
+/// (it can even come out negative); the current-mode figures do not have this limitation.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct EffortSummary {
     /// RMS over the samples of |τ| (N·m; τ the recorded joint torque, disturbance included).
