@@ -14,6 +14,11 @@
 //
 //   result ALGORITHM LABEL MEDIAN_NS P10_NS P90_NS
 //
+// Where the arm has a point named "elbow", "constrained_eval" is the evaluation a Pinocchio user
+// writes by hand for the braced system with the elbow on the table z = 0 (one contact, no motors,
+// no friction): crba (symmetrized) + nonLinearEffects + the elbow's Jacobian and drift, then the
+// LU of the augmented matrix [[M, -J_nᵀ], [J_n, 0]] [q̈; f_n] = [τ - h; -J̇_n q̇] (J_n = e_zᵀ J).
+//
 // If MODEL.txt has "check" lines (a state and Pinocchio's results for it, taken from the
 // fixtures of tests/fixtures), the built model is verified against them first.
 
@@ -22,6 +27,7 @@
 #include <pinocchio/algorithm/jacobian.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
+#include <Eigen/LU>
 #include <pinocchio/math.hpp>       // rpy::rpyToMatrix (Pinocchio 4 layout)
 #include <pinocchio/multibody.hpp>  // Model, Data, joints, frames
 
@@ -57,6 +63,7 @@ struct Arm {
   std::string label;
   pin::Model model;
   pin::FrameIndex hand = 0;
+  pin::FrameIndex elbow = 0;  // 0: no point named elbow
   std::map<std::string, std::vector<double>> check;
 };
 
@@ -138,6 +145,7 @@ Arm load(const std::string& label, const std::string& path) {
       const pin::FrameIndex fid =
           model.addFrame(pin::Frame(name, joint_of.at(link), placement, pin::OP_FRAME));
       if (name == "hand") arm.hand = fid;
+      if (name == "elbow") arm.elbow = fid;
     } else if (kind == "check") {
       in >> name;
       arm.check[name] = numbers(in);
@@ -294,6 +302,29 @@ void run(const Arm& arm, double seconds, unsigned seed) {
            escape(J.data());
            escape(drift.data());
          }, seconds));
+  if (arm.elbow != 0) {
+    // Preallocated like bracing's Data: no allocation in the timed loop.
+    MatrixXd K = MatrixXd::Zero(n + 1, n + 1);
+    VectorXd rhs(n + 1), x(n + 1);
+    Eigen::PartialPivLU<MatrixXd> lu(n + 1);
+    pin::Data::Matrix6x Je = pin::Data::Matrix6x::Zero(6, n);
+    Vector3d drift_e;
+    report("constrained_eval", l, measure([&](std::size_t k) {
+             pin::crba(model, data, s.q[k]);
+             data.M.triangularView<Eigen::StrictlyLower>() =
+                 data.M.transpose().triangularView<Eigen::StrictlyLower>();
+             pin::nonLinearEffects(model, data, s.q[k], s.qd[k]);
+             jacobian_and_drift(model, data, s.q[k], s.qd[k], zero, arm.elbow, Je, drift_e);
+             K.topLeftCorner(n, n) = data.M;
+             K.block(0, n, n, 1) = -Je.row(2).transpose();
+             K.block(n, 0, 1, n) = Je.row(2);
+             rhs.head(n) = s.qdd[k] - data.nle;  // a random input torque
+             rhs[n] = -drift_e[2];
+             lu.compute(K);
+             x = lu.solve(rhs);
+             escape(x.data());
+           }, seconds));
+  }
   // Building blocks: Pinocchio's kinematics passes (poses only / poses and velocities; unlike
   // bracing's they do not compute world-frame inertias or motion subspaces).
   report("forward_kinematics", l, measure([&](std::size_t k) {

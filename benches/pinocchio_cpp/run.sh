@@ -4,8 +4,9 @@
 #
 #   benches/pinocchio_cpp/run.sh [--rust] [--rust-native] [--seconds S]
 #
-#   --rust        also run `cargo bench --bench dynamics` right after (same session, same
-#                 machine), with criterion's output in target/pinocchio_cpp/criterion
+#   --rust        also run `cargo bench --bench dynamics` and the paper arm's evaluations of
+#                 `cargo bench --bench system` right after (same session, same machine), with
+#                 criterion's output in target/pinocchio_cpp/criterion
 #   --rust-native also run it built with RUSTFLAGS="-C target-cpu=native" (like Pinocchio's
 #                 -march=native), in its own target dir target/native (a full build the
 #                 first time), with criterion's output in target/pinocchio_cpp/criterion-native
@@ -27,7 +28,7 @@ while [ $# -gt 0 ]; do
     --rust) rust=1 ;;
     --rust-native) native=1 ;;
     --seconds) seconds=$2; shift ;;
-    -h|--help) sed -n '2,16p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,17p' "$0"; exit 0 ;;
     *) echo "unknown argument: $1" >&2; exit 2 ;;
   esac
   shift
@@ -84,7 +85,7 @@ native_bench() {
 # Build first, so that the measurements below follow each other closely.
 if [ "$rust" = 1 ]; then
   echo "=== building the criterion benchmarks"
-  (cd "$root" && cargo bench --bench dynamics --no-run)
+  (cd "$root" && cargo bench --bench dynamics --no-run && cargo bench --bench system --no-run)
 fi
 if [ "$native" = 1 ]; then
   echo "=== building the criterion benchmarks with -C target-cpu=native"
@@ -101,6 +102,8 @@ if [ "$rust" = 1 ]; then
   echo "=== bracing (cargo bench --bench dynamics), $(uptime | sed 's/.*load/load/')"
   # Criterion's results go to target/pinocchio_cpp/criterion, apart from other runs'.
   (cd "$root" && CRITERION_HOME="$out/criterion" cargo bench --bench dynamics)
+  # prepare + solve of the paper arm, next to bench.cpp's constrained_eval.
+  (cd "$root" && CRITERION_HOME="$out/criterion" cargo bench --bench system -- paper_arm_p1_voltage)
 fi
 if [ "$native" = 1 ]; then
   echo "=== bracing, -C target-cpu=native, $(uptime | sed 's/.*load/load/')"

@@ -25,6 +25,13 @@ NOTES = {
     "forward_velocity": "bracing also: world inertias, S_i, c_i",
 }
 Results = dict[tuple[str, str], float]
+# The constrained evaluation of the paper arm with its elbow on the table: bench.cpp's
+# "constrained_eval" against these criterion ids of `cargo bench --bench system`.
+CONSTRAINED = {
+    "evaluate_paper_arm_p1_voltage_structured": "prepare + solve (structured)",
+    "evaluate_paper_arm_p1_voltage_general_lu": "prepare + solve (faer LU of M*)",
+    "prepare_paper_arm_p1_voltage": "prepare alone",
+}
 
 
 def criterion(directory: pathlib.Path) -> tuple[Results, Results, float | None]:
@@ -47,6 +54,31 @@ def criterion(directory: pathlib.Path) -> tuple[Results, Results, float | None]:
                 mtime = (new / "estimates.json").stat().st_mtime
                 newest = mtime if newest is None else max(newest, mtime)
     return median, p10, newest
+
+
+def constrained(directory: pathlib.Path, pin: Results, pin_p10: Results) -> None:
+    """bracing's prepare + solve next to Pinocchio's hand-written constrained evaluation."""
+    p, p10 = (
+        pin.get(("constrained_eval", "paper_arm")),
+        pin_p10.get(("constrained_eval", "paper_arm")),
+    )
+    rx = pin.get(("constrained_eval", "paper_arm:aligned"))
+    if p is None:
+        return
+    print()
+    print("one constrained evaluation, paper arm, elbow on the table (ns per call)")
+    print(
+        f"Pinocchio crba + nle + J + drift + LU (no motors, no friction): median {p:.0f}, "
+        f"p10 {p10:.0f}" + (f", RX build {rx:.0f}" if rx is not None else "")
+    )
+    for bench_id, what in CONSTRAINED.items():
+        new = directory / bench_id / "new" / "estimates.json"
+        if new.exists():
+            median = json.loads(new.read_text())["median"]["point_estimate"]
+            print(
+                f"bracing {what} (voltage mode, K = 0.1): median {median:.0f}, "
+                f"{median / p:.2f}× Pinocchio" + (f", {median / rx:.2f}× RX" if rx else "")
+            )
 
 
 def table(title: str, rust: Results, native: Results, pin: Results) -> None:
@@ -111,6 +143,7 @@ def main() -> None:
         if when is not None:
             stamp = datetime.datetime.fromtimestamp(when).strftime("%Y-%m-%d %H:%M:%S")
             print(f"({name} results written {stamp})")
+    constrained(pathlib.Path(sys.argv[2]), pin, pin_p10)
     if rust_time is None:
         print(f"(no bracing results in {sys.argv[2]}: run run.sh with --rust)")
 
