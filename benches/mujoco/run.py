@@ -6,8 +6,9 @@ The MJCF is generated here from models/paper_arm.toml and scenarios/paper.toml, 
 by hand: nested bodies with hinge joints, each link's mass, COM and inertia, the motors'
 reflected inertia I_m k² as ``armature`` and the dynamics' total viscous friction D + D_m as
 ``damping`` (both read from ``BracedSystem``), one unit-gear motor per joint, the elbow as a
-small sphere resting on the table plane z = 0, ``integrator="RK4"`` and ``timestep`` = the
-scenario's dt. Its sanity check: MuJoCo's mass matrix (``mj_fullM``, armature included) and
+sphere of radius r = 1 cm centred on the elbow point, the table plane at z = offset - r (so the
+elbow point itself stays on z = offset, as in bracing), ``integrator="RK4"`` and ``timestep`` =
+the scenario's dt. Its sanity check: MuJoCo's mass matrix (``mj_fullM``, armature included) and
 gravity torques (``qfrc_bias`` at q̇ = 0) against ``Model.mass_matrix(q, armature=True)`` and
 ``Model.gravity_torques`` at random q.
 
