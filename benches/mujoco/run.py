@@ -19,6 +19,8 @@ Then, for the 20-s run (duration / dt steps), the median over ``--repeat`` of th
 - MuJoCo, ``mj_step`` from a Python loop with a Python PD + gravity + press controller
   (``ctrl = qfrc_bias + Kp (q0 - q) - Kd q̇ + J_eᵀ (0, 0, -30 N)``, J_e from ``mj_jac`` each
   step), what a MuJoCo user writes;
+- MuJoCo, the same Python loop with a task-space controller shaped like a bracing controller
+  (M, the hand's and elbow's Jacobians and two solves per step; see ``mujoco_task_space_loop``);
 - bracing, ``Scenario.paper().run()`` (the bracing controller, ``Result.wall_time`` / steps);
 - bracing with the built-in gravity compensation (the contact holds the elbow on the table);
 - bracing with the same PD + gravity + press controller written in Python (``bracing.Controller``).
@@ -97,6 +99,11 @@ def mjcf(scenario: bracing.Scenario) -> str:
             f'{indent}  <geom type="capsule" fromto="0 0 0 {_vec(tip)}" '
             f'size="0.01" contype="0" conaffinity="0" mass="0"/>'
         )
+        for point in spec["points"]:
+            if point["link"] == link["name"]:
+                bodies.append(
+                    f'{indent}  <site name="{point["name"]}" pos="{_vec(point["position"])}"/>'
+                )
         if link["name"] == elbow["link"]:
             bodies.append(
                 f'{indent}  <geom name="elbow" type="sphere" pos="{_vec(elbow["position"])}" '
@@ -195,6 +202,39 @@ def mujoco_python_loop(
     return run
 
 
+def mujoco_task_space_loop(mj: mujoco.MjModel, q0: Array, steps: int) -> Callable[[], float]:
+    """The shape of a bracing controller in Python on MuJoCo: per step M (mj_fullM), the hand's
+    and the elbow's Jacobians (mj_jacSite) and the operational-space law
+    τ = J_hᵀ Λ (Kp e - Kd ẋ) + c + g + J_eᵀ (0, 0, -PRESS), Λ = (J_h M⁻¹ J_hᵀ)⁻¹, the hand's
+    (y, z) held at its start (the paper's task-1 gains)."""
+    data = mujoco.MjData(mj)
+    hand, elbow = mj.site("hand").id, mj.site("elbow").id
+    mass = np.zeros((mj.nv, mj.nv))
+    jac_h, jac_e = np.zeros((3, mj.nv)), np.zeros((3, mj.nv))
+    kp, kd = 300.0, 50.0
+
+    def run() -> float:
+        mujoco.mj_resetData(mj, data)
+        data.qpos[:] = q0
+        mujoco.mj_forward(mj, data)
+        target = data.site_xpos[hand][1:].copy()
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            mujoco.mj_fullM(mj, data, mass)
+            mujoco.mj_jacSite(mj, data, jac_h, None, hand)
+            mujoco.mj_jacSite(mj, data, jac_e, None, elbow)
+            j = jac_h[1:]
+            minv_jt = np.linalg.solve(mass, j.T)
+            force = np.linalg.solve(
+                j @ minv_jt, kp * (target - data.site_xpos[hand][1:]) - kd * (j @ data.qvel)
+            )
+            data.ctrl[:] = j.T @ force + data.qfrc_bias - PRESS * jac_e[2]
+            mujoco.mj_step(mj, data)
+        return (time.perf_counter() - t0) / steps
+
+    return run
+
+
 class PDGravity:
     """bracing.Controller: the same PD + gravity + press law, as motor currents i = τ / K_m."""
 
@@ -256,6 +296,7 @@ def main() -> None:
             "MuJoCo Python loop, Python PD + gravity + press",
             mujoco_python_loop(mj, q0, steps, contacts),
         ),
+        ("MuJoCo Python loop, Python task-space ctrl", mujoco_task_space_loop(mj, q0, steps)),
         ("bracing Scenario.paper().run() (bracing ctrl)", ours(scenario)),
         ("bracing run(), built-in gravity compensation", ours(gravity)),
         ("bracing run(), Python PD + gravity + press", ours(python_pd)),
@@ -270,7 +311,7 @@ def main() -> None:
         f"MuJoCo contacts: Python loop {contacts[-1] / steps:.2f} per step on average, "
         f"rollout {end_contacts[-1]} at its last step"
     )
-    ref = times[rows[2][0]]
+    ref = times[rows[3][0]]
     print(f"{'':47s} {'µs/step':>9s} {'20-s run':>10s} {'/ ours':>8s}")
     for name, per_step in times.items():
         print(
