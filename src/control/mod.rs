@@ -10,6 +10,7 @@
 mod basic;
 mod bracing;
 mod motor;
+mod standalone;
 mod task;
 pub mod telemetry;
 mod trajectory;
@@ -17,6 +18,7 @@ mod trajectory;
 pub use basic::{ConstantInput, GravityCompensation};
 pub use bracing::{BracingController, BracingForm, BracingSpec, DampedLeastSquares, FeedForward};
 pub use motor::{MotorInversion, VoltageLaw};
+pub use standalone::StandaloneController;
 pub use task::TaskSpec;
 pub use telemetry::{Meaning, TelemetryChannel};
 pub use trajectory::{
