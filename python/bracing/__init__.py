@@ -54,6 +54,7 @@ from ._bracing import (
     Result,
     ScenarioError,
     SimulationError,
+    StandaloneController,
     SystemTerms,
     __version__,
 )
@@ -130,6 +131,7 @@ __all__ = [
     "SimulationError",
     "SimulationSettings",
     "Sphere",
+    "StandaloneController",
     "Summary",
     "SurfaceSpec",
     "SystemSettings",

@@ -48,6 +48,7 @@ __all__ = [
     "Result",
     "ScenarioError",
     "SimulationError",
+    "StandaloneController",
     "SystemTerms",
     "__version__",
 ]
@@ -546,6 +547,40 @@ class BracedSystem:
 
     # ---- Python protocol ------------------------------------------------------------------
     def __reduce__(self) -> tuple[Any, tuple[Any, ...]]: ...
+
+# ---- A controller on its own ------------------------------------------------------------------
+
+@final
+class StandaloneController:
+    """A built-in controller on its own, called at a fixed rate without a scenario or a run.
+
+    ``StandaloneController(system, controller)`` builds ``controller`` (a ControllerSpec or its
+    dict) for ``system`` once; each ``command(t, q, qd, current)`` prepares the system at that
+    state and returns the input u exactly as a simulation does at a sample (fed a run's samples
+    in order it gives the run's commands bit for bit). The controller keeps its history between
+    calls (a voltage law's previous current): call it once per sample, in time order.
+    ``Scenario.standalone_controller()`` builds one from a scenario. Raises InputError for
+    settings that do not fit the system.
+    """
+
+    def __new__(
+        cls, system: BracedSystem, controller: _ControllerSpec | dict[str, Any]
+    ) -> StandaloneController: ...
+    @property
+    def system(self) -> BracedSystem:
+        """The braced system the controller computes with."""
+
+    def command(
+        self,
+        t: float,
+        q: npt.ArrayLike,
+        qd: npt.ArrayLike,
+        current: npt.ArrayLike | None = None,
+    ) -> _Array:
+        """The input u (shape (s,), actuation units: N·m, A or V) at time t (s) and state
+        (q, q̇ of shape (s,); current: the motor currents in A, the state in voltage mode, zeros
+        when None). Raises InputError for a wrong shape or a non-finite t or entry; the
+        controller's errors (ContactError for an inconsistent contact, say) as in a run."""
 
 # ---- Python controllers -------------------------------------------------------------------------
 

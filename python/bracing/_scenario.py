@@ -16,7 +16,7 @@ from typing import Any, ClassVar, Literal, TypeGuard, cast, overload
 import numpy as np
 
 from . import _bracing, _specs, _study
-from ._bracing import BracedSystem, BracingError, InputError, Model, Result
+from ._bracing import BracedSystem, BracingError, InputError, Model, Result, StandaloneController
 from ._spec_base import Controller
 from ._specs import BracingSpec, ConstantInput, ControllerSpec, GravityCompensation
 from ._study import grid
@@ -223,6 +223,22 @@ class Scenario(_specs.Scenario):
     def braced_system(self) -> BracedSystem:
         """The braced system of this scenario (model, contacts, actuation, settings)."""
         return BracedSystem(self.load_model(), self.contacts, self.actuation, self.system)
+
+    def standalone_controller(self) -> StandaloneController:
+        """This scenario's controller on its own over :meth:`braced_system` (its settings,
+        initial state and disturbances unused): ``command(t, q, qd, current)`` at a fixed rate.
+        Raises InputError for a Python controller or a controller model (the controller would
+        compute with another model)."""
+        if self.controller_model is not None:
+            raise InputError(
+                "a standalone controller computes with the scenario's model; "
+                "remove the controller model"
+            )
+        if not _is_builtin(self.controller):
+            raise InputError(
+                "a standalone controller needs a built-in controller (a ControllerSpec)"
+            )
+        return StandaloneController(self.braced_system(), self.controller)
 
     def run(self, progress: bool | Callable[[int, int], object] = False) -> Result:
         """Runs the scenario to the end and returns its :class:`Result`.

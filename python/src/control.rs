@@ -16,7 +16,8 @@ use crate::conv::{self, Vector};
 use crate::errors::IntoPyResult;
 use crate::system::PyBracedSystem;
 use bracing::PointId;
-use bracing::control::{ControlContext, Controller, State};
+use bracing::control::{ControlContext, Controller, StandaloneController, State};
+use bracing::sim::ControllerSpec;
 use nalgebra::Matrix3xX;
 use numpy::{PyArray1, PyArray2};
 use pyo3::intern;
@@ -427,8 +428,78 @@ impl Controller for PyController {
     }
 }
 
-/// Adds `ControlState`.
+/// A built-in controller on its own ([`StandaloneController`]): `command(t, q, qd, current)`
+/// at a fixed rate, with the controller's history kept between calls.
+#[pyclass(module = "bracing", name = "StandaloneController", frozen)]
+pub struct PyStandaloneController {
+    inner: Mutex<StandaloneController>,
+    system: Py<PyBracedSystem>,
+}
+
+#[pymethods]
+impl PyStandaloneController {
+    #[new]
+    fn new(system: Py<PyBracedSystem>, controller: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let spec: ControllerSpec = conv::from_python(controller, "controller")?;
+        let core = system.get().core().clone();
+        let inner = StandaloneController::from_spec(core, &spec).into_py_result()?;
+        Ok(PyStandaloneController {
+            inner: Mutex::new(inner),
+            system,
+        })
+    }
+
+    /// The braced system the controller computes with.
+    #[getter]
+    fn system(&self, py: Python<'_>) -> Py<PyBracedSystem> {
+        self.system.clone_ref(py)
+    }
+
+    /// The input u (shape (s,), actuation units) at time t (s) and state (q, q̇[, i]).
+    #[pyo3(signature = (t, q, qd, current = None))]
+    fn command<'py>(
+        &self,
+        py: Python<'py>,
+        t: f64,
+        q: &Bound<'py, PyAny>,
+        qd: &Bound<'py, PyAny>,
+        current: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let mut inner = self
+            .inner
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        let s = inner.system().dof();
+        let q = conv::finite_vector(q, "q", s)?;
+        let qd = conv::finite_vector(qd, "qd", s)?;
+        let current = match current.filter(|c| !c.is_none()) {
+            Some(c) => Some(conv::finite_vector(c, "current", s)?),
+            None => None,
+        };
+        let u = inner
+            .command(t, &q, &qd, current.as_deref())
+            .into_py_result()?;
+        Ok(conv::to_array(py, u))
+    }
+
+    fn __repr__(&self) -> String {
+        let inner = self
+            .inner
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        let sys = inner.system();
+        format!(
+            "<bracing.StandaloneController: dof={}, contacts={}, actuation={:?}>",
+            sys.dof(),
+            sys.contact_count(),
+            sys.actuation().as_str()
+        )
+    }
+}
+
+/// Adds `ControlState` and `StandaloneController`.
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<ControlState>()?;
+    m.add_class::<PyStandaloneController>()?;
     Ok(())
 }

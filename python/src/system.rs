@@ -198,6 +198,11 @@ impl PyBracedSystem {
         })
     }
 
+    /// The core system.
+    pub(crate) fn core(&self) -> &BracedSystem {
+        &self.system
+    }
+
     fn with_data<R>(
         &self,
         f: impl FnOnce(&BracedSystem, &mut SystemData) -> bracing::Result<R>,
