@@ -9,11 +9,12 @@
 //! The steps come from back-to-back 20-s runs (4000 steps each); building each run is not
 //! timed, the first run is a warm-up. Each step is timed alone with `Instant` (its overhead,
 //! a few tens of ns, is included). Prints the median, p99, p99.9 and maximum, and p99.9 over
-//! the median. On a shared machine the tail measures the machine as much as the code: run it
+//! the median. Then the cost of one `StandaloneController::command` (the controller alone, at
+//! the recorded samples of a run, in order; the mean over 100 passes). On a shared machine the tail measures the machine as much as the code: run it
 //! idle, ideally pinned (`taskset -c 1 cargo bench --bench latency`).
 
 use bracing::Actuation;
-use bracing::control::BracingForm;
+use bracing::control::{BracingForm, StandaloneController};
 use bracing::sim::{ControllerSpec, Scenario};
 use std::time::Instant;
 
@@ -66,5 +67,34 @@ fn main() {
         at(0.999),
         times[times.len() - 1] * 1e6,
         at(0.999) / median
+    );
+
+    let mut sim = sc.build().expect("paper scenario");
+    sim.run().expect("run");
+    let r = sim.into_result();
+    let s = r.info.dof;
+    let series = |name| r.series.series(name).expect("series");
+    let (t, q, qd, i) = (series("t"), series("q"), series("qd"), series("current"));
+    let voltage = actuation == Actuation::Voltage;
+    let mut ctrl = StandaloneController::from_scenario(&sc).expect("controller");
+    let passes = 100;
+    let start = Instant::now();
+    let mut sink = 0.0;
+    for _ in 0..passes {
+        for k in 0..r.rows {
+            let row = k * s..(k + 1) * s;
+            let current = voltage.then(|| &i[row.clone()]);
+            sink += ctrl
+                .command(t[k], &q[row.clone()], &qd[row], current)
+                .expect("command")[0];
+        }
+    }
+    let per_call = start.elapsed().as_secs_f64() / (passes * r.rows) as f64;
+    assert!(sink.is_finite());
+    println!(
+        "StandaloneController::command, {form:?} form, {} actuation: {:.3} µs per call (mean of {} calls)",
+        actuation.as_str(),
+        per_call * 1e6,
+        passes * r.rows
     );
 }

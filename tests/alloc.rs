@@ -342,6 +342,27 @@ fn stepping_and_kernels_do_not_allocate() {
             }
         }
     }
+    // The standalone controller, once built, at a few states.
+    for mode in modes {
+        let mut sc = Scenario::paper();
+        sc.actuation = mode;
+        let mut ctrl = bracing::control::StandaloneController::from_scenario(&sc).unwrap();
+        let i = [0.1, -0.2, 0.3, 0.0];
+        let current = (mode == Actuation::Voltage).then_some(&i[..]);
+        ctrl.command(0.0, &PAPER_INITIAL_Q, &[0.0; 4], current)
+            .unwrap();
+        kernels.push((
+            format!("StandaloneController::command ({})", mode.as_str()),
+            count(|| {
+                for k in 0..100 {
+                    let t = k as f64 * 0.005;
+                    let qd = [0.01 * k as f64, 0.0, -0.01, 0.02];
+                    sink += ctrl.command(t, &PAPER_INITIAL_Q, &qd, current).unwrap()[0];
+                }
+            })
+            .0,
+        ));
+    }
     assert!(sink.is_finite());
     for (name, n) in &kernels {
         eprintln!("{name}: {n} allocations in 100 calls");
