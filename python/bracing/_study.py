@@ -18,6 +18,8 @@ from . import _bracing
 from ._bracing import BracingError, InputError
 
 if TYPE_CHECKING:
+    from numpy.typing import NDArray
+
     from ._scenario import Scenario
 
 __all__ = ["grid"]
@@ -41,7 +43,7 @@ def _pandas() -> Any:
 
 def grid(
     base: Scenario,
-    axes: Mapping[str, Sequence[Any]],
+    axes: Mapping[str, Sequence[Any] | NDArray[Any]],
     mode: Literal["product", "zip"] = "product",
 ) -> tuple[list[Scenario], Any]:
     """Scenarios over parameters given by their dotted paths in the scenario file, e.g.
