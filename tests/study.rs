@@ -326,3 +326,86 @@ fn edits_by_path_are_checked() {
             .is_err()
     );
 }
+
+/// The rows of `record = n`: samples 0, n, 2n, … and the final one.
+fn kept_rows(rows: usize, n: usize) -> Vec<usize> {
+    let mut k: Vec<usize> = (0..rows).step_by(n).collect();
+    if k.last() != Some(&(rows - 1)) {
+        k.push(rows - 1);
+    }
+    k
+}
+
+#[test]
+fn thinned_results_keep_every_nth_row_and_the_full_summary() {
+    use bracing::sim::{SummaryOptions, sweep_cancellable, sweep_thinned};
+    use std::sync::atomic::AtomicBool;
+    let scs = [noisy(0.5, 1), noisy(0.5, 2)];
+    let none = AtomicBool::new(false);
+    let full = sweep_cancellable(&scs, Some(2), &|_, _| {}, &none).unwrap();
+    for n in [7, 10, 1_000_000] {
+        let thin = sweep_thinned(&scs, Some(2), &|_, _| {}, &none, n).unwrap();
+        for (f, r) in full.iter().zip(&thin) {
+            let (f, r) = (f.as_ref().unwrap(), r.as_ref().unwrap());
+            let rows = kept_rows(f.rows, n);
+            assert_eq!(r.rows, rows.len());
+            assert!(r.rows < f.rows && *rows.last().unwrap() == f.rows - 1);
+            r.check().unwrap();
+            for (s, column, w) in r.series.columns(&r.info) {
+                let whole = f.series.series(s.name).unwrap();
+                let expected: Vec<u64> = rows
+                    .iter()
+                    .flat_map(|&k| whole[k * w..(k + 1) * w].iter().map(|x| x.to_bits()))
+                    .collect();
+                let got: Vec<u64> = column.iter().map(|x| x.to_bits()).collect();
+                assert_eq!(got, expected, "series {}", s.name);
+            }
+            assert_eq!(r.events, f.events);
+            // The full run's summary (the two runs differ only in wall-clock figures).
+            let (sr, sf) = (Summary::new(r), Summary::new(f));
+            assert_eq!(sr.samples, f.rows);
+            let clockless = |s: Summary| Summary {
+                wall_time: 0.0,
+                real_time_factor: 0.0,
+                ..s
+            };
+            assert_eq!(clockless(sr), clockless(sf));
+            // Summarizing the thinned rows themselves would count fewer samples.
+            let mut bare = r.clone();
+            bare.thinning = None;
+            assert_eq!(Summary::new(&bare).samples, rows.len());
+            let other = SummaryOptions {
+                force_window: 1.0,
+                ..SummaryOptions::default()
+            };
+            let e = Summary::with_options(r, &other).unwrap_err();
+            assert!(
+                matches!(&e, Error::InvalidParameter { what, .. } if what == "force_window"),
+                "{e}"
+            );
+            // JSON keeps the thinning and the summary.
+            let back: SimulationResult =
+                serde_json::from_str(&serde_json::to_string(r).unwrap()).unwrap();
+            assert_eq!(Summary::new(&back), Summary::new(r));
+        }
+    }
+    // n = 1 is the full result; n = 0 is refused, naming `record`.
+    let one = sweep_thinned(&scs, Some(2), &|_, _| {}, &none, 1).unwrap();
+    for (f, r) in full.iter().zip(&one) {
+        let (f, r) = (f.as_ref().unwrap(), r.as_ref().unwrap());
+        assert_eq!(bits(f), bits(r));
+        assert!(r.thinning.is_none() && r.rows == f.rows);
+        assert_eq!(f.series.t.len(), r.series.t.len());
+    }
+    let e = sweep_thinned(&scs, None, &|_, _| {}, &none, 0).unwrap_err();
+    assert!(
+        matches!(&e, Error::InvalidParameter { what, .. } if what == "record"),
+        "{e}"
+    );
+    let r = full[0].as_ref().unwrap().clone();
+    let e = r.thinned(0).unwrap_err();
+    assert!(
+        matches!(&e, Error::InvalidParameter { what, .. } if what == "record"),
+        "{e}"
+    );
+}

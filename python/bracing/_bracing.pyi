@@ -697,6 +697,10 @@ class Result:
     def events_dropped(self) -> int:
         """Events not stored because the event log was full."""
     @property
+    def record_every(self) -> int:
+        """Every how many samples of the run the series kept (1: all; n for ``sweep(...,
+        record=n)``: samples 0, n, 2n, … and the final one)."""
+    @property
     def info(self) -> dict[str, Any]:
         """What was run: ``dof``, ``joints``, ``contacts``, ``friction``, ``points``,
         ``telemetry``, ``telemetry_channels`` (dicts with ``name``, ``width`` and ``meaning``),
@@ -709,7 +713,9 @@ class Result:
         """The figures of the run (``bracing::sim::Summary``, as the dataclass
         ``bracing.Summary``), averaging task errors over the last ``position_window`` seconds
         and force errors over the last ``force_window``. Raises InputError (naming the window)
-        for a window that is not positive and finite."""
+        for a window that is not positive and finite. A thinned result (``record_every`` > 1)
+        gives its full run's summary, kept with the default windows only (other windows raise
+        InputError)."""
     def animate(
         self,
         path: str | os.PathLike[str],
@@ -767,6 +773,7 @@ def _sweep(
     scenarios: Sequence[tuple[str, str | None]],
     workers: int | None = None,
     progress: _Progress = None,
+    record_every: int = 1,
 ) -> list[Result | BracingError]: ...
 def _sweep_summaries(
     scenarios: Sequence[tuple[str, str | None]],

@@ -277,13 +277,24 @@ def sweep(
     executor: concurrent.futures.Executor | None = None,
     chunk_size: int | None = None,
 ) -> Any: ...  # a pandas DataFrame
+@overload
 def sweep(
     scenarios: Sequence[Scenario],
     workers: int | None = None,
     progress: bool | Callable[[int, int], object] = False,
     errors: Literal["raise", "return"] = "raise",
     *,
-    record: Literal["full", "summary"] = "full",
+    record: int,
+    executor: concurrent.futures.Executor | None = None,
+    chunk_size: int | None = None,
+) -> list[Result | BracingError]: ...
+def sweep(
+    scenarios: Sequence[Scenario],
+    workers: int | None = None,
+    progress: bool | Callable[[int, int], object] = False,
+    errors: Literal["raise", "return"] = "raise",
+    *,
+    record: Literal["full", "summary"] | int = "full",
     executor: concurrent.futures.Executor | None = None,
     chunk_size: int | None = None,
 ) -> Any:
@@ -312,6 +323,13 @@ def sweep(
     ``effort.torque_rms``, ...). No time series is kept (the core drops each run's as soon as
     it is summarized), so memory stays flat in the number of runs; ``errors`` does not apply.
 
+    ``record=n`` (an int ≥ 1): full Results whose time series keep only every n-th row
+    (samples 0, n, 2n, … and always the final one), thinned in the core as each run ends, so a
+    held Result takes about 1/n of the memory (a run still records all its samples while it
+    steps). The events are kept whole (their ``step`` counts the full run's samples), and
+    ``Result.summary()`` is the full run's, computed before thinning (default windows only:
+    other windows raise InputError). ``record=1`` is ``"full"``.
+
     ``executor``: any ``concurrent.futures.Executor`` (a ``ProcessPoolExecutor``, or a Dask
     cluster's ``Client.get_executor()``). The scenarios go out in chunks of ``chunk_size``
     (default: about 1 s of work on one core), each worker runs its chunk in the core across
@@ -321,8 +339,7 @@ def sweep(
     """
     if errors not in ("raise", "return"):
         raise InputError(f'errors must be "raise" or "return", got {errors!r}')
-    if record not in ("full", "summary"):
-        raise InputError(f'record must be "full" or "summary", got {record!r}')
+    record = _study.check_record(record)
     executor = _study.check_executor(executor)
     chunk_size = _study.check_chunk_size(chunk_size)
     docs = []
@@ -344,9 +361,10 @@ def sweep(
         workers = min(workers, max(len(docs), 1), _bracing._SWEEP_MAX_WORKERS)
     if record == "summary" or executor is not None:
         return _chunked(scenarios, docs, workers, progress, errors, record, executor, chunk_size)
+    every = 1 if record == "full" else int(record)
     callback = _progress_callback(progress, "sweep", "runs")
     try:
-        results: list[Result | BracingError] = _bracing._sweep(docs, workers, callback)
+        results: list[Result | BracingError] = _bracing._sweep(docs, workers, callback, every)
     finally:
         if isinstance(callback, _Bar):
             callback.close()
@@ -368,7 +386,7 @@ def _chunked(
     workers: int | None,
     progress: bool | Callable[[int, int], object],
     errors: str,
-    record: str,
+    record: str | int,
     executor: concurrent.futures.Executor | None,
     chunk_size: int | None,
 ) -> Any:

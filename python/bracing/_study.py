@@ -11,6 +11,7 @@ import json
 import math
 import os
 import re
+import sys
 from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -131,19 +132,34 @@ def summary_row(summary: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
+def check_record(record: object) -> str | int:
+    """``record``: "full", "summary", or an int n ≥ 1 (every n-th sample kept; 1 is "full")."""
+    if isinstance(record, str) and record in ("full", "summary"):
+        return record
+    if isinstance(record, int) and not isinstance(record, bool):
+        if 1 <= record <= sys.maxsize:
+            return record
+        raise InputError(
+            f"record must be at least 1 (every how many samples to keep) and at most "
+            f"{sys.maxsize}, got {record}"
+        )
+    raise InputError(f'record must be "full", "summary" or an int n >= 1, got {record!r}')
+
+
 def run_chunk(
     docs: list[tuple[str, str | None]],
-    record: str,
+    record: str | int,
     threads: int | None,
     progress: Callable[[int, int], object] | None = None,
 ) -> list[Any]:
     """Runs one chunk in the core across ``threads`` threads (all cores when None): per
-    scenario a flat summary row (``record="summary"``) or a Result (``"full"``), or the
-    ``"<ErrorClass>: <message>"`` text of its error. Runs in a worker of any executor."""
+    scenario a flat summary row (``record="summary"``) or a Result (``"full"``, or thinned to
+    every n-th sample for ``record=n``), or the ``"<ErrorClass>: <message>"`` text of its
+    error. Runs in a worker of any executor."""
     slots: list[Any] = (
         _bracing._sweep_summaries(docs, threads, progress)
         if record == "summary"
-        else _bracing._sweep(docs, threads, progress)
+        else _bracing._sweep(docs, threads, progress, 1 if record == "full" else int(record))
     )
     out: list[Any] = []
     for s in slots:
@@ -182,7 +198,7 @@ def _is_lost_worker(e: BaseException) -> bool:
 def sweep_chunks(
     docs: list[tuple[str, str | None]],
     names: list[str],
-    record: str,
+    record: str | int,
     executor: cf.Executor | None,
     chunk_size: int,
     threads: int | None,

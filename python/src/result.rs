@@ -8,7 +8,9 @@
 
 use crate::conv;
 use crate::errors::{Files, IntoPyResult, input_error};
-use bracing::sim::{Event, RunInfo, SimulationResult, Summary, SummaryOptions, TimeSeries, Width};
+use bracing::sim::{
+    Event, RunInfo, SimulationResult, Summary, SummaryOptions, Thinning, TimeSeries, Width,
+};
 use pyo3::exceptions::PyImportError;
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
@@ -121,6 +123,13 @@ impl PyRunResult {
     #[getter]
     fn samples(&self) -> usize {
         self.rows()
+    }
+
+    /// Every how many samples of the run the series kept (1: all; n for ``sweep(...,
+    /// record=n)``: samples 0, n, 2n, … and the final one).
+    #[getter]
+    fn record_every(&self) -> usize {
+        self.result.thinning.as_ref().map_or(1, |t| t.every)
     }
 
     fn __len__(&self) -> usize {
@@ -372,16 +381,31 @@ impl PyRunResult {
             series.set_item(name, PyBytes::new(py, &bytes))?;
         }
         let ctor = slf.get_type().getattr("_from_state")?;
+        // As Python objects, not JSON: the full run's summary may hold NaN.
+        let thinning = conv::to_python(py, &r.thinning)?;
         let args = PyTuple::new(
             py,
-            [header.into_pyobject(py)?.into_any(), series.into_any()],
+            [
+                header.into_pyobject(py)?.into_any(),
+                series.into_any(),
+                thinning,
+            ],
         )?;
         PyTuple::new(py, [ctor, args.into_any()])
     }
 
     /// Rebuilds a pickled result (see ``__reduce__``).
     #[staticmethod]
-    fn _from_state(header: &str, series: &Bound<'_, PyDict>) -> PyResult<Self> {
+    #[pyo3(signature = (header, series, thinning = None))]
+    fn _from_state(
+        header: &str,
+        series: &Bound<'_, PyDict>,
+        thinning: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let thinning: Option<Thinning> = match thinning {
+            Some(t) if !t.is_none() => Some(conv::from_object(t)?),
+            _ => None,
+        };
         type Header = (String, RunInfo, Vec<Event>, usize, usize, f64);
         let (name, info, events, events_dropped, rows, wall_time): Header =
             conv::from_json_text(header, "pickled result")?;
@@ -409,6 +433,7 @@ impl PyRunResult {
             events_dropped,
             rows,
             wall_time,
+            thinning,
         };
         result.check().into_py_result()?;
         Ok(PyRunResult::new(result))

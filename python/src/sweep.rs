@@ -35,13 +35,16 @@ fn indexed(py: Python<'_>, err: PyErr, i: usize, name: &str) -> PyResult<Py<PyAn
     Ok(err.into_value(py).into_any())
 }
 
-/// A core sweep: [`bracing::sim::sweep_cancellable`] or [`bracing::sim::sweep_summaries`].
-type CoreSweep<T> = fn(
+/// A core sweep: [`bracing::sim::sweep_thinned`] or [`bracing::sim::sweep_summaries`].
+type CoreSweep<'a, T> = &'a (
+        dyn Fn(
     &[Scenario],
     Option<usize>,
     &(dyn Fn(usize, usize) + Sync),
     &AtomicBool,
-) -> bracing::Result<Vec<bracing::Result<T>>>;
+) -> bracing::Result<Vec<bracing::Result<T>>>
+            + Sync
+    );
 
 /// Runs the core sweep on a helper thread; the calling thread checks for signals while it waits.
 fn sweep_interruptible<T: Send>(
@@ -49,7 +52,7 @@ fn sweep_interruptible<T: Send>(
     list: &[Scenario],
     workers: Option<usize>,
     progress: &(dyn Fn(usize, usize) + Sync),
-    core: CoreSweep<T>,
+    core: CoreSweep<'_, T>,
 ) -> PyResult<bracing::Result<Vec<bracing::Result<T>>>> {
     let cancel = AtomicBool::new(false);
     std::thread::scope(|s| {
@@ -85,22 +88,29 @@ fn sweep_interruptible<T: Send>(
 }
 
 /// Runs scenarios in parallel (the core's sweep, detached); returns one `Result` or exception
-/// object per scenario, in order. A document the core cannot read is an error in its own slot,
-/// like a run error; the other scenarios still run.
+/// object per scenario, in order, its series thinned to every `record_every`-th sample as it
+/// ends (1: all). A document the core cannot read is an error in its own slot, like a run
+/// error; the other scenarios still run.
 #[pyfunction]
-#[pyo3(signature = (scenarios, workers = None, progress = None))]
+#[pyo3(signature = (scenarios, workers = None, progress = None, record_every = 1))]
 fn _sweep(
     py: Python<'_>,
     scenarios: Vec<(String, Option<PathBuf>)>,
     workers: Option<usize>,
     progress: Option<Py<PyAny>>,
+    record_every: usize,
 ) -> PyResult<Bound<'_, PyList>> {
+    if record_every == 0 {
+        return Err(input_error("record must be at least 1, got 0"));
+    }
     sweep_docs(
         py,
         scenarios,
         workers,
         progress,
-        bracing::sim::sweep_cancellable,
+        &|list, workers, progress, cancel| {
+            bracing::sim::sweep_thinned(list, workers, progress, cancel, record_every)
+        },
         |py, r: SimulationResult| Ok(Py::new(py, PyRunResult::new(r))?.into_any()),
     )
 }
@@ -120,7 +130,7 @@ fn _sweep_summaries(
         scenarios,
         workers,
         progress,
-        bracing::sim::sweep_summaries,
+        &bracing::sim::sweep_summaries,
         |py, s: Summary| {
             let text = serde_json::to_string(&s)
                 .map_err(|e| input_error(format!("the summary cannot be written: {e}")))?;
@@ -131,14 +141,14 @@ fn _sweep_summaries(
 
 /// Reads the documents, runs the core sweep and fills one slot per scenario with `wrap` of its
 /// outcome or its exception.
-fn sweep_docs<T: Send>(
-    py: Python<'_>,
+fn sweep_docs<'py, T: Send>(
+    py: Python<'py>,
     scenarios: Vec<(String, Option<PathBuf>)>,
     workers: Option<usize>,
     progress: Option<Py<PyAny>>,
-    core: CoreSweep<T>,
+    core: CoreSweep<'_, T>,
     wrap: impl Fn(Python<'_>, T) -> PyResult<Py<PyAny>>,
-) -> PyResult<Bound<'_, PyList>> {
+) -> PyResult<Bound<'py, PyList>> {
     if workers == Some(0) {
         return Err(input_error(
             "workers must be at least 1 (or None for all cores)",

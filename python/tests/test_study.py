@@ -6,6 +6,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import math
 import os
+import pickle
 import signal
 import threading
 from typing import Any
@@ -188,3 +189,81 @@ def test_dask_local_cluster_is_bit_identical_and_survives_a_killed_worker() -> N
         killer.join()
         assert killed
     pd.testing.assert_frame_equal(frame_of(survived), frame_of(expected))
+
+
+def _kept_rows(samples: int, n: int) -> list[int]:
+    """Samples 0, n, 2n, … and the final one (the rule of record=n)."""
+    rows = list(range(0, samples, n))
+    return rows if rows[-1] == samples - 1 else [*rows, samples - 1]
+
+
+def test_thinned_sweep_keeps_every_nth_row_and_the_full_summary() -> None:
+    scs = noisy_grid(2)[:2]
+    full = bracing.sweep(scs)
+    for n in (7, 10, 10**6):
+        thin = bracing.sweep(scs, record=n)
+        for f, r in zip(full, thin, strict=True):
+            assert isinstance(f, bracing.Result) and isinstance(r, bracing.Result)
+            rows = _kept_rows(f.samples, n)
+            assert r.samples == len(rows) < f.samples and r.record_every == n
+            assert rows[-1] == f.samples - 1  # the final sample is kept
+            expected = f.to_pandas().iloc[rows]
+            pd.testing.assert_frame_equal(r.to_pandas(), expected, check_exact=True)
+            assert r.events == f.events
+            # The full run's summary, not one of the thinned rows (which would count fewer).
+            got, want = r.summary().to_dict(), f.summary().to_dict()
+            assert got["samples"] == f.samples
+            assert {k: v for k, v in got.items() if k not in CLOCK} == {
+                k: v for k, v in want.items() if k not in CLOCK
+            }
+            # Other windows need the rows that are gone.
+            with pytest.raises(bracing.InputError, match="position_window"):
+                r.summary(position_window=5.0)
+            # Pickling (what a process executor does) keeps the thinning and the summary.
+            back = pickle.loads(pickle.dumps(r))
+            assert back.record_every == n and back.summary().to_dict() == r.summary().to_dict()
+            pd.testing.assert_frame_equal(back.to_pandas(), r.to_pandas(), check_exact=True)
+    # record=1 is "full".
+    for f, r in zip(full, bracing.sweep(scs, record=1), strict=True):
+        assert isinstance(f, bracing.Result) and isinstance(r, bracing.Result)
+        assert r.record_every == 1
+        pd.testing.assert_frame_equal(r.to_pandas(), f.to_pandas(), check_exact=True)
+    # On an executor: the same thinned Results.
+    with cf.ThreadPoolExecutor(2) as ex:
+        on_ex = bracing.sweep(scs, record=7, executor=ex, chunk_size=1)
+    for f, r in zip(full, on_ex, strict=True):
+        assert isinstance(f, bracing.Result) and isinstance(r, bracing.Result)
+        expected = f.to_pandas().iloc[_kept_rows(f.samples, 7)]
+        pd.testing.assert_frame_equal(r.to_pandas(), expected, check_exact=True)
+
+
+def test_thinned_json_round_trip(tmp_path: Any) -> None:
+    (r,) = bracing.sweep([short()], record=9)
+    assert isinstance(r, bracing.Result)
+    r.to_json(tmp_path / "r.json")
+    back = bracing.Result.from_json(tmp_path / "r.json")
+    assert back.record_every == 9 and back.summary().to_dict() == r.summary().to_dict()
+
+
+def test_bad_record_is_named() -> None:
+    for n in (0, -1, 1.5, True, 10**30, "every"):
+        with pytest.raises(bracing.InputError, match="record"):
+            bracing.sweep([short()], record=n)  # type: ignore[call-overload]
+        with cf.ThreadPoolExecutor(1) as ex, pytest.raises(bracing.InputError, match="record"):
+            bracing.sweep([short()], record=n, executor=ex)  # type: ignore[call-overload]
+
+
+def test_thinned_torque_mode_pickles_with_its_nan_figures(tmp_path: Any) -> None:
+    sc = short()
+    sc.actuation = "torque"  # copper loss and peak current are NaN in torque mode
+    (r,) = bracing.sweep([sc], record=5)
+    assert isinstance(r, bracing.Result)
+    assert math.isnan(r.summary().effort.copper_loss)
+    back = pickle.loads(pickle.dumps(r))
+    assert back.record_every == 5 and back.samples == r.samples
+    assert summary_row(back.summary().to_dict()).keys() == summary_row(r.summary().to_dict()).keys()
+    assert str(back.summary()) == str(r.summary())
+    # JSON writes NaN as null; it reads back as NaN.
+    r.to_json(tmp_path / "r.json")
+    loaded = bracing.Result.from_json(tmp_path / "r.json")
+    assert str(loaded.summary()) == str(r.summary()) and loaded.record_every == 5

@@ -14,11 +14,11 @@ pub use pacing::{Clock, PacingReport, WallClock};
 pub use paper::PAPER_SCENARIO_TOML;
 pub use recorder::{
     Event, EventKind, Limit, MAX_RECORDING_BYTES, RESERVE_CHUNK_ROWS, Recorder, RunInfo, Series,
-    SimulationResult, TimeSeries, Width,
+    SimulationResult, Thinning, TimeSeries, Width,
 };
 pub use scenario::{ControllerSpec, ModelSource, Scenario};
 pub use simulation::{
     InitialCurrent, InitialState, PullPolicy, SampleMode, Simulation, SimulationSettings,
 };
 pub use summary::{EffortSummary, ForceSummary, Summary, SummaryOptions, TaskSummary};
-pub use sweep::{MAX_SWEEP_THREADS, sweep, sweep_cancellable, sweep_summaries};
+pub use sweep::{MAX_SWEEP_THREADS, sweep, sweep_cancellable, sweep_summaries, sweep_thinned};

@@ -10,6 +10,7 @@
 //! while it grows stops the run with the same error (the samples so far are kept).
 
 use super::simulation::{SampleMode, SimulationSettings};
+use super::summary::Summary;
 use crate::control::TelemetryChannel;
 use crate::dynamics::kinematics::{cached_point_position, cached_point_velocity};
 use crate::error::{Error, Result};
@@ -18,6 +19,7 @@ pub use crate::system::Limit;
 use crate::system::{Actuation, BracedSystem, Solver, SystemData};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
+use std::num::NonZeroUsize;
 use std::path::Path;
 
 /// Something that happened during a run.
@@ -558,8 +560,22 @@ impl Recorder {
             events_dropped: self.events_dropped,
             rows: self.rows,
             wall_time: 0.0,
+            thinning: None,
         }
     }
+}
+
+/// Checks a thinning stride (`record` = n: every n-th sample kept).
+///
+/// # Errors
+/// [`Error::InvalidParameter`] naming `record` when `every` is 0.
+pub(crate) fn record_every(every: usize) -> Result<NonZeroUsize> {
+    NonZeroUsize::new(every).ok_or_else(|| {
+        Error::invalid_parameter(
+            "record",
+            "every how many samples to keep must be at least 1, got 0",
+        )
+    })
 }
 
 /// A finished (or stopped) run: its description, time series and events.
@@ -583,6 +599,87 @@ pub struct SimulationResult {
     /// Wall-clock time of the run (s; 0 when not measured).
     #[serde(default)]
     pub wall_time: f64,
+    /// Set when the series were thinned ([`SimulationResult::thinned`]): which samples were
+    /// kept, and the summary of the full run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub thinning: Option<Thinning>,
+}
+
+/// How a result's series were thinned ([`SimulationResult::thinned`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Thinning {
+    /// Every how many samples a row was kept (samples 0, n, 2n, … and the final one).
+    pub every: usize,
+    /// Number of samples of the full run.
+    pub full_rows: usize,
+    /// The summary of the full run (default windows), which the thinned series cannot give.
+    /// JSON writes its NaN and infinite figures as `null`; they read back as NaN.
+    #[serde(deserialize_with = "nullable_summary")]
+    pub summary: Summary,
+}
+
+/// A summary whose `null` numbers read as NaN (JSON has no NaN).
+fn nullable_summary<'de, D: serde::Deserializer<'de>>(
+    d: D,
+) -> std::result::Result<Summary, D::Error> {
+    let v = serde_json::Value::deserialize(d)?;
+    Summary::deserialize(NullAsNan(v)).map_err(serde::de::Error::custom)
+}
+
+/// A JSON value read with `null` as NaN where a number is expected (and as None where an
+/// option is).
+struct NullAsNan(serde_json::Value);
+
+impl<'de> serde::de::IntoDeserializer<'de, serde_json::Error> for NullAsNan {
+    type Deserializer = Self;
+    fn into_deserializer(self) -> Self {
+        self
+    }
+}
+
+impl<'de> serde::Deserializer<'de> for NullAsNan {
+    type Error = serde_json::Error;
+
+    fn deserialize_any<V: serde::de::Visitor<'de>>(
+        self,
+        visitor: V,
+    ) -> std::result::Result<V::Value, Self::Error> {
+        use serde::de::value::{MapDeserializer, SeqDeserializer};
+        use serde_json::Value;
+        match self.0 {
+            Value::Object(m) => visitor.visit_map(MapDeserializer::new(
+                m.into_iter().map(|(k, v)| (k, Self(v))),
+            )),
+            Value::Array(a) => visitor.visit_seq(SeqDeserializer::new(a.into_iter().map(Self))),
+            v => serde::Deserializer::deserialize_any(v, visitor),
+        }
+    }
+
+    fn deserialize_f64<V: serde::de::Visitor<'de>>(
+        self,
+        visitor: V,
+    ) -> std::result::Result<V::Value, Self::Error> {
+        match self.0 {
+            serde_json::Value::Null => visitor.visit_f64(f64::NAN),
+            v => serde::Deserializer::deserialize_f64(v, visitor),
+        }
+    }
+
+    fn deserialize_option<V: serde::de::Visitor<'de>>(
+        self,
+        visitor: V,
+    ) -> std::result::Result<V::Value, Self::Error> {
+        match self.0 {
+            serde_json::Value::Null => visitor.visit_none(),
+            v => visitor.visit_some(Self(v)),
+        }
+    }
+
+    serde::forward_to_deserialize_any! {
+        bool i8 i16 i32 i64 i128 u8 u16 u32 u64 u128 f32 char str string bytes byte_buf unit
+        unit_struct newtype_struct seq tuple tuple_struct map struct enum identifier ignored_any
+    }
 }
 
 #[derive(Deserialize)]
@@ -597,6 +694,8 @@ struct ResultFields {
     rows: usize,
     #[serde(default)]
     wall_time: f64,
+    #[serde(default)]
+    thinning: Option<Thinning>,
 }
 
 impl<'de> Deserialize<'de> for SimulationResult {
@@ -610,6 +709,7 @@ impl<'de> Deserialize<'de> for SimulationResult {
             events_dropped: f.events_dropped,
             rows: f.rows,
             wall_time: f.wall_time,
+            thinning: f.thinning,
         };
         r.check().map_err(serde::de::Error::custom)?;
         Ok(r)
@@ -617,6 +717,55 @@ impl<'de> Deserialize<'de> for SimulationResult {
 }
 
 impl SimulationResult {
+    /// The result with only every `every`-th row of each series kept: samples 0, n, 2n, …
+    /// and always the final one (n = `every`), so it holds about 1/n of the memory. The events
+    /// are kept whole (their `step` still counts the full run's samples), and the summary of
+    /// the full run (default windows) is computed first and kept in [`Self::thinning`], so
+    /// [`Summary::new`] of the thinned result equals that of the full one. `every` = 1 returns
+    /// the result unchanged. Thinning a thinned result thins its rows again (`every`
+    /// multiplies) and keeps the first summary.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming `record` when `every` is 0.
+    pub fn thinned(self, every: usize) -> Result<Self> {
+        Ok(self.thinned_by(record_every(every)?))
+    }
+
+    /// [`Self::thinned`] with a stride known to be at least 1.
+    pub(crate) fn thinned_by(mut self, every: NonZeroUsize) -> Self {
+        let every = every.get();
+        if every == 1 {
+            return self;
+        }
+        let rows = self.rows;
+        // Before the rows go: the summary must be the full run's.
+        let thinning = match self.thinning.take() {
+            Some(t) => Thinning {
+                every: t.every.saturating_mul(every),
+                ..t
+            },
+            None => Thinning {
+                every,
+                full_rows: rows,
+                summary: Summary::new(&self),
+            },
+        };
+        let kept = |k: usize| k % every == 0 || k + 1 == rows;
+        let kept_rows = (0..rows).filter(|&k| kept(k)).count();
+        let info = &self.info;
+        for (column, width) in self.series.columns_mut(info) {
+            let mut out = Vec::with_capacity(kept_rows * width);
+            for k in (0..rows).filter(|&k| kept(k)) {
+                out.extend_from_slice(&column[k * width..(k + 1) * width]);
+            }
+            // A new vector: the full column's memory is given back.
+            *column = out;
+        }
+        self.thinning = Some(thinning);
+        self.rows = kept_rows;
+        self
+    }
+
     /// Checks that the series have `rows × width` entries and the info is consistent.
     ///
     /// # Errors

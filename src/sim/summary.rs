@@ -172,18 +172,51 @@ fn max_abs(v: impl Iterator<Item = f64>) -> f64 {
 }
 
 impl Summary {
-    /// Summarizes a result with the default windows.
+    /// Summarizes a result with the default windows. A thinned result
+    /// ([`SimulationResult::thinned`]) gives the summary of its full run, kept when it was
+    /// thinned (with the result's current name).
     pub fn new(result: &SimulationResult) -> Self {
-        Self::summarize(result, &SummaryOptions::default())
+        match &result.thinning {
+            Some(t) => Summary {
+                name: result.name.clone(),
+                ..t.summary.clone()
+            },
+            None => Self::summarize(result, &SummaryOptions::default()),
+        }
     }
 
     /// Summarizes a result. A result whose series are inconsistent (see
     /// [`SimulationResult::check`]) gives a summary without force and task figures.
     ///
     /// # Errors
-    /// Windows that are not positive and finite ([`SummaryOptions::check`]).
+    /// Windows that are not positive and finite ([`SummaryOptions::check`]); windows other
+    /// than the default for a thinned result, whose full-run summary was kept with the default
+    /// windows only ([`Error::InvalidParameter`] naming the window).
     pub fn with_options(result: &SimulationResult, options: &SummaryOptions) -> Result<Self> {
         options.check()?;
+        if result.thinning.is_some() {
+            let default = SummaryOptions::default();
+            for (name, w, d) in [
+                (
+                    "position_window",
+                    options.position_window,
+                    default.position_window,
+                ),
+                ("force_window", options.force_window, default.force_window),
+            ] {
+                if w != d {
+                    return Err(Error::invalid_parameter(
+                        name,
+                        format!(
+                            "this result's series were thinned (record every n-th sample), so \
+                             only its full run's summary with the default windows is known; \
+                             got {w}, the default is {d}"
+                        ),
+                    ));
+                }
+            }
+            return Ok(Self::new(result));
+        }
         Ok(Self::summarize(result, options))
     }
 

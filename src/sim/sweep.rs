@@ -1,6 +1,6 @@
 //! Many scenarios in parallel (rayon).
 
-use super::recorder::SimulationResult;
+use super::recorder::{SimulationResult, record_every};
 use super::scenario::Scenario;
 use super::summary::Summary;
 use crate::error::{Error, Result};
@@ -54,6 +54,25 @@ pub fn sweep_summaries(
     cancel: &AtomicBool,
 ) -> Result<Vec<Result<Summary>>> {
     sweep_map(scenarios, threads, progress, cancel, &|r| Summary::new(&r))
+}
+
+/// As [`sweep_cancellable`], each run's series thinned to every `every`-th sample
+/// ([`SimulationResult::thinned`]) as soon as it ends, so a held result takes about 1/`every`
+/// of the memory; its summary stays the full run's.
+///
+/// # Errors
+/// [`Error::InvalidParameter`] naming `record` when `every` is 0 (before any run); otherwise
+/// as [`sweep`].
+pub fn sweep_thinned(
+    scenarios: &[Scenario],
+    threads: Option<usize>,
+    progress: &(dyn Fn(usize, usize) + Sync),
+    cancel: &AtomicBool,
+    every: usize,
+) -> Result<Vec<Result<SimulationResult>>> {
+    let every = record_every(every)?;
+    let thin = |r: SimulationResult| r.thinned_by(every);
+    sweep_map(scenarios, threads, progress, cancel, &thin)
 }
 
 /// Runs every scenario in parallel and maps each finished run through `keep`.
