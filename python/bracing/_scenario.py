@@ -339,7 +339,7 @@ def sweep(
     """
     if errors not in ("raise", "return"):
         raise InputError(f'errors must be "raise" or "return", got {errors!r}')
-    record = _study.check_record(record)
+    kept = _study.check_record(record)
     executor = _study.check_executor(executor)
     chunk_size = _study.check_chunk_size(chunk_size)
     docs = []
@@ -359,9 +359,9 @@ def sweep(
             raise InputError(f"workers must be at least 1 (or None for all cores), got {workers}")
         # More threads than runs would idle; the core caps at the same maximum.
         workers = min(workers, max(len(docs), 1), _bracing._SWEEP_MAX_WORKERS)
-    if record == "summary" or executor is not None:
-        return _chunked(scenarios, docs, workers, progress, errors, record, executor, chunk_size)
-    every = 1 if record == "full" else int(record)
+    if kept == "summary" or executor is not None:
+        return _chunked(scenarios, docs, workers, progress, errors, kept, executor, chunk_size)
+    every = 1 if kept == "full" else int(kept)
     callback = _progress_callback(progress, "sweep", "runs")
     try:
         results: list[Result | BracingError] = _bracing._sweep(docs, workers, callback, every)

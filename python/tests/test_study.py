@@ -246,11 +246,12 @@ def test_thinned_json_round_trip(tmp_path: Any) -> None:
 
 
 def test_bad_record_is_named() -> None:
-    for n in (0, -1, 1.5, True, 10**30, "every"):
+    bad: list[Any] = [0, -1, 1.5, True, 10**30, "every"]
+    for n in bad:
         with pytest.raises(bracing.InputError, match="record"):
-            bracing.sweep([short()], record=n)  # type: ignore[call-overload]
+            bracing.sweep([short()], record=n)
         with cf.ThreadPoolExecutor(1) as ex, pytest.raises(bracing.InputError, match="record"):
-            bracing.sweep([short()], record=n, executor=ex)  # type: ignore[call-overload]
+            bracing.sweep([short()], record=n, executor=ex)
 
 
 def test_thinned_torque_mode_pickles_with_its_nan_figures(tmp_path: Any) -> None:
