@@ -238,10 +238,11 @@ def test_result_pickles_exactly(paper_result: bracing.Result) -> None:
         assert str(clone.summary()) == str(paper_result.summary())
         assert np.isnan(clone.telemetry["hand_sigma"]).all()  # NaN survives
     # A corrupted pickle is refused, not trusted.
-    ctor, (header, series) = paper_result.__reduce__()
+    ctor, (header, series, thinning) = paper_result.__reduce__()
+    assert thinning is None  # a full result
     series = dict(series, q=series["q"][:-8])
     with pytest.raises(bracing.InputError, match=r"result: series\.q: has 16003 entries"):
-        ctor(header, series)
+        ctor(header, series, thinning)
 
 
 # ---- sweeps -------------------------------------------------------------------------------
