@@ -785,7 +785,7 @@ class Result:
 
         Raises ImportError when pandas is not installed (it is not a dependency).
         """
-    def __reduce__(self) -> tuple[Any, tuple[str, dict[str, bytes]]]: ...
+    def __reduce__(self) -> tuple[Any, tuple[str, dict[str, bytes], Any]]: ...
 
 # ---- used by bracing._scenario, _specs and _records (not public) -------------------------------
 
