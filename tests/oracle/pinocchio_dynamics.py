@@ -74,6 +74,48 @@ def build(path: pathlib.Path) -> tuple[pin.Model, dict[str, int]]:
     return model, frames
 
 
+def state(
+    model: pin.Model,
+    data: pin.Data,
+    q: np.ndarray,
+    q_ours: np.ndarray,
+    qd: np.ndarray,
+    qdd: np.ndarray,
+    frames: dict[str, int],
+) -> dict:
+    """Pinocchio's dynamics at one state and the terms of each frame in ``frames`` (world
+    aligned); ``q_ours`` is the state in our coordinates, as the fixture records it."""
+    n = model.nv
+    tau = pin.rnea(model, data, q, qd, qdd).copy()
+    mass = pin.crba(model, data, q).copy()
+    mass = np.triu(mass) + np.triu(mass, 1).T
+    nle = pin.nonLinearEffects(model, data, q, qd).copy()
+    grav = pin.computeGeneralizedGravity(model, data, q).copy()
+    pin.forwardKinematics(model, data, q, qd, np.zeros(n))
+    pin.computeJointJacobians(model, data, q)
+    pin.updateFramePlacements(model, data)
+    frame = pin.LOCAL_WORLD_ALIGNED
+    points = {
+        name: {
+            "position": data.oMf[fid].translation.tolist(),
+            "velocity": pin.getFrameVelocity(model, data, fid, frame).linear.tolist(),
+            "jacobian": pin.getFrameJacobian(model, data, fid, frame)[:3, :].tolist(),
+            "drift": pin.getFrameClassicalAcceleration(model, data, fid, frame).linear.tolist(),
+        }
+        for name, fid in frames.items()
+    }
+    return {
+        "q": q_ours.tolist(),
+        "qd": qd.tolist(),
+        "qdd": qdd.tolist(),
+        "rnea": tau.tolist(),
+        "mass_matrix": mass.tolist(),
+        "bias": nle.tolist(),
+        "gravity": grav.tolist(),
+        "points": points,
+    }
+
+
 def reference(name: str, path: pathlib.Path, seed: int) -> dict:
     model, frames = build(path)
     data = model.createData()
@@ -84,35 +126,7 @@ def reference(name: str, path: pathlib.Path, seed: int) -> dict:
         q = rng.uniform(-np.pi, np.pi, n)
         qd = rng.uniform(-2.0, 2.0, n)
         qdd = rng.uniform(-5.0, 5.0, n)
-        tau = pin.rnea(model, data, q, qd, qdd).copy()
-        mass = pin.crba(model, data, q).copy()
-        mass = np.triu(mass) + np.triu(mass, 1).T
-        nle = pin.nonLinearEffects(model, data, q, qd).copy()
-        grav = pin.computeGeneralizedGravity(model, data, q).copy()
-        pin.forwardKinematics(model, data, q, qd, np.zeros(n))
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
-        points = {}
-        for pname, fid in frames.items():
-            frame = pin.LOCAL_WORLD_ALIGNED
-            points[pname] = {
-                "position": data.oMf[fid].translation.tolist(),
-                "velocity": pin.getFrameVelocity(model, data, fid, frame).linear.tolist(),
-                "jacobian": pin.getFrameJacobian(model, data, fid, frame)[:3, :].tolist(),
-                "drift": pin.getFrameClassicalAcceleration(model, data, fid, frame).linear.tolist(),
-            }
-        states.append(
-            {
-                "q": q.tolist(),
-                "qd": qd.tolist(),
-                "qdd": qdd.tolist(),
-                "rnea": tau.tolist(),
-                "mass_matrix": mass.tolist(),
-                "bias": nle.tolist(),
-                "gravity": grav.tolist(),
-                "points": points,
-            }
-        )
+        states.append(state(model, data, q, q, qd, qdd, frames))
     return {
         "model": str(path.relative_to(ROOT)),
         "generator": f"pinocchio {pin.__version__}, numpy seed {seed}",
@@ -169,36 +183,7 @@ def urdf_reference(urdf: pathlib.Path, seed: int) -> dict:
                 q[jm.idx_q : jm.idx_q + 2] = np.cos(theta[jm.idx_v]), np.sin(theta[jm.idx_v])
             else:
                 q[jm.idx_q] = theta[jm.idx_v]
-        tau = pin.rnea(model, data, q, qd, qdd).copy()
-        mass = pin.crba(model, data, q).copy()
-        mass = np.triu(mass) + np.triu(mass, 1).T
-        nle = pin.nonLinearEffects(model, data, q, qd).copy()
-        grav = pin.computeGeneralizedGravity(model, data, q).copy()
-        pin.forwardKinematics(model, data, q, qd, np.zeros(n))
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
-        frame = pin.LOCAL_WORLD_ALIGNED
-        points = {
-            name: {
-                "position": data.oMf[fid].translation.tolist(),
-                "velocity": pin.getFrameVelocity(model, data, fid, frame).linear.tolist(),
-                "jacobian": pin.getFrameJacobian(model, data, fid, frame)[:3, :].tolist(),
-                "drift": pin.getFrameClassicalAcceleration(model, data, fid, frame).linear.tolist(),
-            }
-            for name, fid in links.items()
-        }
-        states.append(
-            {
-                "q": theta.tolist(),
-                "qd": qd.tolist(),
-                "qdd": qdd.tolist(),
-                "rnea": tau.tolist(),
-                "mass_matrix": mass.tolist(),
-                "bias": nle.tolist(),
-                "gravity": grav.tolist(),
-                "points": points,
-            }
-        )
+        states.append(state(model, data, q, theta, qd, qdd, links))
     return {
         "model": "",
         "urdf": str(urdf),
