@@ -18,6 +18,9 @@ fn contact(model: &Model, point: &str, surface: SurfaceSpec, friction: f64) -> C
         point: point.into(),
         surface,
         friction,
+        static_friction: None,
+        restitution: 0.0,
+        bilateral: true,
     };
     Contact::new(model, &spec).unwrap()
 }

@@ -57,11 +57,11 @@ pub mod sim;
 pub mod spatial;
 pub mod system;
 
-pub use contact::{Contact, ContactSpec};
+pub use contact::{Contact, ContactMode, ContactSpec};
 pub use error::{Error, Result};
 pub use model::{Data, Model, PointId};
 pub use sim::{Scenario, Simulation, SimulationResult};
-pub use system::{Actuation, BracedSystem, SystemData, SystemSettings};
+pub use system::{Actuation, BracedSystem, FrictionModel, SystemData, SystemSettings};
 
 /// The README's examples, compiled and run as doctests.
 #[doc = include_str!("../README.md")]

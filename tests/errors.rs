@@ -83,6 +83,9 @@ fn sphere(name: &str, center: [f64; 3], radius: f64) -> ContactSpec {
             inside: false,
         }),
         friction: 0.1,
+        static_friction: None,
+        restitution: 0.0,
+        bilateral: true,
     }
 }
 

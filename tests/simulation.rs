@@ -812,6 +812,9 @@ fn scenarios() -> Vec<Scenario> {
             inside: false,
         }),
         friction: 0.05,
+        static_friction: None,
+        restitution: 0.0,
+        bilateral: true,
     };
     let voltage = Scenario {
         name: "round trip, voltage".into(),
@@ -830,6 +833,7 @@ fn scenarios() -> Vec<Scenario> {
         },
         system: SystemSettings {
             friction_regularization: 2e-3,
+            friction_model: bracing::FrictionModel::Regularized,
             baumgarte: Some(Baumgarte::critical(15.0)),
             solver: Solver::Structured,
         },

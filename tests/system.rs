@@ -15,6 +15,9 @@ fn plane(point: &str, normal: [f64; 3], offset: f64, friction: f64) -> ContactSp
         point: point.into(),
         surface: SurfaceSpec::Plane(Plane { normal, offset }),
         friction,
+        static_friction: None,
+        restitution: 0.0,
+        bilateral: true,
     }
 }
 
@@ -28,6 +31,9 @@ fn sphere(point: &str, friction: f64) -> ContactSpec {
             inside: false,
         }),
         friction,
+        static_friction: None,
+        restitution: 0.0,
+        bilateral: true,
     }
 }
 

@@ -71,6 +71,7 @@ if TYPE_CHECKING:
     _Actuation: TypeAlias = Literal["torque", "current", "voltage"]
     _SampleMode: TypeAlias = Literal["zero_order_hold", "continuous"]
     _PullPolicy: TypeAlias = Literal["stop", "continue"]
+    _FrictionModel: TypeAlias = Literal["coulomb", "regularized"]
     _Solver: TypeAlias = Literal["structured", "general"]
     _BracingForm: TypeAlias = Literal["paper", "priority", "inverse_dynamics"]
     _LineProfile: TypeAlias = Literal["linear", "minimum_jerk"]
@@ -187,6 +188,13 @@ class SystemSettings(Spec):
         default=0.01,
     )
 
+    friction_model = Field["_FrictionModel", "_FrictionModel"](
+        _choice("coulomb", "regularized"),
+        "The friction law of closed contacts (default Coulomb).",
+        required=False,
+        default="coulomb",
+    )
+
     baumgarte = Field[Baumgarte | None, Baumgarte | Mapping[str, Any] | tuple[Any, ...] | None](
         _optional(_struct(Baumgarte)),
         "Optional Baumgarte stabilization (off by default, as in the paper).",
@@ -202,6 +210,7 @@ class SystemSettings(Spec):
         self,
         *,
         friction_regularization: float = 0.01,
+        friction_model: _FrictionModel = "coulomb",
         baumgarte: Baumgarte | Mapping[str, Any] | tuple[Any, ...] | None = None,
         solver: _Solver = "structured",
     ) -> None:
@@ -310,9 +319,43 @@ class ContactSpec(Spec):
 
     friction = Field[float, float](
         _real,
-        "Coulomb friction coefficient K_i = f_t / f_n (≥ 0; the paper's K).",
+        (
+            "Coulomb friction coefficient K_i = f_t / f_n (≥ 0; the paper's K). It is the kinetic"
+            " coefficient μ_k of a sliding contact."
+        ),
         required=False,
         default=0.0,
+    )
+
+    static_friction = Field[float | None, float | None](
+        _optional(_real),
+        (
+            "Static friction coefficient μ_s ≥ μ_k (``friction``): a sticking contact holds while"
+            " |f_t| ≤ μ_s f_n. Defaults to ``friction``."
+        ),
+        required=False,
+        default=None,
+    )
+
+    restitution = Field[float, float](
+        _real,
+        (
+            "Newton restitution coefficient e ∈ [0, 1] at touch-down: the normal velocity after "
+            "the impact is −e times the one before. Default 0 (a plastic impact)."
+        ),
+        required=False,
+        default=0.0,
+    )
+
+    bilateral = Field[bool, bool](
+        _bool,
+        (
+            "Whether the contact holds its point on the surface in both directions (it may pull, "
+            "as in the paper). Default false: the contact is unilateral, it pushes (f_n ≥ 0) and "
+            "opens when it would have to pull."
+        ),
+        required=False,
+        default=False,
     )
 
     def __init__(
@@ -322,6 +365,9 @@ class ContactSpec(Spec):
         *,
         name: str = "",
         friction: float = 0.0,
+        static_friction: float | None = None,
+        restitution: float = 0.0,
+        bilateral: bool = False,
     ) -> None:
         self._init(locals())
 
@@ -781,7 +827,12 @@ class Scenario(Spec):
         _struct(SystemSettings),
         "Friction regularization, Baumgarte, solver.",
         required=False,
-        default={"friction_regularization": 0.01, "baumgarte": None, "solver": "structured"},
+        default={
+            "friction_regularization": 0.01,
+            "friction_model": "coulomb",
+            "baumgarte": None,
+            "solver": "structured",
+        },
         none_is_default=True,
     )
 

@@ -44,9 +44,53 @@ pub struct ContactSpec {
     pub point: String,
     /// The surface.
     pub surface: SurfaceSpec,
-    /// Coulomb friction coefficient K_i = f_t / f_n (≥ 0; the paper's K).
+    /// Coulomb friction coefficient K_i = f_t / f_n (≥ 0; the paper's K). It is the kinetic
+    /// coefficient μ_k of a sliding contact.
     #[serde(default)]
     pub friction: f64,
+    /// Static friction coefficient μ_s ≥ μ_k (`friction`): a sticking contact holds while
+    /// |f_t| ≤ μ_s f_n. Defaults to `friction`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub static_friction: Option<f64>,
+    /// Newton restitution coefficient e ∈ [0, 1] at touch-down: the normal velocity after the
+    /// impact is −e times the one before. Default 0 (a plastic impact).
+    #[serde(default)]
+    pub restitution: f64,
+    /// Whether the contact holds its point on the surface in both directions (it may pull, as
+    /// in the paper). Default false: the contact is unilateral, it pushes (f_n ≥ 0) and opens
+    /// when it would have to pull.
+    #[serde(default)]
+    pub bilateral: bool,
+}
+
+/// The state of a contact at an instant.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum ContactMode {
+    /// Not touching (a gap, or separating): no force.
+    Open,
+    /// Closed with the point at rest along the surface: tangential force inside the cone
+    /// |f_t| ≤ μ_s f_n.
+    #[default]
+    Sticking,
+    /// Closed and sliding: f_t = −μ_k f_n ŝ along the sliding direction ŝ.
+    Sliding,
+}
+
+impl ContactMode {
+    /// Lower-case name (`"open"`, `"sticking"`, `"sliding"`), as in result files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ContactMode::Open => "open",
+            ContactMode::Sticking => "sticking",
+            ContactMode::Sliding => "sliding",
+        }
+    }
+
+    /// Whether the contact carries force (sticking or sliding).
+    pub fn is_closed(self) -> bool {
+        !matches!(self, ContactMode::Open)
+    }
 }
 
 /// A contact, resolved against a model.
@@ -58,6 +102,9 @@ pub struct Contact {
     surface: Arc<dyn Surface>,
     spec: Option<SurfaceSpec>,
     friction: f64,
+    static_friction: f64,
+    restitution: f64,
+    bilateral: bool,
 }
 
 impl Contact {
@@ -81,10 +128,14 @@ impl Contact {
         };
         let mut c = Contact::with_surface(model, &name, &spec.point, surface, spec.friction)?;
         c.spec = Some(spec.surface);
+        c.set_static_friction(spec.static_friction.unwrap_or(spec.friction))?;
+        c.set_restitution(spec.restitution)?;
+        c.set_bilateral(spec.bilateral);
         Ok(c)
     }
 
-    /// A contact of a named point on any [`Surface`] (not serializable into a scenario).
+    /// A contact of a named point on any [`Surface`] (not serializable into a scenario):
+    /// unilateral, static friction equal to `friction`, restitution 0.
     ///
     /// # Errors
     /// Unknown point; negative or non-finite friction.
@@ -109,7 +160,48 @@ impl Contact {
             surface,
             spec: None,
             friction,
+            static_friction: friction,
+            restitution: 0.0,
+            bilateral: false,
         })
+    }
+
+    /// Sets the static friction coefficient μ_s.
+    ///
+    /// # Errors
+    /// μ_s non-finite or below the kinetic coefficient ([`friction`](Self::friction)).
+    pub fn set_static_friction(&mut self, static_friction: f64) -> Result<()> {
+        if !(static_friction.is_finite() && static_friction >= self.friction) {
+            return Err(Error::invalid_parameter(
+                format!("contact {:?} static_friction", self.name),
+                format!(
+                    "must be finite and at least the kinetic friction {} (μ_s ≥ μ_k), got {static_friction}",
+                    self.friction
+                ),
+            ));
+        }
+        self.static_friction = static_friction;
+        Ok(())
+    }
+
+    /// Sets the restitution coefficient e.
+    ///
+    /// # Errors
+    /// e outside [0, 1].
+    pub fn set_restitution(&mut self, restitution: f64) -> Result<()> {
+        if !(0.0..=1.0).contains(&restitution) {
+            return Err(Error::invalid_parameter(
+                format!("contact {:?} restitution", self.name),
+                format!("must be in [0, 1], got {restitution}"),
+            ));
+        }
+        self.restitution = restitution;
+        Ok(())
+    }
+
+    /// Makes the contact bilateral (it may pull) or unilateral.
+    pub fn set_bilateral(&mut self, bilateral: bool) {
+        self.bilateral = bilateral;
     }
 
     /// The contact's name.
@@ -127,9 +219,24 @@ impl Contact {
         self.surface.as_ref()
     }
 
-    /// Friction coefficient K_i.
+    /// Friction coefficient K_i (the kinetic coefficient μ_k).
     pub fn friction(&self) -> f64 {
         self.friction
+    }
+
+    /// Static friction coefficient μ_s ≥ μ_k.
+    pub fn static_friction(&self) -> f64 {
+        self.static_friction
+    }
+
+    /// Restitution coefficient e ∈ [0, 1].
+    pub fn restitution(&self) -> f64 {
+        self.restitution
+    }
+
+    /// Whether the contact is bilateral (it may pull).
+    pub fn is_bilateral(&self) -> bool {
+        self.bilateral
     }
 
     /// The serializable description, when the surface is a built-in one.
@@ -139,6 +246,9 @@ impl Contact {
             point: self.point_name.clone(),
             surface,
             friction: self.friction,
+            static_friction: (self.static_friction != self.friction).then_some(self.static_friction),
+            restitution: self.restitution,
+            bilateral: self.bilateral,
         })
     }
 }

@@ -7,7 +7,7 @@ use crate::control::{
     BracingForm, BracingSpec, DampedLeastSquares, FeedForward, TaskSpec, TrajectorySpec, VoltageLaw,
 };
 use crate::model::PAPER_INITIAL_Q;
-use crate::system::{Actuation, Solver, SystemSettings};
+use crate::system::{Actuation, FrictionModel, Solver, SystemSettings};
 
 /// The paper scenario as a file (`scenarios/paper.toml`), embedded in the library.
 pub const PAPER_SCENARIO_TOML: &str = include_str!("../../scenarios/paper.toml");
@@ -42,6 +42,7 @@ impl Scenario {
             },
             system: SystemSettings {
                 friction_regularization: 1e-2,
+                friction_model: FrictionModel::Regularized,
                 baumgarte: None,
                 solver: Solver::Structured,
             },
@@ -58,6 +59,9 @@ impl Scenario {
                     offset: 0.0,
                 }),
                 friction: 0.1,
+                static_friction: None,
+                restitution: 0.0,
+                bilateral: true,
             }],
             controller: ControllerSpec::Bracing(BracingSpec {
                 form: BracingForm::Paper,

@@ -40,6 +40,8 @@ pub(crate) struct Prepared {
     pub(crate) mc_perm_inv: Vec<usize>,
     pub(crate) a: DVector<f64>,
     pub(crate) bt: DMatrix<f64>,
+    /// The mode of each contact at the prepared state.
+    pub(crate) modes: Vec<crate::contact::ContactMode>,
 }
 
 impl Prepared {
@@ -68,6 +70,7 @@ impl Prepared {
             mc_perm_inv: vec![0; p],
             a: DVector::zeros(p),
             bt: DMatrix::zeros(p, s),
+            modes: vec![crate::contact::ContactMode::Sticking; p],
         }
     }
 
@@ -337,6 +340,12 @@ impl SystemData {
     /// `f_n = a − bᵀ τ`.
     pub fn reaction_coefficients(&self) -> (&DVector<f64>, &DMatrix<f64>) {
         (&self.prepared.a, &self.prepared.bt)
+    }
+
+    /// The mode of each contact at the prepared state (length p): open contacts carry no
+    /// force, and their rows of `a`, `bᵀ` are zero.
+    pub fn contact_modes(&self) -> &[crate::contact::ContactMode] {
+        &self.prepared.modes
     }
 
     /// `M̃ = M + J_m` of the prepared state (s × s).

@@ -122,6 +122,20 @@ impl Default for Baumgarte {
     }
 }
 
+/// The friction law of closed contacts.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum FrictionModel {
+    /// Exact Coulomb friction: sticking (|f_t| ≤ μ_s f_n, the point at rest along the surface)
+    /// or sliding (f_t = −μ_k f_n ŝ), with no regularization.
+    #[default]
+    Coulomb,
+    /// The regularized direction `t̂ = ṙ_t/√(|ṙ_t|² + ε²)` of
+    /// [`friction_regularization`](SystemSettings::friction_regularization): viscous below ε
+    /// (the paper's model, as reproduced).
+    Regularized,
+}
+
 /// Settings of the braced system.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(default, deny_unknown_fields)]
@@ -135,6 +149,8 @@ pub struct SystemSettings {
     /// tracking in voltage mode degrades about tenfold; 0.01 m/s keeps `h c ≈ 1.5 kg`. A smaller
     /// ε needs a proportionally smaller step.
     pub friction_regularization: f64,
+    /// The friction law of closed contacts (default Coulomb).
+    pub friction_model: FrictionModel,
     /// Optional Baumgarte stabilization (off by default, as in the paper).
     pub baumgarte: Option<Baumgarte>,
     /// The linear solver.
@@ -145,6 +161,7 @@ impl Default for SystemSettings {
     fn default() -> Self {
         SystemSettings {
             friction_regularization: 1e-2,
+            friction_model: FrictionModel::Coulomb,
             baumgarte: None,
             solver: Solver::Structured,
         }

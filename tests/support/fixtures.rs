@@ -133,6 +133,9 @@ pub fn plane_contact(
         point: point.into(),
         surface: SurfaceSpec::Plane(Plane { normal, offset }),
         friction,
+        static_friction: None,
+        restitution: 0.0,
+        bilateral: true,
     }
 }
 
