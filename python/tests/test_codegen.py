@@ -45,23 +45,23 @@ def generated(schema: dict[str, Any]) -> Any:
 
 def test_a_new_rust_field_needs_no_python_edit() -> None:
     schema = copy.deepcopy(SCHEMA)
-    schema["$defs"]["ContactSpec"]["properties"]["restitution"] = {
+    schema["$defs"]["ContactSpec"]["properties"]["adhesion"] = {
         "type": "number",
         "format": "double",
-        "description": "Restitution coefficient e ∈ [0, 1] of impacts.",
+        "description": "Adhesion force of the contact (N).",
         "default": 0.25,
     }
     specs = generated(schema)
     c = specs.ContactSpec("elbow", specs.Plane())
-    assert c.restitution == 0.25 and type(c.restitution) is float
-    c.restitution = 1
-    assert c.to_dict()["restitution"] == 1.0
+    assert c.adhesion == 0.25 and type(c.adhesion) is float
+    c.adhesion = 1
+    assert c.to_dict()["adhesion"] == 1.0
     assert specs.ContactSpec.from_dict(c.to_dict()) == c
-    with pytest.raises(bracing.InputError, match=r"^ContactSpec\.restitution must be a real"):
-        c.restitution = "bouncy"
-    with pytest.raises(bracing.InputError, match=r"unknown field\(s\) \['restitution'\]"):
+    with pytest.raises(bracing.InputError, match=r"^ContactSpec\.adhesion must be a real"):
+        c.adhesion = "bouncy"
+    with pytest.raises(bracing.InputError, match=r"unknown field\(s\) \['adhesion'\]"):
         bracing.ContactSpec.from_dict(c.to_dict())  # the committed classes do not have it
-    assert "Restitution coefficient" in (type(c).__dict__["restitution"].__doc__ or "")
+    assert "Adhesion force" in (type(c).__dict__["adhesion"].__doc__ or "")
 
 
 def test_a_new_required_field_and_variant() -> None:
