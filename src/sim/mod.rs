@@ -5,6 +5,7 @@ mod pacing;
 mod paper;
 mod recorder;
 mod scenario;
+mod settings;
 mod simulation;
 mod summary;
 mod sweep;

@@ -9,7 +9,7 @@
 //! refused before it starts with [`Error::OutOfMemory`] naming its size; an allocation refused
 //! while it grows stops the run with the same error (the samples so far are kept).
 
-use super::simulation::{SampleMode, SimulationSettings};
+use super::settings::{SampleMode, SimulationSettings};
 use super::summary::Summary;
 use crate::control::TelemetryChannel;
 use crate::dynamics::kinematics::{cached_point_position, cached_point_velocity};
