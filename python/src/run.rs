@@ -1,7 +1,8 @@
 //! A run (`_run`, behind `Scenario.run`).
 //!
-//! A run builds the core simulation, then steps it with the thread detached from the
-//! interpreter (`Python::detach`); every `every` steps it re-attaches to report progress and to
+//! A run builds the core simulation, then runs the core's run loop
+//! (`Simulation::run_monitored`) with the thread detached from the interpreter
+//! (`Python::detach`); every `every` steps it re-attaches to report progress and to
 //! check for signals, and it also checks for signals whenever [`SIGNAL_INTERVAL`] (50 ms) has
 //! passed since the last check, however slow or few the steps (Ctrl-C stops the run with
 //! `KeyboardInterrupt` within about 50 ms plus one step). A Python controller
@@ -15,6 +16,7 @@ use crate::scenario::scenario_from_json;
 use bracing::control::Controller;
 use bracing::sim::Simulation;
 use pyo3::prelude::*;
+use std::ops::ControlFlow;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -26,8 +28,9 @@ const SIGNAL_INTERVAL: Duration = Duration::from_millis(50);
 /// Steps between two readings of the clock (a reading costs about 25 ns, a step about 3 µs).
 const CLOCK_EVERY: usize = 16;
 
-/// Steps a simulation to its end with the thread detached, reporting progress every `every`
-/// steps. Returns the run's error with the step index and time at which it stopped.
+/// Runs a simulation to its end with the thread detached, through the core's run loop
+/// ([`Simulation::run_monitored`]), reporting progress every `every` steps. Returns the run's
+/// error (the step index and time at which it stopped are the simulation's).
 fn run_detached(
     py: Python<'_>,
     sim: &mut Simulation,
@@ -36,27 +39,31 @@ fn run_detached(
 ) -> (Result<(), RunStop>, f64) {
     let start = Instant::now();
     let outcome = py.detach(|| -> Result<(), RunStop> {
-        let total = sim.total_steps();
         let mut checked = Instant::now();
-        while !sim.finished() {
-            sim.step().map_err(RunStop::Core)?;
-            let k = sim.step_index();
+        // Called after every step; re-attaches only to report or to check for signals.
+        let mut hook = |k: usize, total: usize| -> ControlFlow<PyErr> {
             let report = k % every == 0 || k == total;
             let due = || k % CLOCK_EVERY == 0 && checked.elapsed() >= SIGNAL_INTERVAL;
-            if report || due() {
-                Python::attach(|py| -> PyResult<()> {
-                    py.check_signals()?;
-                    match progress {
-                        Some(cb) if report => cb.call1(py, (k, total)).map(drop),
-                        _ => Ok(()),
-                    }
-                })
-                .map_err(RunStop::Python)?;
-                checked = Instant::now();
+            if !(report || due()) {
+                return ControlFlow::Continue(());
             }
+            let checks = Python::attach(|py| -> PyResult<()> {
+                py.check_signals()?;
+                match progress {
+                    Some(cb) if report => cb.call1(py, (k, total)).map(drop),
+                    _ => Ok(()),
+                }
+            });
+            checked = Instant::now();
+            match checks {
+                Ok(()) => ControlFlow::Continue(()),
+                Err(e) => ControlFlow::Break(e),
+            }
+        };
+        match sim.run_monitored(1, &mut hook).map_err(RunStop::Core)? {
+            ControlFlow::Continue(()) => Ok(()),
+            ControlFlow::Break(e) => Err(RunStop::Python(e)),
         }
-        // Records the final sample (no steps left).
-        sim.run().map_err(RunStop::Core)
     });
     (outcome, start.elapsed().as_secs_f64())
 }

@@ -61,10 +61,31 @@ impl Rk4 {
         t1: f64,
         x: &mut [f64],
     ) -> Result<()> {
+        f.derivative(0, t, x, &mut self.k[0])?;
+        self.finish_to(f, t, t1, x)
+    }
+
+    /// The first stage's buffer k₁ (length `dim`), for a caller that evaluates `f(t, x)`
+    /// itself before [`finish_to`](Rk4::finish_to).
+    pub fn k1_mut(&mut self) -> &mut [f64] {
+        &mut self.k[0]
+    }
+
+    /// Advances `x` from `t` to `t1` as [`step_to`](Rk4::step_to) does, with k₁ = f(t, x)
+    /// already in [`k1_mut`](Rk4::k1_mut): evaluates the stages 1–3 and combines them.
+    ///
+    /// # Errors
+    /// An error of `f`; `x` is then unchanged.
+    pub fn finish_to<F: OdeSystem + ?Sized>(
+        &mut self,
+        f: &mut F,
+        t: f64,
+        t1: f64,
+        x: &mut [f64],
+    ) -> Result<()> {
         let h = t1 - t;
         let [k1, k2, k3, k4] = &mut self.k;
         let tmp = &mut self.tmp;
-        f.derivative(0, t, x, k1)?;
         for i in 0..x.len() {
             tmp[i] = x[i] + 0.5 * h * k1[i];
         }

@@ -7,6 +7,7 @@ mod recorder;
 mod scenario;
 mod settings;
 mod simulation;
+mod sink;
 mod summary;
 mod sweep;
 
@@ -21,5 +22,6 @@ pub use scenario::{ControllerSpec, ModelSource, Scenario};
 pub use simulation::{
     InitialCurrent, InitialState, PullPolicy, SampleMode, Simulation, SimulationSettings,
 };
+pub use sink::Sink;
 pub use summary::{EffortSummary, ForceSummary, Summary, SummaryOptions, TaskSummary};
 pub use sweep::{MAX_SWEEP_THREADS, sweep, sweep_cancellable, sweep_summaries, sweep_thinned};

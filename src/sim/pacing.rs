@@ -11,8 +11,9 @@
 //! [`WallClock`] sleeps with `std::thread::sleep` to within a margin of the deadline and spins
 //! the rest, since a plain sleep overshoots by tens of microseconds.
 
-use super::Simulation;
+use super::{Simulation, Sink};
 use crate::error::{Error, Result};
+use std::ops::ControlFlow;
 use std::time::{Duration, Instant};
 
 /// A monotonic clock that can sleep until a deadline (times from an arbitrary origin).
@@ -94,7 +95,7 @@ pub struct PacingReport {
     pub wall_time: f64,
 }
 
-impl Simulation {
+impl<S: Sink> Simulation<S> {
     /// Runs to the end paced against `clock` at real-time factor `factor`: step k is due
     /// `k h / factor` after the start; each step is computed, then the loop sleeps until its
     /// deadline (a step that finishes late counts as missed and the loop goes straight on). Returns the missed deadlines and the jitter; the recorded run is the same as
@@ -117,15 +118,14 @@ impl Simulation {
         };
         let (mut sum, mut sum2, mut slept) = (0.0, 0.0, 0usize);
         let start = clock.now();
-        while !self.finished() {
-            self.step()?;
+        let _: ControlFlow<()> = self.run_monitored(1, &mut |_, _| {
             report.steps += 1;
             let deadline = start + Duration::from_secs_f64(report.steps as f64 * period);
             let done = clock.now();
             if done > deadline {
                 report.missed += 1;
                 report.max_lateness = report.max_lateness.max((done - deadline).as_secs_f64());
-                continue;
+                return ControlFlow::Continue(());
             }
             report.min_slack = report.min_slack.min((deadline - done).as_secs_f64());
             let woke = clock.sleep_until(deadline);
@@ -134,8 +134,8 @@ impl Simulation {
             sum2 += jitter * jitter;
             slept += 1;
             report.jitter_max = report.jitter_max.max(jitter);
-        }
-        self.record_final()?;
+            ControlFlow::Continue(())
+        })?;
         if slept > 0 {
             report.jitter_mean = sum / slept as f64;
             report.jitter_rms = (sum2 / slept as f64).sqrt();

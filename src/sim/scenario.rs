@@ -33,6 +33,7 @@
 use super::disturbance::{ControllerModel, Disturbances, Perturbation};
 use super::recorder::SimulationResult;
 use super::simulation::{InitialState, Simulation, SimulationSettings};
+use super::sink::Sink;
 use crate::contact::{Contact, ContactSpec};
 use crate::control::{
     BracingController, BracingSpec, ConstantInput, Controller, GravityCompensation, VoltageLaw,
@@ -352,7 +353,7 @@ impl Scenario {
     /// # Errors
     /// A negative or non-finite σ, σ lists of the wrong length, bad scale factors, a
     /// controller model that does not load or has other joints or points than the plant.
-    pub fn attach_disturbances(&self, sim: &mut Simulation) -> Result<()> {
+    pub fn attach_disturbances<S: Sink>(&self, sim: &mut Simulation<S>) -> Result<()> {
         let p = Perturbation::new(
             sim.system(),
             &self.disturbances,

@@ -2,10 +2,12 @@
 
 use super::disturbance::Perturbation;
 use super::recorder::{Event, EventKind, Recorder, RunInfo, SimulationResult};
+use super::sink::Sink;
 use crate::control::{ControlContext, Controller, State};
 use crate::error::{Error, Result, check_vector};
 use crate::integrate::{OdeSystem, Rk4};
 use crate::system::{BracedSystem, SystemData};
+use std::ops::ControlFlow;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 pub use super::settings::{
@@ -32,11 +34,13 @@ macro_rules! evaluator {
     };
 }
 
-/// A braced system, a controller and an integrator, ready to step.
+/// A braced system, a controller and an integrator, ready to step, recording into the sink
+/// `S` (the in-memory [`Recorder`] by default; any [`Sink`] through
+/// [`Simulation::with_sink`]).
 ///
 /// After [`Simulation::new`] nothing allocates: [`Simulation::step`] works in preallocated
 /// buffers and the recorder has room for the whole run.
-pub struct Simulation {
+pub struct Simulation<S: Sink = Recorder> {
     system: BracedSystem,
     sd: SystemData,
     controller: Box<dyn Controller>,
@@ -47,9 +51,9 @@ pub struct Simulation {
     step: usize,
     steps: usize,
     shared: Shared,
-    recorder: Recorder,
+    /// Where the samples and events go.
+    recorder: S,
     zeros: Vec<f64>,
-    dx: Vec<f64>,
     x_start: Vec<f64>,
     /// Noise and the controller's own model ([`super::Disturbances`]), when set.
     perturb: Option<Box<Perturbation>>,
@@ -65,10 +69,12 @@ struct Shared {
     pulling: Vec<bool>,
     saturated: Vec<Option<crate::system::Limit>>,
     telemetry: Vec<f64>,
+    /// Samples handed to the sink so far.
+    recorded: usize,
 }
 
 impl Simulation {
-    /// Sets up a run from `initial` (the state at t = 0).
+    /// Sets up a run from `initial` (the state at t = 0), recording into a [`Recorder`].
     ///
     /// # Errors
     /// Bad settings, wrong lengths or non-finite initial values; [`Error::ContactNotClosed`]
@@ -83,6 +89,49 @@ impl Simulation {
         settings: SimulationSettings,
         initial: &InitialState,
     ) -> Result<Simulation> {
+        Simulation::build(
+            system,
+            controller,
+            settings,
+            initial,
+            Recorder::with_capacity,
+        )
+    }
+
+    /// The recorded run (consumes the simulation).
+    pub fn into_result(self) -> SimulationResult {
+        self.recorder.into_result()
+    }
+}
+
+impl<S: Sink> Simulation<S> {
+    /// As [`Simulation::new`], recording into `sink` instead of a [`Recorder`]: its
+    /// [`Sink::begin`] is called with the run's description, then every sample and event goes
+    /// to it (see [`super::Sink`]).
+    ///
+    /// # Errors
+    /// As [`Simulation::new`], and an error of [`Sink::begin`].
+    pub fn with_sink(
+        system: BracedSystem,
+        controller: Box<dyn Controller>,
+        settings: SimulationSettings,
+        initial: &InitialState,
+        mut sink: S,
+    ) -> Result<Simulation<S>> {
+        Simulation::build(system, controller, settings, initial, |info, samples| {
+            sink.begin(&info, samples)?;
+            Ok(sink)
+        })
+    }
+
+    /// Sets up a run; `make(info, samples)` gives the sink.
+    fn build(
+        system: BracedSystem,
+        controller: Box<dyn Controller>,
+        settings: SimulationSettings,
+        initial: &InitialState,
+        make: impl FnOnce(RunInfo, usize) -> Result<S>,
+    ) -> Result<Simulation<S>> {
         settings.check()?;
         let s = system.dof();
         let p = system.contact_count();
@@ -100,7 +149,7 @@ impl Simulation {
         let info = RunInfo::new(&system, &settings, controller.telemetry_channels());
         info.check_column_names()?;
         let telemetry_width = info.telemetry.len();
-        let recorder = Recorder::with_capacity(info, steps + 1)?;
+        let recorder = make(info, steps + 1)?;
         let mut sim = Simulation {
             sd: system.create_data(),
             rk4: Rk4::new(x.len()),
@@ -119,15 +168,14 @@ impl Simulation {
                 pulling: vec![false; p],
                 saturated: vec![None; s],
                 telemetry: vec![0.0; telemetry_width],
+                recorded: 0,
             },
             recorder,
             zeros: vec![0.0; s],
-            dx: vec![0.0; 0],
             x_start: Vec::new(),
             perturb: None,
             system,
         };
-        sim.dx = vec![0.0; sim.x.len()];
         sim.x_start = sim.x.clone();
         sim.check_contacts_closed()?;
         if sim.system.actuation().has_current_state() {
@@ -246,12 +294,23 @@ impl Simulation {
         &self.sd
     }
 
-    /// What has been recorded so far.
-    pub fn recorder(&self) -> &Recorder {
+    /// What has been recorded so far (the sink).
+    pub fn recorder(&self) -> &S {
         &self.recorder
     }
 
-    /// One step: sample (prepare, controller, record), then RK4 to t + h. Allocation-free.
+    /// The sink, e.g. to flush or read a custom one during a run.
+    pub fn recorder_mut(&mut self) -> &mut S {
+        &mut self.recorder
+    }
+
+    /// The sink (consumes the simulation).
+    pub fn into_sink(self) -> S {
+        self.recorder
+    }
+
+    /// One step: [`sample`](Self::sample) at t, then [`integrate`](Self::integrate) to
+    /// t + h. Allocation-free.
     ///
     /// # Errors
     /// [`Error::SimulationFinished`] after the last step; [`Error::NonFiniteState`] naming the
@@ -265,14 +324,42 @@ impl Simulation {
                 time: self.t,
             });
         }
-        let h = self.settings.dt;
+        self.sample()?;
+        self.integrate()
+    }
+
+    /// The sample phase at t = k h (k the step index): prepares the system at the state,
+    /// runs the controller (its input is then held over the step under zero-order hold),
+    /// looks for events, and hands the events and the sample to the sink; the evaluation is
+    /// the RK4 step's first stage k₁ = f(t, x), kept for [`integrate`](Self::integrate). A
+    /// sample already recorded by a failed attempt at this step is dropped first
+    /// ([`Sink::truncate`]). Allocation-free.
+    ///
+    /// # Errors
+    /// As [`Simulation::step`]; the state is unchanged.
+    pub(crate) fn sample(&mut self) -> Result<()> {
+        if self.shared.recorded > self.step {
+            self.recorder.truncate(self.step);
+            self.shared.recorded = self.step;
+        }
+        let mut eval = evaluator!(self);
+        eval.derivative(0, self.t, &self.x, self.rk4.k1_mut())
+    }
+
+    /// The integrate phase: RK4 from the sampled t (k₁ of [`sample`](Self::sample), the
+    /// stages 1–3 with the held input, or the controller at each stage in continuous mode) to
+    /// exactly t₁ = (k + 1) h, then the checks of the new state and the step count.
+    /// Allocation-free.
+    ///
+    /// # Errors
+    /// [`Error::NonFiniteState`] and the evaluation errors of the stages; the state is then
+    /// the one at the start of the step.
+    pub(crate) fn integrate(&mut self) -> Result<()> {
         let t = self.t;
-        // A step that failed after recording its sample is retried without a duplicate row.
-        self.recorder.truncate(self.step);
+        let t1 = (self.step + 1) as f64 * self.settings.dt;
         self.x_start.copy_from_slice(&self.x);
         let mut eval = evaluator!(self);
-        let t1 = (self.step + 1) as f64 * h;
-        self.rk4.step_to(&mut eval, t, t1, &mut self.x)?;
+        self.rk4.finish_to(&mut eval, t, t1, &mut self.x)?;
         if let Some(k) = self.x.iter().position(|v| !v.is_finite()) {
             self.x.copy_from_slice(&self.x_start);
             return Err(Error::NonFiniteState {
@@ -307,6 +394,35 @@ impl Simulation {
         self.run_with_progress(0, &mut |_, _| {})
     }
 
+    /// The run loop: steps to the end, calling `hook(step, total)` after every `every`-th
+    /// step (step = steps taken so far, 1…total; never if `every` is 0), then records the
+    /// final sample. The hook stops the run by returning [`ControlFlow::Break`]: the loop
+    /// returns that at once (the samples so far stay recorded, the final one is not). Every
+    /// other run method ([`run`](Self::run), [`run_with_progress`](Self::run_with_progress),
+    /// [`run_cancellable`](Self::run_cancellable), [`run_paced`](Self::run_paced)) and the
+    /// Python binding are this loop with a hook. Allocation-free apart from the hook.
+    ///
+    /// # Errors
+    /// As [`Simulation::step`]; the step index and time of the failure are then
+    /// [`step_index`](Self::step_index) and [`time`](Self::time).
+    pub fn run_monitored<B>(
+        &mut self,
+        every: usize,
+        hook: &mut dyn FnMut(usize, usize) -> ControlFlow<B>,
+    ) -> Result<ControlFlow<B>> {
+        while !self.finished() {
+            self.step()?;
+            if every > 0
+                && self.step % every == 0
+                && let ControlFlow::Break(b) = hook(self.step, self.steps)
+            {
+                return Ok(ControlFlow::Break(b));
+            }
+        }
+        self.record_final()?;
+        Ok(ControlFlow::Continue(()))
+    }
+
     /// Runs to the end, calling `progress(step, total)` every `every` steps (never if 0).
     ///
     /// # Errors
@@ -333,33 +449,33 @@ impl Simulation {
         progress: &mut dyn FnMut(usize, usize),
         cancel: &AtomicBool,
     ) -> Result<()> {
-        while !self.finished() {
-            if cancel.load(Ordering::Relaxed) {
-                return Err(Error::Cancelled {
-                    step: self.step,
-                    time: self.t,
-                });
-            }
-            self.step()?;
-            if every > 0 && self.step % every == 0 {
-                progress(self.step, self.steps);
-            }
+        // Checked before every step: before the first here, before the others in the hook.
+        let cancelled = |step, time| Err(Error::Cancelled { step, time });
+        if !self.finished() && cancel.load(Ordering::Relaxed) {
+            return cancelled(self.step, self.t);
         }
-        self.record_final()
+        let flow = self.run_monitored(1, &mut |k, total| {
+            if every > 0 && k % every == 0 {
+                progress(k, total);
+            }
+            if k < total && cancel.load(Ordering::Relaxed) {
+                ControlFlow::Break(())
+            } else {
+                ControlFlow::Continue(())
+            }
+        })?;
+        match flow {
+            ControlFlow::Break(()) => cancelled(self.step, self.t),
+            ControlFlow::Continue(()) => Ok(()),
+        }
     }
 
     /// Records the sample at the current (final) time without stepping.
     pub(super) fn record_final(&mut self) -> Result<()> {
-        if self.recorder.rows() > self.step {
+        if self.shared.recorded > self.step {
             return Ok(());
         }
-        let mut eval = evaluator!(self);
-        eval.derivative(0, self.t, &self.x, &mut self.dx)
-    }
-
-    /// The recorded run (consumes the simulation).
-    pub fn into_result(self) -> SimulationResult {
-        self.recorder.into_result()
+        self.sample()
     }
 }
 
@@ -377,7 +493,7 @@ struct Evaluator<'a> {
     sd: &'a mut SystemData,
     controller: &'a mut dyn Controller,
     shared: &'a mut Shared,
-    recorder: &'a mut Recorder,
+    recorder: &'a mut dyn Sink,
     sample: SampleMode,
     on_pull: PullPolicy,
     pull_tolerance: f64,
@@ -575,6 +691,7 @@ impl OdeSystem for Evaluator<'_> {
                 &self.shared.f_n_end,
                 &self.shared.telemetry,
             )?;
+            self.shared.recorded += 1;
         }
         Ok(())
     }
