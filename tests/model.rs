@@ -511,11 +511,11 @@ const MOTOR_LINE: &str = "motor = { torque_constant = 0.2, resistance = 0.6, ind
 fn cases() -> Vec<Case> {
     vec![
         Case {
-            what: "zero mass",
+            what: "negative mass",
             field: "links[1].inertial.mass",
             reason: "positive",
-            edit: |s| lower(s).inertial.mass = 0.0,
-            toml: Replace("mass = 2.0", "mass = 0.0"),
+            edit: |s| lower(s).inertial.mass = -2.0,
+            toml: Replace("mass = 2.0", "mass = -2.0"),
         },
         Case {
             what: "negative mass",
@@ -1494,4 +1494,44 @@ fn paper_arm_convention_positive_angle_turns_z_toward_minus_y() {
     assert!(r.y < 0.0 && r.x == 0.0, "positive q1 moves toward -y: {r}");
     let expected = Vector3::new(0.0, -(0.1f64).sin(), (0.1f64).cos());
     assert!((r - expected).norm() < 1e-15, "{r}");
+}
+
+/// A massless link (mass 0, issue 10's leftover): accepted with a warning when it carries
+/// links with mass, refused as a leaf. The paper arm with link 0 massless loses exactly that
+/// rod's inertia about joint 0, m L²/3 (thin rod about its end), from M₀₀ and nothing else.
+#[test]
+fn a_massless_link_warns_when_it_carries_mass_and_is_refused_as_a_leaf() {
+    let full = Model::paper_arm();
+    let mut spec = full.spec().clone();
+    spec.links[0].inertial.mass = 0.0;
+    spec.links[0].inertial.inertia = Default::default();
+    let light = Model::new(spec.clone()).unwrap();
+    assert_eq!(light.warnings().len(), 1, "{:?}", light.warnings());
+    let name = &spec.links[0].name;
+    assert!(light.warnings()[0].contains(&format!("{name:?}")));
+    assert!(full.warnings().is_empty());
+    let q = [0.3, -0.7, 1.1, 0.4];
+    let (mut a, mut b) = (full.create_data(), light.create_data());
+    let m_full = bracing::dynamics::crba(&full, &mut a, &q).unwrap().clone();
+    let m_light = bracing::dynamics::crba(&light, &mut b, &q).unwrap().clone();
+    let rod = 1.0 * 0.5f64.powi(2) / 3.0;
+    for i in 0..4 {
+        for j in 0..4 {
+            let want = m_full[(i, j)] - if (i, j) == (0, 0) { rod } else { 0.0 };
+            assert!((m_light[(i, j)] - want).abs() < 1e-12, "M[{i},{j}]");
+        }
+    }
+    // The tip link massless carries nothing: refused, naming it.
+    let mut spec = full.spec().clone();
+    spec.links[3].inertial.mass = 0.0;
+    match Model::new(spec) {
+        Err(Error::InvalidModel { field, reason }) => {
+            assert_eq!(field, "links[3].inertial.mass");
+            assert!(
+                reason.contains("no mass") && reason.contains("carries no link"),
+                "{reason}"
+            );
+        }
+        other => panic!("expected InvalidModel, got {other:?}"),
+    }
 }

@@ -542,3 +542,51 @@ fn a_ten_thousand_link_chain_loads() {
     let p = dynamics::point_position(&m, &mut data, &q, m.point_id("l9999").unwrap()).unwrap();
     assert!((p.z - 0.01 * n as f64).abs() < 1e-9, "{p}");
 }
+
+/// A massless body that carries a body with mass (issue 10's leftover): accepted with a
+/// warning when the mass matrix is regular, refused where it is singular.
+#[test]
+fn a_massless_body_that_carries_mass_is_a_warning_or_a_singular_error() {
+    // world →(j1, z) mid (no mass) →(j2, z, 0.5 m along x) a (1 kg, I = 0.1 1 kg·m² at its
+    // origin). At q = 0: M = [[0.1 + 1·0.5², 0.1], [0.1, 0.1]] (parallel axes), regular.
+    let j2 = |x: f64| {
+        format!(
+            "<joint name=\"j2\" type=\"revolute\"><parent link=\"mid\"/><child link=\"a\"/>\
+             <origin xyz=\"{x} 0 0\"/><axis xyz=\"0 0 1\"/>\
+             <limit lower=\"-1\" upper=\"1\" effort=\"10\" velocity=\"2\"/></joint>"
+        )
+    };
+    let text = |x: f64| {
+        robot(&format!(
+            "<link name=\"mid\"/>\n{}\n{}\n{}",
+            joint("j1", "revolute", "world", "mid"),
+            link("a"),
+            j2(x)
+        ))
+    };
+    let m = Model::from_urdf_str(&text(0.5)).unwrap();
+    assert_eq!(m.warnings().len(), 1, "{:?}", m.warnings());
+    assert!(m.warnings()[0].contains("\"mid\"") && m.warnings()[0].contains("no mass"));
+    let mut data = m.create_data();
+    let mm = bracing::dynamics::crba(&m, &mut data, &[0.0, 0.0]).unwrap();
+    let want = [[0.35, 0.1], [0.1, 0.1]];
+    for (i, row) in want.iter().enumerate() {
+        for (j, w) in row.iter().enumerate() {
+            assert!(
+                (mm[(i, j)] - w).abs() < 1e-12,
+                "M[{i},{j}] = {}",
+                mm[(i, j)]
+            );
+        }
+    }
+    // A model with every body massive has no warnings.
+    let plain = robot(&format!(
+        "{}{}",
+        link("a"),
+        joint("j1", "revolute", "world", "a")
+    ));
+    assert!(Model::from_urdf_str(&plain).unwrap().warnings().is_empty());
+    // Both joints on one axis through the child's centre: M = 0.1 [[1, 1], [1, 1]], singular.
+    let t = text(0.0);
+    expect(&t, false, line_of(&t, "\"j1\""), &["\"mid\"", "singular"]);
+}

@@ -4,11 +4,14 @@ What is drawn, per frame (a subsample of at most ``max_frames`` samples):
 
 - the links as segments, from each link frame's origin to its children's (and from the world
   origin to the first links), plus segments to the named points on each link (tips, hands),
-  computed with :meth:`Model.link_origins` from the recorded ``q`` when a model is known (the
-  scenario's, or ``model``); without one, a polyline through the recorded named points;
+  computed with :meth:`Model.link_origins` from the recorded ``q`` when a model is known
+  (``model``, else the scenario's, else the one the result records in ``info["model"]``);
+  without one (a result written before models were recorded), a polyline through the
+  recorded named points;
 - the contact points and their normal forces as arrows along the surface normal (length
   0.005 m/N, i.e. 20 N → 0.1 m);
-- the surfaces: planes as a square patch around the contacts, spheres as wireframes;
+- the surfaces: planes as a square patch around the contacts, spheres as wireframes (the
+  scenario's contacts, else the ones the result records in ``info["contact_specs"]``);
 - the path of every task point (a telemetry channel ``<point>_error``, else the last recorded
   point) up to the frame.
 
@@ -19,12 +22,16 @@ inline: no network); ``.gif`` uses Pillow, ``.mp4`` ffmpeg, when matplotlib has 
 from __future__ import annotations
 
 import itertools
+import json
 import os
 import pathlib
 import re
+import types
 from typing import Any
 
 import numpy as np
+
+from ._bracing import Model
 
 FORCE_SCALE = 0.005  # m per N of normal force
 
@@ -56,6 +63,28 @@ def _surfaces(scenario: Any) -> list[tuple[str, str, Any]]:
     return out
 
 
+def _recorded_surfaces(info: dict[str, Any]) -> list[tuple[str, str, Any]]:
+    """(contact name, point name, surface) of each contact a result records (its
+    ``info["contact_specs"]``; a custom surface records none and is not drawn)."""
+    out = []
+    for c in info.get("contact_specs") or []:
+        if c is not None:
+            out.append((c["name"] or c["point"], c["point"], types.SimpleNamespace(**c["surface"])))
+    return out
+
+
+def geometry(result: Any, scenario: Any = None, model: Any = None) -> tuple[Any, list[Any]]:
+    """The model and the contacts (name, point, surface) to draw ``result`` with: ``model``
+    and the scenario's when given, else what the result itself records."""
+    info = result.info
+    if model is None and scenario is not None:
+        model = scenario.load_model()
+    if model is None and info.get("model") is not None:
+        model = Model.from_json(json.dumps(info["model"]))
+    contacts = _surfaces(scenario) if scenario is not None else _recorded_surfaces(info)
+    return model, contacts
+
+
 def _normal(surface: Any, x: np.ndarray) -> np.ndarray:
     if hasattr(surface, "normal"):
         n: np.ndarray = np.asarray(surface.normal, dtype=float)
@@ -84,8 +113,7 @@ def animate(
     ext = path.suffix.lower()
     if ext not in (".html", ".htm", ".gif", ".mp4"):
         raise ValueError(f"animate: unsupported extension {ext!r} (use .html, .gif or .mp4)")
-    if model is None and scenario is not None:
-        model = scenario.load_model()
+    model, contacts = geometry(result, scenario, model)
     t = np.asarray(result.t)
     count = len(t)
     if count == 0:
@@ -113,7 +141,6 @@ def animate(
             [np.stack([a, b], axis=1) for a, b in itertools.pairwise(chain)], axis=1
         )
 
-    contacts = _surfaces(scenario)
     f_n = np.asarray(result.f_n)
     telemetry = result.telemetry
     traced = [p for p in points if f"{p}_error" in telemetry] or list(points)[-1:]

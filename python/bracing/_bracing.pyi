@@ -193,6 +193,12 @@ class Model:
         extra points, ``lock``, ``mimic``). Raises :class:`ModelError` naming the element and
         line for what is malformed or unsupported (floating, planar or mimic joints, loops,
         duplicate names, bad inertias, NaN, a truncated file)."""
+    @property
+    def warnings(self) -> list[str]:
+        """What the loader accepted but reports, one sentence each: a URDF link moved by a
+        joint that has no mass but carries bodies with mass (loading it also issues each as a
+        ``UserWarning``; a singular mass matrix is a :class:`ModelError`). Empty for models
+        built from a spec or read from TOML/JSON."""
     def link_origins(self, q: npt.ArrayLike) -> _Array:
         """World positions of every link frame's origin (m): shape (s, 3) for q of shape (s,),
         (T, s, 3) for q of shape (T, s)."""
@@ -740,7 +746,10 @@ class Result:
         """What was run: ``dof``, ``joints``, ``contacts``, ``friction``, ``points``,
         ``telemetry``, ``telemetry_channels`` (dicts with ``name``, ``width`` and ``meaning``),
         ``actuation``, ``sample``, ``dt``, ``duration``, ``baumgarte``,
-        ``friction_regularization``, ``solver``."""
+        ``friction_regularization``, ``solver``, ``resistance``, ``model`` (the model's
+        description, as ``Model.to_json``; absent in results written before it was recorded)
+        and ``contact_specs`` (each contact's description as in a scenario, ``None`` for a
+        custom surface)."""
     @property
     def columns(self) -> list[str]:
         """The CSV column names, in order (``t``, ``q_<joint>``, ..., telemetry)."""
@@ -761,8 +770,10 @@ class Result:
     ) -> None:
         """Writes a 3-D animation of the run: self-contained HTML (``.html``, matplotlib's
         ``to_jshtml``, no network), or ``.gif``/``.mp4`` when matplotlib has the writer. Links
-        are drawn from ``model`` (or the scenario's) kinematics, contacts with their force
-        arrows and surfaces from ``scenario``, and the task points' paths."""
+        are drawn from ``model``'s kinematics (else the scenario's, else the model the result
+        records in ``info``), contacts with their force arrows and surfaces from ``scenario``
+        (else the contacts the result records), and the task points' paths. Nothing but the
+        result is needed."""
     def to_csv(self, path: str | os.PathLike[str]) -> None:
         """Writes the series as CSV (one row per sample, columns ``columns``), creating
         folders.

@@ -94,8 +94,10 @@ impl PyModel {
 
     /// Reads a model file; the format follows the extension (``.toml`` or ``.json``).
     #[classmethod]
-    fn from_file(_cls: &Bound<'_, PyType>, path: PathBuf) -> PyResult<Self> {
-        Model::from_file(path).into_py_result().map(PyModel::new)
+    fn from_file(cls: &Bound<'_, PyType>, path: PathBuf) -> PyResult<Self> {
+        let model = Model::from_file(path).into_py_result()?;
+        warn_loaded(cls.py(), &model)?;
+        Ok(PyModel::new(model))
     }
 
     /// Reads a robot from a URDF file, completed by an optional overlay file (TOML: motors,
@@ -103,7 +105,7 @@ impl PyModel {
     #[classmethod]
     #[pyo3(signature = (path, overlay=None))]
     fn from_urdf(
-        _cls: &Bound<'_, PyType>,
+        cls: &Bound<'_, PyType>,
         path: PathBuf,
         overlay: Option<PathBuf>,
     ) -> PyResult<Self> {
@@ -111,9 +113,16 @@ impl PyModel {
             Some(o) => bracing::model::UrdfOverlay::from_file(o).into_py_result()?,
             None => bracing::model::UrdfOverlay::default(),
         };
-        Model::from_urdf_with(path, &overlay)
-            .into_py_result()
-            .map(PyModel::new)
+        let model = Model::from_urdf_with(path, &overlay).into_py_result()?;
+        warn_loaded(cls.py(), &model)?;
+        Ok(PyModel::new(model))
+    }
+
+    /// What the loader accepted but reports, one sentence each (a URDF link moved by a joint
+    /// that has no mass but carries bodies with mass); empty for most models.
+    #[getter]
+    fn warnings(&self) -> Vec<String> {
+        self.model.warnings().to_vec()
     }
 
     /// World positions of every link frame's origin (m) at `q` (s,): shape (s, 3); at every
@@ -450,5 +459,16 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     q0.getattr("flags")?.setattr("writeable", false)?;
     m.add("PAPER_INITIAL_Q", q0)?;
     m.add("PAPER_ARM_TOML", bracing::model::PAPER_ARM_TOML)?;
+    Ok(())
+}
+
+/// Issues each of a loaded model's [`Model::warnings`] as a Python `UserWarning` (so that
+/// `warnings.catch_warnings`, `-W error` and pytest's filters apply to it).
+fn warn_loaded(py: Python<'_>, model: &Model) -> PyResult<()> {
+    let category = py.get_type::<pyo3::exceptions::PyUserWarning>();
+    for w in model.warnings() {
+        let message = std::ffi::CString::new(w.replace('\0', " "))?;
+        PyErr::warn(py, &category, &message, 1)?;
+    }
     Ok(())
 }

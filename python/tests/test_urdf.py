@@ -125,6 +125,32 @@ def test_bad_urdf_raises_model_error(tmp_path: pathlib.Path, text: str, words: l
         assert w in str(info.value), str(info.value)
 
 
+def test_a_massless_body_carrying_mass_warns(tmp_path: pathlib.Path) -> None:
+    """A massless link between two joints: loaded, with a UserWarning and Model.warnings; its
+    mass matrix at q = 0 is the child's inertia about each axis (parallel axes: 1 + 1·0.5²)."""
+    mid = (
+        '<link name="mid"/>\n<joint name="j0" type="revolute"><parent link="world"/>'
+        '<child link="mid"/><axis xyz="0 0 1"/></joint>\n'
+    )
+    child = GOOD_LINK + (
+        '\n<joint name="j1" type="revolute"><parent link="mid"/><child link="a"/>'
+        '<origin xyz="0.5 0 0"/><axis xyz="0 0 1"/></joint>'
+    )
+    path = tmp_path / "massless.urdf"
+    path.write_text(robot(mid + child))
+    with pytest.warns(UserWarning, match='"mid".*no mass'):
+        model = bracing.Model.from_urdf(path)
+    assert len(model.warnings) == 1 and '"mid"' in model.warnings[0]
+    np.testing.assert_allclose(model.mass_matrix([0.0, 0.0]), [[1.25, 1.0], [1.0, 1.0]], atol=1e-12)
+    plain = tmp_path / "plain.urdf"
+    plain.write_text(robot(GOOD_LINK + "\n" + joint("revolute")))
+    assert bracing.Model.from_urdf(plain).warnings == []
+    # On one axis through the child's centre the mass matrix is singular: refused.
+    path.write_text(robot(mid + child.replace('xyz="0.5 0 0"', 'xyz="0 0 0"')))
+    with pytest.raises(bracing.ModelError, match="singular"):
+        bracing.Model.from_urdf(path)
+
+
 def chromium() -> str | None:
     return shutil.which("chromium") or shutil.which("chromium-browser")
 
@@ -138,6 +164,34 @@ def test_animate_writes_a_gif_when_asked(tmp_path: pathlib.Path) -> None:
     assert gif.read_bytes()[:6] in (b"GIF89a", b"GIF87a")
     with pytest.raises(ValueError, match="unsupported extension"):
         result.animate(tmp_path / "run.txt")
+
+
+def test_a_result_carries_what_animate_needs(tmp_path: pathlib.Path) -> None:
+    """Without the scenario: the result records its model and contacts (also through its
+    JSON file), and animate draws the links from that model, as with the scenario."""
+    from bracing import _animate
+
+    scenario = bracing.Scenario.from_file(ROOT / "scenarios" / "paper.toml")
+    scenario.simulation.duration = 0.2
+    result = scenario.run()
+    saved = tmp_path / "run.json"
+    result.to_json(saved)
+    for r in (result, bracing.Result.from_json(saved)):
+        model, contacts = _animate.geometry(r)
+        assert model == scenario.load_model()
+        given = [(c.name or c.point, c.point) for c in scenario.contacts]
+        assert [(name, point) for name, point, _ in contacts] == given
+        surface = contacts[0][2]
+        assert list(surface.normal) == list(scenario.contacts[0].surface.normal)
+        assert surface.offset == scenario.contacts[0].surface.offset
+        # The recorded model's kinematics at the recorded q: the hand is the tip of the last
+        # 0.5 m rod of the paper arm.
+        origins = np.asarray(model.link_origins(np.asarray(r.q)[-1]))
+        reach = np.linalg.norm(np.asarray(r.points["hand"])[-1] - origins[-1])
+        assert abs(reach - 0.5) < 1e-9, reach
+        gif = tmp_path / "alone.gif"
+        r.animate(gif, max_frames=2)
+        assert gif.read_bytes()[:6] in (b"GIF89a", b"GIF87a")
 
 
 def test_animate_writes_html_that_a_browser_shows(tmp_path: pathlib.Path) -> None:

@@ -125,6 +125,8 @@ pub struct Model {
     armature: Vec<f64>,
     /// The planar fast path's description when the model is planar (see [`Model::is_planar`]).
     pub(crate) planar: Option<Planar>,
+    /// What the loader accepted but reports (see [`Model::warnings`]).
+    pub(crate) warnings: Vec<String>,
 }
 
 impl PartialEq for Model {
@@ -308,9 +310,63 @@ impl Model {
             damping,
             armature,
             planar: None,
+            warnings: Vec::new(),
         };
         model.planar = Planar::detect(&model);
+        model.warnings = model.massless_links()?;
         Ok(model)
+    }
+
+    /// Checks the massless links (mass 0) and returns one warning for each: a massless link
+    /// must carry a link with mass, and the mass matrix with the motors' reflected inertia,
+    /// M(0) + J_m, must be positive definite (Cholesky) at q = 0.
+    fn massless_links(&self) -> Result<Vec<String>> {
+        if self.masses.iter().all(|&m| m > 0.0) {
+            return Ok(Vec::new());
+        }
+        let n = self.dof();
+        // The mass of each link with every link it carries (parents come first).
+        let mut carried = self.masses.clone();
+        for i in (0..n).rev() {
+            if let Some(p) = self.parents[i] {
+                carried[p] += carried[i];
+            }
+        }
+        let field = |i: usize| format!("links[{i}].inertial.mass");
+        let mut warnings = Vec::new();
+        for i in (0..n).filter(|&i| self.masses[i] == 0.0) {
+            let name = &self.spec.links[i].name;
+            if !(carried[i] > 0.0) {
+                return Err(Error::invalid_model(
+                    field(i),
+                    format!(
+                        "link {name:?} has no mass and carries no link with mass: a body moved \
+                         by a joint needs mass on it or beyond it (a massless leaf would make \
+                         the mass matrix singular)"
+                    ),
+                ));
+            }
+            warnings.push(format!(
+                "link {name:?} has no mass: its joint moves only the links it carries"
+            ));
+        }
+        let mut data = self.create_data();
+        let m = crate::dynamics::crba_with_armature(self, &mut data, &vec![0.0; n])?;
+        if m.clone().cholesky().is_none() {
+            let i = (0..n).find(|&i| self.masses[i] == 0.0).unwrap_or(0);
+            let names: Vec<&str> = (0..n)
+                .filter(|&i| self.masses[i] == 0.0)
+                .map(|i| self.spec.links[i].name.as_str())
+                .collect();
+            return Err(Error::invalid_model(
+                field(i),
+                format!(
+                    "the mass matrix is singular at q = 0 with the massless link(s) {names:?}: \
+                     give them mass and inertia"
+                ),
+            ));
+        }
+        Ok(warnings)
     }
 
     /// `true` when the dynamics run on the planar fast path: every joint is revolute about the
@@ -331,6 +387,13 @@ impl Model {
             planar: None,
             ..self.clone()
         }
+    }
+
+    /// What [`Model::new`] accepted but reports, one sentence each: a link with no mass that
+    /// carries links with mass (e.g. a massless URDF link between two joints; a singular mass
+    /// matrix is refused instead). Empty for most models.
+    pub fn warnings(&self) -> &[String] {
+        &self.warnings
     }
 
     /// The description this model was built from.

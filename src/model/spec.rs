@@ -320,7 +320,9 @@ impl Inertia {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Inertial {
-    /// Mass (kg), in (0, 10⁶] kg (`bounds::MAX_MASS`).
+    /// Mass (kg), in (0, 10⁶] kg (`bounds::MAX_MASS`), or 0 on a link that carries links with
+    /// mass (its joint then moves only them; accepted with a warning, `Model::warnings`, unless
+    /// the mass matrix is singular).
     #[serde(deserialize_with = "de_mass")]
     pub mass: f64,
     /// Centre of mass in the link frame (m), components at most 10³ m
@@ -337,7 +339,7 @@ pub struct Inertial {
 impl Inertial {
     pub(crate) fn check(&self) -> Result<(), (String, String)> {
         let at = |f: &'static str| move |r: String| (f.to_string(), r);
-        at_most(self.mass, MAX_MASS).map_err(at("mass"))?;
+        mass(self.mass).map_err(at("mass"))?;
         within3(&self.com, MAX_LENGTH).map_err(at("com"))?;
         inertia(&self.inertia).map_err(at("inertia"))?;
         Ok(())
@@ -420,6 +422,18 @@ fn at_most(v: f64, max: f64) -> Result<(), String> {
     } else {
         Ok(())
     }
+}
+
+/// A link mass: positive and at most [`MAX_MASS`], or 0 (a massless link, which
+/// [`Model::new`](super::Model::new) accepts only when it carries links with mass).
+fn mass(v: f64) -> Result<(), String> {
+    if v == 0.0 {
+        return Ok(());
+    }
+    at_most(v, MAX_MASS).map_err(|r| match v.is_finite() && v < 0.0 {
+        true => format!("must be positive (or 0 on a link that carries links with mass), got {v}"),
+        false => r,
+    })
 }
 
 /// Non-negative and at most `max`.
@@ -525,7 +539,7 @@ checked!(de_rotor_inertia, f64, |v: &f64| bounded(
     MAX_ROTOR_INERTIA
 ));
 checked!(de_damping, f64, |v: &f64| bounded(*v, MAX_DAMPING));
-checked!(de_mass, f64, |v: &f64| at_most(*v, MAX_MASS));
+checked!(de_mass, f64, |v: &f64| mass(*v));
 checked!(de_gear_ratio, f64, |v: &f64| at_most(*v, MAX_GEAR_RATIO));
 checked!(de_limit, Option<f64>, limit);
 checked!(de_friction, f64, |v: &f64| bounded(*v, MAX_FRICTION));

@@ -37,8 +37,10 @@
 //! a joint whose parent or child link is missing, a negative mass, an inertia that is not
 //! positive semi-definite, a missing `<inertia>` entry, a zero axis, a value that is not a
 //! finite number. A massless link is fine when it is fixed to its parent (e.g. the Panda's
-//! `panda_link8`); a body moved by a joint must have a positive mass once merged: bracing's
-//! model has no massless bodies, and a massless leaf would make the mass matrix singular.
+//! `panda_link8`). A massless body moved by a joint (after merging) becomes a link of mass 0,
+//! which [`Model::new`] refuses when it carries no link with mass (a massless leaf makes the
+//! mass matrix singular) or when the mass matrix is singular, and otherwise accepts with a
+//! warning in [`Model::warnings`].
 //!
 //! The tree is walked with an explicit stack (no recursion), so a chain of 10⁴ links loads.
 //!
@@ -833,17 +835,14 @@ fn urdf_model(text: &str, source: &str, overlay: &UrdfOverlay) -> Result<Model> 
     }
     for (b, link) in links.iter_mut().enumerate() {
         let s = sums[b];
-        let node = joints[body_joint[b]].node;
         if !(s.m > 0.0) {
-            return Err(rd.invalid(
-                node,
-                format!(
-                    "link {:?} (with the links fixed to it) has no mass: bracing needs a \
-                     positive mass on every body moved by a joint (a massless leaf would make \
-                     the mass matrix singular)",
-                    link.name
-                ),
-            ));
+            // Massless (Model::new checks that it carries mass and M is regular).
+            link.inertial = Inertial {
+                mass: 0.0,
+                com: [0.0; 3],
+                inertia: Inertia::from_matrix(&((s.i_o + s.i_o.transpose()) / 2.0)),
+            };
+            continue;
         }
         let c = s.h / s.m;
         let i = s.i_o - parallel(s.m, &c);

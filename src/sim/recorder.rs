@@ -103,6 +103,15 @@ pub struct RunInfo {
     /// recorded), for the copper loss ∫iᵀRi dt of the summary.
     #[serde(default)]
     pub resistance: Vec<f64>,
+    /// The description of the model run (links, joints, points, collision shapes), so that a
+    /// result can be drawn on its own (Python's `Result.animate`); `None` in results written
+    /// before it was recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub model: Option<crate::model::ModelSpec>,
+    /// Each contact's description (point, surface, friction), in contact order (p); `None`
+    /// for a contact on a custom surface. Empty in results written before it was recorded.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub contact_specs: Vec<Option<crate::contact::ContactSpec>>,
 }
 
 impl RunInfo {
@@ -173,6 +182,8 @@ impl RunInfo {
             friction_regularization: system.settings().friction_regularization,
             solver: system.settings().solver,
             resistance: system.resistances().to_vec(),
+            model: Some(model.spec().clone()),
+            contact_specs: system.contacts().iter().map(|c| c.spec()).collect(),
         }
     }
 }
