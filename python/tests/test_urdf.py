@@ -181,9 +181,9 @@ def test_a_result_carries_what_animate_needs(tmp_path: pathlib.Path) -> None:
         assert model == scenario.load_model()
         given = [(c.name or c.point, c.point) for c in scenario.contacts]
         assert [(name, point) for name, point, _ in contacts] == given
-        surface = contacts[0][2]
-        assert list(surface.normal) == list(scenario.contacts[0].surface.normal)
-        assert surface.offset == scenario.contacts[0].surface.offset
+        surface, table = contacts[0][2], scenario.contacts[0].surface
+        assert isinstance(table, bracing.Plane)
+        assert list(surface.normal) == list(table.normal) and surface.offset == table.offset
         # The recorded model's kinematics at the recorded q: the hand is the tip of the last
         # 0.5 m rod of the paper arm.
         origins = np.asarray(model.link_origins(np.asarray(r.q)[-1]))

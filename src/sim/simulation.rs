@@ -309,8 +309,8 @@ impl<S: Sink> Simulation<S> {
         self.recorder
     }
 
-    /// One step: [`sample`](Self::sample) at t, then [`integrate`](Self::integrate) to
-    /// t + h. Allocation-free.
+    /// One step: the sample phase at t (prepare, controller, events, record: the RK4 step's
+    /// first stage), then the integrate phase (RK4 to t + h). Allocation-free.
     ///
     /// # Errors
     /// [`Error::SimulationFinished`] after the last step; [`Error::NonFiniteState`] naming the

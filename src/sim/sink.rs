@@ -1,30 +1,34 @@
-//! Recording through a sink: what a run hands out at each sample and for each event.
-//!
-//! A [`Simulation`](super::Simulation) owns one [`Sink`] (by default the [`Recorder`], which
-//! keeps every series of [`TimeSeries::SERIES`](super::TimeSeries::SERIES) in memory for the
-//! result). A run of N = round(duration / h) steps has the N + 1 samples t_k = k h,
-//! k = 0, …, N. At each sample the simulation prepares the system at (q, q̇), runs the
-//! controller, looks for events, then calls:
-//! - [`Sink::event`] for each event of the sample (pull start/end, saturation start/end, …),
-//!   in the order found, before the sample's [`Sink::record`];
-//! - [`Sink::record`] once, with the solved system data of the sample (sizes: s joints, p
-//!   contacts; `f_n_held` has length p, `telemetry` the controller's telemetry width, both as
-//!   in the [`RunInfo`]).
-//!
-//! When a step fails after its sample was recorded (e.g. a non-finite state in the RK4
-//! stages) and is taken again, the simulation first calls [`Sink::truncate`]`(k)` so that the
-//! retried sample k does not appear twice. [`Sink::begin`] is called once, before the first
-//! sample, with the run's description.
-//!
-//! The simulation depends on the sink, never the other way round: this module and the
-//! recorder do not use the simulation module (a test in `tests/layers.rs` keeps it so).
+//! Recording through a sink: the [`Sink`] trait (what a run hands out at each sample and for
+//! each event) and its implementation by the [`Recorder`]. The simulation depends on the
+//! sink, never the other way round: this module and the recorder do not use the simulation
+//! module (`tests/layers.rs` keeps it so).
 
 use super::recorder::{Event, Recorder, RunInfo};
 use crate::error::Result;
 use crate::system::{BracedSystem, SystemData};
 
-/// Where a run's samples and events go (see the [module docs](self) for when each method is
-/// called). Implementations must not allocate per call if the run is to stay allocation-free.
+/// Where a run's samples and events go. Implementations must not allocate per call if the
+/// run is to stay allocation-free.
+///
+/// A [`Simulation`](super::Simulation) owns one [`Sink`] (by default the [`Recorder`], which
+/// keeps every series of [`TimeSeries::SERIES`](super::TimeSeries::SERIES) in memory for the
+/// result). A run of N = round(duration / h) steps has the N + 1 samples t_k = k h,
+/// k = 0, …, N. At each sample the simulation prepares the system at (q, q̇), runs the
+/// controller, looks for events, then calls:
+/// - [`Sink::event`] for each event of the sample (pull start/end, saturation start/end, …),
+///   in the order found, before the sample's [`Sink::record`];
+/// - [`Sink::record`] once, with the solved system data of the sample (sizes: s joints, p
+///   contacts; `f_n_held` has length p, `telemetry` the controller's telemetry width, both as
+///   in the [`RunInfo`]).
+///
+/// When a step fails after its sample was recorded (e.g. a non-finite state in the RK4
+/// stages) and is taken again, the simulation first calls [`Sink::truncate`]`(k)` so that the
+/// retried sample k does not appear twice. [`Sink::begin`] is called once, before the first
+/// sample, with the run's description.
+///
+/// [`Simulation::with_sink`](super::Simulation::with_sink) runs with one (e.g. a sink that
+/// streams samples to a file or keeps only a summary; `tests/sink.rs` has one that sees the
+/// same samples as the recorder).
 pub trait Sink {
     /// Called once before the first sample with the run's description (joint, contact,
     /// point and telemetry names, step, duration) and its number of samples N + 1. The
