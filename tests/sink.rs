@@ -1,11 +1,15 @@
 //! Recording through a sink (issue 9, item 7): a user's own sink sees exactly the samples and
 //! events the in-memory recorder keeps; a step retried after a failure is not recorded twice;
-//! the core run loop's hook stops a run where it says.
+//! the core run loop's hook stops a run where it says. And the layering: recording does not
+//! depend on the simulation (the simulation uses the sink and the recorder;
+//! `sim/recorder.rs`, `sim/sink.rs` and `sim/settings.rs` must not use `sim/simulation.rs`,
+//! they formed an import cycle before).
 
 use bracing::control::{ControlContext, Controller, State, TelemetryChannel};
 use bracing::sim::{Event, RunInfo, SampleMode, Scenario, Simulation, Sink};
 use bracing::{BracedSystem, Error, SystemData};
 use std::ops::ControlFlow;
+use std::path::Path;
 
 /// Keeps t, f_n, f_n_held and q of every sample, and the events (a "summary" sink).
 #[derive(Default)]
@@ -68,6 +72,21 @@ fn scenario(duration: f64) -> Scenario {
     sc
 }
 
+/// As [`scenario`], with joint 1's current limited to 60 % of the largest it draws unlimited,
+/// so that the run has saturation events.
+fn saturating(duration: f64) -> Scenario {
+    let mut sc = scenario(duration);
+    let r = sc.run().unwrap();
+    let s = r.info.dof;
+    let peak = (0..r.rows)
+        .map(|k| r.series.current[k * s + 1].abs())
+        .fold(0.0, f64::max);
+    let mut spec = bracing::Model::paper_arm().spec().clone();
+    spec.links[1].joint.motor.as_mut().unwrap().current_limit = Some(0.6 * peak);
+    sc.model = bracing::sim::ModelSource::Inline(Box::new(spec));
+    sc
+}
+
 fn with_sink<S: Sink>(sc: &Scenario, sink: S) -> Simulation<S> {
     let system = sc.system().unwrap();
     let controller = sc.controller.build(&system).unwrap();
@@ -80,7 +99,7 @@ fn with_sink<S: Sink>(sc: &Scenario, sink: S) -> Simulation<S> {
 #[test]
 fn a_custom_sink_sees_the_recorders_samples_and_events() {
     for sample in [SampleMode::ZeroOrderHold, SampleMode::Continuous] {
-        let mut sc = scenario(1.0);
+        let mut sc = saturating(1.0);
         sc.simulation.sample = sample;
         let r = sc.run().unwrap();
         let mut sim = with_sink(&sc, Keep::default());
@@ -100,6 +119,10 @@ fn a_custom_sink_sees_the_recorders_samples_and_events() {
         assert!(same(&keep.q, &r.series.q) && keep.q.len() == r.rows * s);
         assert!(same(&keep.telemetry, &r.series.telemetry));
         assert_eq!(keep.events, r.events, "{sample:?}: events");
+        assert!(
+            !keep.events.is_empty(),
+            "{sample:?}: the run has saturation events"
+        );
         assert!(keep.truncated.is_empty());
         // The times are the sample grid t_k = k h.
         for (k, t) in keep.t.iter().enumerate() {
@@ -234,4 +257,57 @@ fn the_run_loop_hook_reports_and_stops() {
     let r = sim.into_result();
     assert_eq!(r.rows, whole.rows);
     assert_eq!(r.series.q, whole.series.q);
+}
+
+/// The code of a source file without its comments (line comments and doc comments).
+fn code(path: &str) -> String {
+    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join(path))
+        .unwrap_or_else(|e| panic!("{path}: {e}"));
+    text.lines()
+        .map(|l| l.split("//").next().unwrap_or(""))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// Whether `code` names the simulation module or its type through a path.
+fn uses_simulation(code: &str) -> Option<&'static str> {
+    [
+        "simulation::",
+        "super::Simulation",
+        "sim::Simulation",
+        "crate::Simulation",
+        "super::{",
+    ]
+    .into_iter()
+    .find(|pat| match *pat {
+        // A grouped import from the parent module may bring Simulation in.
+        "super::{" => code
+            .split("super::{")
+            .skip(1)
+            .any(|rest| rest.split('}').next().unwrap_or("").contains("Simulation")),
+        _ => code.contains(pat),
+    })
+}
+
+#[test]
+fn recording_does_not_use_the_simulation() {
+    for file in [
+        "src/sim/recorder.rs",
+        "src/sim/sink.rs",
+        "src/sim/settings.rs",
+    ] {
+        let c = code(file);
+        assert!(c.contains("use "), "{file}: no imports read");
+        if let Some(pat) = uses_simulation(&c) {
+            panic!("{file} uses the simulation module ({pat:?}): recording must not");
+        }
+    }
+}
+
+#[test]
+fn the_check_sees_an_import_of_the_simulation() {
+    assert!(uses_simulation("use super::simulation::Simulation;").is_some());
+    assert!(uses_simulation("use super::{Sink, Simulation};").is_some());
+    assert!(uses_simulation("use crate::sim::Simulation;").is_some());
+    assert!(uses_simulation("use super::recorder::{Event, Recorder};").is_none());
 }

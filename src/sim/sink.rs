@@ -1,7 +1,7 @@
 //! Recording through a sink: the [`Sink`] trait (what a run hands out at each sample and for
 //! each event) and its implementation by the [`Recorder`]. The simulation depends on the
 //! sink, never the other way round: this module and the recorder do not use the simulation
-//! module (`tests/layers.rs` keeps it so).
+//! module (`tests/sink.rs` keeps it so).
 
 use super::recorder::{Event, Recorder, RunInfo};
 use crate::error::Result;
