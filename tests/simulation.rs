@@ -843,6 +843,7 @@ fn scenarios() -> Vec<Scenario> {
             current: InitialCurrent::Given(vec![1.0, -0.5, 0.25, 0.125]),
         },
         contacts: vec![elbow_on_table(0.1), hand_sphere],
+        obstacles: Vec::new(),
         controller: ControllerSpec::GravityCompensation {
             compensate_damping: true,
             voltage_law: bracing::control::VoltageLaw::Compensated { current_gain: 2.5 },
@@ -873,6 +874,7 @@ fn scenarios() -> Vec<Scenario> {
             current: InitialCurrent::Zero,
         },
         contacts: vec![elbow_on_table(0.0)],
+        obstacles: Vec::new(),
         controller: ControllerSpec::Constant {
             u: vec![1.0 / 3.0, -0.1, PI / 7.0, 1e-7],
         },

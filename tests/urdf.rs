@@ -185,6 +185,7 @@ fn bad_collision_shapes_are_refused_by_the_model() {
     .spec()
     .clone();
     spec.collisions.push(bracing::model::Collision {
+        name: String::new(),
         link: "a".into(),
         shape: Shape::Capsule {
             a: [0.0; 3],

@@ -25,6 +25,7 @@ import numpy.typing as npt
 from ._records import Summary
 from ._spec_base import Controller as _Controller
 from ._specs import ContactSpec as _Contact
+from ._specs import ObstacleSpec as _Obstacle
 from ._specs import ControllerSpec as _ControllerSpec
 from ._specs import SystemSettings as _SystemSettings
 from ._specs import _Actuation
@@ -244,6 +245,13 @@ class Model:
         """The robot's name."""
 
     @property
+    def collisions(self) -> list[dict[str, Any]]:
+        """The collision shapes (dicts of the model-file form: ``name``, ``link``, ``shape``)."""
+    @property
+    def candidate_names(self) -> list[str]:
+        """Names of the collision candidates, in order: one per sphere, ``<name>.a`` and
+        ``<name>.b`` (the end spheres) per capsule; shapes on the base are not candidates."""
+    @property
     def point_names(self) -> list[str]:
         """Names of the named points, in order."""
 
@@ -419,7 +427,8 @@ class BracedSystem:
     ``"voltage"`` (u = v in V, the currents are states: L di/dt = v − R i − K_m q̇).
     ``settings``: a SystemSettings (or its dict): the friction regularization ε (m/s) of the
     friction direction t̂ = ṙ_t/√(|ṙ_t|² + ε²), Baumgarte stabilization and the solver; the
-    core's defaults when None.
+    core's defaults when None. ``obstacles``: ObstacleSpec objects (or dicts) checked against
+    the model's collision candidates: their unilateral, passive contacts follow ``contacts``.
 
     Immutable, safe to share between threads; owns its work buffers. Calls take microseconds
     and keep the GIL. Pickles. Raises InputError for bad settings or contacts (friction < 0, a
@@ -433,6 +442,7 @@ class BracedSystem:
         contacts: Iterable[_Contact | dict[str, Any]] | None = None,
         actuation: _Actuation | None = None,
         settings: _SystemSettings | dict[str, Any] | None = None,
+        obstacles: Iterable[_Obstacle | dict[str, Any]] | None = None,
     ) -> BracedSystem: ...
 
     # ---- description ----------------------------------------------------------------------
@@ -443,6 +453,10 @@ class BracedSystem:
     def contacts(self) -> list[_Contact]:
         """The contacts, as new ContactSpec objects (changing them does not change the
         system)."""
+    @property
+    def obstacles(self) -> list[_Obstacle]:
+        """The obstacles checked against the model's collision candidates (new ObstacleSpec
+        objects); their contacts follow ``contacts`` in ``contact_names``."""
     @property
     def contact_names(self) -> list[str]:
         """Names of the contacts, in order (p)."""

@@ -221,8 +221,11 @@ class Scenario(_specs.Scenario):
         return _bracing._load_model(self.model, base)
 
     def braced_system(self) -> BracedSystem:
-        """The braced system of this scenario (model, contacts, actuation, settings)."""
-        return BracedSystem(self.load_model(), self.contacts, self.actuation, self.system)
+        """The braced system of this scenario (model, contacts, actuation, settings, and the
+        candidate contacts of its obstacles)."""
+        return BracedSystem(
+            self.load_model(), self.contacts, self.actuation, self.system, self.obstacles
+        )
 
     def standalone_controller(self) -> StandaloneController:
         """This scenario's controller on its own over :meth:`braced_system` (its settings,

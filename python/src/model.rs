@@ -220,6 +220,23 @@ impl PyModel {
         self.model.name()
     }
 
+    /// The collision shapes (dicts of the model-file form: ``name``, ``link``, ``shape``).
+    #[getter]
+    fn collisions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        conv::to_python(py, &self.model.spec().collisions)
+    }
+
+    /// Names of the collision candidates, in order: one per sphere, ``<name>.a`` and
+    /// ``<name>.b`` (the end spheres) per capsule; shapes on the base are not candidates.
+    #[getter]
+    fn candidate_names(&self) -> Vec<&str> {
+        self.model
+            .candidates()
+            .iter()
+            .map(|c| c.name.as_str())
+            .collect()
+    }
+
     /// Names of the named points, in order.
     #[getter]
     fn point_names(&self) -> Vec<&str> {

@@ -176,10 +176,11 @@ impl PySystemTerms {
 
 /// A model with contacts and an actuation mode: the augmented equations (36)–(41).
 ///
-/// ``BracedSystem(model, contacts=None, actuation="torque", settings=None)``: contacts are
-/// ContactSpec objects (or dicts in the scenario-file form), actuation ``"torque"`` (N·m),
-/// ``"current"`` (A) or ``"voltage"`` (V), settings a SystemSettings (or its dict; the core's
-/// defaults when None).
+/// ``BracedSystem(model, contacts=None, actuation="torque", settings=None, obstacles=None)``:
+/// contacts are ContactSpec objects (or dicts in the scenario-file form), actuation
+/// ``"torque"`` (N·m), ``"current"`` (A) or ``"voltage"`` (V), settings a SystemSettings (or
+/// its dict; the core's defaults when None), obstacles ObstacleSpec objects (or dicts) whose
+/// candidate contacts follow the contacts.
 #[pyclass(module = "bracing", name = "BracedSystem", frozen)]
 pub struct PyBracedSystem {
     system: Arc<BracedSystem>,
@@ -231,13 +232,14 @@ impl PyBracedSystem {
 #[pymethods]
 impl PyBracedSystem {
     #[new]
-    #[pyo3(signature = (model, contacts = None, actuation = None, settings = None))]
+    #[pyo3(signature = (model, contacts = None, actuation = None, settings = None, obstacles = None))]
     fn new(
         py: Python<'_>,
         model: Py<PyModel>,
         contacts: Option<&Bound<'_, PyAny>>,
         actuation: Option<&Bound<'_, PyAny>>,
         settings: Option<&Bound<'_, PyAny>>,
+        obstacles: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let actuation: Actuation = match actuation.filter(|a| !a.is_none()) {
             Some(a) => conv::from_python(a, "actuation")?,
@@ -259,6 +261,13 @@ impl PyBracedSystem {
                 let spec: ContactSpec = conv::from_python(&c?, &format!("contacts[{i}]"))?;
                 list.push(Contact::new(&core_model, &spec).into_py_result()?);
             }
+        }
+        if let Some(obstacles) = obstacles.filter(|o| !o.is_none()) {
+            let obstacles: Vec<bracing::contact::ObstacleSpec> =
+                conv::from_python(obstacles, "obstacles")?;
+            let candidates = bracing::contact::candidate_contacts(&core_model, &obstacles, &list)
+                .into_py_result()?;
+            list.extend(candidates);
         }
         let system =
             BracedSystem::with_settings(core_model, list, actuation, settings).into_py_result()?;
@@ -284,6 +293,17 @@ impl PyBracedSystem {
             if let Some(spec) = c.spec() {
                 list.append(spec_object(py, "ContactSpec", &spec)?)?;
             }
+        }
+        Ok(list)
+    }
+
+    /// The obstacles checked against the model's collision candidates (new ObstacleSpec
+    /// objects); their contacts follow ``contacts`` in ``contact_names``.
+    #[getter]
+    fn obstacles<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        let list = PyList::empty(py);
+        for o in bracing::contact::obstacles_of(self.system.contacts()) {
+            list.append(spec_object(py, "ObstacleSpec", &o)?)?;
         }
         Ok(list)
     }
@@ -665,8 +685,8 @@ impl PyBracedSystem {
         ))
     }
 
-    /// Pickles as ``BracedSystem(model, contacts, actuation, settings)`` (dicts of the
-    /// scenario-file form).
+    /// Pickles as ``BracedSystem(model, contacts, actuation, settings, obstacles)`` (dicts of
+    /// the scenario-file form).
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
         let py = slf.py();
         let this = slf.get();
@@ -676,11 +696,14 @@ impl PyBracedSystem {
                 contacts.append(conv::to_python(py, &spec)?)?;
             }
         }
+        let obstacles =
+            conv::to_python(py, &bracing::contact::obstacles_of(this.system.contacts()))?;
         let args = (
             this.model.clone_ref(py),
             contacts,
             this.system.actuation().as_str(),
             conv::to_python(py, this.system.settings())?,
+            obstacles,
         )
             .into_pyobject(py)?;
         PyTuple::new(py, [slf.get_type().into_any(), args.into_any()])

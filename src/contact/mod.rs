@@ -15,8 +15,10 @@
 //! friction direction defined at zero sliding speed; below ε friction acts like viscous
 //! damping `K f_n / ε`.
 
+pub mod collision;
 mod surface;
 
+pub use collision::{ObstacleSpec, candidate_contacts, obstacles_of};
 pub use surface::{Plane, Sphere, Surface, SurfaceSpec};
 
 use crate::error::{Error, Result};
@@ -105,6 +107,8 @@ pub struct Contact {
     static_friction: f64,
     restitution: f64,
     bilateral: bool,
+    /// Set for a collision candidate's contact.
+    candidate: Option<collision::CandidateContact>,
 }
 
 impl Contact {
@@ -147,6 +151,17 @@ impl Contact {
         friction: f64,
     ) -> Result<Contact> {
         let id = model.point_id(point)?;
+        Contact::at_point(name, id, point.to_string(), surface, friction)
+    }
+
+    /// A contact of any model point (named or a candidate's centre), checked friction.
+    fn at_point(
+        name: &str,
+        point: PointId,
+        point_name: String,
+        surface: Arc<dyn Surface>,
+        friction: f64,
+    ) -> Result<Contact> {
         if !friction.is_finite() || friction < 0.0 {
             return Err(Error::invalid_parameter(
                 format!("contact {name:?} friction"),
@@ -155,14 +170,15 @@ impl Contact {
         }
         Ok(Contact {
             name: name.to_string(),
-            point: id,
-            point_name: point.to_string(),
+            point,
+            point_name,
             surface,
             spec: None,
             friction,
             static_friction: friction,
             restitution: 0.0,
             bilateral: false,
+            candidate: None,
         })
     }
 
@@ -239,14 +255,19 @@ impl Contact {
         self.bilateral
     }
 
-    /// The serializable description, when the surface is a built-in one.
+    /// The serializable description, when the surface is a built-in one and the contact is a
+    /// scenario's (a collision candidate's contact comes from the scenario's `obstacles`).
     pub fn spec(&self) -> Option<ContactSpec> {
+        if self.candidate.is_some() {
+            return None;
+        }
         self.spec.map(|surface| ContactSpec {
             name: self.name.clone(),
             point: self.point_name.clone(),
             surface,
             friction: self.friction,
-            static_friction: (self.static_friction != self.friction).then_some(self.static_friction),
+            static_friction: (self.static_friction != self.friction)
+                .then_some(self.static_friction),
             restitution: self.restitution,
             bilateral: self.bilateral,
         })

@@ -32,9 +32,35 @@ use crate::spatial::Pose;
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use serde::{Deserialize, Serialize};
 
-/// Index of a named point of a model (see [`Model::point_id`]).
+/// Index of a point of a model: a named point (see [`Model::point_id`]), `0..point_count()`,
+/// or the centre of a collision candidate (see [`Candidate::point`]), numbered after them.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub struct PointId(pub usize);
+
+/// A collision candidate as the contacts see it: a sphere of `radius` about a link-fixed
+/// centre. A [`Shape::Sphere`] gives one; a [`Shape::Capsule`] its two end spheres (named
+/// `<name>.a` and `<name>.b`), which is where a capsule first touches a plane.
+///
+/// The centre is a model point with its own [`PointId`] after the named points, so its
+/// kinematics are the named points' (same cached terms, same cost), and the results, which
+/// record the named points only, are unchanged.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Candidate {
+    /// Name, unique among the candidates (used in contact names, `"<name>/<obstacle>"`).
+    pub name: String,
+    /// Index of the [`Collision`] it comes from in [`ModelSpec::collisions`].
+    pub collision: usize,
+    /// The link it is fixed on.
+    pub link: usize,
+    /// Centre in the link frame (m).
+    pub center: Vector3<f64>,
+    /// Radius (m), ≥ 0.
+    pub radius: f64,
+    /// Whether it is an end sphere of a capsule.
+    pub capsule_end: bool,
+    /// Its point id (≥ [`Model::point_count`]).
+    pub point: PointId,
+}
 
 /// Motion of a joint, compiled from its [`Joint`] description.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -120,6 +146,7 @@ pub struct Model {
     pub(crate) coms: Vec<Vector3<f64>>,
     pub(crate) point_links: Vec<usize>,
     pub(crate) point_offsets: Vec<Vector3<f64>>,
+    candidates: Vec<Candidate>,
     pub(crate) gravity: Vector3<f64>,
     damping: Vec<f64>,
     armature: Vec<f64>,
@@ -276,6 +303,10 @@ impl Model {
             point_links.push(link);
             point_offsets.push(Vector3::from(p.position));
         }
+        let mut candidates: Vec<Candidate> = Vec::new();
+        let mut per_link: std::collections::HashMap<&str, usize> = std::collections::HashMap::new();
+        let mut collision_names: std::collections::HashMap<String, usize> =
+            std::collections::HashMap::new();
         for (k, c) in spec.collisions.iter().enumerate() {
             let at = |f: &str| format!("collisions[{k}].{f}");
             if c.link != "base" && !index.contains_key(c.link.as_str()) {
@@ -287,6 +318,46 @@ impl Model {
             c.shape
                 .check()
                 .map_err(|(f, r)| Error::invalid_model(at(&format!("shape.{f}")), r))?;
+            let nth = per_link.entry(c.link.as_str()).or_insert(0);
+            let name = if c.name.is_empty() {
+                format!("{}[{nth}]", c.link)
+            } else {
+                c.name.clone()
+            };
+            *nth += 1;
+            if let Some(j) = collision_names.insert(name.clone(), k) {
+                return Err(Error::invalid_model(
+                    at("name"),
+                    format!("duplicate collision name {name:?} (also collisions[{j}])"),
+                ));
+            }
+            // Shapes on the base never move: nothing to check them against.
+            let Some(&link) = index.get(c.link.as_str()) else {
+                continue;
+            };
+            let mut push = |name: String, center: &[f64; 3], radius: f64, capsule_end: bool| {
+                candidates.push(Candidate {
+                    name,
+                    collision: k,
+                    link,
+                    center: Vector3::from(*center),
+                    radius,
+                    capsule_end,
+                    point: PointId(0),
+                });
+            };
+            match c.shape {
+                Shape::Sphere { center, radius } => push(name, &center, radius, false),
+                Shape::Capsule { a, b, radius } => {
+                    push(format!("{name}.a"), &a, radius, true);
+                    push(format!("{name}.b"), &b, radius, true);
+                }
+            }
+        }
+        for c in &mut candidates {
+            c.point = PointId(point_links.len());
+            point_links.push(c.link);
+            point_offsets.push(c.center);
         }
         let is_chain = parents
             .iter()
@@ -305,6 +376,7 @@ impl Model {
             coms,
             point_links,
             point_offsets,
+            candidates,
             damping,
             armature,
             planar: None,
@@ -435,6 +507,61 @@ impl Model {
     /// The link a point is fixed on (`None` for an id out of range).
     pub fn point_link(&self, id: PointId) -> Option<usize> {
         self.point_links.get(id.0).copied()
+    }
+
+    /// The collision candidates (spheres; a capsule gives two), in the order of
+    /// [`ModelSpec::collisions`]. Shapes on `"base"` are not candidates.
+    pub fn candidates(&self) -> &[Candidate] {
+        &self.candidates
+    }
+
+    /// Looks a collision candidate up by name.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] listing the candidates' names.
+    pub fn candidate(&self, name: &str) -> Result<&Candidate> {
+        self.candidates
+            .iter()
+            .find(|c| c.name == name)
+            .ok_or_else(|| {
+                Error::invalid_parameter(
+                    "collision candidate",
+                    format!(
+                        "unknown candidate {name:?}; the model has {:?}",
+                        self.candidates.iter().map(|c| &c.name).collect::<Vec<_>>()
+                    ),
+                )
+            })
+    }
+
+    /// The point `offset` on `link` written on the lowest link it stays fixed to: while the
+    /// point lies on the axis of its link's revolute joint, the joint does not move it, so it
+    /// is the parent's point at `placement · offset`. Two link-fixed points coincide for
+    /// every q when their canonical forms agree (e.g. the tip of link 2 and the base of
+    /// link 3). `None` as link: the fixed base.
+    pub(crate) fn canonical_point(
+        &self,
+        link: usize,
+        offset: Vector3<f64>,
+    ) -> (Option<usize>, Vector3<f64>) {
+        let (mut link, mut offset) = (Some(link), offset);
+        while let Some(i) = link {
+            let JointMotion::Revolute { axis, .. } = self.motions[i] else {
+                break;
+            };
+            let scale = offset.norm().max(1.0);
+            if (offset - axis * axis.dot(&offset)).norm() > 1e-12 * scale {
+                break;
+            }
+            offset = self.placements[i].transform_point(&offset);
+            link = self.parents[i];
+        }
+        (link, offset)
+    }
+
+    /// The link and offset of any point (named or candidate centre).
+    pub(crate) fn point_frame(&self, id: PointId) -> Option<(usize, Vector3<f64>)> {
+        Some((*self.point_links.get(id.0)?, self.point_offsets[id.0]))
     }
 
     /// Allocates the work buffers for this model.

@@ -1,6 +1,6 @@
 //! The four-link planar arm of the paper (section 4), built in.
 
-use super::{DcMotor, Inertia, Inertial, Joint, Link, Model, ModelSpec, Point};
+use super::{Collision, DcMotor, Inertia, Inertial, Joint, Link, Model, ModelSpec, Point, Shape};
 use std::f64::consts::PI;
 
 /// The paper's arm as a model file (`models/paper_arm.toml`), embedded in the library.
@@ -18,6 +18,17 @@ impl Model {
     /// Motors: K = 0.2 N·m/A, R = 0.6 Ω, L = 0.17 H, I_m = 1.64e-4 kg·m², k = 3, d_m = 0.1.
     /// Each rod's inertia about its centre is m l²/12 about the two perpendicular axes and 0
     /// about its own axis. Gravity is 9.81 m/s² along −z.
+    ///
+    /// Collision geometry (candidates for a scenario's obstacles, see
+    /// [`contact::collision`](crate::contact::collision)), all of radius 0 like the paper's
+    /// thin rods: spheres `"elbow"`, `"wrist"` (tip of link 3) and `"hand"` at the link tips,
+    /// and capsules `"link2"`, `"link3"`, `"link4"` along those links. Against a plane a
+    /// zero-radius capsule is its two ends, so the capsules add the tip of link 1 (`link2.a`)
+    /// to the spheres; the other ends coincide with the spheres and are dropped as duplicates.
+    /// Link 1 has no capsule: its base end sits on the table plane z = 0 at the fixed origin,
+    /// a contact that would always touch and could never move. A positive radius is not used
+    /// either: the braced elbow is held at z = 0, so a thick link 2 or 3 would start inside
+    /// the table.
     ///
     /// Built in code; `models/paper_arm.toml` holds the same arm (a test checks they are equal).
     pub fn paper_arm() -> Model {
@@ -62,8 +73,38 @@ impl Model {
             gravity: [0.0, 0.0, -9.81],
             links,
             points: vec![point("elbow", "link2"), point("hand", "link4")],
-            collisions: Vec::new(),
+            collisions: paper_collisions(length),
         };
         Model::new(spec).expect("the built-in paper arm is valid")
     }
+}
+
+/// The paper arm's collision geometry (see [`Model::paper_arm`]).
+fn paper_collisions(length: f64) -> Vec<Collision> {
+    let tip = [0.0, 0.0, length];
+    let sphere = |name: &str, link: &str| Collision {
+        name: name.into(),
+        link: link.into(),
+        shape: Shape::Sphere {
+            center: tip,
+            radius: 0.0,
+        },
+    };
+    let capsule = |link: &str| Collision {
+        name: link.into(),
+        link: link.into(),
+        shape: Shape::Capsule {
+            a: [0.0; 3],
+            b: tip,
+            radius: 0.0,
+        },
+    };
+    vec![
+        sphere("elbow", "link2"),
+        sphere("wrist", "link3"),
+        sphere("hand", "link4"),
+        capsule("link2"),
+        capsule("link3"),
+        capsule("link4"),
+    ]
 }

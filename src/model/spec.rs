@@ -390,8 +390,8 @@ pub struct ModelSpec {
     /// Named points.
     #[serde(default)]
     pub points: Vec<Point>,
-    /// Collision candidates: simple shapes fixed on links (see [`Collision`]). Not used by the
-    /// dynamics yet; kept for contact detection.
+    /// Collision candidates: simple shapes fixed on links (see [`Collision`]), checked against a
+    /// scenario's obstacles.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub collisions: Vec<Collision>,
 }
@@ -605,9 +605,25 @@ impl Shape {
 }
 
 /// A collision candidate: a [`Shape`] fixed on a link (or on `"base"`, the fixed world).
+///
+/// ```toml
+/// [[collisions]]
+/// name = "wrist"                       # optional; names the contacts ("wrist/table")
+/// link = "link3"
+/// shape = { type = "sphere", center = [0.0, 0.0, 0.5], radius = 0.0 }
+/// ```
+///
+/// A scenario's `[[obstacles]]` are checked against every candidate (see
+/// [`contact::collision`](crate::contact::collision)): a sphere is the point contact of its
+/// centre on the obstacle offset by the radius; a capsule becomes its two end spheres
+/// (`name.a`, `name.b`). Shapes on `"base"` never move and are not candidates.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Collision {
+    /// Name of the candidate (unique among the collisions); `"<link>[<k>]"` (the link's k-th
+    /// collision) when empty.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub name: String,
     /// The link it is fixed on, or `"base"`.
     pub link: String,
     /// The shape, in that link's frame.

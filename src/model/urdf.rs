@@ -811,6 +811,7 @@ fn urdf_model(text: &str, source: &str, overlay: &UrdfOverlay) -> Result<Model> 
                 },
             };
             collisions.push(Collision {
+                name: String::new(),
                 link: body_name.clone(),
                 shape: moved,
             });

@@ -225,6 +225,7 @@ impl Perturbation {
         disturbances: &Disturbances,
         controller_model: Option<&ControllerModel>,
         contacts: &[ContactSpec],
+        obstacles: &[crate::contact::ObstacleSpec],
         base: Option<&std::path::Path>,
     ) -> Result<Option<Perturbation>> {
         let s = plant.dof();
@@ -257,14 +258,25 @@ impl Perturbation {
                         ),
                     ));
                 }
-                let contacts = contacts
+                let mut contacts = contacts
                     .iter()
                     .map(|c| {
                         let mut spec = c.clone();
                         spec.friction *= cm.friction_scale;
+                        spec.static_friction = spec.static_friction.map(|m| m * cm.friction_scale);
                         Contact::new(&model, &spec)
                     })
                     .collect::<Result<Vec<_>>>()?;
+                let obstacles: Vec<_> = obstacles
+                    .iter()
+                    .map(|o| crate::contact::ObstacleSpec {
+                        friction: o.friction * cm.friction_scale,
+                        static_friction: o.static_friction.map(|m| m * cm.friction_scale),
+                        ..o.clone()
+                    })
+                    .collect();
+                let candidates = crate::contact::candidate_contacts(&model, &obstacles, &contacts)?;
+                contacts.extend(candidates);
                 BracedSystem::with_settings(model, contacts, plant.actuation(), *plant.settings())?
             }
         };

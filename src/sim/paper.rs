@@ -63,6 +63,7 @@ impl Scenario {
                 restitution: 0.0,
                 bilateral: true,
             }],
+            obstacles: Vec::new(),
             controller: ControllerSpec::Bracing(BracingSpec {
                 form: BracingForm::Paper,
                 force_target: vec![30.0],

@@ -28,12 +28,23 @@
 //!
 //! [controller]
 //! type = "gravity_compensation"
+//!
+//! # Optional: surfaces checked against every collision candidate of the model (its
+//! # spheres and capsules, see model::Collision); none by default.
+//! # [[obstacles]]
+//! # name = "table"
+//! # surface = { type = "plane", normal = [0.0, 0.0, 1.0], offset = 0.0 }
+//! # friction = 0.1
 //! ```
+//!
+//! The system's contacts are the `[[contacts]]` in order, then one unilateral, passive contact
+//! per (candidate, obstacle) pair, named `"<candidate>/<obstacle>"` (see
+//! [`contact::collision`](crate::contact::collision)).
 
 use super::disturbance::{ControllerModel, Disturbances, Perturbation};
 use super::recorder::SimulationResult;
 use super::simulation::{InitialState, Simulation, SimulationSettings};
-use crate::contact::{Contact, ContactSpec};
+use crate::contact::{Contact, ContactSpec, ObstacleSpec, candidate_contacts};
 use crate::control::{
     BracingController, BracingSpec, ConstantInput, Controller, GravityCompensation, VoltageLaw,
 };
@@ -209,6 +220,11 @@ pub struct Scenario {
     /// Contacts.
     #[serde(default)]
     pub contacts: Vec<ContactSpec>,
+    /// Obstacle surfaces checked against every collision candidate of the model; each
+    /// (candidate, obstacle) pair is a unilateral, passive contact after `contacts`. None by
+    /// default (collisions off).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub obstacles: Vec<ObstacleSpec>,
     /// The controller.
     pub controller: ControllerSpec,
     /// Seeded torque and measurement noise (none by default).
@@ -232,6 +248,7 @@ impl PartialEq for Scenario {
             && self.system == o.system
             && self.initial == o.initial
             && self.contacts == o.contacts
+            && self.obstacles == o.obstacles
             && self.controller == o.controller
             && self.disturbances == o.disturbances
             && self.controller_model == o.controller_model
@@ -324,11 +341,13 @@ impl Scenario {
     /// Model, contact and actuation errors.
     pub fn system(&self) -> Result<BracedSystem> {
         let model = self.model.load(self.base_dir.as_deref())?;
-        let contacts = self
+        let mut contacts = self
             .contacts
             .iter()
             .map(|c| Contact::new(&model, c))
             .collect::<Result<Vec<_>>>()?;
+        let candidates = candidate_contacts(&model, &self.obstacles, &contacts)?;
+        contacts.extend(candidates);
         BracedSystem::with_settings(model, contacts, self.actuation, self.system)
     }
 
@@ -358,13 +377,15 @@ impl Scenario {
             &self.disturbances,
             self.controller_model.as_ref(),
             &self.contacts,
+            &self.obstacles,
             self.base_dir.as_deref(),
         )?;
         sim.set_perturbation(p);
         Ok(())
     }
 
-    /// The unbraced baseline: the same arm, hand task and actuation with no contact, under the
+    /// The unbraced baseline: the same arm, hand task and actuation with no contact (and no
+    /// obstacle), under the
     /// inverse-dynamics (computed-torque) form of the bracing controller, its other tasks (the
     /// elbow's) kept below the hand's as a posture task in the null space. The name gets
     /// ` (unbraced)`; disturbances and the controller model are kept, so a braced run and its
@@ -387,6 +408,7 @@ impl Scenario {
         let mut sc = self.clone();
         sc.name = format!("{} (unbraced)", self.name);
         sc.contacts.clear();
+        sc.obstacles.clear();
         sc.controller = ControllerSpec::Bracing(spec);
         Ok(sc)
     }
