@@ -328,7 +328,7 @@ fn candidate_gaps_from_the_prepared_kinematics() {
     let mut sd = system.create_data();
     let mut out = [0.0; 4];
     assert!(matches!(
-        candidate_gaps(&system, &sd, &mut out),
+        candidate_gaps(system.model(), &sd, system.contacts(), &mut out),
         Err(Error::NotPrepared { .. })
     ));
     let mut data = system.model().create_data();
@@ -346,7 +346,7 @@ fn candidate_gaps_from_the_prepared_kinematics() {
         }
         prepared += 1;
         good.clone_from(&q);
-        candidate_gaps(&system, &sd, &mut out).unwrap();
+        candidate_gaps(system.model(), &sd, system.contacts(), &mut out).unwrap();
         for (c, gap) in system.contacts().iter().zip(out) {
             let (_, z) = tip(
                 &q,
@@ -366,7 +366,7 @@ fn candidate_gaps_from_the_prepared_kinematics() {
     // (At the paper's start link 3 is upright, so the wrist's row depends on the others.)
     system.prepare(&mut sd, &good, &[0.0; 4]).unwrap();
     assert!(matches!(
-        candidate_gaps(&system, &sd, &mut [0.0; 3]),
+        candidate_gaps(system.model(), &sd, system.contacts(), &mut [0.0; 3]),
         Err(Error::DimensionMismatch { .. })
     ));
 }

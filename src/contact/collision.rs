@@ -37,7 +37,9 @@
 use super::{Contact, Plane, Sphere, SurfaceSpec};
 use crate::error::{Error, Result};
 use crate::model::{Candidate, Data, Model};
-use crate::system::{BracedSystem, SystemData};
+#[cfg(doc)]
+use crate::system::BracedSystem;
+use crate::system::SystemData;
 use nalgebra::Vector3;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -313,31 +315,43 @@ pub fn contact_gap(
     })
 }
 
-/// The gaps C_i(r_i) of the candidate contacts of `system` (in contact order, `out` has one
-/// entry per candidate contact) from the kinematics of the last
-/// [`prepare`](BracedSystem::prepare) of `sd`: the per-step candidate check. No allocation.
+/// The gaps C_i(r_i) of `contacts` (contacts of `model`, e.g. the candidate contacts of a
+/// system) from the kinematics of the last successful [`prepare`](BracedSystem::prepare) of
+/// `sd`, a [`SystemData`] of a system of the same model: the per-step candidate check, one
+/// cached point position and one surface value per contact. No allocation.
 ///
 /// # Errors
-/// [`Error::NotPrepared`] before a prepare; `out` of the wrong length.
-pub fn candidate_gaps(system: &BracedSystem, sd: &SystemData, out: &mut [f64]) -> Result<()> {
+/// [`Error::NotPrepared`] before a prepare; `out` not of the length of `contacts`; a contact
+/// on a point the model does not have.
+pub fn candidate_gaps(
+    model: &Model,
+    sd: &SystemData,
+    contacts: &[Contact],
+    out: &mut [f64],
+) -> Result<()> {
     if !sd.is_prepared() {
         return Err(Error::NotPrepared {
             call: "candidate_gaps",
         });
     }
-    let model = system.model();
-    let mut candidates = system.contacts().iter().filter(|c| c.is_candidate());
-    let n = candidates.clone().count();
-    if out.len() != n {
+    if out.len() != contacts.len() {
         return Err(Error::DimensionMismatch {
             argument: "out (candidate gaps)",
-            expected: n,
+            expected: contacts.len(),
             actual: out.len(),
         });
     }
-    for (g, c) in out.iter_mut().zip(&mut candidates) {
-        let r =
-            crate::dynamics::kinematics::cached_point_position(model, sd.rigid_body(), c.point());
+    let data = sd.rigid_body();
+    if data.dof != model.dof() {
+        return Err(Error::DimensionMismatch {
+            argument: "system data (of another model)",
+            expected: model.dof(),
+            actual: data.dof,
+        });
+    }
+    for (g, c) in out.iter_mut().zip(contacts) {
+        model.check_point(c.point())?;
+        let r = crate::dynamics::kinematics::cached_point_position(model, data, c.point());
         *g = c.surface().value(&r);
     }
     Ok(())
