@@ -25,8 +25,8 @@ import numpy.typing as npt
 from ._records import Summary
 from ._spec_base import Controller as _Controller
 from ._specs import ContactSpec as _Contact
-from ._specs import ObstacleSpec as _Obstacle
 from ._specs import ControllerSpec as _ControllerSpec
+from ._specs import ObstacleSpec as _Obstacle
 from ._specs import SystemSettings as _SystemSettings
 from ._specs import _Actuation
 

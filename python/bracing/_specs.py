@@ -901,11 +901,12 @@ class Scenario(Spec):
         _list_of(_struct(ObstacleSpec)),
         (
             "Obstacle surfaces checked against every collision candidate of the model; each "
-            "(candidate, obstacle) pair is a unilateral, passive contact after ``contacts``. None"
-            " by default (collisions off)."
+            "(candidate, obstacle) pair is a unilateral, passive contact after ``contacts``. "
+            "Empty by default (collisions off)."
         ),
         required=False,
-        default=None,
+        default=[],
+        none_is_default=True,
     )
 
     controller = Field[
@@ -943,7 +944,7 @@ class Scenario(Spec):
         simulation: SimulationSettings | Mapping[str, Any] | tuple[Any, ...] | None = None,
         system: SystemSettings | Mapping[str, Any] | tuple[Any, ...] | None = None,
         contacts: Sequence[ContactSpec | Mapping[str, Any] | tuple[Any, ...]] | None = None,
-        obstacles: Sequence[ObstacleSpec | Mapping[str, Any] | tuple[Any, ...]] = None,
+        obstacles: Sequence[ObstacleSpec | Mapping[str, Any] | tuple[Any, ...]] | None = None,
         disturbances: Disturbances | Mapping[str, Any] | tuple[Any, ...] | None = None,
         controller_model: ControllerModel | Mapping[str, Any] | tuple[Any, ...] | None = None,
     ) -> None:

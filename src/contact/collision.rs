@@ -223,13 +223,17 @@ pub(super) struct CandidateContact {
     pub(super) obstacle: Arc<ObstacleSpec>,
 }
 
-/// The point of a contact in canonical form (see the module docs).
-fn canonical(model: &Model, c: &Contact) -> Option<(Option<usize>, Vector3<f64>)> {
+/// A link-fixed point written on the lowest link it stays fixed to (`None`: the base) and its
+/// offset there (see the module docs).
+type CanonicalPoint = (Option<usize>, Vector3<f64>);
+
+/// The point of a contact in canonical form.
+fn canonical(model: &Model, c: &Contact) -> Option<CanonicalPoint> {
     let (link, offset) = model.point_frame(c.point())?;
     Some(model.canonical_point(link, offset))
 }
 
-fn same_point(a: &(Option<usize>, Vector3<f64>), b: &(Option<usize>, Vector3<f64>)) -> bool {
+fn same_point(a: &CanonicalPoint, b: &CanonicalPoint) -> bool {
     a.0 == b.0 && (a.1 - b.1).norm() <= 1e-12 * a.1.norm().max(1.0)
 }
 
@@ -262,7 +266,7 @@ pub fn candidate_contacts(
             .filter(|c| c.spec.is_some_and(|s| s == obstacle.surface))
             .filter_map(|c| canonical(model, c))
             .collect();
-        let mut added: Vec<((Option<usize>, Vector3<f64>), f64)> = Vec::new();
+        let mut added: Vec<(CanonicalPoint, f64)> = Vec::new();
         for cand in model.candidates() {
             let here = model.canonical_point(cand.link, cand.center);
             if held.iter().any(|h| same_point(h, &here))

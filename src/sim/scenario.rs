@@ -221,9 +221,10 @@ pub struct Scenario {
     #[serde(default)]
     pub contacts: Vec<ContactSpec>,
     /// Obstacle surfaces checked against every collision candidate of the model; each
-    /// (candidate, obstacle) pair is a unilateral, passive contact after `contacts`. None by
+    /// (candidate, obstacle) pair is a unilateral, passive contact after `contacts`. Empty by
     /// default (collisions off).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    #[schemars(extend("default" = []))]
     pub obstacles: Vec<ObstacleSpec>,
     /// The controller.
     pub controller: ControllerSpec,
