@@ -263,8 +263,11 @@ impl PyBracedSystem {
             }
         }
         if let Some(obstacles) = obstacles.filter(|o| !o.is_none()) {
-            let obstacles: Vec<bracing::contact::ObstacleSpec> =
-                conv::from_python(obstacles, "obstacles")?;
+            let mut specs: Vec<bracing::contact::ObstacleSpec> = Vec::new();
+            for (i, o) in obstacles.try_iter()?.enumerate() {
+                specs.push(conv::from_python(&o?, &format!("obstacles[{i}]"))?);
+            }
+            let obstacles = specs;
             let candidates = bracing::contact::candidate_contacts(&core_model, &obstacles, &list)
                 .into_py_result()?;
             list.extend(candidates);

@@ -223,8 +223,7 @@ pub struct Scenario {
     /// Obstacle surfaces checked against every collision candidate of the model; each
     /// (candidate, obstacle) pair is a unilateral, passive contact after `contacts`. Empty by
     /// default (collisions off).
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    #[schemars(extend("default" = []))]
+    #[serde(default)]
     pub obstacles: Vec<ObstacleSpec>,
     /// The controller.
     pub controller: ControllerSpec,
