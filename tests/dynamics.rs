@@ -895,7 +895,9 @@ fn point_ids_out_of_range_are_rejected() {
     for (_, model) in all_models() {
         let n = model.dof();
         let mut data = model.create_data();
-        for bad in [PointId(model.point_count()), PointId(usize::MAX)] {
+        // Candidate centres are points after the named ones.
+        let points = model.point_count() + model.candidates().len();
+        for bad in [PointId(points), PointId(usize::MAX)] {
             for (name, args, call) in calls() {
                 if !name.starts_with("point_") {
                     continue;

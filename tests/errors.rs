@@ -280,6 +280,14 @@ fn bad_systems() {
     assert_invalid_parameter(&e, "contact \"elbow_on_table\"");
     eprintln!("contact made for a model with more points:");
     let mut spec = model.spec().clone();
+    // Past the paper arm's named points and its candidates' centres (the ids after them).
+    for k in 0..model.candidates().len() {
+        spec.points.push(bracing::model::Point {
+            name: format!("filler{k}"),
+            link: "link3".into(),
+            position: [0.0, 0.0, 0.1],
+        });
+    }
     spec.points.push(bracing::model::Point {
         name: "wrist".into(),
         link: "link3".into(),

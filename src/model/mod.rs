@@ -576,9 +576,11 @@ impl Model {
             Err(Error::invalid_parameter(
                 "point id",
                 format!(
-                    "{} is out of range: the model has {} points",
+                    "{} is out of range: the model has {} points ({} named, then the centres of \
+                     its collision candidates)",
                     id.0,
-                    self.point_links.len()
+                    self.point_links.len(),
+                    self.point_count()
                 ),
             ))
         }
