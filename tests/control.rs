@@ -983,15 +983,7 @@ fn bad_controller_settings_are_typed_errors() {
             ..
         }
     ));
-    let e = build_error("empty force_target", |sc| bracing(sc).force_target.clear());
-    assert!(matches!(
-        e,
-        Error::DimensionMismatch {
-            expected: 1,
-            actual: 0,
-            ..
-        }
-    ));
+    // An empty force_target is valid: every contact is passive (tests/control_phases.rs).
     let e = build_error("NaN force target", |sc| {
         bracing(sc).force_target = vec![f64::NAN]
     });

@@ -40,6 +40,7 @@ from ._spec_base import (
 )
 
 __all__ = [
+    "ApproachPhase",
     "Baumgarte",
     "BracingSpec",
     "Circle",
@@ -54,15 +55,21 @@ __all__ = [
     "GravityCompensation",
     "InitialState",
     "Line",
+    "PhaseSpec",
     "Plane",
     "Predictive",
     "QuasiStatic",
+    "RampDownPhase",
+    "RampPhase",
+    "ReleasePhase",
     "Sampled",
     "SimulationSettings",
     "Sphere",
     "SurfaceSpec",
     "SystemSettings",
+    "TaskPhase",
     "TaskSpec",
+    "TouchDownPhase",
     "TrajectorySpec",
     "VoltageLaw",
 ]
@@ -626,6 +633,169 @@ class DampedLeastSquares(Spec):
         self._init(locals())
 
 
+class ApproachPhase(Spec):
+    """Move the brace point down along the normal until contact 0 closes (force task off)."""
+
+    _tag = ("kind", "approach")
+
+    speed = Field[float, float](_real, "Approach speed v (m/s, > 0).")
+
+    kp = Field[float, float](_real, "Brace-point task position gain K_p.")
+
+    kd = Field[float, float](_real, "Brace-point task velocity gain K_d.")
+
+    timeout = Field[float, float](
+        _real,
+        (
+            "Longest approach (s, > 0): the run stops with an error naming this field when "
+            "contact 0 has not closed by then. Default 10 s."
+        ),
+        required=False,
+        default=10.0,
+    )
+
+    def __init__(self, speed: float, kp: float, kd: float, *, timeout: float = 10.0) -> None:
+        self._init(locals())
+
+
+class TouchDownPhase(Spec):
+    """Hold a (small) force right after the touch-down."""
+
+    _tag = ("kind", "touch_down")
+
+    duration = Field[float, float](_real, "Duration (s, ≥ 0).")
+
+    force = Field[list[float] | None, npt.ArrayLike | None](
+        _optional(_floats),
+        "f_nd per force-controlled contact (N, ≥ 0); zeros when omitted.",
+        required=False,
+        default=None,
+    )
+
+    def __init__(self, duration: float, *, force: npt.ArrayLike | None = None) -> None:
+        self._init(locals())
+
+
+class RampPhase(Spec):
+    """Ramp the force from the value reached to ``force``."""
+
+    _tag = ("kind", "ramp")
+
+    duration = Field[float, float](_real, "Duration T (s, > 0).")
+
+    force = Field[list[float] | None, npt.ArrayLike | None](
+        _optional(_floats),
+        "Final f_nd per force-controlled contact (N, ≥ 0); ``force_target`` when omitted.",
+        required=False,
+        default=None,
+    )
+
+    profile = Field["_LineProfile", "_LineProfile"](
+        _choice("linear", "minimum_jerk"),
+        "Ramp profile s(τ) (minimum jerk by default).",
+        required=False,
+        default="minimum_jerk",
+    )
+
+    def __init__(
+        self,
+        duration: float,
+        *,
+        force: npt.ArrayLike | None = None,
+        profile: _LineProfile = "minimum_jerk",
+    ) -> None:
+        self._init(locals())
+
+
+class TaskPhase(Spec):
+    """The task: the force reached is held while the motion tasks run."""
+
+    _tag = ("kind", "task")
+
+    duration = Field[float, float](_real, "Duration (s, ≥ 0).")
+
+    def __init__(self, duration: float) -> None:
+        self._init(locals())
+
+
+class RampDownPhase(Spec):
+    """Ramp the force from the value reached down to ``force``."""
+
+    _tag = ("kind", "ramp_down")
+
+    duration = Field[float, float](_real, "Duration T (s, > 0).")
+
+    force = Field[list[float] | None, npt.ArrayLike | None](
+        _optional(_floats),
+        "Final f_nd per force-controlled contact (N, ≥ 0); zeros when omitted.",
+        required=False,
+        default=None,
+    )
+
+    profile = Field["_LineProfile", "_LineProfile"](
+        _choice("linear", "minimum_jerk"),
+        "Ramp profile s(τ) (minimum jerk by default).",
+        required=False,
+        default="minimum_jerk",
+    )
+
+    def __init__(
+        self,
+        duration: float,
+        *,
+        force: npt.ArrayLike | None = None,
+        profile: _LineProfile = "minimum_jerk",
+    ) -> None:
+        self._init(locals())
+
+
+class ReleasePhase(Spec):
+    """Lift the brace point off by ``height`` along the normal, asking a pull while the
+    contact is closed; the last phase.
+    """
+
+    _tag = ("kind", "release")
+
+    height = Field[float, float](_real, "Lift height h (m, > 0).")
+
+    duration = Field[float, float](_real, "Time to reach it (s, > 0).")
+
+    kp = Field[float, float](_real, "Brace-point task position gain K_p.")
+
+    kd = Field[float, float](_real, "Brace-point task velocity gain K_d.")
+
+    profile = Field["_LineProfile", "_LineProfile"](
+        _choice("linear", "minimum_jerk"),
+        "Lift profile s(τ) (minimum jerk by default).",
+        required=False,
+        default="minimum_jerk",
+    )
+
+    pull = Field[float, float](
+        _real,
+        "The pull asked while the contact is still closed (N, > 0): f_nd = −pull. Default 1 N.",
+        required=False,
+        default=1.0,
+    )
+
+    def __init__(
+        self,
+        height: float,
+        duration: float,
+        kp: float,
+        kd: float,
+        *,
+        profile: _LineProfile = "minimum_jerk",
+        pull: float = 1.0,
+    ) -> None:
+        self._init(locals())
+
+
+PhaseSpec: TypeAlias = (
+    ApproachPhase | TouchDownPhase | RampPhase | TaskPhase | RampDownPhase | ReleasePhase
+)
+
+
 class BracingSpec(Spec):
     """The bracing position/force controller."""
 
@@ -639,7 +809,13 @@ class BracingSpec(Spec):
     )
 
     force_target = Field[list[float], npt.ArrayLike](
-        _floats, "Desired normal force per contact f_nd (N, length p)."
+        _floats,
+        (
+            "Desired normal force f_nd per force-controlled contact (N): the first "
+            "``force_target.len()`` contacts (at most p); the contacts after them are passive "
+            "(constrained, no force commanded). With phases, the target that ``ramp`` reaches by "
+            "default."
+        ),
     )
 
     tasks = Field[list[TaskSpec], Sequence[TaskSpec | Mapping[str, Any] | tuple[Any, ...]]](
@@ -679,6 +855,17 @@ class BracingSpec(Spec):
         none_is_default=True,
     )
 
+    phases = Field[list[PhaseSpec], Sequence[PhaseSpec | Mapping[str, Any] | str]](
+        _list_of(_union("PhaseSpec", PhaseSpec)),
+        (
+            "Phases run in order (approach, touch-down, ramp, task, ramp down, release; see "
+            "``PhaseSpec``); none by default: the force task is on from the start at "
+            "``force_target``."
+        ),
+        required=False,
+        default=None,
+    )
+
     def __init__(
         self,
         force_target: npt.ArrayLike,
@@ -689,6 +876,7 @@ class BracingSpec(Spec):
         damping: DampedLeastSquares | Mapping[str, Any] | tuple[Any, ...] | None = None,
         null_damping: float = 0.0,
         voltage_law: VoltageLaw | Mapping[str, Any] | str | None = None,
+        phases: Sequence[PhaseSpec | Mapping[str, Any] | str] = None,
     ) -> None:
         self._init(locals())
 

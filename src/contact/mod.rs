@@ -246,7 +246,8 @@ impl Contact {
             point: self.point_name.clone(),
             surface,
             friction: self.friction,
-            static_friction: (self.static_friction != self.friction).then_some(self.static_friction),
+            static_friction: (self.static_friction != self.friction)
+                .then_some(self.static_friction),
             restitution: self.restitution,
             bilateral: self.bilateral,
         })

@@ -39,9 +39,31 @@
 //! with the contact pushing f_nd.
 //!
 //! The torque is finally converted to the actuation's input by [`MotorInversion`].
+//!
+//! # Contacts that open and close, passive contacts
+//!
+//! The first `nf = force_target.len()` contacts are *force-controlled*; the contacts after them
+//! (nf ≤ p, collision candidates included) are *passive*: they are part of the constrained
+//! model through a, bᵀ and the constrained map (they constrain the motion), and no force is
+//! commanded on them. The force task of a force-controlled contact applies while the contact
+//! is closed ([`SystemData::contact_modes`](crate::SystemData::contact_modes)) and the active
+//! phase has the force task on ([`PhaseSpec`]); the others are *off*. τ_f, M₁ and (bᵀ)⁺ are
+//! built on the rows of the contacts that are on only (bᵀ_on, nf_on × s): with none on,
+//! `τ_f = 0` and `M₁ = I`. An open contact has a zero row of bᵀ and a = 0, so the rows of the
+//! contacts that are on are the normal-force rows of the current modes and `f_n,i = f_nd,i`
+//! stays exact at the samples for each of them; a sticking contact's motion is left to the
+//! rest of the null space. Internally the p_f × p_f Gram matrix keeps its size (no allocation):
+//! a contact that is off gets a zero row in bᵀ_on and a unit diagonal in bᵀ_on bᵀ_onᵀ.
+//!
+//! Telemetry per force-controlled contact c: `f_nd_<c>` (the target, NaN while the force task
+//! is off), `force_on_<c>` (1 or 0) and `friction_margin_<c>`, the tangential margin
+//! `μ_s f_n − |f_t|` (N; NaN while open) with `f_n = a − bᵀτ` at the commanded τ; with phases,
+//! `phase` (the active phase's index, see [`super::phase`]).
 
+use super::phase::{self, PhaseSpec, Phases};
 use super::task::{Task, TaskSpec};
 use super::telemetry::{self, Meaning, TelemetryChannel};
+use super::trajectory::TrajectorySpec;
 use super::{ControlContext, Controller, MotorInversion, State, VoltageLaw};
 use crate::error::{Error, Result};
 use crate::linalg::{SpdFactor, smallest_eigenvalue};
@@ -108,7 +130,10 @@ pub struct BracingSpec {
     /// Which form.
     #[serde(default)]
     pub form: BracingForm,
-    /// Desired normal force per contact f_nd (N, length p).
+    /// Desired normal force f_nd per force-controlled contact (N): the first
+    /// `force_target.len()` contacts (at most p); the contacts after them are passive
+    /// (constrained, no force commanded). With phases, the target that `ramp` reaches by
+    /// default.
     pub force_target: Vec<f64>,
     /// Motion tasks in priority order (the paper: hand, then elbow).
     pub tasks: Vec<TaskSpec>,
@@ -125,6 +150,11 @@ pub struct BracingSpec {
     /// Torque → voltage law in voltage mode.
     #[serde(default)]
     pub voltage_law: VoltageLaw,
+    /// Phases run in order (approach, touch-down, ramp, task, ramp down, release; see
+    /// [`PhaseSpec`]); none by default: the force task is on from the start at
+    /// `force_target`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub phases: Vec<PhaseSpec>,
 }
 
 /// The bracing position/force controller (see the module docs).
@@ -136,6 +166,20 @@ pub struct BracingController {
     dls: DampedLeastSquares,
     null_damping: f64,
     motor: MotorInversion,
+    /// The motion tasks of the spec (`tasks[..n_user]`); the brace-point task of the phases,
+    /// if any, is `tasks[n_user]`.
+    n_user: usize,
+    /// Gains (K_p, K_d) of the brace-point task per phase (approach and release).
+    brace_gains: Vec<Option<(f64, f64)>>,
+    phases: Phases,
+    /// The force targets f_nd of the current call (N, nf).
+    f_cmd: DVector<f64>,
+    /// Per force-controlled contact, whether its force task is on in the current call.
+    on: Vec<bool>,
+    /// f_nd of the contacts that are on, zero for the others (N, p): the feed-forward's forces.
+    f_ff: DVector<f64>,
+    /// Tangential margin μ_s f_n − |f_t| per force-controlled contact (N, nf).
+    margin: DVector<f64>,
     /// The commanded joint torque τ (s).
     tau: DVector<f64>,
     /// A task's PD torque Δτ_k (s).
@@ -167,11 +211,17 @@ enum Source {
     Sigma(usize),
     Manipulability,
     ForceTarget(usize),
+    ForceOn(usize),
+    FrictionMargin(usize),
+    Phase,
     Torque,
 }
 
-/// The force part: `G = bᵀb` (p × p) and its factor, `K = G⁻¹bᵀ` (p × s), τ_f (s), M₁ (s × s).
+/// The force part on the force-controlled rows that are on: `bᵀ_on` (nf × s, zero rows for
+/// the others), `G = bᵀ_on bᵀ_onᵀ` (nf × nf, unit diagonal for the others) and its factor,
+/// `K = G⁻¹bᵀ_on` (nf × s), τ_f (s), M₁ (s × s).
 struct ForcePart {
+    bt_on: DMatrix<f64>,
     gb: DMatrix<f64>,
     gb_dense: DMatrix<f64>,
     gb_factor: SpdFactor,
@@ -239,11 +289,12 @@ impl BracingController {
     pub fn new(system: &BracedSystem, spec: &BracingSpec) -> Result<Self> {
         let model = system.model();
         let (s, p) = (system.dof(), system.contact_count());
-        if spec.force_target.len() != p {
+        let nf = spec.force_target.len();
+        if nf > p {
             return Err(Error::DimensionMismatch {
-                argument: "controller.force_target",
+                argument: "controller.force_target (at most one per contact)",
                 expected: p,
-                actual: spec.force_target.len(),
+                actual: nf,
             });
         }
         if let Some(f) = spec.force_target.iter().find(|f| !f.is_finite()) {
@@ -284,14 +335,30 @@ impl BracingController {
                 format!("must be finite and non-negative, got {}", spec.null_damping),
             ));
         }
-        let tasks = spec
+        let phases = Phases::new(&spec.phases, &spec.force_target)?;
+        let brace_gains: Vec<_> = spec.phases.iter().map(phase::brace_gains).collect();
+        let mut tasks = spec
             .tasks
             .iter()
             .enumerate()
             .map(|(i, t)| Task::new(model, t, i))
             .collect::<Result<Vec<_>>>()?;
+        let n_user = tasks.len();
+        let mtot: usize = tasks.iter().map(Task::dim).sum();
+        if brace_gains.iter().any(Option::is_some) {
+            // The brace-point task along the normal; its axis and gains are set per phase.
+            let contact = &system.contacts()[0];
+            let point = model.point_name(contact.point()).unwrap_or_default();
+            let brace = TaskSpec {
+                point: point.to_string(),
+                axes: Some(vec![[0.0, 0.0, 1.0]]),
+                kp: 0.0,
+                kd: 0.0,
+                trajectory: TrajectorySpec::Constant { position: [0.0; 3] },
+            };
+            tasks.push(Task::new(model, &brace, n_user)?);
+        }
         let dims: Vec<usize> = tasks.iter().map(Task::dim).collect();
-        let mtot: usize = dims.iter().sum();
         let mmax = dims
             .iter()
             .copied()
@@ -311,7 +378,8 @@ impl BracingController {
                 Default::default(),
             ),
         ]);
-        let (channels, sources) = telemetry_channels(system, &tasks);
+        let (channels, sources) =
+            telemetry_channels(system, &tasks[..n_user], nf, !phases.is_empty());
         let sources = telemetry::with_offsets(&channels)
             .zip(sources)
             .map(|((offset, c), source)| (source, offset, c.width))
@@ -323,15 +391,23 @@ impl BracingController {
             dls: d,
             null_damping: spec.null_damping,
             motor: MotorInversion::new(s, spec.voltage_law),
+            n_user,
+            brace_gains,
+            phases,
+            f_cmd: DVector::from_column_slice(&spec.force_target),
+            on: vec![false; nf],
+            f_ff: DVector::zeros(p),
+            margin: DVector::from_element(nf, f64::NAN),
             tau: DVector::zeros(s),
             dtau: DVector::zeros(s),
             nproj: DMatrix::zeros(s, s),
             qdd0: DVector::zeros(s),
             force: ForcePart {
-                gb: DMatrix::zeros(p, p),
-                gb_dense: DMatrix::zeros(p, p),
+                bt_on: DMatrix::zeros(nf, s),
+                gb: DMatrix::zeros(nf, nf),
+                gb_dense: DMatrix::zeros(nf, nf),
                 gb_factor: SpdFactor::Empty,
-                kmat: DMatrix::zeros(p, s),
+                kmat: DMatrix::zeros(nf, s),
                 m1: DMatrix::zeros(s, s),
                 tau_f: DVector::zeros(s),
             },
@@ -376,43 +452,121 @@ impl BracingController {
 
     /// Smallest singular value σ of each task map B_k in the last call (NaN for the paper form).
     pub fn task_singular_values(&self) -> &[f64] {
-        &self.sigma
+        &self.sigma[..self.n_user]
     }
 
-    /// Computes τ_f and M₁ from (a, bᵀ).
+    /// The force targets f_nd of the last call (N, one per force-controlled contact).
+    pub fn force_targets(&self) -> &DVector<f64> {
+        &self.f_cmd
+    }
+
+    /// Per force-controlled contact, whether its force task was on in the last call.
+    pub fn force_tasks_on(&self) -> &[bool] {
+        &self.on
+    }
+
+    /// The active phase's index in the last call (`None` without phases or before the first
+    /// call).
+    pub fn phase(&self) -> Option<usize> {
+        self.phases.index()
+    }
+
+    /// Computes τ_f and M₁ from (a, bᵀ) on the force-controlled rows that are on.
     fn force_part(&mut self, ctx: &ControlContext<'_>) -> Result<()> {
         let (a, bt) = ctx.reaction_coefficients();
-        let p = bt.nrows();
+        let modes = ctx.data().contact_modes();
+        let nf = self.f_cmd.len();
+        let force_on = self.phases.force_on();
         let fp = &mut self.force;
         fp.m1.fill_with_identity();
         fp.tau_f.fill(0.0);
-        if p == 0 {
+        self.f_ff.fill(0.0);
+        let mut any = false;
+        for c in 0..nf {
+            let on = force_on && modes[c].is_closed();
+            self.on[c] = on;
+            if on {
+                any = true;
+                fp.bt_on.row_mut(c).copy_from(&bt.row(c));
+                self.f_ff[c] = self.f_cmd[c];
+            } else {
+                fp.bt_on.row_mut(c).fill(0.0);
+            }
+        }
+        if !any {
             return Ok(());
         }
-        // G = bᵀ b (p × p), K = G⁻¹ bᵀ (p × s), τ_f = Kᵀ (a − f_nd), M₁ = I − b K.
+        // G = bᵀ b (nf × nf), K = G⁻¹ bᵀ (nf × s), τ_f = Kᵀ (a − f_nd), M₁ = I − b K, on the
+        // rows that are on (a unit diagonal in G keeps the others' rows of K zero).
         let stack = &mut self.scratch.stack;
-        mul_abt(&mut fp.gb, bt, bt);
+        let bt_on = &fp.bt_on;
+        mul_abt(&mut fp.gb, bt_on, bt_on);
+        for c in (0..nf).filter(|&c| !self.on[c]) {
+            fp.gb[(c, c)] = 1.0;
+        }
         fp.gb_factor = match SpdFactor::factor(&fp.gb, &mut fp.gb_dense, stack) {
             Some(f) => f,
             None => {
                 // Rows of bᵀ are dependent: the contact forces cannot be set independently.
-                let rows = crate::linalg::dependent_rows(&fp.gb, 0..p);
+                let rows = crate::linalg::dependent_rows(&fp.gb, 0..nf);
                 return Err(Error::SingularMatrix {
                     matrix: "bᵀb of the reaction coefficients",
                     contacts: ctx.system().contact_names(rows),
                 });
             }
         };
-        fp.kmat.copy_from(bt);
+        fp.kmat.copy_from(&fp.bt_on);
         fp.gb_factor.solve_mut(&fp.gb_dense, &mut fp.kmat, stack);
-        for c in 0..p {
-            let w = a[c] - self.f_nd[c];
+        for c in (0..nf).filter(|&c| self.on[c]) {
+            let w = a[c] - self.f_cmd[c];
             for j in 0..fp.tau_f.len() {
                 fp.tau_f[j] += fp.kmat[(c, j)] * w;
             }
         }
-        fp.m1.gemm_tr(-1.0, bt, &fp.kmat, 1.0);
+        fp.m1.gemm_tr(-1.0, &fp.bt_on, &fp.kmat, 1.0);
         Ok(())
+    }
+
+    /// Advances the phases, then points the brace-point task (when a phase has it) at the
+    /// phase's path along the surface normal.
+    fn phase_part(&mut self, t: f64, ctx: &ControlContext<'_>) -> Result<()> {
+        self.phases.advance(t, ctx, &mut self.f_cmd)?;
+        if !self.phases.brace_on() {
+            return Ok(());
+        }
+        let (Some(i), Some(task)) = (self.phases.index(), self.tasks.get_mut(self.n_user)) else {
+            return Ok(());
+        };
+        if let Some((kp, kd)) = self.brace_gains[i] {
+            task.kp = kp;
+            task.kd = kd;
+        }
+        task.axes[0] = self.phases.normal;
+        task.update_with(&self.phases.brace_target(t), ctx)
+    }
+
+    /// The brace-point task's index when it applies in the current call.
+    fn brace_task(&self) -> Option<usize> {
+        (self.phases.brace_on() && self.tasks.len() > self.n_user).then_some(self.n_user)
+    }
+
+    /// The tangential margin μ_s f_n − |f_t| of each force-controlled contact at the commanded
+    /// τ (NaN while open).
+    fn friction_margins(&mut self, ctx: &ControlContext<'_>) {
+        let (a, bt) = ctx.reaction_coefficients();
+        let modes = ctx.data().contact_modes();
+        for c in 0..self.margin.len() {
+            self.margin[c] = if modes[c].is_closed() {
+                let f_n = a[c]
+                    - (0..bt.ncols())
+                        .map(|j| bt[(c, j)] * self.tau[j])
+                        .sum::<f64>();
+                let contact = &ctx.system().contacts()[c];
+                contact.static_friction() * f_n - tangential_force(ctx, c, f_n)
+            } else {
+                f64::NAN
+            };
+        }
     }
 
     /// Damped least squares on task k: `sigma[k]` (smallest singular value of B_k),
@@ -468,7 +622,7 @@ impl BracingController {
         };
         let tmp = &mut self.scratch.tmp;
         tmp.copy_from(base);
-        tmp.gemv_tr(-1.0, data.contact_jacobian(), &self.f_nd, 1.0);
+        tmp.gemv_tr(-1.0, data.contact_jacobian(), &self.f_ff, 1.0);
         self.tau.gemv(1.0, &self.force.m1, tmp, 1.0);
     }
 
@@ -476,6 +630,11 @@ impl BracingController {
         // τ = τ_f + M₁M₁⁺Δτ₁ + M₁M₂Δτ₂ with M₁⁺ = M₁ (symmetric idempotent), M₂ = I − M₁⁺M₁.
         self.tau.copy_from(&self.force.tau_f);
         self.feedforward_torque(ctx);
+        if let Some(k) = self.brace_task() {
+            // + M₁ Δτ_brace: the brace-point task, projected so that f_n stays exact.
+            self.tasks[k].pd_torque(&mut self.dtau);
+            self.tau.gemv(1.0, &self.force.m1, &self.dtau, 1.0);
+        }
         let m1 = &self.force.m1;
         let sc = &mut self.scratch;
         self.tasks[0].pd_torque(&mut self.dtau);
@@ -501,7 +660,9 @@ impl BracingController {
             self.feedforward_torque(ctx);
         }
         self.nproj.copy_from(&self.force.m1);
-        for k in 0..self.tasks.len() {
+        // The brace-point task (approach, release) first, then the motion tasks in order.
+        let order = self.brace_task().into_iter().chain(0..self.n_user);
+        for k in order {
             let tt = &mut self.task_terms[k];
             tt.b.gemm(1.0, &tt.a, &self.nproj, 0.0);
             self.dls(k)?;
@@ -540,7 +701,7 @@ impl BracingController {
         let mm = &mut self.manipulability;
         let sc = &mut self.scratch;
         let mut row = 0;
-        for t in &self.tasks {
+        for t in &self.tasks[..self.n_user] {
             mm.stacked
                 .view_mut((row, 0), (t.dim(), t.js.ncols()))
                 .copy_from(&t.js);
@@ -567,10 +728,14 @@ impl BracingController {
 }
 
 /// The controller's telemetry: per task its target r_d (3) and error |S(r_d − r)|, then per
-/// task σ_min of B_k, the task manipulability, f_nd per contact, and τ (s).
+/// task σ_min of B_k, the task manipulability, f_nd per force-controlled contact, the active
+/// phase (with phases), per force-controlled contact whether its force task is on and its
+/// tangential margin, and τ (s).
 fn telemetry_channels(
     system: &BracedSystem,
     tasks: &[Task],
+    nf: usize,
+    with_phases: bool,
 ) -> (Vec<TelemetryChannel>, Vec<Source>) {
     let mut channels = Vec::new();
     let mut sources = Vec::new();
@@ -620,7 +785,8 @@ fn telemetry_channels(
         Meaning::TaskManipulability,
         Source::Manipulability,
     );
-    for (c, contact) in system.contacts().iter().enumerate() {
+    let controlled = &system.contacts()[..nf];
+    for (c, contact) in controlled.iter().enumerate() {
         declare(
             format!("f_nd_{}", contact.name()),
             1,
@@ -630,6 +796,24 @@ fn telemetry_channels(
             Source::ForceTarget(c),
         );
     }
+    if with_phases {
+        declare("phase".into(), 1, Meaning::Phase, Source::Phase);
+    }
+    for (c, contact) in controlled.iter().enumerate() {
+        let contact = || contact.name().to_string();
+        declare(
+            format!("force_on_{}", contact()),
+            1,
+            Meaning::ForceTaskOn { contact: contact() },
+            Source::ForceOn(c),
+        );
+        declare(
+            format!("friction_margin_{}", contact()),
+            1,
+            Meaning::FrictionMargin { contact: contact() },
+            Source::FrictionMargin(c),
+        );
+    }
     declare(
         "tau_cmd".into(),
         system.dof(),
@@ -637,6 +821,17 @@ fn telemetry_channels(
         Source::Torque,
     );
     (channels, sources)
+}
+
+/// |f_t| of closed contact c at the normal force f_n (N), by today's friction law:
+/// `f_t = −K f_n t̂` with the regularized direction `t̂ = ṙ_t/√(|ṙ_t|² + ε²)`.
+// TODO(core): read the tangential force of the current mode from SystemData once the exact
+// Coulomb law records it (sticking: the LCP's f_t; sliding: μ_k f_n).
+fn tangential_force(ctx: &ControlContext<'_>, c: usize, f_n: f64) -> f64 {
+    let speed = ctx.data().sliding_speeds()[c];
+    let eps = ctx.system().settings().friction_regularization;
+    let k = ctx.system().contacts()[c].friction();
+    k * f_n.abs() * speed / (speed * speed + eps * eps).sqrt()
 }
 
 /// `out = a bᵀ` without temporaries (a: m × k, b: n × k, out: m × n).
@@ -655,9 +850,10 @@ impl Controller for BracingController {
         ctx: &mut ControlContext<'_>,
         u: &mut [f64],
     ) -> Result<()> {
-        for t in &mut self.tasks {
+        for t in &mut self.tasks[..self.n_user] {
             t.update(state.t, ctx)?;
         }
+        self.phase_part(state.t, ctx)?;
         self.force_part(ctx)?;
         match self.form {
             BracingForm::Paper => self.paper(ctx),
@@ -687,6 +883,7 @@ impl Controller for BracingController {
 
     fn telemetry(&mut self, ctx: &mut ControlContext<'_>, out: &mut [f64]) {
         self.manipulability.value = self.task_manipulability(ctx);
+        self.friction_margins(ctx);
         for &(source, offset, width) in &self.sources {
             let out = &mut out[offset..offset + width];
             match source {
@@ -694,7 +891,12 @@ impl Controller for BracingController {
                 Source::Error(t) => out[0] = self.tasks[t].error_norm(),
                 Source::Sigma(t) => out[0] = self.sigma[t],
                 Source::Manipulability => out[0] = self.manipulability.value,
-                Source::ForceTarget(i) => out[0] = self.f_nd[i],
+                Source::ForceTarget(i) => {
+                    out[0] = if self.on[i] { self.f_cmd[i] } else { f64::NAN }
+                }
+                Source::ForceOn(i) => out[0] = if self.on[i] { 1.0 } else { 0.0 },
+                Source::FrictionMargin(i) => out[0] = self.margin[i],
+                Source::Phase => out[0] = self.phases.index_value(),
                 Source::Torque => out.copy_from_slice(self.tau.as_slice()),
             }
         }

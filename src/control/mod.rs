@@ -10,6 +10,7 @@
 mod basic;
 mod bracing;
 mod motor;
+pub mod phase;
 mod standalone;
 mod task;
 pub mod telemetry;
@@ -18,6 +19,7 @@ mod trajectory;
 pub use basic::{ConstantInput, GravityCompensation};
 pub use bracing::{BracingController, BracingForm, BracingSpec, DampedLeastSquares, FeedForward};
 pub use motor::{MotorInversion, VoltageLaw};
+pub use phase::PhaseSpec;
 pub use standalone::StandaloneController;
 pub use task::TaskSpec;
 pub use telemetry::{Meaning, TelemetryChannel};

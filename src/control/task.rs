@@ -1,6 +1,6 @@
 //! Motion tasks: a named point following a trajectory on chosen world directions.
 
-use super::trajectory::{Trajectory, TrajectorySpec};
+use super::trajectory::{Trajectory, TrajectoryPoint, TrajectorySpec};
 use crate::error::{Error, Result};
 use crate::model::{Model, PointId};
 use nalgebra::{DMatrix, DVector, Matrix3xX, Vector3};
@@ -129,6 +129,15 @@ impl Task {
     /// Evaluates the trajectory, errors, selected Jacobian and drift at time `t`.
     pub(crate) fn update(&mut self, t: f64, ctx: &super::ControlContext<'_>) -> Result<()> {
         let d = self.trajectory.sample(t);
+        self.update_with(&d, ctx)
+    }
+
+    /// As [`update`](Self::update), with the desired point `d` given instead of sampled.
+    pub(crate) fn update_with(
+        &mut self,
+        d: &TrajectoryPoint,
+        ctx: &super::ControlContext<'_>,
+    ) -> Result<()> {
         self.target = d.position;
         let (r, v, drift) = ctx.point_terms(self.point, &mut self.jp)?;
         for (k, a) in self.axes.iter().enumerate() {

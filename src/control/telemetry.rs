@@ -42,6 +42,18 @@ pub enum Meaning {
     },
     /// The commanded joint torque τ before conversion to the input (N·m; width s).
     JointTorque,
+    /// The index of the controller's active phase (width 1; NaN before the first call).
+    Phase,
+    /// Whether a contact's force task is on: 1 or 0 (width 1).
+    ForceTaskOn {
+        /// The contact's name.
+        contact: String,
+    },
+    /// A contact's tangential margin μ_s f_n − |f_t| (N; width 1; NaN while open).
+    FrictionMargin {
+        /// The contact's name.
+        contact: String,
+    },
     /// Anything else.
     Other,
 }

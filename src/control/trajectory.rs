@@ -35,6 +35,27 @@ pub enum LineProfile {
     MinimumJerk,
 }
 
+impl LineProfile {
+    /// The blend `s(τ)` and its derivatives `ds/dτ`, `d²s/dτ²` at the normalized time τ
+    /// (clamped to [0, 1]; the derivatives are 0 outside (0, 1)).
+    pub(crate) fn blend(self, tau: f64) -> (f64, f64, f64) {
+        let inside = tau > 0.0 && tau < 1.0;
+        let tau = tau.clamp(0.0, 1.0);
+        match self {
+            LineProfile::Linear => (tau, if inside { 1.0 } else { 0.0 }, 0.0),
+            LineProfile::MinimumJerk => {
+                let t2 = tau * tau;
+                let t3 = t2 * tau;
+                (
+                    t3 * (10.0 - 15.0 * tau + 6.0 * t2),
+                    30.0 * t2 * (1.0 - tau) * (1.0 - tau),
+                    60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau),
+                )
+            }
+        }
+    }
+}
+
 /// How [`TrajectorySpec::Sampled`] interpolates between its samples.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
@@ -297,22 +318,28 @@ pub struct Line {
     profile: LineProfile,
 }
 
+impl Line {
+    /// From `from` at `start` to `to` at `start + duration` (s, > 0) with `profile`.
+    pub(crate) fn new(
+        from: Vector3<f64>,
+        to: Vector3<f64>,
+        start: f64,
+        duration: f64,
+        profile: LineProfile,
+    ) -> Self {
+        Line {
+            from,
+            to,
+            start,
+            duration,
+            profile,
+        }
+    }
+}
+
 impl Trajectory for Line {
     fn sample(&self, t: f64) -> TrajectoryPoint {
-        let tau = ((t - self.start) / self.duration).clamp(0.0, 1.0);
-        let inside = t > self.start && t < self.start + self.duration;
-        let (s, ds, dds) = match self.profile {
-            LineProfile::Linear => (tau, if inside { 1.0 } else { 0.0 }, 0.0),
-            LineProfile::MinimumJerk => {
-                let t2 = tau * tau;
-                let t3 = t2 * tau;
-                (
-                    t3 * (10.0 - 15.0 * tau + 6.0 * t2),
-                    30.0 * t2 * (1.0 - tau) * (1.0 - tau),
-                    60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau),
-                )
-            }
-        };
+        let (s, ds, dds) = self.profile.blend((t - self.start) / self.duration);
         let d = self.to - self.from;
         TrajectoryPoint {
             position: self.from + d * s,

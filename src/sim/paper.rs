@@ -96,6 +96,7 @@ impl Scenario {
                 damping: DampedLeastSquares::default(),
                 null_damping: 0.0,
                 voltage_law: VoltageLaw::Compensated { current_gain: 10.0 },
+                phases: Vec::new(),
             }),
             disturbances: Default::default(),
             controller_model: None,

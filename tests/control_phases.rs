@@ -1,0 +1,484 @@
+//! Issue 9, item 5: the bracing controller in a world where contacts change: force tasks that
+//! apply while their contact is closed, passive contacts beyond `force_target`, and the phases
+//! (approach, touch-down, ramp, task, ramp down, release).
+//!
+//! The references are closed forms written here (the ramp profiles), the bracing algebra's
+//! exactness at the samples, and the constraint residuals. Contacts are bilateral and start
+//! closed, so the force parts run today; the touch-down and lift-off of a unilateral contact
+//! need the contact modes of the core part.
+//!
+//! `cargo test --release --test control_phases -- --nocapture` prints the figures.
+
+mod support;
+
+use bracing::contact::{Plane, SurfaceSpec};
+use bracing::control::LineProfile;
+use bracing::control::{BracingController, BracingForm, Controller, PhaseSpec};
+use bracing::model::PAPER_INITIAL_Q;
+use bracing::sim::{PullPolicy, Scenario};
+use bracing::{ContactSpec, Error, SimulationResult, dynamics};
+use support::*;
+
+/// The minimum-jerk blend, written from its definition `10τ³ − 15τ⁴ + 6τ⁵`.
+fn minimum_jerk(tau: f64) -> f64 {
+    let tau = tau.clamp(0.0, 1.0);
+    tau.powi(3) * 10.0 - tau.powi(4) * 15.0 + tau.powi(5) * 6.0
+}
+
+/// The sample times of a result.
+fn times(r: &SimulationResult) -> &[f64] {
+    &r.series.t
+}
+
+/// A telemetry column by name.
+fn telemetry(r: &SimulationResult, name: &str) -> Vec<f64> {
+    let i = r
+        .telemetry_index(name)
+        .unwrap_or_else(|| panic!("no telemetry column {name:?}"));
+    let nt = r.info.telemetry.len();
+    r.series
+        .telemetry
+        .iter()
+        .skip(i)
+        .step_by(nt)
+        .copied()
+        .collect()
+}
+
+/// f_n of contact `c` at every sample.
+fn f_n(r: &SimulationResult, c: usize) -> Vec<f64> {
+    let p = r.info.contacts.len();
+    r.series.f_n.iter().skip(c).step_by(p).copied().collect()
+}
+
+fn with_phases(form: BracingForm, phases: Vec<PhaseSpec>, duration: f64) -> Scenario {
+    let mut sc = Scenario::paper();
+    sc.name = format!("{form:?} phases");
+    sc.simulation.duration = duration;
+    sc.simulation.on_pull = PullPolicy::Continue;
+    let b = bracing(&mut sc);
+    b.form = form;
+    b.phases = phases;
+    sc
+}
+
+/// touch-down 0.2 s at 5 N, linear ramp 1 s to 30 N, task 0.5 s, minimum-jerk ramp down
+/// 0.8 s to 10 N (then held), over 3 s.
+fn ramp_phases() -> Vec<PhaseSpec> {
+    vec![
+        PhaseSpec::TouchDown {
+            duration: 0.2,
+            force: Some(vec![5.0]),
+        },
+        PhaseSpec::Ramp {
+            duration: 1.0,
+            force: None,
+            profile: LineProfile::Linear,
+        },
+        PhaseSpec::Task { duration: 0.5 },
+        PhaseSpec::RampDown {
+            duration: 0.8,
+            force: Some(vec![10.0]),
+            profile: LineProfile::MinimumJerk,
+        },
+    ]
+}
+
+/// The closed form of `ramp_phases`: (phase index, f_nd) at t.
+fn ramp_reference(t: f64) -> (f64, f64) {
+    let at = |b: f64| t >= b - 1e-9;
+    if !at(0.2) {
+        (0.0, 5.0)
+    } else if !at(1.2) {
+        (1.0, 5.0 + 25.0 * (t - 0.2))
+    } else if !at(1.7) {
+        (2.0, 30.0)
+    } else {
+        (3.0, 30.0 - 20.0 * minimum_jerk((t - 1.7) / 0.8))
+    }
+}
+
+/// "The force ramp must be exact at the samples (f_n = the ramp value, 1e-9) while the contact
+/// is closed": every form, against the closed-form ramp.
+#[test]
+fn force_ramp_is_exact_at_the_samples() {
+    let scs: Vec<Scenario> = FORMS
+        .iter()
+        .map(|&f| with_phases(f, ramp_phases(), 3.0))
+        .collect();
+    for (sc, r) in scs.iter().zip(run_all(&scs)) {
+        let (fnd, phase, fon) = (
+            telemetry(&r, "f_nd_elbow_on_table"),
+            telemetry(&r, "phase"),
+            telemetry(&r, "force_on_elbow_on_table"),
+        );
+        let f = f_n(&r, 0);
+        let mut worst: f64 = 0.0;
+        for (k, &t) in times(&r).iter().enumerate() {
+            let (index, target) = ramp_reference(t);
+            assert_eq!(phase[k], index, "{}: phase at t = {t}", sc.name);
+            assert_eq!(fon[k], 1.0, "{}: force task on at t = {t}", sc.name);
+            assert_close(fnd[k], target, 1e-12, "f_nd channel");
+            worst = worst.max(assert_close(f[k], target, 1e-9, "f_n = ramp at the sample"));
+        }
+        assert_eq!(times(&r).len(), 601);
+        println!("{}: max |f_n − ramp| at the samples {worst:.2e} N", sc.name);
+    }
+}
+
+/// Approach (ends at once: the bilateral contact is closed from the start), touch-down, ramp,
+/// task, ramp down, release: the phase index follows the sequence, the force the closed form,
+/// and the release asks its pull, which the bilateral contact gives exactly.
+#[test]
+fn phases_run_in_sequence() {
+    let phases = vec![
+        PhaseSpec::Approach {
+            speed: 0.05,
+            kp: 400.0,
+            kd: 40.0,
+            timeout: 1.0,
+        },
+        PhaseSpec::TouchDown {
+            duration: 0.1,
+            force: Some(vec![2.0]),
+        },
+        PhaseSpec::Ramp {
+            duration: 0.4,
+            force: Some(vec![20.0]),
+            profile: LineProfile::MinimumJerk,
+        },
+        PhaseSpec::Task { duration: 0.2 },
+        PhaseSpec::RampDown {
+            duration: 0.3,
+            force: None,
+            profile: LineProfile::Linear,
+        },
+        PhaseSpec::Release {
+            height: 0.05,
+            duration: 0.5,
+            kp: 400.0,
+            kd: 40.0,
+            profile: LineProfile::MinimumJerk,
+            pull: 1.5,
+        },
+    ];
+    let reference = |t: f64| {
+        let at = |b: f64| t >= b - 1e-9;
+        if !at(0.1) {
+            (1.0, 2.0)
+        } else if !at(0.5) {
+            (2.0, 2.0 + 18.0 * minimum_jerk((t - 0.1) / 0.4))
+        } else if !at(0.7) {
+            (3.0, 20.0)
+        } else if !at(1.0) {
+            (4.0, 20.0 * (1.0 - (t - 0.7) / 0.3))
+        } else {
+            (5.0, -1.5)
+        }
+    };
+    let scs: Vec<Scenario> = FORMS
+        .iter()
+        .map(|&f| with_phases(f, phases.clone(), 1.5))
+        .collect();
+    for (sc, r) in scs.iter().zip(run_all(&scs)) {
+        let (phase, f) = (telemetry(&r, "phase"), f_n(&r, 0));
+        let mut worst: f64 = 0.0;
+        for (k, &t) in times(&r).iter().enumerate() {
+            let (index, target) = reference(t);
+            assert_eq!(phase[k], index, "{}: phase at t = {t}", sc.name);
+            worst = worst.max(assert_close(f[k], target, 1e-9, "f_n at the sample"));
+        }
+        println!(
+            "{}: phases in order, max |f_n − f_nd| {worst:.2e} N",
+            sc.name
+        );
+    }
+}
+
+/// The paper scenario with a second, passive contact: the hand held on a vertical wall
+/// (bilateral, frictionless) through its initial position.
+fn with_passive_wall(form: BracingForm) -> Scenario {
+    let mut sc = Scenario::paper();
+    sc.name = format!("{form:?} with the hand on a wall");
+    sc.simulation.duration = 3.0;
+    sc.simulation.on_pull = PullPolicy::Continue;
+    bracing(&mut sc).form = form;
+    let model = bracing::Model::paper_arm();
+    let hand = model.point_id("hand").expect("the paper arm has a hand");
+    let mut data = model.create_data();
+    let at =
+        dynamics::point_position(&model, &mut data, &PAPER_INITIAL_Q, hand).expect("kinematics");
+    sc.contacts.push(ContactSpec {
+        name: "hand_on_wall".into(),
+        point: "hand".into(),
+        surface: SurfaceSpec::Plane(Plane {
+            normal: [0.0, -1.0, 0.0],
+            offset: -at.y,
+        }),
+        friction: 0.0,
+        static_friction: None,
+        restitution: 0.0,
+        bilateral: true,
+    });
+    sc
+}
+
+/// "A second contact beyond force_target leaves the braced f_n exact at the samples (1e-9) in
+/// every form": the hand on a wall is passive (no f_nd, no force task), constrains the motion
+/// (its residual stays at the integrator's drift, with no Baumgarte term, far below the hand
+/// circle's 0.2 m) and carries a force of its own.
+#[test]
+fn passive_contact_leaves_the_braced_force_exact() {
+    let scs: Vec<Scenario> = FORMS.iter().map(|&f| with_passive_wall(f)).collect();
+    for (sc, r) in scs.iter().zip(run_all(&scs)) {
+        assert!(r.telemetry_index("f_nd_hand_on_wall").is_none());
+        assert!(r.telemetry_index("force_on_hand_on_wall").is_none());
+        let (elbow, wall) = (f_n(&r, 0), f_n(&r, 1));
+        let worst = elbow
+            .iter()
+            .map(|&f| assert_close(f, F_ND, 1e-9, "braced f_n with a passive contact"))
+            .fold(0.0, f64::max);
+        let wall_max = max_abs(&wall);
+        assert!(
+            wall_max > 1.0,
+            "{}: the wall carries a force, got max |f_n| = {wall_max} N",
+            sc.name
+        );
+        let residual = r.series.residual.iter().skip(1).step_by(2);
+        let drift = residual.fold(0.0f64, |m, x| m.max(x.abs()));
+        assert!(
+            drift < 1e-4,
+            "{}: the hand leaves the wall by {drift} m",
+            sc.name
+        );
+        println!(
+            "{}: max |f_n − 30| {worst:.2e} N, wall max |f_n| {wall_max:.1} N, hand off the \
+             wall {drift:.1e} m",
+            sc.name
+        );
+    }
+}
+
+/// No force target at all: every contact is passive; the controller builds with no force
+/// channels and a run holds the contact with the force the tasks leave.
+#[test]
+fn all_contacts_passive() {
+    let mut sc = Scenario::paper();
+    sc.simulation.duration = 0.5;
+    sc.simulation.on_pull = PullPolicy::Continue;
+    bracing(&mut sc).force_target.clear();
+    bracing(&mut sc).form = BracingForm::InverseDynamics;
+    let system = sc.system().expect("system");
+    let ctl = BracingController::new(&system, bracing_ref(&sc)).expect("all passive is valid");
+    let names = ctl.telemetry_names();
+    assert!(
+        !names
+            .iter()
+            .any(|n| n.starts_with("f_nd_") || n.starts_with("force_on_"))
+    );
+    let r = run_scenario(&sc);
+    // Nothing presses: the contact carries the arm's weight share, not the paper's 30 N.
+    let f = f_n(&r, 0);
+    assert!(f.iter().all(|x| x.is_finite()));
+    assert!(
+        (f[0] - F_ND).abs() > 1.0,
+        "f_n = {} N is not commanded",
+        f[0]
+    );
+}
+
+/// The tangential margin μ_s f_n − |f_t| is recorded for the force-controlled contact: with the
+/// regularized friction it is μ_s f_nd − K f_nd |v|/√(|v|² + ε²), from the recorded speeds.
+#[test]
+fn friction_margin_is_recorded() {
+    let mut sc = with_phases(BracingForm::Priority, Vec::new(), 1.0);
+    sc.contacts[0].static_friction = Some(0.2);
+    let r = run_scenario(&sc);
+    let margin = telemetry(&r, "friction_margin_elbow_on_table");
+    let speed = &r.series.sliding_speed;
+    let eps = sc.system.friction_regularization;
+    for (k, m) in margin.iter().enumerate() {
+        let v = speed[k];
+        let expected = 0.2 * F_ND - 0.1 * F_ND * v / (v * v + eps * eps).sqrt();
+        assert_close(*m, expected, 1e-9, "tangential margin");
+    }
+    println!(
+        "margin from {:.3} N to {:.3} N",
+        margin[0],
+        margin[margin.len() - 1]
+    );
+}
+
+fn build(phases: Vec<PhaseSpec>, force_target: Vec<f64>) -> bracing::Result<BracingController> {
+    let mut sc = with_phases(BracingForm::Priority, phases, 1.0);
+    bracing(&mut sc).force_target = force_target;
+    let system = sc.system().expect("system");
+    BracingController::new(&system, bracing_ref(&sc))
+}
+
+fn invalid(e: bracing::Result<BracingController>) -> String {
+    match e {
+        Err(Error::InvalidParameter { what, reason }) => {
+            eprintln!("{what}: {reason}");
+            what
+        }
+        other => panic!("expected InvalidParameter, got {:?}", other.err()),
+    }
+}
+
+/// Bad phases are typed errors naming the field's path; a force_target longer than p too.
+#[test]
+fn bad_phases_are_typed_errors() {
+    let task = PhaseSpec::Task { duration: 1.0 };
+    let approach = PhaseSpec::Approach {
+        speed: 0.05,
+        kp: 100.0,
+        kd: 10.0,
+        timeout: 1.0,
+    };
+    let release = PhaseSpec::Release {
+        height: 0.05,
+        duration: 1.0,
+        kp: 100.0,
+        kd: 10.0,
+        profile: LineProfile::Linear,
+        pull: 1.0,
+    };
+    let ramp = |duration, force| PhaseSpec::Ramp {
+        duration,
+        force,
+        profile: LineProfile::Linear,
+    };
+    assert!(
+        build(
+            vec![approach.clone(), task.clone(), release.clone()],
+            vec![30.0]
+        )
+        .is_ok()
+    );
+    assert_eq!(
+        invalid(build(vec![task.clone(), approach.clone()], vec![30.0])),
+        "controller.phases[1].kind"
+    );
+    assert_eq!(
+        invalid(build(vec![release.clone(), task.clone()], vec![30.0])),
+        "controller.phases[0].kind"
+    );
+    assert_eq!(
+        invalid(build(vec![PhaseSpec::Task { duration: -1.0 }], vec![30.0])),
+        "controller.phases[0].duration"
+    );
+    assert_eq!(
+        invalid(build(vec![task.clone(), ramp(0.0, None)], vec![30.0])),
+        "controller.phases[1].duration"
+    );
+    assert_eq!(
+        invalid(build(vec![ramp(1.0, Some(vec![f64::NAN]))], vec![30.0])),
+        "controller.phases[0].force"
+    );
+    assert_eq!(
+        invalid(build(vec![ramp(1.0, Some(vec![-1.0]))], vec![30.0])),
+        "controller.phases[0].force"
+    );
+    let bad_speed = PhaseSpec::Approach {
+        speed: 0.0,
+        kp: 100.0,
+        kd: 10.0,
+        timeout: 1.0,
+    };
+    assert_eq!(
+        invalid(build(vec![bad_speed], vec![30.0])),
+        "controller.phases[0].speed"
+    );
+    let bad_gain = PhaseSpec::Release {
+        height: 0.05,
+        duration: 1.0,
+        kp: f64::INFINITY,
+        kd: 10.0,
+        profile: LineProfile::Linear,
+        pull: 1.0,
+    };
+    assert_eq!(
+        invalid(build(vec![bad_gain], vec![30.0])),
+        "controller.phases[0].kp"
+    );
+    let bad_pull = PhaseSpec::Release {
+        height: 0.05,
+        duration: 1.0,
+        kp: 1.0,
+        kd: 10.0,
+        profile: LineProfile::Linear,
+        pull: 0.0,
+    };
+    assert_eq!(
+        invalid(build(vec![bad_pull], vec![30.0])),
+        "controller.phases[0].pull"
+    );
+    assert_eq!(
+        invalid(build(vec![task.clone()], vec![])),
+        "controller.phases"
+    );
+    assert!(matches!(
+        build(vec![ramp(1.0, Some(vec![1.0, 2.0]))], vec![30.0]),
+        Err(Error::DimensionMismatch {
+            expected: 1,
+            actual: 2,
+            ..
+        })
+    ));
+    assert!(matches!(
+        build(vec![], vec![30.0, 30.0]),
+        Err(Error::DimensionMismatch {
+            expected: 1,
+            actual: 2,
+            ..
+        })
+    ));
+}
+
+/// The scenario file loads, its phases validate, and it round-trips through TOML; a bilateral
+/// variant starting on the table runs its force phases exactly.
+#[test]
+fn approach_brace_release_scenario() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenarios/approach_brace_release.toml"
+    );
+    let sc = Scenario::from_file(path).expect("the scenario loads");
+    let b = bracing_ref(&sc);
+    assert_eq!(b.phases.len(), 6);
+    assert!(!sc.contacts[0].bilateral);
+    let system = sc.system().expect("system");
+    BracingController::new(&system, b).expect("its phases validate");
+    let text = sc.to_toml_string().expect("toml");
+    assert_eq!(Scenario::from_toml_str(&text).expect("reads back"), sc);
+    // The elbow starts 5 cm above the table.
+    let model = system.model();
+    let elbow = model.point_id("elbow").expect("elbow");
+    let mut data = model.create_data();
+    let at = dynamics::point_position(model, &mut data, &sc.initial.q, elbow).expect("kinematics");
+    assert_close(at.z, 0.05, 1e-12, "initial elbow height");
+    // Bilateral and on the table: the approach ends at once and the ramp is exact.
+    let mut on_table = sc.clone();
+    on_table.contacts[0].bilateral = true;
+    on_table.initial.q = PAPER_INITIAL_Q.to_vec();
+    on_table.simulation.initial_gap_tolerance = 1e-6;
+    on_table.simulation.on_pull = PullPolicy::Continue;
+    on_table.simulation.duration = 2.0;
+    let r = run_scenario(&on_table);
+    let (phase, f) = (telemetry(&r, "phase"), f_n(&r, 0));
+    let mut worst: f64 = 0.0;
+    for (k, &t) in times(&r).iter().enumerate() {
+        let at = |b: f64| t >= b - 1e-9;
+        let (index, target) = if !at(0.25) {
+            (1.0, 2.0)
+        } else if !at(1.25) {
+            (2.0, 2.0 + 28.0 * minimum_jerk(t - 0.25))
+        } else {
+            (3.0, 30.0)
+        };
+        assert_eq!(phase[k], index, "phase at t = {t}");
+        worst = worst.max(assert_close(f[k], target, 1e-9, "f_n = ramp"));
+    }
+    println!("approach_brace_release on the table: max |f_n − ramp| {worst:.2e} N");
+}
