@@ -26,10 +26,10 @@ fn main() -> Result<()> {
     });
     let sc = Scenario::from_file(&path)?;
     let ControllerSpec::Bracing(spec) = &sc.controller else {
-        return Err(bracing::Error::invalid_parameter(
-            "controller",
-            "this example runs a bracing controller with phases",
-        ));
+        return Err(bracing::Error::InvalidParameter {
+            what: "controller".into(),
+            reason: "this example runs a bracing controller with phases".into(),
+        });
     };
     let contact = sc
         .contacts
@@ -44,11 +44,11 @@ fn main() -> Result<()> {
     let column = |name: &str| r.telemetry_index(name);
     let (phase, on) = (column("phase"), column(&format!("force_on_{contact}")));
     let tel = |k: usize, c: Option<usize>| c.map_or(f64::NAN, |c| ts.telemetry[k * nt + c]);
-    println!("{}: {} samples, {} contacts", sc.name, r.rows(), p);
+    println!("{}: {} samples, {} contacts", sc.name, r.rows, p);
     println!("phase changes (contact {contact:?}):");
     let mut last = f64::NAN;
     let mut min_on = f64::INFINITY;
-    for k in 0..r.rows() {
+    for k in 0..r.rows {
         let i = tel(k, phase);
         if tel(k, on) == 1.0 {
             min_on = min_on.min(ts.f_n[k * p]);
@@ -65,13 +65,13 @@ fn main() -> Result<()> {
         }
     }
     println!("events:");
-    for e in r.events() {
+    for e in &r.events {
         println!("  t = {:8.4} s  step {:5}  {:?}", e.time, e.step, e.kind);
     }
-    if r.events().is_empty() {
+    if r.events.is_empty() {
         println!("  (none)");
     }
-    if let Some(k) = r.rows().checked_sub(1) {
+    if let Some(k) = r.rows.checked_sub(1) {
         println!(
             "smallest f_n with the force task on: {min_on:.4} N; final gap {:+.4e} m at t = {:.3} s",
             ts.residual[k * p],
