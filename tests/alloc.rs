@@ -248,6 +248,43 @@ fn stepping_and_kernels_do_not_allocate() {
         );
     }
 
+    // The approach–brace–release phases (a bilateral contact on the table: every phase runs,
+    // the release asking its pull) in every form.
+    for form in [
+        BracingForm::Paper,
+        BracingForm::Priority,
+        BracingForm::InverseDynamics,
+    ] {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/scenarios/approach_brace_release.toml"
+        );
+        let mut sc = Scenario::from_file(path).unwrap();
+        sc.contacts[0].bilateral = true;
+        sc.initial.q = PAPER_INITIAL_Q.to_vec();
+        sc.simulation.on_pull = bracing::sim::PullPolicy::Continue;
+        if let bracing::sim::ControllerSpec::Bracing(b) = &mut sc.controller {
+            b.form = form;
+            for ph in &mut b.phases {
+                match ph {
+                    bracing::control::PhaseSpec::Task { duration } => *duration = 0.5,
+                    bracing::control::PhaseSpec::Approach { kp, kd, .. }
+                    | bracing::control::PhaseSpec::Release { kp, kd, .. } => {
+                        (*kp, *kd) = (100.0, 20.0)
+                    }
+                    _ => {}
+                }
+            }
+        }
+        sc.simulation.duration = 4.5;
+        let counts = count_steps_and_rest(&mut sc.build().unwrap());
+        report_case(
+            format!("approach_brace_release phases, {form:?}"),
+            counts,
+            &mut failures,
+        );
+    }
+
     // Negative control: a controller that allocates on every call is caught.
     let (steps, _) = stepping_allocations(
         system(

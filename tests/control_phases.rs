@@ -336,14 +336,15 @@ fn bad_phases_are_typed_errors() {
         kd: 10.0,
         timeout: 1.0,
     };
-    let release = PhaseSpec::Release {
+    let release_with = |kp: f64, pull: f64| PhaseSpec::Release {
         height: 0.05,
         duration: 1.0,
-        kp: 100.0,
+        kp,
         kd: 10.0,
         profile: LineProfile::Linear,
-        pull: 1.0,
+        pull,
     };
+    let release = release_with(100.0, 1.0);
     let ramp = |duration, force| PhaseSpec::Ramp {
         duration,
         force,
@@ -390,26 +391,12 @@ fn bad_phases_are_typed_errors() {
         invalid(build(vec![bad_speed], vec![30.0])),
         "controller.phases[0].speed"
     );
-    let bad_gain = PhaseSpec::Release {
-        height: 0.05,
-        duration: 1.0,
-        kp: f64::INFINITY,
-        kd: 10.0,
-        profile: LineProfile::Linear,
-        pull: 1.0,
-    };
+    let bad_gain = release_with(f64::INFINITY, 1.0);
     assert_eq!(
         invalid(build(vec![bad_gain], vec![30.0])),
         "controller.phases[0].kp"
     );
-    let bad_pull = PhaseSpec::Release {
-        height: 0.05,
-        duration: 1.0,
-        kp: 1.0,
-        kd: 10.0,
-        profile: LineProfile::Linear,
-        pull: 0.0,
-    };
+    let bad_pull = release_with(1.0, 0.0);
     assert_eq!(
         invalid(build(vec![bad_pull], vec![30.0])),
         "controller.phases[0].pull"

@@ -863,7 +863,8 @@ class BracingSpec(Spec):
             "``force_target``."
         ),
         required=False,
-        default=None,
+        default=[],
+        none_is_default=True,
     )
 
     def __init__(
@@ -876,7 +877,7 @@ class BracingSpec(Spec):
         damping: DampedLeastSquares | Mapping[str, Any] | tuple[Any, ...] | None = None,
         null_damping: float = 0.0,
         voltage_law: VoltageLaw | Mapping[str, Any] | str | None = None,
-        phases: Sequence[PhaseSpec | Mapping[str, Any] | str] = None,
+        phases: Sequence[PhaseSpec | Mapping[str, Any] | str] | None = None,
     ) -> None:
         self._init(locals())
 

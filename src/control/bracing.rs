@@ -153,7 +153,7 @@ pub struct BracingSpec {
     /// Phases run in order (approach, touch-down, ramp, task, ramp down, release; see
     /// [`PhaseSpec`]); none by default: the force task is on from the start at
     /// `force_target`.
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    #[serde(default)]
     pub phases: Vec<PhaseSpec>,
 }
 
@@ -258,6 +258,8 @@ impl TaskTerms {
 /// rows J (m_tot × s), `J Jᵀ` (m_tot × m_tot), `J_c J_cᵀ` and its factor (p × p), `Vᵀ = J_c Jᵀ`
 /// and `(J_c J_cᵀ)⁻¹ Vᵀ` (p × m_tot), and the last value (m/rad).
 struct Manipulability {
+    /// J_c with zero rows for the open contacts (p × s).
+    jc_closed: DMatrix<f64>,
     stacked: DMatrix<f64>,
     stacked_gram: DMatrix<f64>,
     jc_gram: DMatrix<f64>,
@@ -415,6 +417,7 @@ impl BracingController {
             sigma: vec![f64::NAN; tasks.len()],
             lambda2: vec![0.0; tasks.len()],
             manipulability: Manipulability {
+                jc_closed: DMatrix::zeros(p, s),
                 stacked: DMatrix::zeros(mtot, s),
                 stacked_gram: DMatrix::zeros(mtot, mtot),
                 jc_gram: DMatrix::zeros(p, p),
@@ -696,9 +699,18 @@ impl BracingController {
     /// with the elbow held on the table). With J the stacked task rows and P the projector onto
     /// null(J_c): `J P Jᵀ = J Jᵀ − V (J_c J_cᵀ)⁻¹ Vᵀ`, `V = J J_cᵀ`.
     fn task_manipulability(&mut self, ctx: &ControlContext<'_>) -> f64 {
-        let jc = ctx.data().contact_jacobian();
-        let p = jc.nrows();
+        let modes = ctx.data().contact_modes();
         let mm = &mut self.manipulability;
+        // Only the closed contacts constrain the motion: an open one gets a zero row of J_c
+        // and a unit diagonal in J_c J_cᵀ.
+        mm.jc_closed.copy_from(ctx.data().contact_jacobian());
+        for (i, m) in modes.iter().enumerate() {
+            if !m.is_closed() {
+                mm.jc_closed.row_mut(i).fill(0.0);
+            }
+        }
+        let jc = &mm.jc_closed;
+        let p = jc.nrows();
         let sc = &mut self.scratch;
         let mut row = 0;
         for t in &self.tasks[..self.n_user] {
@@ -713,6 +725,11 @@ impl BracingController {
         mul_abt(&mut mm.stacked_gram, &mm.stacked, &mm.stacked);
         if p > 0 {
             mul_abt(&mut mm.jc_gram, jc, jc);
+            for (i, m) in modes.iter().enumerate() {
+                if !m.is_closed() {
+                    mm.jc_gram[(i, i)] = 1.0;
+                }
+            }
             let Some(f) = SpdFactor::factor(&mm.jc_gram, &mut mm.jc_dense, &mut sc.stack) else {
                 return f64::NAN;
             };
@@ -914,5 +931,63 @@ impl std::fmt::Debug for BracingController {
             )
             .field("feedforward", &self.feedforward)
             .finish_non_exhaustive()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::contact::ContactMode;
+    use crate::model::PAPER_INITIAL_Q;
+    use crate::sim::{ControllerSpec, Scenario};
+
+    /// An open contact (as the core marks it: mode open, zero rows of a and bᵀ) has no force
+    /// task: M₁ = I, τ_f = 0, the paper form's torque is the hand task's alone, and the
+    /// telemetry says the task is off (f_nd NaN, margin NaN).
+    #[test]
+    fn an_open_contact_has_no_force_task() {
+        let sc = Scenario::paper();
+        let system = sc.system().unwrap();
+        let ControllerSpec::Bracing(spec) = &sc.controller else {
+            unreachable!("the paper scenario has a bracing controller")
+        };
+        let mut ctl = BracingController::new(&system, spec).unwrap();
+        let mut sd = system.create_data();
+        let (q, qd, current) = (PAPER_INITIAL_Q, [0.1, -0.2, 0.05, 0.3], [0.0; 4]);
+        system.prepare(&mut sd, &q, &qd).unwrap();
+        sd.prepared.modes[0] = ContactMode::Open;
+        sd.prepared.a[0] = 0.0;
+        sd.prepared.bt.row_mut(0).fill(0.0);
+        let state = State {
+            t: 0.3,
+            q: &q,
+            qd: &qd,
+            current: &current,
+        };
+        let mut u = [0.0; 4];
+        let mut ctx = ControlContext::new(&system, &mut sd);
+        ctl.control(&state, &mut ctx, &mut u).unwrap();
+        assert_eq!(ctl.force_tasks_on(), &[false]);
+        assert_eq!(ctl.force_null_projector(), &DMatrix::<f64>::identity(4, 4));
+        assert!(ctl.force.tau_f.iter().all(|&x| x == 0.0));
+        let mut hand = DVector::zeros(4);
+        ctl.tasks[0].pd_torque(&mut hand);
+        assert!((ctl.torque() - &hand).amax() <= 1e-12 * hand.amax());
+        let names = ctl.telemetry_names();
+        let mut out = vec![0.0; names.len()];
+        ctl.telemetry(&mut ctx, &mut out);
+        let col = |n: &str| out[names.iter().position(|x| x == n).unwrap()];
+        assert!(col("f_nd_elbow_on_table").is_nan());
+        assert_eq!(col("force_on_elbow_on_table"), 0.0);
+        assert!(col("friction_margin_elbow_on_table").is_nan());
+        // Closed again: the force task is back on and f_n = a − bᵀτ = f_nd.
+        let mut sd = system.create_data();
+        system.prepare(&mut sd, &q, &qd).unwrap();
+        let mut ctx = ControlContext::new(&system, &mut sd);
+        ctl.control(&state, &mut ctx, &mut u).unwrap();
+        assert_eq!(ctl.force_tasks_on(), &[true]);
+        let (a, bt) = ctx.reaction_coefficients();
+        let f_n = a[0] - (bt * ctl.torque())[0];
+        assert!((f_n - 30.0).abs() < 1e-9, "f_n = {f_n}");
     }
 }

@@ -303,24 +303,25 @@ impl Phases {
                     duration,
                     force,
                     profile,
-                } => {
-                    positive("duration", *duration)?;
-                    Phase::Ramp {
-                        duration: *duration,
-                        force: forces(force)?
-                            .unwrap_or_else(|| DVector::from_column_slice(force_target)),
-                        profile: *profile,
-                    }
                 }
-                PhaseSpec::RampDown {
+                | PhaseSpec::RampDown {
                     duration,
                     force,
                     profile,
                 } => {
                     positive("duration", *duration)?;
+                    // Up to force_target, down to zero, unless a force is given.
+                    let up = matches!(spec, PhaseSpec::Ramp { .. });
+                    let default = || {
+                        if up {
+                            DVector::from_column_slice(force_target)
+                        } else {
+                            zeros()
+                        }
+                    };
                     Phase::Ramp {
                         duration: *duration,
-                        force: forces(force)?.unwrap_or_else(zeros),
+                        force: forces(force)?.unwrap_or_else(default),
                         profile: *profile,
                     }
                 }

@@ -35,7 +35,8 @@ pub enum Meaning {
     },
     /// σ_min of the stacked task Jacobians on the constraint's null space (m/rad; width 1).
     TaskManipulability,
-    /// The desired normal force f_nd of a contact (N; width 1).
+    /// The desired normal force f_nd of a contact (N; width 1; NaN while its force task is
+    /// off: the contact open, or a phase without force task).
     ForceTarget {
         /// The contact's name.
         contact: String,
