@@ -294,7 +294,7 @@ impl BracingController {
         let nf = spec.force_target.len();
         if nf > p {
             return Err(Error::DimensionMismatch {
-                argument: "controller.force_target (at most one per contact)",
+                argument: "controller.force_target",
                 expected: p,
                 actual: nf,
             });
