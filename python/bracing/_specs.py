@@ -40,6 +40,7 @@ from ._spec_base import (
 )
 
 __all__ = [
+    "ApproachPhase",
     "Baumgarte",
     "BracingSpec",
     "Circle",
@@ -54,16 +55,21 @@ __all__ = [
     "GravityCompensation",
     "InitialState",
     "Line",
-    "ObstacleSpec",
+    "PhaseSpec",
     "Plane",
     "Predictive",
     "QuasiStatic",
+    "RampDownPhase",
+    "RampPhase",
+    "ReleasePhase",
     "Sampled",
     "SimulationSettings",
     "Sphere",
     "SurfaceSpec",
     "SystemSettings",
+    "TaskPhase",
     "TaskSpec",
+    "TouchDownPhase",
     "TrajectorySpec",
     "VoltageLaw",
 ]
@@ -373,56 +379,6 @@ class ContactSpec(Spec):
         self._init(locals())
 
 
-class ObstacleSpec(Spec):
-    """An obstacle surface of a scenario, checked against every collision candidate of the
-    model.
-
-    ```toml [[obstacles]] name = "table" surface = { type = "plane", normal = [0.0, 0.0,
-    1.0], offset = 0.0 } friction = 0.1 static_friction = 0.15 restitution = 0.0 ```
-    """
-
-    name = Field[str, str](
-        _str, 'Name, unique among the obstacles; the contacts are named ``"<candidate>/<name>"``.'
-    )
-
-    surface = Field[SurfaceSpec, SurfaceSpec | Mapping[str, Any] | str](
-        _union("SurfaceSpec", SurfaceSpec),
-        "The surface (its free side is where the candidates are).",
-    )
-
-    friction = Field[float, float](
-        _real,
-        "Kinetic (Coulomb) friction coefficient μ_k ≥ 0 of the candidate contacts.",
-        required=False,
-        default=0.0,
-    )
-
-    static_friction = Field[float | None, float | None](
-        _optional(_real),
-        "Static friction coefficient μ_s ≥ μ_k; defaults to ``friction``.",
-        required=False,
-        default=None,
-    )
-
-    restitution = Field[float, float](
-        _real,
-        "Newton restitution coefficient e ∈ [0, 1] of the candidate contacts. Default 0.",
-        required=False,
-        default=0.0,
-    )
-
-    def __init__(
-        self,
-        name: str,
-        surface: SurfaceSpec | Mapping[str, Any] | str,
-        *,
-        friction: float = 0.0,
-        static_friction: float | None = None,
-        restitution: float = 0.0,
-    ) -> None:
-        self._init(locals())
-
-
 class ConstantInput(Spec):
     """A constant input (actuation units)."""
 
@@ -677,6 +633,169 @@ class DampedLeastSquares(Spec):
         self._init(locals())
 
 
+class ApproachPhase(Spec):
+    """Move the brace point down along the normal until contact 0 closes (force task off)."""
+
+    _tag = ("kind", "approach")
+
+    speed = Field[float, float](_real, "Approach speed v (m/s, > 0).")
+
+    kp = Field[float, float](_real, "Brace-point task position gain K_p.")
+
+    kd = Field[float, float](_real, "Brace-point task velocity gain K_d.")
+
+    timeout = Field[float, float](
+        _real,
+        (
+            "Longest approach (s, > 0): the run stops with an error naming this field when "
+            "contact 0 has not closed by then. Default 10 s."
+        ),
+        required=False,
+        default=10.0,
+    )
+
+    def __init__(self, speed: float, kp: float, kd: float, *, timeout: float = 10.0) -> None:
+        self._init(locals())
+
+
+class TouchDownPhase(Spec):
+    """Hold a (small) force right after the touch-down."""
+
+    _tag = ("kind", "touch_down")
+
+    duration = Field[float, float](_real, "Duration (s, ≥ 0).")
+
+    force = Field[list[float] | None, npt.ArrayLike | None](
+        _optional(_floats),
+        "f_nd per force-controlled contact (N, ≥ 0); zeros when omitted.",
+        required=False,
+        default=None,
+    )
+
+    def __init__(self, duration: float, *, force: npt.ArrayLike | None = None) -> None:
+        self._init(locals())
+
+
+class RampPhase(Spec):
+    """Ramp the force from the value reached to ``force``."""
+
+    _tag = ("kind", "ramp")
+
+    duration = Field[float, float](_real, "Duration T (s, > 0).")
+
+    force = Field[list[float] | None, npt.ArrayLike | None](
+        _optional(_floats),
+        "Final f_nd per force-controlled contact (N, ≥ 0); ``force_target`` when omitted.",
+        required=False,
+        default=None,
+    )
+
+    profile = Field["_LineProfile", "_LineProfile"](
+        _choice("linear", "minimum_jerk"),
+        "Ramp profile s(τ) (minimum jerk by default).",
+        required=False,
+        default="minimum_jerk",
+    )
+
+    def __init__(
+        self,
+        duration: float,
+        *,
+        force: npt.ArrayLike | None = None,
+        profile: _LineProfile = "minimum_jerk",
+    ) -> None:
+        self._init(locals())
+
+
+class TaskPhase(Spec):
+    """The task: the force reached is held while the motion tasks run."""
+
+    _tag = ("kind", "task")
+
+    duration = Field[float, float](_real, "Duration (s, ≥ 0).")
+
+    def __init__(self, duration: float) -> None:
+        self._init(locals())
+
+
+class RampDownPhase(Spec):
+    """Ramp the force from the value reached down to ``force``."""
+
+    _tag = ("kind", "ramp_down")
+
+    duration = Field[float, float](_real, "Duration T (s, > 0).")
+
+    force = Field[list[float] | None, npt.ArrayLike | None](
+        _optional(_floats),
+        "Final f_nd per force-controlled contact (N, ≥ 0); zeros when omitted.",
+        required=False,
+        default=None,
+    )
+
+    profile = Field["_LineProfile", "_LineProfile"](
+        _choice("linear", "minimum_jerk"),
+        "Ramp profile s(τ) (minimum jerk by default).",
+        required=False,
+        default="minimum_jerk",
+    )
+
+    def __init__(
+        self,
+        duration: float,
+        *,
+        force: npt.ArrayLike | None = None,
+        profile: _LineProfile = "minimum_jerk",
+    ) -> None:
+        self._init(locals())
+
+
+class ReleasePhase(Spec):
+    """Lift the brace point off by ``height`` along the normal, asking a pull while the
+    contact is closed; the last phase.
+    """
+
+    _tag = ("kind", "release")
+
+    height = Field[float, float](_real, "Lift height h (m, > 0).")
+
+    duration = Field[float, float](_real, "Time to reach it (s, > 0).")
+
+    kp = Field[float, float](_real, "Brace-point task position gain K_p.")
+
+    kd = Field[float, float](_real, "Brace-point task velocity gain K_d.")
+
+    profile = Field["_LineProfile", "_LineProfile"](
+        _choice("linear", "minimum_jerk"),
+        "Lift profile s(τ) (minimum jerk by default).",
+        required=False,
+        default="minimum_jerk",
+    )
+
+    pull = Field[float, float](
+        _real,
+        "The pull asked while the contact is still closed (N, > 0): f_nd = −pull. Default 1 N.",
+        required=False,
+        default=1.0,
+    )
+
+    def __init__(
+        self,
+        height: float,
+        duration: float,
+        kp: float,
+        kd: float,
+        *,
+        profile: _LineProfile = "minimum_jerk",
+        pull: float = 1.0,
+    ) -> None:
+        self._init(locals())
+
+
+PhaseSpec: TypeAlias = (
+    ApproachPhase | TouchDownPhase | RampPhase | TaskPhase | RampDownPhase | ReleasePhase
+)
+
+
 class BracingSpec(Spec):
     """The bracing position/force controller."""
 
@@ -690,7 +809,13 @@ class BracingSpec(Spec):
     )
 
     force_target = Field[list[float], npt.ArrayLike](
-        _floats, "Desired normal force per contact f_nd (N, length p)."
+        _floats,
+        (
+            "Desired normal force f_nd per force-controlled contact (N): the first "
+            "``force_target.len()`` contacts (at most p); the contacts after them are passive "
+            "(constrained, no force commanded). With phases, the target that ``ramp`` reaches by "
+            "default."
+        ),
     )
 
     tasks = Field[list[TaskSpec], Sequence[TaskSpec | Mapping[str, Any] | tuple[Any, ...]]](
@@ -730,6 +855,18 @@ class BracingSpec(Spec):
         none_is_default=True,
     )
 
+    phases = Field[list[PhaseSpec], Sequence[PhaseSpec | Mapping[str, Any] | str]](
+        _list_of(_union("PhaseSpec", PhaseSpec)),
+        (
+            "Phases run in order (approach, touch-down, ramp, task, ramp down, release; see "
+            "``PhaseSpec``); none by default: the force task is on from the start at "
+            "``force_target``."
+        ),
+        required=False,
+        default=[],
+        none_is_default=True,
+    )
+
     def __init__(
         self,
         force_target: npt.ArrayLike,
@@ -740,6 +877,7 @@ class BracingSpec(Spec):
         damping: DampedLeastSquares | Mapping[str, Any] | tuple[Any, ...] | None = None,
         null_damping: float = 0.0,
         voltage_law: VoltageLaw | Mapping[str, Any] | str | None = None,
+        phases: Sequence[PhaseSpec | Mapping[str, Any] | str] | None = None,
     ) -> None:
         self._init(locals())
 
@@ -895,20 +1033,6 @@ class Scenario(Spec):
         list[ContactSpec], Sequence[ContactSpec | Mapping[str, Any] | tuple[Any, ...]]
     ](_list_of(_struct(ContactSpec)), "Contacts.", required=False, default=[], none_is_default=True)
 
-    obstacles = Field[
-        list[ObstacleSpec], Sequence[ObstacleSpec | Mapping[str, Any] | tuple[Any, ...]]
-    ](
-        _list_of(_struct(ObstacleSpec)),
-        (
-            "Obstacle surfaces checked against every collision candidate of the model; each "
-            "(candidate, obstacle) pair is a unilateral, passive contact after ``contacts``. "
-            "Empty by default (collisions off)."
-        ),
-        required=False,
-        default=[],
-        none_is_default=True,
-    )
-
     controller = Field[
         ControllerSpec | Controller, ControllerSpec | Mapping[str, Any] | str | Controller
     ](_or_python_controller(_union("ControllerSpec", ControllerSpec)), "The controller.")
@@ -944,7 +1068,6 @@ class Scenario(Spec):
         simulation: SimulationSettings | Mapping[str, Any] | tuple[Any, ...] | None = None,
         system: SystemSettings | Mapping[str, Any] | tuple[Any, ...] | None = None,
         contacts: Sequence[ContactSpec | Mapping[str, Any] | tuple[Any, ...]] | None = None,
-        obstacles: Sequence[ObstacleSpec | Mapping[str, Any] | tuple[Any, ...]] | None = None,
         disturbances: Disturbances | Mapping[str, Any] | tuple[Any, ...] | None = None,
         controller_model: ControllerModel | Mapping[str, Any] | tuple[Any, ...] | None = None,
     ) -> None:
