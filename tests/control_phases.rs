@@ -287,28 +287,6 @@ fn all_contacts_passive() {
     );
 }
 
-/// The tangential margin μ_s f_n − |f_t| is recorded for the force-controlled contact: with the
-/// regularized friction it is μ_s f_nd − K f_nd |v|/√(|v|² + ε²), from the recorded speeds.
-#[test]
-fn friction_margin_is_recorded() {
-    let mut sc = with_phases(BracingForm::Priority, Vec::new(), 1.0);
-    sc.contacts[0].static_friction = Some(0.2);
-    let r = run_scenario(&sc);
-    let margin = telemetry(&r, "friction_margin_elbow_on_table");
-    let speed = &r.series.sliding_speed;
-    let eps = sc.system.friction_regularization;
-    for (k, m) in margin.iter().enumerate() {
-        let v = speed[k];
-        let expected = 0.2 * F_ND - 0.1 * F_ND * v / (v * v + eps * eps).sqrt();
-        assert_close(*m, expected, 1e-9, "tangential margin");
-    }
-    println!(
-        "margin from {:.3} N to {:.3} N",
-        margin[0],
-        margin[margin.len() - 1]
-    );
-}
-
 fn build(phases: Vec<PhaseSpec>, force_target: Vec<f64>) -> bracing::Result<BracingController> {
     let mut sc = with_phases(BracingForm::Priority, phases, 1.0);
     bracing(&mut sc).force_target = force_target;

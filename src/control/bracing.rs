@@ -56,9 +56,9 @@
 //! a contact that is off gets a zero row in bᵀ_on and a unit diagonal in bᵀ_on bᵀ_onᵀ.
 //!
 //! Telemetry per force-controlled contact c: `f_nd_<c>` (the target, NaN while the force task
-//! is off), `force_on_<c>` (1 or 0) and `friction_margin_<c>`, the tangential margin
-//! `μ_s f_n − |f_t|` (N; NaN while open) with `f_n = a − bᵀτ` at the commanded τ; with phases,
-//! `phase` (the active phase's index, see [`super::phase`]).
+//! is off) and `force_on_<c>` (1 or 0); with phases, `phase` (the active phase's index, see
+//! [`super::phase`]). The tangential margin `μ_s f_n − |f_t|` of every contact is a result
+//! series of its own (`friction_margin`), recorded from the system's solve.
 
 use super::phase::{self, PhaseSpec, Phases};
 use super::task::{Task, TaskSpec};
@@ -178,8 +178,6 @@ pub struct BracingController {
     on: Vec<bool>,
     /// f_nd of the contacts that are on, zero for the others (N, p): the feed-forward's forces.
     f_ff: DVector<f64>,
-    /// Tangential margin μ_s f_n − |f_t| per force-controlled contact (N, nf).
-    margin: DVector<f64>,
     /// The commanded joint torque τ (s).
     tau: DVector<f64>,
     /// A task's PD torque Δτ_k (s).
@@ -212,7 +210,6 @@ enum Source {
     Manipulability,
     ForceTarget(usize),
     ForceOn(usize),
-    FrictionMargin(usize),
     Phase,
     Torque,
 }
@@ -399,7 +396,6 @@ impl BracingController {
             f_cmd: DVector::from_column_slice(&spec.force_target),
             on: vec![false; nf],
             f_ff: DVector::zeros(p),
-            margin: DVector::from_element(nf, f64::NAN),
             tau: DVector::zeros(s),
             dtau: DVector::zeros(s),
             nproj: DMatrix::zeros(s, s),
@@ -551,25 +547,6 @@ impl BracingController {
     /// The brace-point task's index when it applies in the current call.
     fn brace_task(&self) -> Option<usize> {
         (self.phases.brace_on() && self.tasks.len() > self.n_user).then_some(self.n_user)
-    }
-
-    /// The tangential margin μ_s f_n − |f_t| of each force-controlled contact at the commanded
-    /// τ (NaN while open).
-    fn friction_margins(&mut self, ctx: &ControlContext<'_>) {
-        let (a, bt) = ctx.reaction_coefficients();
-        let modes = ctx.data().contact_modes();
-        for c in 0..self.margin.len() {
-            self.margin[c] = if modes[c].is_closed() {
-                let f_n = a[c]
-                    - (0..bt.ncols())
-                        .map(|j| bt[(c, j)] * self.tau[j])
-                        .sum::<f64>();
-                let contact = &ctx.system().contacts()[c];
-                contact.static_friction() * f_n - tangential_force(ctx, c, f_n)
-            } else {
-                f64::NAN
-            };
-        }
     }
 
     /// Damped least squares on task k: `sigma[k]` (smallest singular value of B_k),
@@ -824,12 +801,6 @@ fn telemetry_channels(
             Meaning::ForceTaskOn { contact: contact() },
             Source::ForceOn(c),
         );
-        declare(
-            format!("friction_margin_{}", contact()),
-            1,
-            Meaning::FrictionMargin { contact: contact() },
-            Source::FrictionMargin(c),
-        );
     }
     declare(
         "tau_cmd".into(),
@@ -838,17 +809,6 @@ fn telemetry_channels(
         Source::Torque,
     );
     (channels, sources)
-}
-
-/// |f_t| of closed contact c at the normal force f_n (N), by today's friction law:
-/// `f_t = −K f_n t̂` with the regularized direction `t̂ = ṙ_t/√(|ṙ_t|² + ε²)`.
-// TODO(core): read the tangential force of the current mode from SystemData once the exact
-// Coulomb law records it (sticking: the LCP's f_t; sliding: μ_k f_n).
-fn tangential_force(ctx: &ControlContext<'_>, c: usize, f_n: f64) -> f64 {
-    let speed = ctx.data().sliding_speeds()[c];
-    let eps = ctx.system().settings().friction_regularization;
-    let k = ctx.system().contacts()[c].friction();
-    k * f_n.abs() * speed / (speed * speed + eps * eps).sqrt()
 }
 
 /// `out = a bᵀ` without temporaries (a: m × k, b: n × k, out: m × n).
@@ -900,7 +860,6 @@ impl Controller for BracingController {
 
     fn telemetry(&mut self, ctx: &mut ControlContext<'_>, out: &mut [f64]) {
         self.manipulability.value = self.task_manipulability(ctx);
-        self.friction_margins(ctx);
         for &(source, offset, width) in &self.sources {
             let out = &mut out[offset..offset + width];
             match source {
@@ -912,7 +871,6 @@ impl Controller for BracingController {
                     out[0] = if self.on[i] { self.f_cmd[i] } else { f64::NAN }
                 }
                 Source::ForceOn(i) => out[0] = if self.on[i] { 1.0 } else { 0.0 },
-                Source::FrictionMargin(i) => out[0] = self.margin[i],
                 Source::Phase => out[0] = self.phases.index_value(),
                 Source::Torque => out.copy_from_slice(self.tau.as_slice()),
             }

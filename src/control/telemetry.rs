@@ -50,11 +50,6 @@ pub enum Meaning {
         /// The contact's name.
         contact: String,
     },
-    /// A contact's tangential margin μ_s f_n − |f_t| (N; width 1; NaN while open).
-    FrictionMargin {
-        /// The contact's name.
-        contact: String,
-    },
     /// Anything else.
     Other,
 }
