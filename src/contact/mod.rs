@@ -87,6 +87,15 @@ impl ContactMode {
         }
     }
 
+    /// The small integer of result files: 0 open, 1 sticking, 2 sliding.
+    pub fn code(self) -> u8 {
+        match self {
+            ContactMode::Open => 0,
+            ContactMode::Sticking => 1,
+            ContactMode::Sliding => 2,
+        }
+    }
+
     /// Whether the contact carries force (sticking or sliding).
     pub fn is_closed(self) -> bool {
         !matches!(self, ContactMode::Open)
@@ -246,7 +255,8 @@ impl Contact {
             point: self.point_name.clone(),
             surface,
             friction: self.friction,
-            static_friction: (self.static_friction != self.friction).then_some(self.static_friction),
+            static_friction: (self.static_friction != self.friction)
+                .then_some(self.static_friction),
             restitution: self.restitution,
             bilateral: self.bilateral,
         })

@@ -52,6 +52,42 @@ pub enum EventKind {
         /// Which limit.
         limit: Limit,
     },
+    /// An open unilateral contact reached its surface (its gap crossed 0 approaching), located
+    /// inside the step; an [`Impact`](EventKind::Impact) follows when it arrives moving.
+    TouchDown {
+        /// Contact index.
+        contact: usize,
+        /// The normal approach speed −v_n⁻ (m/s).
+        speed: f64,
+    },
+    /// A closed unilateral contact opened: its force would have gone below 0.
+    LiftOff {
+        /// Contact index.
+        contact: usize,
+    },
+    /// A sliding contact stopped: its sliding speed reached 0 and the force is inside the cone.
+    Stick {
+        /// Contact index.
+        contact: usize,
+    },
+    /// A sticking contact started sliding: its tangential force reached μ_s f_n.
+    Slip {
+        /// Contact index.
+        contact: usize,
+    },
+    /// The velocity jump of a touch-down (Newton restitution, complementarity).
+    Impact {
+        /// Contact index (the one touching down).
+        contact: usize,
+        /// Its normal impulse (N·s).
+        impulse: f64,
+        /// Its tangential impulse magnitude (N·s).
+        tangential_impulse: f64,
+        /// The kinetic energy the impact removed (J).
+        energy_lost: f64,
+        /// Whether the contact stays closed after it (plastic, or below the closing speed).
+        closed: bool,
+    },
 }
 
 /// An event with its step and time.
@@ -351,7 +387,7 @@ time_series! {
          end of the previous step under zero-order hold (equal to `f_n` at the first sample \
          and under continuous control, where nothing is held)",
         |x, out| out.extend_from_slice(x.f_n_held);
-    f_t: Contacts, "N", "Friction magnitudes K f_n",
+    f_t: Contacts, "N", "Friction magnitudes: K f_n (regularized), μ_k f_n (sliding), |f_t| (sticking), 0 (open)",
         |x, out| out.extend_from_slice(x.sd.friction_forces().as_slice());
     residual: Contacts, "m", "Constraint residuals C(q)",
         |x, out| out.extend_from_slice(x.sd.constraint_residual().as_slice());
@@ -359,6 +395,14 @@ time_series! {
         |x, out| out.extend_from_slice(x.sd.constraint_rate().as_slice());
     sliding_speed: Contacts, "m/s", "Sliding speeds of the contact points",
         |x, out| out.extend_from_slice(x.sd.sliding_speeds().as_slice());
+    contact_modes: Contacts, "0 open, 1 sticking, 2 sliding",
+        "Contact modes (small integers as f64: 0 open, 1 sticking, 2 sliding)",
+        |x, out| out.extend(x.sd.contact_modes().iter().map(|m| f64::from(m.code())));
+    friction_margin: Contacts, "N",
+        "Tangential margin μ_s f_n − |f_t| of sticking contacts under Coulomb friction (0 otherwise)",
+        |x, out| out.extend_from_slice(x.sd.friction_margins().as_slice());
+    impact_energy: Scalar, "J", "Kinetic energy removed by impacts since the start",
+        |x, out| out.push(x.sd.impact_energy());
     point_position: Points(["x", "y", "z"]), "m", "World positions of the named points",
         |x, out| points(x, out, cached_point_position);
     point_velocity: Points(["vx", "vy", "vz"]), "m/s", "World velocities of the named points",

@@ -57,6 +57,11 @@ pub struct SimulationSettings {
     /// initial_rate_tolerance (m/s), else `ContactNotClosed`. Default 1e-6 m/s; ≥ 0 (infinite:
     /// no check).
     pub initial_rate_tolerance: f64,
+    /// The accumulation rule of impacts (m/s, ≥ 0; default 1e-3): a unilateral contact that
+    /// touches down slower than this closes for good, plastically (restitution taken as 0),
+    /// so that a bouncing contact with e < 1, whose impacts accumulate in finite time, does
+    /// not stall the run.
+    pub closing_speed: f64,
 }
 
 impl Default for SimulationSettings {
@@ -69,6 +74,7 @@ impl Default for SimulationSettings {
             pull_tolerance: 1e-9,
             initial_gap_tolerance: 1e-6,
             initial_rate_tolerance: 1e-6,
+            closing_speed: 1e-3,
         }
     }
 }
@@ -109,6 +115,15 @@ impl SimulationSettings {
                 format!(
                     "must be finite and non-negative, got {} N",
                     self.pull_tolerance
+                ),
+            ));
+        }
+        if !(self.closing_speed.is_finite() && self.closing_speed >= 0.0) {
+            return Err(Error::invalid_parameter(
+                "closing_speed",
+                format!(
+                    "must be finite and non-negative, got {} m/s",
+                    self.closing_speed
                 ),
             ));
         }
@@ -173,6 +188,8 @@ macro_rules! evaluator {
             step: $sim.step,
             zeros: &$sim.zeros,
             perturb: $sim.perturb.as_deref_mut(),
+            sampling: true,
+            old_modes: &mut $sim.ev.old_modes,
         }
     };
 }
@@ -198,6 +215,29 @@ pub struct Simulation {
     x_start: Vec<f64>,
     /// Noise and the controller's own model ([`super::Disturbances`]), when set.
     perturb: Option<Box<Perturbation>>,
+    /// Event location buffers (the active-set path).
+    ev: EventBuffers,
+}
+
+/// Largest number of events located in one step; after it the step finishes at the modes
+/// reached (the accumulation rule keeps a bouncing contact well below it).
+pub const MAX_EVENTS_PER_STEP: usize = 64;
+
+/// The step time to which events are located (s): the bracket of the root is narrower.
+pub const EVENT_TIME_TOLERANCE: f64 = 1e-11;
+
+/// Buffers of the event location: event functions (2 per contact) at the start and end of a
+/// sub-step and at a trial time, the sub-step's start state, the sliding directions it
+/// started with, and the modes before a switch.
+struct EventBuffers {
+    g0: Vec<f64>,
+    g1: Vec<f64>,
+    gt: Vec<f64>,
+    x_sub: Vec<f64>,
+    x_try: Vec<f64>,
+    slide_ref: Vec<f64>,
+    old_modes: Vec<crate::contact::ContactMode>,
+    impacting: Vec<f64>,
 }
 
 /// Buffers the stage evaluations share.
@@ -270,11 +310,22 @@ impl Simulation {
             dx: vec![0.0; 0],
             x_start: Vec::new(),
             perturb: None,
+            ev: EventBuffers {
+                g0: vec![0.0; 2 * p],
+                g1: vec![0.0; 2 * p],
+                gt: vec![0.0; 2 * p],
+                x_sub: vec![0.0; system.state_dim()],
+                x_try: vec![0.0; system.state_dim()],
+                slide_ref: vec![0.0; 2 * p],
+                old_modes: vec![crate::contact::ContactMode::Open; p],
+                impacting: vec![-1.0; p],
+            },
             system,
         };
         sim.dx = vec![0.0; sim.x.len()];
         sim.x_start = sim.x.clone();
         sim.check_contacts_closed()?;
+        sim.initial_modes()?;
         if sim.system.actuation().has_current_state() {
             let i0 = match &initial.current {
                 InitialCurrent::Zero => vec![0.0; s],
@@ -324,7 +375,13 @@ impl Simulation {
                 crate::dynamics::kinematics::cached_point_position(model, &data, contact.point());
             let surface = contact.surface();
             let (gap, rate) = (surface.value(&at), surface.gradient(&at).dot(&r));
-            if gap.abs() > st.initial_gap_tolerance || rate.abs() > st.initial_rate_tolerance {
+            // A unilateral contact may start open, not below its surface.
+            let off = if contact.is_bilateral() {
+                gap.abs() > st.initial_gap_tolerance || rate.abs() > st.initial_rate_tolerance
+            } else {
+                gap < -st.initial_gap_tolerance
+            };
+            if off {
                 return Err(Error::ContactNotClosed {
                     contact: contact.name().to_string(),
                     gap,
@@ -333,6 +390,29 @@ impl Simulation {
                     rate_tolerance: st.initial_rate_tolerance,
                 });
             }
+        }
+        Ok(())
+    }
+
+    /// The modes at t = 0 (active-set path): bilateral contacts and unilateral ones on their
+    /// surface closed (the first sample's mode selection settles them), the others open.
+    fn initial_modes(&mut self) -> Result<()> {
+        if !self.sd.prepared.active.general {
+            return Ok(());
+        }
+        let s = self.system.dof();
+        let (q, rest) = self.x.split_at(s);
+        self.system.prepare(&mut self.sd, q, &rest[..s])?;
+        let tol = self.settings.initial_gap_tolerance;
+        for (i, c) in self.system.contacts().iter().enumerate() {
+            let gap = self.sd.prepared.residual[i];
+            let closed = c.is_bilateral() || (gap.abs() <= tol && gap.abs() <= 1e-6);
+            self.sd.prepared.modes[i] = if closed {
+                self.system.closed_mode(i)
+            } else {
+                crate::contact::ContactMode::Open
+            };
+            self.sd.prepared.active.gap_ref[i] = gap.min(0.0);
         }
         Ok(())
     }
@@ -415,9 +495,16 @@ impl Simulation {
         // A step that failed after recording its sample is retried without a duplicate row.
         self.recorder.truncate(self.step);
         self.x_start.copy_from_slice(&self.x);
-        let mut eval = evaluator!(self);
         let t1 = (self.step + 1) as f64 * h;
-        self.rk4.step_to(&mut eval, t, t1, &mut self.x)?;
+        if self.sd.prepared.active.general {
+            if let Err(e) = self.step_with_events(t, t1) {
+                self.x.copy_from_slice(&self.x_start);
+                return Err(e);
+            }
+        } else {
+            let mut eval = evaluator!(self);
+            self.rk4.step_to(&mut eval, t, t1, &mut self.x)?;
+        }
         if let Some(k) = self.x.iter().position(|v| !v.is_finite()) {
             self.x.copy_from_slice(&self.x_start);
             return Err(Error::NonFiniteState {
@@ -429,6 +516,230 @@ impl Simulation {
         self.clamp_currents();
         self.step += 1;
         self.t = t1;
+        Ok(())
+    }
+
+    /// One step of the active-set path: the sample at t, then RK4 sub-steps to t1 that stop
+    /// at every event located inside the step (touch-down, lift-off, slip, stick), switch the
+    /// modes (with an impact at a touch-down) and go on with the same held input.
+    ///
+    /// Event functions at fixed modes, two per contact ([`event_values`]): the gap of an open
+    /// unilateral contact above the gap it opened at (touch-down), f_n of a closed unilateral
+    /// one (lift-off), μ_s f_n − |f_t| of a sticking one (slip), and the sliding velocity
+    /// along the direction the sub-step started with of a sliding one (stick). A sign change
+    /// from ≥ 0 to < 0 over a sub-step is an event; it is located by the Illinois method on
+    /// θ ∈ (0, 1], each trial re-integrating RK4 from the sub-step's start over θ of it, to a
+    /// bracket of [`EVENT_TIME_TOLERANCE`]. The earliest event is taken; the state is placed
+    /// on the side where the new mode holds (above the surface for a touch-down, past the
+    /// root otherwise).
+    fn step_with_events(&mut self, t: f64, t1: f64) -> Result<()> {
+        let n = self.x.len();
+        {
+            let mut eval = evaluator!(self);
+            eval.derivative(0, t, &self.x, &mut self.dx)?;
+        }
+        event_values(
+            &self.system,
+            &self.sd,
+            &self.ev.slide_ref,
+            &mut self.ev.g0,
+            true,
+        );
+        let mut ta = t;
+        for _ in 0..MAX_EVENTS_PER_STEP {
+            self.ev.x_sub.copy_from_slice(&self.x);
+            {
+                let mut eval = evaluator!(self);
+                eval.sampling = false;
+                self.rk4.step_to(&mut eval, ta, t1, &mut self.x)?;
+                eval.derivative(1, t1, &self.x, &mut self.dx)?;
+            }
+            event_values(
+                &self.system,
+                &self.sd,
+                &self.ev.slide_ref,
+                &mut self.ev.g1,
+                false,
+            );
+            // The earliest crossing.
+            let mut best: Option<(usize, f64)> = None;
+            for k in 0..self.ev.g0.len() {
+                if !(self.ev.g0[k] >= 0.0 && self.ev.g1[k] < 0.0) {
+                    continue;
+                }
+                let theta = self.locate(k, ta, t1)?;
+                if best.is_none_or(|(_, b)| theta < b) {
+                    best = Some((k, theta));
+                }
+            }
+            let Some((k, theta)) = best else {
+                return Ok(());
+            };
+            let te = ta + theta * (t1 - ta);
+            self.x.copy_from_slice(&self.ev.x_sub);
+            {
+                let mut eval = evaluator!(self);
+                eval.sampling = false;
+                if theta > 0.0 {
+                    self.rk4.step_to(&mut eval, ta, te, &mut self.x)?;
+                }
+                eval.derivative(1, te, &self.x, &mut self.dx)?;
+            }
+            self.handle_event(k, te)?;
+            let _ = n;
+            event_values(
+                &self.system,
+                &self.sd,
+                &self.ev.slide_ref,
+                &mut self.ev.g0,
+                true,
+            );
+            ta = te;
+        }
+        // Too many events in one step: finish it at the modes reached.
+        let mut eval = evaluator!(self);
+        eval.sampling = false;
+        self.rk4.step_to(&mut eval, ta, t1, &mut self.x)
+    }
+
+    /// The event function `k` at θ of the sub-step from `ta` (re-integrated from its start).
+    fn event_at(&mut self, k: usize, ta: f64, t1: f64, theta: f64) -> Result<f64> {
+        let te = ta + theta * (t1 - ta);
+        self.ev.x_try.copy_from_slice(&self.ev.x_sub);
+        let mut eval = evaluator!(self);
+        eval.sampling = false;
+        self.rk4.step_to(&mut eval, ta, te, &mut self.ev.x_try)?;
+        eval.derivative(1, te, &self.ev.x_try, &mut self.dx)?;
+        event_values(
+            &self.system,
+            &self.sd,
+            &self.ev.slide_ref,
+            &mut self.ev.gt,
+            false,
+        );
+        Ok(self.ev.gt[k])
+    }
+
+    /// Locates the root of event function `k` in the sub-step (Illinois on θ), returning θ
+    /// on the side where the next mode holds.
+    fn locate(&mut self, k: usize, ta: f64, t1: f64) -> Result<f64> {
+        let (mut lo, mut hi) = (0.0f64, 1.0f64);
+        let (mut glo, mut ghi) = (self.ev.g0[k], self.ev.g1[k]);
+        let mut side = 0i8;
+        let width = (t1 - ta).max(f64::MIN_POSITIVE);
+        let mut iter = 0;
+        while (hi - lo) * width > EVENT_TIME_TOLERANCE && iter < 200 {
+            iter += 1;
+            let mut th = (lo * ghi - hi * glo) / (ghi - glo);
+            if !(th > lo && th < hi) || iter > 60 || iter % 8 == 0 {
+                th = 0.5 * (lo + hi);
+            }
+            let g = self.event_at(k, ta, t1, th)?;
+            if g >= 0.0 {
+                lo = th;
+                glo = g;
+                if side == 1 {
+                    ghi *= 0.5;
+                }
+                side = 1;
+            } else {
+                hi = th;
+                ghi = g;
+                if side == -1 {
+                    glo *= 0.5;
+                }
+                side = -1;
+            }
+        }
+        // Touch-down: stay above the surface; the others: past the root, where the new mode
+        // holds.
+        let touch_down = k % 2 == 0 && !self.sd.prepared.modes[k / 2].is_closed();
+        Ok(if touch_down { lo } else { hi })
+    }
+
+    /// Switches modes at the located event `k` (contact k / 2) at time `te`, the state in
+    /// `self.x` and the system data evaluated there.
+    fn handle_event(&mut self, k: usize, te: f64) -> Result<()> {
+        use crate::contact::ContactMode;
+        let c = k / 2;
+        let s = self.system.dof();
+        let p = self.system.contact_count();
+        let mode = self.sd.prepared.modes[c];
+        if k % 2 == 0 && !mode.is_closed() {
+            // Touch-down of c and of every open contact at its surface approaching with it.
+            for i in 0..p {
+                let ac = &self.sd.prepared.active;
+                let open = !self.sd.prepared.modes[i].is_closed();
+                let at = self.sd.prepared.residual[i] - ac.gap_ref[i] <= 1e-9;
+                let v = ac.vall[i];
+                self.ev.impacting[i] = if i == c || (open && at && v < 0.0) {
+                    if -v < self.settings.closing_speed {
+                        0.0
+                    } else {
+                        self.system.contacts()[i].restitution()
+                    }
+                } else {
+                    -1.0
+                };
+            }
+            let speed = -self.sd.prepared.active.vall[c];
+            self.system
+                .velocity_jump(&mut self.sd, &self.ev.impacting, true)?;
+            let (imp_n, imp_t, dqd, lost) = self.sd.last_impulses();
+            for j in 0..s {
+                self.x[s + j] += dqd[j];
+            }
+            let closed = self.ev.impacting[c] == 0.0;
+            let event = EventKind::Impact {
+                contact: c,
+                impulse: imp_n[c],
+                tangential_impulse: imp_t[c],
+                energy_lost: lost,
+                closed,
+            };
+            self.recorder.event(Event {
+                step: self.step,
+                time: te,
+                kind: EventKind::TouchDown { contact: c, speed },
+            });
+            self.recorder.event(Event {
+                step: self.step,
+                time: te,
+                kind: event,
+            });
+            // The plastic ones close (at rest on the surface: candidates of the selection).
+            for i in 0..p {
+                if self.ev.impacting[i] == 0.0 {
+                    self.sd.prepared.modes[i] = self.system.closed_mode(i);
+                }
+            }
+        } else if k % 2 == 1 && mode == ContactMode::Sliding {
+            // Stick: hold the point, removing the round-off tangential velocity.
+            self.sd.prepared.modes[c] = ContactMode::Sticking;
+            self.system.refresh_rows(&mut self.sd)?;
+            self.ev.impacting.fill(-1.0);
+            self.system
+                .velocity_jump(&mut self.sd, &self.ev.impacting, false)?;
+            let dqd = &self.sd.prepared.active.dqd;
+            for j in 0..s {
+                self.x[s + j] += dqd[j];
+            }
+            self.recorder.event(Event {
+                step: self.step,
+                time: te,
+                kind: EventKind::Stick { contact: c },
+            });
+        }
+        // The new modes by the LCP at the (new) state.
+        let mut eval = evaluator!(self);
+        eval.sampling = false;
+        eval.derivative(1, te, &self.x, &mut self.dx)?;
+        eval.switch_modes(te, &self.x)?;
+        for i in 0..p {
+            let ac = &self.sd.prepared.active;
+            self.ev.slide_ref[2 * i] = ac.slide[2 * i];
+            self.ev.slide_ref[2 * i + 1] = ac.slide[2 * i + 1];
+        }
         Ok(())
     }
 
@@ -529,9 +840,85 @@ struct Evaluator<'a> {
     step: usize,
     zeros: &'a [f64],
     perturb: Option<&'a mut Perturbation>,
+    /// Whether stage 0 is a sample (controller under zero-order hold, events, recording);
+    /// false when re-integrating inside a step.
+    sampling: bool,
+    old_modes: &'a mut [crate::contact::ContactMode],
+}
+
+/// The event functions of the active-set path (2 per contact, see
+/// [`Simulation::step_with_events`]) from the last solve, +∞ where none applies. With
+/// `start`, the sliding directions are taken as the references of the sub-step.
+fn event_values(
+    system: &BracedSystem,
+    sd: &SystemData,
+    slide_ref: &[f64],
+    g: &mut [f64],
+    start: bool,
+) {
+    use crate::contact::ContactMode;
+    let p = system.contact_count();
+    let pr = &sd.prepared;
+    let ac = &pr.active;
+    let coulomb = system.settings().friction_model == crate::system::FrictionModel::Coulomb;
+    for (i, c) in system.contacts().iter().enumerate() {
+        let mode = pr.modes[i];
+        g[2 * i] = match mode {
+            _ if c.is_bilateral() => f64::INFINITY,
+            ContactMode::Open => pr.residual[i] - ac.gap_ref[i],
+            _ => sd.normal_forces()[i],
+        };
+        let (v1, v2) = (ac.vall[p + 2 * i], ac.vall[p + 2 * i + 1]);
+        let (s1, s2) = if start {
+            (ac.slide[2 * i], ac.slide[2 * i + 1])
+        } else {
+            (slide_ref[2 * i], slide_ref[2 * i + 1])
+        };
+        g[2 * i + 1] = match mode {
+            ContactMode::Sticking if coulomb && c.static_friction() > 0.0 => {
+                sd.friction_margins()[i]
+            }
+            ContactMode::Sliding if coulomb && c.friction() > 0.0 => v1 * s1 + v2 * s2,
+            _ => f64::INFINITY,
+        };
+    }
 }
 
 impl Evaluator<'_> {
+    /// The modes by the LCP at the prepared state with the held input, then the solve with
+    /// them; records an event for every contact whose mode changed.
+    fn switch_modes(&mut self, t: f64, x: &[f64]) -> Result<()> {
+        use crate::contact::ContactMode;
+        let s = self.system.dof();
+        let voltage = self.system.actuation().has_current_state();
+        let current = if voltage { Some(&x[2 * s..]) } else { None };
+        self.old_modes.copy_from_slice(self.sd.contact_modes());
+        self.system.update_modes(self.sd, &self.shared.u, current)?;
+        for (c, (&old, &new)) in self
+            .old_modes
+            .iter()
+            .zip(self.sd.contact_modes())
+            .enumerate()
+        {
+            let kind = match (old, new) {
+                _ if old == new => continue,
+                (_, ContactMode::Open) => EventKind::LiftOff { contact: c },
+                (ContactMode::Open, _) => EventKind::TouchDown {
+                    contact: c,
+                    speed: 0.0,
+                },
+                (_, ContactMode::Sliding) => EventKind::Slip { contact: c },
+                (_, ContactMode::Sticking) => EventKind::Stick { contact: c },
+            };
+            self.recorder.event(Event {
+                step: self.step,
+                time: t,
+                kind,
+            });
+        }
+        Ok(())
+    }
+
     fn nonfinite(&self, t: f64, stage: usize, e: Error) -> Error {
         match e {
             Error::NonFinite {
@@ -578,10 +965,31 @@ impl Evaluator<'_> {
         sys.reaction_force(self.sd, &sh.tau_end, &mut sh.f_n_end)
     }
 
+    /// Whether the last solve leaves the modes: a closed unilateral contact pulling, or a
+    /// sticking one outside its friction cone.
+    fn modes_broken(&self) -> bool {
+        use crate::contact::ContactMode;
+        let f_n = self.sd.normal_forces();
+        let margin = self.sd.friction_margins();
+        self.system
+            .contacts()
+            .iter()
+            .enumerate()
+            .any(|(c, contact)| {
+                let mode = self.sd.contact_modes()[c];
+                (mode.is_closed() && !contact.is_bilateral() && f_n[c] < 0.0)
+                    || (mode == ContactMode::Sticking && margin[c] < 0.0)
+            })
+    }
+
     fn events(&mut self, t: f64) -> Result<()> {
         let sys = self.system;
         let f_n = self.sd.normal_forces();
         for (c, contact) in sys.contacts().iter().enumerate() {
+            if !contact.is_bilateral() {
+                // A unilateral contact lifts off instead of pulling.
+                continue;
+            }
             let pulling = f_n[c] < -self.pull_tolerance;
             if pulling && self.on_pull == PullPolicy::Stop {
                 return Err(Error::PullingContact {
@@ -648,7 +1056,7 @@ impl OdeSystem for Evaluator<'_> {
         self.system
             .prepare(self.sd, q, qd)
             .map_err(|e| self.nonfinite(t, stage, e))?;
-        let sample = stage == 0;
+        let sample = stage == 0 && self.sampling;
         if sample {
             self.held_force(current)?;
         }
@@ -676,6 +1084,13 @@ impl OdeSystem for Evaluator<'_> {
         self.system
             .solve(self.sd, &self.shared.u, cur)
             .map_err(|e| self.nonfinite(t, stage, e))?;
+        if sample && self.sd.prepared.active.general {
+            // The sampled input may break the modes (a pull, a force outside the cone): the
+            // LCP decides at the sample. At the first sample it settles the initial modes.
+            if self.step == 0 || self.modes_broken() {
+                self.switch_modes(t, x)?;
+            }
+        }
         let p = self.system.contact_count();
         self.shared.stage_forces[stage * p..(stage + 1) * p]
             .copy_from_slice(self.sd.normal_forces().as_slice());

@@ -42,10 +42,114 @@ pub(crate) struct Prepared {
     pub(crate) bt: DMatrix<f64>,
     /// The mode of each contact at the prepared state.
     pub(crate) modes: Vec<crate::contact::ContactMode>,
+    /// The active-set terms (unilateral contacts or Coulomb friction; see [`Active`]).
+    pub(crate) active: Active,
+}
+
+/// The active-set path (`general`): every contact's three candidate rows, the rows in force
+/// under the current modes, and their reaction coefficients. Row index `r` of the "all rows"
+/// arrays: `r < p` the normal row of contact r, `p + 2i + k` tangent k of contact i.
+pub(crate) struct Active {
+    /// Whether this path is used (false: every contact bilateral under the regularized model,
+    /// the paper's algebra of the block above, unchanged).
+    pub(crate) general: bool,
+    /// All candidate constraint rows (3p × s): n̂ᵀJ_p, t̂₁ᵀJ_p, t̂₂ᵀJ_p.
+    pub(crate) jall: DMatrix<f64>,
+    /// Their right-hand sides (3p): γ_n (Baumgarte included), −t̂ₖ·J̇_p q̇.
+    pub(crate) gall: DVector<f64>,
+    /// Their velocities J_r q̇ (3p, m/s).
+    pub(crate) vall: DVector<f64>,
+    /// M̃⁻¹ J_allᵀ (s × 3p).
+    pub(crate) xall: DMatrix<f64>,
+    /// Tangent basis (t̂₁, t̂₂) of each contact at the prepared state.
+    pub(crate) tangents: Vec<[nalgebra::Vector3<f64>; 2]>,
+    /// Whether each tangent row (2p) is reachable (kept by the rank test).
+    pub(crate) reachable: Vec<bool>,
+    /// The friction vector φ_i in tangent coordinates (2p): W_i = J_n,i − Σₖ φ_ik J_t,ik.
+    pub(crate) phi: DVector<f64>,
+    /// Sliding direction ŝ of each sliding contact in tangent coordinates (2p, unit), used
+    /// when the sliding speed is below [`SLIDE_SPEED_FLOOR`](super::active::SLIDE_SPEED_FLOOR).
+    pub(crate) slide: DVector<f64>,
+    /// The rows in force (indices into the all-rows arrays; length m ≤ 3p).
+    pub(crate) rows: Vec<usize>,
+    /// m × m work block (3p × 3p storage) and its LU.
+    pub(crate) mat: DMatrix<f64>,
+    pub(crate) lu: DMatrix<f64>,
+    pub(crate) piv: Vec<usize>,
+    /// Reaction coefficients of the rows in force: λ = A − Bᵀτ (3p, 3p × s storage).
+    pub(crate) ar: DVector<f64>,
+    pub(crate) br: DMatrix<f64>,
+    /// Tangential coefficients of every contact (2p, 2p × s; zero unless sticking).
+    pub(crate) at: DVector<f64>,
+    pub(crate) btt: DMatrix<f64>,
+    /// LCP work: right-hand side q₀, solution λ, trial modes, candidates.
+    pub(crate) q0: DVector<f64>,
+    pub(crate) lam: DVector<f64>,
+    pub(crate) trial: Vec<crate::contact::ContactMode>,
+    pub(crate) candidate: Vec<bool>,
+    pub(crate) cand_list: Vec<usize>,
+    pub(crate) rhs: DVector<f64>,
+    /// Gram matrix J_all M̃⁻¹ J_allᵀ (3p × 3p; filled by the mode selection only).
+    pub(crate) gram: DMatrix<f64>,
+    /// The gap at which each open contact opened, if below 0 (p, m): touch-down is measured
+    /// from it, so that round-off at the opening is not a touch-down.
+    pub(crate) gap_ref: DVector<f64>,
+    /// The last velocity jump: normal and tangential impulse per contact (p, N·s), Δq̇ (s) and
+    /// the kinetic energy it removed (J).
+    pub(crate) imp_n: DVector<f64>,
+    pub(crate) imp_t: DVector<f64>,
+    pub(crate) dqd: DVector<f64>,
+    pub(crate) energy_lost: f64,
+    /// The kinetic energy removed by every velocity jump since the data was made (J).
+    pub(crate) energy_total: f64,
+    /// The regularized friction vector K t̂ in tangent coordinates (2p).
+    pub(crate) phi_reg: DVector<f64>,
+    /// Contacts the mode selection holds sliding (p).
+    pub(crate) forced: Vec<bool>,
+}
+
+impl Active {
+    fn new(s: usize, p: usize, general: bool) -> Self {
+        let r = 3 * p;
+        Active {
+            general,
+            jall: DMatrix::zeros(r, s),
+            gall: DVector::zeros(r),
+            vall: DVector::zeros(r),
+            xall: DMatrix::zeros(s, r),
+            tangents: vec![[nalgebra::Vector3::zeros(); 2]; p],
+            reachable: vec![false; 2 * p],
+            phi: DVector::zeros(2 * p),
+            slide: DVector::zeros(2 * p),
+            rows: Vec::with_capacity(r),
+            mat: DMatrix::zeros(r, r),
+            lu: DMatrix::zeros(r, r),
+            piv: vec![0; r],
+            ar: DVector::zeros(r),
+            br: DMatrix::zeros(r, s),
+            at: DVector::zeros(2 * p),
+            btt: DMatrix::zeros(2 * p, s),
+            q0: DVector::zeros(r),
+            lam: DVector::zeros(r),
+            trial: vec![crate::contact::ContactMode::Open; p],
+            candidate: vec![false; p],
+            cand_list: Vec::with_capacity(p),
+            rhs: DVector::zeros(r.max(s)),
+            gram: DMatrix::zeros(r, r),
+            gap_ref: DVector::zeros(p),
+            imp_n: DVector::zeros(p),
+            imp_t: DVector::zeros(p),
+            dqd: DVector::zeros(s),
+            energy_lost: 0.0,
+            energy_total: 0.0,
+            phi_reg: DVector::zeros(2 * p),
+            forced: vec![false; p],
+        }
+    }
 }
 
 impl Prepared {
-    fn new(s: usize, p: usize) -> Self {
+    fn new(s: usize, p: usize, general: bool) -> Self {
         Prepared {
             valid: false,
             q: DVector::zeros(s),
@@ -71,6 +175,7 @@ impl Prepared {
             a: DVector::zeros(p),
             bt: DMatrix::zeros(p, s),
             modes: vec![crate::contact::ContactMode::Sticking; p],
+            active: Active::new(s, p, general),
         }
     }
 
@@ -97,6 +202,10 @@ pub(crate) struct Solution {
     pub(crate) qdd: DVector<f64>,
     pub(crate) f_n: DVector<f64>,
     pub(crate) f_t: DVector<f64>,
+    /// Tangential forces of sticking contacts in tangent coordinates (2p, N).
+    pub(crate) f_tan: DVector<f64>,
+    /// μ_s f_n − |f_t| of each contact (p, N; 0 unless sticking under Coulomb friction).
+    pub(crate) margin: DVector<f64>,
     pub(crate) di_dt: DVector<f64>,
     pub(crate) saturated: Vec<Option<super::Limit>>,
     /// A joint-torque disturbance w added to the actuators' torque (zero unless set).
@@ -113,6 +222,8 @@ impl Solution {
             qdd: DVector::zeros(s),
             f_n: DVector::zeros(p),
             f_t: DVector::zeros(p),
+            f_tan: DVector::zeros(2 * p),
+            margin: DVector::zeros(p),
             di_dt: DVector::zeros(s),
             saturated: vec![None; s],
             disturbance: DVector::zeros(s),
@@ -225,7 +336,7 @@ impl SystemData {
         let par = Par::Seq;
         let req = StackReq::any_of(&[
             llt::factor::cholesky_in_place_scratch::<f64>(s, par, Default::default()),
-            llt::solve::solve_in_place_scratch::<f64>(s, s.max(p).max(1), par),
+            llt::solve::solve_in_place_scratch::<f64>(s, s.max(3 * p).max(1), par),
             plu::factor::lu_in_place_scratch::<usize, f64>(p, p, par, Default::default()),
             plu::solve::solve_in_place_scratch::<usize, f64>(p, s.max(1), par),
             plu::factor::lu_in_place_scratch::<usize, f64>(n, n, par, Default::default()),
@@ -236,7 +347,11 @@ impl SystemData {
             data: system.model().create_data(),
             s,
             p,
-            prepared: Prepared::new(s, p),
+            prepared: {
+                let mut pr = Prepared::new(s, p, system.uses_active_set());
+                pr.modes = system.default_modes();
+                pr
+            },
             solution: Solution::new(s, p),
             general: GeneralLu::new(n),
             map: ConstrainedMap::new(s),
@@ -346,6 +461,46 @@ impl SystemData {
     /// force, and their rows of `a`, `bᵀ` are zero.
     pub fn contact_modes(&self) -> &[crate::contact::ContactMode] {
         &self.prepared.modes
+    }
+
+    /// Tangential force coefficients of the prepared state under the current modes:
+    /// `a_t` (N, length 2p) and `b_tᵀ` (2p × s) with `f_t = a_t − b_tᵀ τ`, rows `2i + k` the
+    /// force of contact i along its tangent t̂ₖ ([`tangent_basis`](Self::tangent_basis)). With
+    /// [`reaction_coefficients`](Self::reaction_coefficients) these are `[f_n; f_t] = A − Bᵀτ`.
+    /// Zero rows unless the contact sticks under Coulomb friction and can move along t̂ₖ.
+    pub fn tangential_coefficients(&self) -> (&DVector<f64>, &DMatrix<f64>) {
+        (&self.prepared.active.at, &self.prepared.active.btt)
+    }
+
+    /// The tangent basis (t̂₁, t̂₂) of contact i at the prepared state (active-set path;
+    /// zeros on the bilateral regularized path).
+    pub fn tangent_basis(&self, i: usize) -> [nalgebra::Vector3<f64>; 2] {
+        self.prepared.active.tangents[i]
+    }
+
+    /// Tangential forces of the last solve in tangent coordinates (N, length 2p; zero unless
+    /// sticking).
+    pub fn tangential_forces(&self) -> &DVector<f64> {
+        &self.solution.f_tan
+    }
+
+    /// The tangential margin μ_s f_n − |f_t| of each contact in the last solve (N, length p;
+    /// 0 unless the contact sticks under Coulomb friction).
+    pub fn friction_margins(&self) -> &DVector<f64> {
+        &self.solution.margin
+    }
+
+    /// The last velocity jump (an impact of the simulation): normal and tangential impulse
+    /// magnitude per contact (N·s, length p), Δq̇ (length s), and the kinetic energy it
+    /// removed (J).
+    pub fn last_impulses(&self) -> (&DVector<f64>, &DVector<f64>, &DVector<f64>, f64) {
+        let ac = &self.prepared.active;
+        (&ac.imp_n, &ac.imp_t, &ac.dqd, ac.energy_lost)
+    }
+
+    /// The kinetic energy removed by every impact since the data was made (J).
+    pub fn impact_energy(&self) -> f64 {
+        self.prepared.active.energy_total
     }
 
     /// `M̃ = M + J_m` of the prepared state (s × s).

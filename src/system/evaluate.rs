@@ -47,8 +47,13 @@ impl BracedSystem {
         // With parameters inside `bounds`, only state too large for f64 gets here.
         check_output("mass matrix", sd.prepared.mass.as_slice())?;
         check_output("nonlinear effects", sd.prepared.nle.as_slice())?;
-        self.contact_rows(sd)?;
-        self.factor(sd)?;
+        if sd.prepared.active.general {
+            self.contact_rows_active(sd)?;
+            self.factor_active(sd)?;
+        } else {
+            self.contact_rows(sd)?;
+            self.factor(sd)?;
+        }
         let (a, bt) = sd.reaction_coefficients();
         check_output("a", a.as_slice())?;
         check_output("bT", bt.as_slice())?;
@@ -73,6 +78,9 @@ impl BracedSystem {
         }
         self.apply_input(sd, u, current)?;
         match self.settings().solver {
+            // The active set has its own block solve (the general LU is the bilateral path's
+            // reference).
+            _ if sd.prepared.active.general => self.solve_active(sd),
             Solver::Structured => self.solve_structured(sd),
             Solver::General => self.solve_general(sd)?,
         }
@@ -219,6 +227,22 @@ impl BracedSystem {
             if sd.p > 0 {
                 cm.map.gemm(-1.0, &pr.y, &pr.bt, 1.0);
                 cm.offset.gemv(1.0, &pr.y, &pr.a, 1.0);
+            }
+            if pr.active.general {
+                // The sticking contacts' tangential rows: − X_t b_tᵀ, + X_t a_t.
+                let (ac, p) = (&pr.active, sd.p);
+                for k in 0..2 * p {
+                    if ac.at[k] == 0.0 && ac.btt.row(k).iter().all(|&v| v == 0.0) {
+                        continue;
+                    }
+                    for j in 0..sd.s {
+                        let x = ac.xall[(j, p + k)];
+                        cm.offset[j] += x * ac.at[k];
+                        for l in 0..sd.s {
+                            cm.map[(j, l)] -= x * ac.btt[(k, l)];
+                        }
+                    }
+                }
             }
             check_output("constrained map", cm.map.as_slice())?;
             check_output("constrained map offset", cm.offset.as_slice())?;
@@ -501,8 +525,10 @@ impl BracedSystem {
     /// it would push further out).
     fn finish_currents(&self, sd: &mut SystemData) {
         let so = &mut sd.solution;
-        for (i, c) in self.contacts().iter().enumerate() {
-            so.f_t[i] = c.friction() * so.f_n[i];
+        if !sd.prepared.active.general {
+            for (i, c) in self.contacts().iter().enumerate() {
+                so.f_t[i] = c.friction() * so.f_n[i];
+            }
         }
         if self.actuation().has_current_state() {
             for j in 0..sd.s {

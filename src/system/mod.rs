@@ -28,6 +28,7 @@
 //! [`Error::NotPositiveDefinite`]; `solve` and the calls after it without a successful
 //! `prepare`, [`Error::NotPrepared`].
 
+pub mod active;
 mod data;
 mod evaluate;
 mod general;
