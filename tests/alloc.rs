@@ -154,12 +154,19 @@ fn stepping_and_kernels_do_not_allocate() {
     let modes = ACTUATIONS;
     let samples = [SampleMode::ZeroOrderHold, SampleMode::Continuous];
     let variants = [
-        ("structured", SystemSettings::default()),
+        (
+            "structured",
+            SystemSettings {
+                friction_model: bracing::FrictionModel::Regularized,
+                ..Default::default()
+            },
+        ),
         (
             "general LU + Baumgarte",
             SystemSettings {
                 solver: Solver::General,
                 baumgarte: Some(Baumgarte::default()),
+                friction_model: bracing::FrictionModel::Regularized,
                 ..Default::default()
             },
         ),

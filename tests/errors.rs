@@ -227,6 +227,7 @@ fn bad_systems() {
             "ε = 0",
             SystemSettings {
                 friction_regularization: 0.0,
+                friction_model: bracing::FrictionModel::Regularized,
                 ..Default::default()
             },
             "friction_regularization",
@@ -235,6 +236,7 @@ fn bad_systems() {
             "ε = NaN",
             SystemSettings {
                 friction_regularization: f64::NAN,
+                friction_model: bracing::FrictionModel::Regularized,
                 ..Default::default()
             },
             "friction_regularization",

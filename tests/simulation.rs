@@ -457,6 +457,7 @@ fn residual_run_eps(
     let settings_ = SystemSettings {
         baumgarte,
         friction_regularization: eps,
+        friction_model: bracing::FrictionModel::Regularized,
         ..Default::default()
     };
     let system = braced_with(Model::paper_arm(), &[table], Actuation::Torque, settings_);
@@ -830,6 +831,7 @@ fn scenarios() -> Vec<Scenario> {
             // surfaces, on purpose: Baumgarte pulls the contacts closed.
             initial_gap_tolerance: 1e-4,
             initial_rate_tolerance: 1.0,
+            closing_speed: 1e-3,
         },
         system: SystemSettings {
             friction_regularization: 2e-3,
@@ -865,6 +867,7 @@ fn scenarios() -> Vec<Scenario> {
         },
         system: SystemSettings {
             solver: Solver::General,
+            friction_model: bracing::FrictionModel::Regularized,
             ..Default::default()
         },
         initial: InitialState {
@@ -989,7 +992,7 @@ fn result_csv_and_json_files() {
     let header = result.csv_header();
     assert_eq!(
         header.len(),
-        1 + 5 * s + 6 * p + 6 * np + result.info.telemetry.len()
+        2 + 5 * s + 8 * p + 6 * np + result.info.telemetry.len()
     );
 
     let csv_path = dir.join("nested/run.csv");

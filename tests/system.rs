@@ -40,6 +40,7 @@ fn sphere(point: &str, friction: f64) -> ContactSpec {
 fn system(specs: &[ContactSpec], actuation: Actuation, solver: Solver) -> BracedSystem {
     let settings = SystemSettings {
         solver,
+        friction_model: bracing::FrictionModel::Regularized,
         ..Default::default()
     };
     braced_with(Model::paper_arm(), specs, actuation, settings)

@@ -702,7 +702,19 @@ class Result:
         the end of each zero-order-hold step; shape (T, p)."""
     @property
     def f_t(self) -> _Array:
-        """Friction magnitudes K f_n (N), shape (T, p)."""
+        """Friction magnitudes (N), shape (T, p): K f_n (regularized), μ_k f_n (sliding),
+        |f_t| (sticking), 0 (open)."""
+    @property
+    def contact_modes(self) -> _Array:
+        """Contact modes per sample, shape (T, p): small integers stored as floats, 0 open,
+        1 sticking, 2 sliding."""
+    @property
+    def friction_margin(self) -> _Array:
+        """Tangential margin μ_s f_n − |f_t| of sticking contacts under Coulomb friction (N;
+        0 otherwise), shape (T, p)."""
+    @property
+    def impact_energy(self) -> _Array:
+        """Kinetic energy removed by impacts since the start (J), shape (T,)."""
     @property
     def residual(self) -> _Array:
         """Constraint residuals C(q) (m), shape (T, p)."""
@@ -726,8 +738,11 @@ class Result:
     @property
     def events(self) -> list[dict[str, Any]]:
         """Events in order: dicts with ``step``, ``time`` (s), ``kind`` (``"pull_start"``,
-        ``"pull_end"``, ``"saturation_start"``, ``"saturation_end"``) and ``contact`` (index)
-        and ``force`` (N), or ``joint`` and ``limit`` (``"voltage"`` or ``"current"``)."""
+        ``"pull_end"``, ``"saturation_start"``, ``"saturation_end"``, ``"touch_down"``,
+        ``"lift_off"``, ``"stick"``, ``"slip"``, ``"impact"``) and ``contact`` (index)
+        and ``force`` (N), or ``joint`` and ``limit`` (``"voltage"`` or ``"current"``); a
+        touch-down has ``speed`` (m/s), an impact ``impulse``, ``tangential_impulse`` (N·s),
+        ``energy_lost`` (J) and ``closed``."""
     @property
     def events_dropped(self) -> int:
         """Events not stored because the event log was full."""

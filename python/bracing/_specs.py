@@ -123,10 +123,11 @@ class SimulationSettings(Spec):
     initial_gap_tolerance = Field[float, float](
         _real,
         (
-            "Every contact (bilateral: it holds its point on the surface) must start on its "
+            "Every bilateral contact (it holds its point on the surface) must start on its "
             "surface: |C(q₀)| ≤ initial_gap_tolerance (m), else the run is refused with "
-            "``ContactNotClosed`` naming the contact and the gap. Default 1e-6 m; ≥ 0 (infinite: "
-            "no check)."
+            "``ContactNotClosed`` naming the contact and the gap. A unilateral contact may start "
+            "open (C > 0; closed when |C| ≤ this) but not below its surface (C < "
+            "−initial_gap_tolerance). Default 1e-6 m; ≥ 0 (infinite: no check)."
         ),
         required=False,
         default=1e-06,
@@ -135,12 +136,24 @@ class SimulationSettings(Spec):
     initial_rate_tolerance = Field[float, float](
         _real,
         (
-            "Every contact must start at rest along its normal: |Ċ(q₀, q̇₀)| ≤ "
+            "Every bilateral contact must start at rest along its normal: |Ċ(q₀, q̇₀)| ≤ "
             "initial_rate_tolerance (m/s), else ``ContactNotClosed``. Default 1e-6 m/s; ≥ 0 "
             "(infinite: no check)."
         ),
         required=False,
         default=1e-06,
+    )
+
+    closing_speed = Field[float, float](
+        _real,
+        (
+            "The accumulation rule of impacts (m/s, ≥ 0; default 1e-3): a unilateral contact that"
+            " touches down slower than this closes for good, plastically (restitution taken as "
+            "0), so that a bouncing contact with e < 1, whose impacts accumulate in finite time, "
+            "does not stall the run."
+        ),
+        required=False,
+        default=0.001,
     )
 
     def __init__(
@@ -153,6 +166,7 @@ class SimulationSettings(Spec):
         pull_tolerance: float = 1e-09,
         initial_gap_tolerance: float = 1e-06,
         initial_rate_tolerance: float = 1e-06,
+        closing_speed: float = 0.001,
     ) -> None:
         self._init(locals())
 
@@ -819,6 +833,7 @@ class Scenario(Spec):
             "pull_tolerance": 1e-09,
             "initial_gap_tolerance": 1e-06,
             "initial_rate_tolerance": 1e-06,
+            "closing_speed": 0.001,
         },
         none_is_default=True,
     )

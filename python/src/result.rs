@@ -200,10 +200,31 @@ impl PyRunResult {
         self.array(py, "f_n_held")
     }
 
-    /// Friction magnitudes K f_n (N), shape (T, p).
+    /// Friction magnitudes (N), shape (T, p): K f_n (regularized), μ_k f_n (sliding), |f_t|
+    /// (sticking), 0 (open).
     #[getter]
     fn f_t<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         self.array(py, "f_t")
+    }
+
+    /// Contact modes per sample, shape (T, p): small integers stored as floats, 0 open,
+    /// 1 sticking, 2 sliding.
+    #[getter]
+    fn contact_modes<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        self.array(py, "contact_modes")
+    }
+
+    /// Tangential margin μ_s f_n − |f_t| of sticking contacts under Coulomb friction (N; 0
+    /// otherwise), shape (T, p).
+    #[getter]
+    fn friction_margin<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        self.array(py, "friction_margin")
+    }
+
+    /// Kinetic energy removed by impacts since the start (J), shape (T,).
+    #[getter]
+    fn impact_energy<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        self.array(py, "impact_energy")
     }
 
     /// Constraint residuals C(q) (m), shape (T, p).
@@ -243,8 +264,11 @@ impl PyRunResult {
     }
 
     /// Events in order: dicts with ``step``, ``time`` (s), ``kind`` (``"pull_start"``,
-    /// ``"pull_end"``, ``"saturation_start"``, ``"saturation_end"``) and ``contact`` (index) and
-    /// ``force`` (N), or ``joint`` and ``limit`` (``"voltage"`` / ``"current"``).
+    /// ``"pull_end"``, ``"saturation_start"``, ``"saturation_end"``, ``"touch_down"``,
+    /// ``"lift_off"``, ``"stick"``, ``"slip"``, ``"impact"``) and ``contact`` (index) and
+    /// ``force`` (N), or ``joint`` and ``limit`` (``"voltage"`` / ``"current"``); a touch-down
+    /// has ``speed`` (m/s), an impact ``impulse``, ``tangential_impulse`` (N·s),
+    /// ``energy_lost`` (J) and ``closed``.
     #[getter]
     fn events<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         conv::to_python(py, &self.result.events)

@@ -13,7 +13,15 @@
 //! `J_cᵀ f_n − J_tᵀ K f_n = (J_c − K J_t)ᵀ f_n`. The regularization `ε` (m/s,
 //! [`SystemSettings::friction_regularization`](crate::system::SystemSettings)) makes the
 //! friction direction defined at zero sliding speed; below ε friction acts like viscous
-//! damping `K f_n / ε`.
+//! damping `K f_n / ε`. That is [`FrictionModel::Regularized`](crate::system::FrictionModel)
+//! with bilateral contacts, the paper's model.
+//!
+//! A contact is unilateral unless [`ContactSpec::bilateral`]: it pushes (f_n ≥ 0) and opens.
+//! At every instant it is in a [`ContactMode`]: open (no force), sticking (under Coulomb
+//! friction, its point at rest along the surface: tangential rows, |f_t| ≤ μ_s f_n) or sliding
+//! (f_t = −μ_k f_n ŝ exactly). The modes, the active set and the impacts are in
+//! [`crate::system::active`]; the events that change them in
+//! [`Simulation`](crate::sim::Simulation).
 
 mod surface;
 

@@ -1,4 +1,13 @@
 //! The simulation loop: RK4 over (q, q̇, i) with a sampled or continuous controller.
+//!
+//! With unilateral contacts or Coulomb friction (the active-set path of
+//! [`crate::system::active`]) a step is: the sample at t (prepare, controller, the mode
+//! selection when the sampled input breaks the modes, record), then RK4 sub-steps to t + h at
+//! fixed modes, each stopped at the earliest event located inside it (see
+//! [`Simulation::step`]): the mode switch (and the impact of a touch-down) happens there and the
+//! step goes on with the same held input, so the sample grid and the zero-order hold are those
+//! of a run without events. Every contact bilateral under the regularized model: plain RK4
+//! steps, as in the paper.
 
 use super::disturbance::Perturbation;
 use super::recorder::{Event, EventKind, Recorder, RunInfo, SimulationResult};
@@ -48,12 +57,13 @@ pub struct SimulationSettings {
     /// A contact counts as pulling when f_n < −pull_tolerance (N), so that round-off at
     /// f_n ≈ 0 is not an event. Default 1e-9 N.
     pub pull_tolerance: f64,
-    /// Every contact (bilateral: it holds its point on the surface) must start on its surface:
+    /// Every bilateral contact (it holds its point on the surface) must start on its surface:
     /// |C(q₀)| ≤ initial_gap_tolerance (m), else the run is refused with
-    /// `ContactNotClosed` naming the contact and the gap. Default 1e-6 m; ≥ 0 (infinite: no
+    /// `ContactNotClosed` naming the contact and the gap. A unilateral contact may start open
+    /// (C > 0; closed when |C| ≤ this) but not below its surface (C < −initial_gap_tolerance). Default 1e-6 m; ≥ 0 (infinite: no
     /// check).
     pub initial_gap_tolerance: f64,
-    /// Every contact must start at rest along its normal: |Ċ(q₀, q̇₀)| ≤
+    /// Every bilateral contact must start at rest along its normal: |Ċ(q₀, q̇₀)| ≤
     /// initial_rate_tolerance (m/s), else `ContactNotClosed`. Default 1e-6 m/s; ≥ 0 (infinite:
     /// no check).
     pub initial_rate_tolerance: f64,
@@ -476,7 +486,10 @@ impl Simulation {
         &self.recorder
     }
 
-    /// One step: sample (prepare, controller, record), then RK4 to t + h. Allocation-free.
+    /// One step: sample (prepare, controller, record), then RK4 to t + h, stopping at the
+    /// events located inside the step on the active-set path (`step_with_events`: touch-down,
+    /// lift-off, slip, stick located to [`EVENT_TIME_TOLERANCE`] by the Illinois method on RK4
+    /// re-integration; at most [`MAX_EVENTS_PER_STEP`] per step). Allocation-free.
     ///
     /// # Errors
     /// [`Error::SimulationFinished`] after the last step; [`Error::NonFiniteState`] naming the

@@ -422,6 +422,7 @@ impl BracedSystem {
             let sub = DMatrix::from_fn(m, m, |a, b| ac.mat[(a, b)]);
             let dep = crate::linalg::dependent_rows(&sub, 0..m);
             let mut names: Vec<usize> = dep.into_iter().map(|a| rows[a]).collect();
+            names.sort_unstable();
             names.dedup();
             return Err(Error::SingularMatrix {
                 matrix: "the contact matrix m_c",

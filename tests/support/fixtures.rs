@@ -146,7 +146,15 @@ pub fn elbow_on_table(friction: f64) -> ContactSpec {
 
 /// A braced system of `model` with the given contacts and actuation (default settings).
 pub fn braced(model: Model, specs: &[ContactSpec], actuation: Actuation) -> BracedSystem {
-    braced_with(model, specs, actuation, SystemSettings::default())
+    braced_with(
+        model,
+        specs,
+        actuation,
+        SystemSettings {
+            friction_model: bracing::FrictionModel::Regularized,
+            ..Default::default()
+        },
+    )
 }
 
 /// A braced system of `model` with the given contacts, actuation and settings.
