@@ -957,11 +957,14 @@ fn expected_row(r: &SimulationResult, k: usize) -> Vec<(String, f64)> {
         ("residual", &ts.residual),
         ("residual_rate", &ts.residual_rate),
         ("sliding_speed", &ts.sliding_speed),
+        ("contact_modes", &ts.contact_modes),
+        ("friction_margin", &ts.friction_margin),
     ] {
         for (c, name) in info.contacts.iter().enumerate() {
             out.push((format!("{prefix}_{name}"), series[k * p + c]));
         }
     }
+    out.push(("impact_energy".to_string(), ts.impact_energy[k]));
     for (axes, series) in [
         (["x", "y", "z"], &ts.point_position),
         (["vx", "vy", "vz"], &ts.point_velocity),
@@ -1072,6 +1075,9 @@ fn result_csv_and_json_files() {
             "residual",
             "residual_rate",
             "sliding_speed",
+            "contact_modes",
+            "friction_margin",
+            "impact_energy",
             "point_position",
             "point_velocity",
             "telemetry"
