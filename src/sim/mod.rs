@@ -18,7 +18,8 @@ pub use recorder::{
 };
 pub use scenario::{ControllerSpec, ModelSource, Scenario};
 pub use simulation::{
-    InitialCurrent, InitialState, PullPolicy, SampleMode, Simulation, SimulationSettings,
+    EVENT_TIME_TOLERANCE, InitialCurrent, InitialState, MAX_EVENTS_PER_STEP, PullPolicy,
+    SampleMode, Simulation, SimulationSettings,
 };
 pub use summary::{EffortSummary, ForceSummary, Summary, SummaryOptions, TaskSummary};
 pub use sweep::{MAX_SWEEP_THREADS, sweep, sweep_cancellable, sweep_summaries, sweep_thinned};
