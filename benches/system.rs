@@ -37,6 +37,7 @@ fn plane() -> SurfaceSpec {
 fn systems(solver: Solver) -> Vec<(&'static str, BracedSystem)> {
     let settings = SystemSettings {
         solver,
+        friction_model: bracing::FrictionModel::Regularized,
         ..Default::default()
     };
     let paper = Model::paper_arm();

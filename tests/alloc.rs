@@ -170,6 +170,8 @@ fn stepping_and_kernels_do_not_allocate() {
                 ..Default::default()
             },
         ),
+        // The active set: sticking rows, slip/stick events located inside the steps.
+        ("coulomb active set", SystemSettings::default()),
     ];
     let mut failures = Vec::new();
     let mut cases = 0;

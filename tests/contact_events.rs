@@ -258,6 +258,69 @@ fn bouncing_mass_matches_the_closed_form() {
     assert!((lost - G * h).abs() < 1e-6, "lost {lost} vs {}", G * h);
 }
 
+/// Lifts the ball with F = c t.
+struct Lift(f64);
+impl Controller for Lift {
+    fn control(
+        &mut self,
+        s: &State<'_>,
+        _: &mut ControlContext<'_>,
+        u: &mut [f64],
+    ) -> bracing::Result<()> {
+        u[0] = self.0 * s.t;
+        Ok(())
+    }
+}
+
+#[test]
+fn a_resting_mass_lifts_off_when_the_force_exceeds_its_weight() {
+    let c = 20.0;
+    let model = ball_model();
+    let contact = Contact::new(&model, &table("ball", 0.0, 0.0, 0.0)).unwrap();
+    let system = BracedSystem::new(model, vec![contact], Actuation::Torque).unwrap();
+    let settings = SimulationSettings {
+        dt: 0.005,
+        duration: 1.0,
+        sample: SampleMode::Continuous,
+        ..Default::default()
+    };
+    let initial = InitialState {
+        q: vec![0.0],
+        qd: vec![0.0],
+        current: Default::default(),
+    };
+    let mut sim = Simulation::new(system, Box::new(Lift(c)), settings, &initial).unwrap();
+    sim.run().unwrap();
+    let result = sim.into_result();
+    let t_l = G / c;
+    let lifts: Vec<f64> = result
+        .events
+        .iter()
+        .filter(|e| matches!(e.kind, EventKind::LiftOff { .. }))
+        .map(|e| e.time)
+        .collect();
+    assert_eq!(lifts.len(), 1, "{:?}", result.events);
+    assert!(
+        (lifts[0] - t_l).abs() < 1e-9,
+        "lift-off at {} vs {t_l}",
+        lifts[0]
+    );
+    let s = &result.series;
+    for k in 0..s.t.len() {
+        let t = s.t[k];
+        if t < t_l {
+            assert!((s.f_n[k] - (G - c * t)).abs() < 1e-9, "f_n = mg − F at {t}");
+            assert_eq!(s.contact_modes[k], 2.0);
+            assert!(s.q[k].abs() < 1e-12);
+        } else {
+            assert_eq!(s.contact_modes[k], 0.0);
+            assert_eq!(s.f_n[k], 0.0);
+            let z = c * (t - t_l).powi(3) / 6.0;
+            assert!((s.q[k] - z).abs() < 1e-9, "z({t}) = {} vs {z}", s.q[k]);
+        }
+    }
+}
+
 #[test]
 fn pushed_block_sticks_slides_and_sticks_again() {
     let (mu_s, mu_k) = (0.5, 0.3);

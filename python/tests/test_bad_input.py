@@ -164,8 +164,11 @@ def test_control_with_settings_that_do_not_fit() -> None:
 def test_painleve_inconsistent_states_raise_contact_errors() -> None:
     """With K = 20 the contact matrix m_c = J_c M̃⁻¹ (J_c − K J_t)ᵀ changes sign with the
     sliding direction; a seeded search finds states where it is negative."""
-    contact = bracing.ContactSpec("elbow", bracing.Plane(), friction=20.0, name="elbow_on_table")
-    system = bracing.BracedSystem(bracing.Model.paper_arm(), [contact], "torque")
+    contact = bracing.ContactSpec(
+        "elbow", bracing.Plane(), friction=20.0, name="elbow_on_table", bilateral=True
+    )
+    settings = bracing.SystemSettings(friction_model="regularized")
+    system = bracing.BracedSystem(bracing.Model.paper_arm(), [contact], "torque", settings)
     rng = np.random.default_rng(20)
     inconsistent = []
     for _ in range(200):

@@ -45,23 +45,23 @@ def generated(schema: dict[str, Any]) -> Any:
 
 def test_a_new_rust_field_needs_no_python_edit() -> None:
     schema = copy.deepcopy(SCHEMA)
-    schema["$defs"]["ContactSpec"]["properties"]["restitution"] = {
+    schema["$defs"]["ContactSpec"]["properties"]["stiffness"] = {
         "type": "number",
         "format": "double",
-        "description": "Restitution coefficient e ∈ [0, 1] of impacts.",
+        "description": "Stiffness coefficient of a compliant contact.",
         "default": 0.25,
     }
     specs = generated(schema)
     c = specs.ContactSpec("elbow", specs.Plane())
-    assert c.restitution == 0.25 and type(c.restitution) is float
-    c.restitution = 1
-    assert c.to_dict()["restitution"] == 1.0
+    assert c.stiffness == 0.25 and type(c.stiffness) is float
+    c.stiffness = 1
+    assert c.to_dict()["stiffness"] == 1.0
     assert specs.ContactSpec.from_dict(c.to_dict()) == c
-    with pytest.raises(bracing.InputError, match=r"^ContactSpec\.restitution must be a real"):
-        c.restitution = "bouncy"
+    with pytest.raises(bracing.InputError, match=r"^ContactSpec\.stiffness must be a real"):
+        c.stiffness = "bouncy"
     with pytest.raises(bracing.InputError, match=r"unknown field\(s\) \['restitution'\]"):
         bracing.ContactSpec.from_dict(c.to_dict())  # the committed classes do not have it
-    assert "Restitution coefficient" in (type(c).__dict__["restitution"].__doc__ or "")
+    assert "Stiffness coefficient" in (type(c).__dict__["stiffness"].__doc__ or "")
 
 
 def test_a_new_required_field_and_variant() -> None:

@@ -43,7 +43,9 @@ def test_paper_scenario_everywhere_is_the_same() -> None:
     )
     np.testing.assert_array_equal(sc.initial.q, bracing.PAPER_INITIAL_Q)
     assert sc.contacts == [
-        bracing.ContactSpec("elbow", bracing.Plane(), friction=0.1, name="elbow_on_table")
+        bracing.ContactSpec(
+            "elbow", bracing.Plane(), friction=0.1, name="elbow_on_table", bilateral=True
+        )
     ]
     c = bracing_controller(sc)
     assert c.form == "paper" and c.force_target == [30.0]

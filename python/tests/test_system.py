@@ -63,9 +63,9 @@ def on_plane_states(seed: int, n: int = STATES) -> Iterator[tuple[Vec, Vec, Vec]
 def elbow_system(actuation: Any, friction: float = 0.0, **kw: Any) -> bracing.BracedSystem:
     """The paper arm with its elbow on z = 0; ``kw``: SystemSettings fields."""
     contact = bracing.ContactSpec(
-        "elbow", bracing.Plane(), friction=friction, name="elbow_on_table"
+        "elbow", bracing.Plane(), friction=friction, name="elbow_on_table", bilateral=True
     )
-    settings = bracing.SystemSettings(**kw)
+    settings = bracing.SystemSettings(**{"friction_model": "regularized", **kw})
     return bracing.BracedSystem(bracing.Model.paper_arm(), [contact], actuation, settings)
 
 
@@ -204,8 +204,8 @@ def test_every_function_matches_numpy_on_pinocchio_terms(
     else:
         center, radius, inside = surface[1]
         shape = bracing.Sphere(center, radius, inside=inside)
-    contact = bracing.ContactSpec("elbow", shape, friction=friction)
-    settings = bracing.SystemSettings(friction_regularization=eps)
+    contact = bracing.ContactSpec("elbow", shape, friction=friction, bilateral=True)
+    settings = bracing.SystemSettings(friction_regularization=eps, friction_model="regularized")
     system = bracing.BracedSystem(model, [contact], actuation, settings)
     motors = actuation == "current"
     damping = np.full(4, D + (DMJ if motors else 0.0))

@@ -58,7 +58,7 @@ pub struct ContactSpec {
     pub friction: f64,
     /// Static friction coefficient μ_s ≥ μ_k (`friction`): a sticking contact holds while
     /// |f_t| ≤ μ_s f_n. Defaults to `friction`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default)]
     pub static_friction: Option<f64>,
     /// Newton restitution coefficient e ∈ [0, 1] at touch-down: the normal velocity after the
     /// impact is −e times the one before. Default 0 (a plastic impact).

@@ -405,7 +405,8 @@ impl Simulation {
     }
 
     /// The modes at t = 0 (active-set path): bilateral contacts and unilateral ones on their
-    /// surface closed (the first sample's mode selection settles them), the others open.
+    /// surface at rest (within the initial tolerances) closed (the first sample's mode
+    /// selection settles them), the others open.
     fn initial_modes(&mut self) -> Result<()> {
         if !self.sd.prepared.active.general {
             return Ok(());
@@ -415,8 +416,14 @@ impl Simulation {
         self.system.prepare(&mut self.sd, q, &rest[..s])?;
         let tol = self.settings.initial_gap_tolerance;
         for (i, c) in self.system.contacts().iter().enumerate() {
-            let gap = self.sd.prepared.residual[i];
-            let closed = c.is_bilateral() || (gap.abs() <= tol && gap.abs() <= 1e-6);
+            let (gap, rate) = (
+                self.sd.prepared.residual[i],
+                self.sd.prepared.residual_rate[i],
+            );
+            // On the surface and at rest along its normal: closed. Arriving moving: open,
+            // and the touch-down at θ = 0 of the first step applies the impact.
+            let closed = c.is_bilateral()
+                || (gap.abs() <= tol && rate.abs() <= self.settings.initial_rate_tolerance);
             self.sd.prepared.modes[i] = if closed {
                 self.system.closed_mode(i)
             } else {
