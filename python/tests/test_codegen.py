@@ -59,7 +59,7 @@ def test_a_new_rust_field_needs_no_python_edit() -> None:
     assert specs.ContactSpec.from_dict(c.to_dict()) == c
     with pytest.raises(bracing.InputError, match=r"^ContactSpec\.stiffness must be a real"):
         c.stiffness = "bouncy"
-    with pytest.raises(bracing.InputError, match=r"unknown field\(s\) \['restitution'\]"):
+    with pytest.raises(bracing.InputError, match=r"unknown field\(s\) \['stiffness'\]"):
         bracing.ContactSpec.from_dict(c.to_dict())  # the committed classes do not have it
     assert "Stiffness coefficient" in (type(c).__dict__["stiffness"].__doc__ or "")
 

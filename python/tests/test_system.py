@@ -365,7 +365,9 @@ def test_description_and_motor_constants() -> None:
     assert system.contact_names == ["elbow_on_table"]
     np.testing.assert_array_equal(system.friction, [0.1])
     assert system.contacts == [
-        bracing.ContactSpec("elbow", bracing.Plane(), friction=0.1, name="elbow_on_table")
+        bracing.ContactSpec(
+            "elbow", bracing.Plane(), friction=0.1, name="elbow_on_table", bilateral=True
+        )
     ]
     np.testing.assert_allclose(system.motor_torque_constants, np.full(4, KM), rtol=1e-15)
     np.testing.assert_allclose(system.motor_armature, np.full(4, JM), rtol=1e-15)
