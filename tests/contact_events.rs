@@ -658,3 +658,32 @@ fn the_bilateral_regularized_paper_scenario_reproduces_main() {
         same(&ours, &main, form);
     }
 }
+
+#[test]
+fn the_paper_arm_on_a_unilateral_coulomb_table_keeps_its_force_exact() {
+    // The elbow slips at t = 0 (K = 0.1 cannot hold it) and slides on: exact Coulomb friction
+    // folded into the force rows, and the braced force exact at every sample.
+    for form in ["paper", "priority", "inverse_dynamics"] {
+        let scenario = bracing::Scenario::paper()
+            .with_value("controller.form", serde_json::json!(form))
+            .and_then(|s| s.with_value("contacts[0].bilateral", serde_json::json!(false)))
+            .and_then(|s| s.with_value("system.friction_model", serde_json::json!("coulomb")))
+            .and_then(|s| s.with_value("simulation.duration", serde_json::json!(5.0)))
+            .unwrap();
+        let result = scenario.run().unwrap();
+        let s = &result.series;
+        let worst = s.f_n.iter().map(|f| (f - 30.0).abs()).fold(0.0, f64::max);
+        assert!(worst < 1e-9, "{form}: |f_n − 30| up to {worst}");
+        assert!(
+            s.contact_modes.iter().all(|&m| m == 2.0),
+            "{form}: sliding throughout"
+        );
+        assert!(
+            !result
+                .events
+                .iter()
+                .any(|e| matches!(e.kind, EventKind::LiftOff { .. })),
+            "{form}: no lift-off"
+        );
+    }
+}

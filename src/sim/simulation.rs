@@ -906,14 +906,15 @@ fn event_values(
 
 impl Evaluator<'_> {
     /// The modes by the LCP at the prepared state with the held input, then the solve with
-    /// them; records an event for every contact whose mode changed.
-    fn switch_modes(&mut self, t: f64, x: &[f64]) -> Result<()> {
+    /// them; records an event for every contact whose mode changed, and says whether one did.
+    fn switch_modes(&mut self, t: f64, x: &[f64]) -> Result<bool> {
         use crate::contact::ContactMode;
         let s = self.system.dof();
         let voltage = self.system.actuation().has_current_state();
         let current = if voltage { Some(&x[2 * s..]) } else { None };
         self.old_modes.copy_from_slice(self.sd.contact_modes());
         self.system.update_modes(self.sd, &self.shared.u, current)?;
+        let mut changed = false;
         for (c, (&old, &new)) in self
             .old_modes
             .iter()
@@ -935,8 +936,9 @@ impl Evaluator<'_> {
                 time: t,
                 kind,
             });
+            changed = true;
         }
-        Ok(())
+        Ok(changed)
     }
 
     fn nonfinite(&self, t: f64, stage: usize, e: Error) -> Error {
@@ -1107,8 +1109,23 @@ impl OdeSystem for Evaluator<'_> {
         if sample && self.sd.prepared.active.general {
             // The sampled input may break the modes (a pull, a force outside the cone): the
             // LCP decides at the sample. At the first sample it settles the initial modes.
-            if self.step == 0 || self.modes_broken() {
-                self.switch_modes(t, x)?;
+            if (self.step == 0 || self.modes_broken()) && self.switch_modes(t, x)? {
+                // The controller samples again with the new modes, so that its forces hold
+                // exactly at the sample (the input is then held as usual).
+                let state = State { t, q, qd, current };
+                let u = &mut self.shared.u;
+                match self.perturb.as_deref_mut() {
+                    Some(p) => {
+                        p.with_view(&state, |seen, ctx| self.controller.control(seen, ctx, u))?
+                    }
+                    None => {
+                        let mut ctx = ControlContext::new(self.system, self.sd);
+                        self.controller.control(&state, &mut ctx, u)?;
+                    }
+                }
+                self.system
+                    .solve(self.sd, &self.shared.u, cur)
+                    .map_err(|e| self.nonfinite(t, stage, e))?;
             }
         }
         let p = self.system.contact_count();
