@@ -458,12 +458,12 @@ pub struct Recorder {
 const EVENT_CAPACITY: usize = 4096;
 
 /// Rows (samples) a recorder reserves up front at most: 65 536, i.e. 327 s of a run at 5 ms;
-/// the paper's arm records 55 values per row, so this is 29 MB. Longer runs grow their
+/// the paper's arm records 60 values per row, so this is 31 MB. Longer runs grow their
 /// storage as samples arrive.
 pub const RESERVE_CHUNK_ROWS: usize = 1 << 16;
 
-/// The largest recording a run accepts: 16 GB (16e9 bytes) of time series, e.g. 3.6e7 samples
-/// of the paper's arm (55 values per sample), 1.8e5 s at 5 ms. A larger run is refused with
+/// The largest recording a run accepts: 16 GB (16e9 bytes) of time series, e.g. 3.3e7 samples
+/// of the paper's arm (60 values per sample), 1.7e5 s at 5 ms. A larger run is refused with
 /// [`Error::OutOfMemory`] before it starts.
 pub const MAX_RECORDING_BYTES: u64 = 16_000_000_000;
 
