@@ -154,15 +154,24 @@ fn stepping_and_kernels_do_not_allocate() {
     let modes = ACTUATIONS;
     let samples = [SampleMode::ZeroOrderHold, SampleMode::Continuous];
     let variants = [
-        ("structured", SystemSettings::default()),
+        (
+            "structured",
+            SystemSettings {
+                friction_model: bracing::FrictionModel::Regularized,
+                ..Default::default()
+            },
+        ),
         (
             "general LU + Baumgarte",
             SystemSettings {
                 solver: Solver::General,
                 baumgarte: Some(Baumgarte::default()),
+                friction_model: bracing::FrictionModel::Regularized,
                 ..Default::default()
             },
         ),
+        // The active set: sticking rows, slip/stick events located inside the steps.
+        ("coulomb active set", SystemSettings::default()),
     ];
     let mut failures = Vec::new();
     let mut cases = 0;

@@ -457,6 +457,7 @@ fn residual_run_eps(
     let settings_ = SystemSettings {
         baumgarte,
         friction_regularization: eps,
+        friction_model: bracing::FrictionModel::Regularized,
         ..Default::default()
     };
     let system = braced_with(Model::paper_arm(), &[table], Actuation::Torque, settings_);
@@ -830,6 +831,7 @@ fn scenarios() -> Vec<Scenario> {
             // surfaces, on purpose: Baumgarte pulls the contacts closed.
             initial_gap_tolerance: 1e-4,
             initial_rate_tolerance: 1.0,
+            closing_speed: 1e-3,
         },
         system: SystemSettings {
             friction_regularization: 2e-3,
@@ -866,6 +868,7 @@ fn scenarios() -> Vec<Scenario> {
         },
         system: SystemSettings {
             solver: Solver::General,
+            friction_model: bracing::FrictionModel::Regularized,
             ..Default::default()
         },
         initial: InitialState {
@@ -956,11 +959,14 @@ fn expected_row(r: &SimulationResult, k: usize) -> Vec<(String, f64)> {
         ("residual", &ts.residual),
         ("residual_rate", &ts.residual_rate),
         ("sliding_speed", &ts.sliding_speed),
+        ("contact_modes", &ts.contact_modes),
+        ("friction_margin", &ts.friction_margin),
     ] {
         for (c, name) in info.contacts.iter().enumerate() {
             out.push((format!("{prefix}_{name}"), series[k * p + c]));
         }
     }
+    out.push(("impact_energy".to_string(), ts.impact_energy[k]));
     for (axes, series) in [
         (["x", "y", "z"], &ts.point_position),
         (["vx", "vy", "vz"], &ts.point_velocity),
@@ -991,7 +997,7 @@ fn result_csv_and_json_files() {
     let header = result.csv_header();
     assert_eq!(
         header.len(),
-        1 + 5 * s + 6 * p + 6 * np + result.info.telemetry.len()
+        2 + 5 * s + 8 * p + 6 * np + result.info.telemetry.len()
     );
 
     let csv_path = dir.join("nested/run.csv");
@@ -1071,6 +1077,9 @@ fn result_csv_and_json_files() {
             "residual",
             "residual_rate",
             "sliding_speed",
+            "contact_modes",
+            "friction_margin",
+            "impact_energy",
             "point_position",
             "point_velocity",
             "telemetry"

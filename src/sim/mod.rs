@@ -20,7 +20,8 @@ pub use recorder::{
 };
 pub use scenario::{ControllerSpec, ModelSource, Scenario};
 pub use simulation::{
-    InitialCurrent, InitialState, PullPolicy, SampleMode, Simulation, SimulationSettings,
+    EVENT_TIME_TOLERANCE, InitialCurrent, InitialState, MAX_EVENTS_PER_STEP, PullPolicy,
+    SampleMode, Simulation, SimulationSettings,
 };
 pub use sink::Sink;
 pub use summary::{EffortSummary, ForceSummary, Summary, SummaryOptions, TaskSummary};

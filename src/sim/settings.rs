@@ -43,15 +43,21 @@ pub struct SimulationSettings {
     /// A contact counts as pulling when f_n < −pull_tolerance (N), so that round-off at
     /// f_n ≈ 0 is not an event. Default 1e-9 N.
     pub pull_tolerance: f64,
-    /// Every contact (bilateral: it holds its point on the surface) must start on its surface:
+    /// Every bilateral contact (it holds its point on the surface) must start on its surface:
     /// |C(q₀)| ≤ initial_gap_tolerance (m), else the run is refused with
-    /// `ContactNotClosed` naming the contact and the gap. Default 1e-6 m; ≥ 0 (infinite: no
+    /// `ContactNotClosed` naming the contact and the gap. A unilateral contact may start open
+    /// (C > 0; closed when |C| ≤ this) but not below its surface (C < −initial_gap_tolerance). Default 1e-6 m; ≥ 0 (infinite: no
     /// check).
     pub initial_gap_tolerance: f64,
-    /// Every contact must start at rest along its normal: |Ċ(q₀, q̇₀)| ≤
+    /// Every bilateral contact must start at rest along its normal: |Ċ(q₀, q̇₀)| ≤
     /// initial_rate_tolerance (m/s), else `ContactNotClosed`. Default 1e-6 m/s; ≥ 0 (infinite:
     /// no check).
     pub initial_rate_tolerance: f64,
+    /// The accumulation rule of impacts (m/s, ≥ 0; default 1e-3): a unilateral contact that
+    /// touches down slower than this closes for good, plastically (restitution taken as 0),
+    /// so that a bouncing contact with e < 1, whose impacts accumulate in finite time, does
+    /// not stall the run.
+    pub closing_speed: f64,
 }
 
 impl Default for SimulationSettings {
@@ -64,6 +70,7 @@ impl Default for SimulationSettings {
             pull_tolerance: 1e-9,
             initial_gap_tolerance: 1e-6,
             initial_rate_tolerance: 1e-6,
+            closing_speed: 1e-3,
         }
     }
 }
@@ -104,6 +111,15 @@ impl SimulationSettings {
                 format!(
                     "must be finite and non-negative, got {} N",
                     self.pull_tolerance
+                ),
+            ));
+        }
+        if !(self.closing_speed.is_finite() && self.closing_speed >= 0.0) {
+            return Err(Error::invalid_parameter(
+                "closing_speed",
+                format!(
+                    "must be finite and non-negative, got {} m/s",
+                    self.closing_speed
                 ),
             ));
         }
