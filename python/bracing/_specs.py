@@ -55,6 +55,7 @@ __all__ = [
     "GravityCompensation",
     "InitialState",
     "Line",
+    "ObstacleSpec",
     "PhaseSpec",
     "Plane",
     "Predictive",
@@ -389,6 +390,56 @@ class ContactSpec(Spec):
         static_friction: float | None = None,
         restitution: float = 0.0,
         bilateral: bool = False,
+    ) -> None:
+        self._init(locals())
+
+
+class ObstacleSpec(Spec):
+    """An obstacle surface of a scenario, checked against every collision candidate of the
+    model.
+
+    ```toml [[obstacles]] name = "table" surface = { type = "plane", normal = [0.0, 0.0,
+    1.0], offset = 0.0 } friction = 0.1 static_friction = 0.15 restitution = 0.0 ```
+    """
+
+    name = Field[str, str](
+        _str, 'Name, unique among the obstacles; the contacts are named ``"<candidate>/<name>"``.'
+    )
+
+    surface = Field[SurfaceSpec, SurfaceSpec | Mapping[str, Any] | str](
+        _union("SurfaceSpec", SurfaceSpec),
+        "The surface (its free side is where the candidates are).",
+    )
+
+    friction = Field[float, float](
+        _real,
+        "Kinetic (Coulomb) friction coefficient μ_k ≥ 0 of the candidate contacts.",
+        required=False,
+        default=0.0,
+    )
+
+    static_friction = Field[float | None, float | None](
+        _optional(_real),
+        "Static friction coefficient μ_s ≥ μ_k; defaults to ``friction``.",
+        required=False,
+        default=None,
+    )
+
+    restitution = Field[float, float](
+        _real,
+        "Newton restitution coefficient e ∈ [0, 1] of the candidate contacts. Default 0.",
+        required=False,
+        default=0.0,
+    )
+
+    def __init__(
+        self,
+        name: str,
+        surface: SurfaceSpec | Mapping[str, Any] | str,
+        *,
+        friction: float = 0.0,
+        static_friction: float | None = None,
+        restitution: float = 0.0,
     ) -> None:
         self._init(locals())
 
@@ -1048,6 +1099,20 @@ class Scenario(Spec):
         list[ContactSpec], Sequence[ContactSpec | Mapping[str, Any] | tuple[Any, ...]]
     ](_list_of(_struct(ContactSpec)), "Contacts.", required=False, default=[], none_is_default=True)
 
+    obstacles = Field[
+        list[ObstacleSpec], Sequence[ObstacleSpec | Mapping[str, Any] | tuple[Any, ...]]
+    ](
+        _list_of(_struct(ObstacleSpec)),
+        (
+            "Obstacle surfaces checked against every collision candidate of the model; each "
+            "(candidate, obstacle) pair is a unilateral, passive contact after ``contacts``. "
+            "Empty by default (collisions off)."
+        ),
+        required=False,
+        default=[],
+        none_is_default=True,
+    )
+
     controller = Field[
         ControllerSpec | Controller, ControllerSpec | Mapping[str, Any] | str | Controller
     ](_or_python_controller(_union("ControllerSpec", ControllerSpec)), "The controller.")
@@ -1083,6 +1148,7 @@ class Scenario(Spec):
         simulation: SimulationSettings | Mapping[str, Any] | tuple[Any, ...] | None = None,
         system: SystemSettings | Mapping[str, Any] | tuple[Any, ...] | None = None,
         contacts: Sequence[ContactSpec | Mapping[str, Any] | tuple[Any, ...]] | None = None,
+        obstacles: Sequence[ObstacleSpec | Mapping[str, Any] | tuple[Any, ...]] | None = None,
         disturbances: Disturbances | Mapping[str, Any] | tuple[Any, ...] | None = None,
         controller_model: ControllerModel | Mapping[str, Any] | tuple[Any, ...] | None = None,
     ) -> None:
