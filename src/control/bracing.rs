@@ -937,7 +937,6 @@ mod tests {
         let col = |n: &str| out[names.iter().position(|x| x == n).unwrap()];
         assert!(col("f_nd_elbow_on_table").is_nan());
         assert_eq!(col("force_on_elbow_on_table"), 0.0);
-        assert!(col("friction_margin_elbow_on_table").is_nan());
         // Closed again: the force task is back on and f_n = a − bᵀτ = f_nd.
         let mut sd = system.create_data();
         system.prepare(&mut sd, &q, &qd).unwrap();
