@@ -33,7 +33,8 @@
 //! symmetric positive definite once dependent rows are dropped, hence a P-matrix, and the LCP
 //! has exactly one solution: the enumeration finds it. A sticking contact whose force leaves the
 //! cone, |λ_t| > μ_s λ_n, then slides along ŝ = −λ_t/|λ_t| (the way it would accelerate without
-//! the tangential force) and the LCP is solved again (at most p rounds). With sliding friction
+//! the tangential force) and the LCP is solved again; when no subset is consistent with the sticking contacts held, they are tried
+//! sliding (a sticking force or impulse that would need a pull): at most 2p + 1 rounds. With sliding friction
 //! M is not symmetric and the LCP may have no solution (Painlevé): that gives
 //! [`Error::InconsistentContact`] naming the first unilateral candidate. Between events the
 //! modes are held.
@@ -567,7 +568,7 @@ impl BracedSystem {
                 ),
             ));
         }
-        for _round in 0..=p {
+        for _round in 0..=2 * p {
             let mut found = false;
             for mask in 0..(1usize << k) {
                 self.set_trial(sd, level, mask);
@@ -576,6 +577,11 @@ impl BracedSystem {
                     found = true;
                     break;
                 }
+            }
+            // No subset with the sticking contacts held: a closed candidate may have to
+            // slide (a sticking force or impulse that would pull), so try them sliding.
+            if !found && self.force_sliding(sd, level) {
+                continue;
             }
             if !found {
                 let c = sd.prepared.active.cand_list.first().copied().unwrap_or(0);
@@ -614,6 +620,38 @@ impl BracedSystem {
             }
         }
         Ok(())
+    }
+
+    /// Makes every sticking Coulomb candidate not yet forced slide, along its sliding
+    /// velocity (above [`SLIDE_SPEED_FLOOR`]), else along its free tangential acceleration
+    /// (acceleration level; the stored direction if that vanishes too); says whether one
+    /// changed. With sliding allowed the LCP covers every mode of a closed contact, so a
+    /// failure after this is a true inconsistency.
+    fn force_sliding(&self, sd: &mut SystemData, level: Level) -> bool {
+        let p = sd.p;
+        let pr = &mut sd.prepared;
+        let ac = &mut pr.active;
+        let mut changed = false;
+        for i in 0..p {
+            if !ac.candidate[i] || ac.forced[i] || !self.coulomb(i) {
+                continue;
+            }
+            let (k0, k1) = (2 * i, 2 * i + 1);
+            if pr.sliding_speed[i] <= SLIDE_SPEED_FLOOR && level == Level::Acceleration {
+                let a = [
+                    if ac.reachable[k0] { ac.q0[p + k0] } else { 0.0 },
+                    if ac.reachable[k1] { ac.q0[p + k1] } else { 0.0 },
+                ];
+                let n = a[0].hypot(a[1]);
+                if n > 0.0 {
+                    ac.slide[k0] = a[0] / n;
+                    ac.slide[k1] = a[1] / n;
+                }
+            }
+            ac.forced[i] = true;
+            changed = true;
+        }
+        changed
     }
 
     /// The trial modes and friction vectors of enumeration subset `mask` (bit b set: the
