@@ -1082,6 +1082,12 @@ impl OdeSystem for Evaluator<'_> {
                 self.system
                     .solve(self.sd, &self.shared.u, cur)
                     .map_err(|e| self.nonfinite(t, stage, e))?;
+                // The new input may break the new modes in turn (the release: closed, it
+                // asks a pull; open, it does not lift): the LCP with the input that is held
+                // decides, so that no sample pulls.
+                if self.modes_broken() {
+                    self.switch_modes(t, x)?;
+                }
             }
         }
         let p = self.system.contact_count();
