@@ -46,6 +46,7 @@ BRACING_PINOCCHIO_DIR="$root/target/pinocchio" cargo test --release
 step "examples"
 cargo run --release --example paper -- --out target/example-out
 cargo run --release --example decoupling
+cargo run --release --example approach_brace_release   # (writes out/, ignored by git)
 cargo run --release --example schema -- target/schema   # (tests/schema.rs compares docs/schema)
 
 # --- Python package (pyproject.toml, python/) ------------------------------------------------

@@ -447,3 +447,153 @@ fn approach_brace_release_scenario() {
     }
     println!("approach_brace_release on the table: max |f_n − ramp| {worst:.2e} N");
 }
+
+/// The column of contact `c` of a per-contact series.
+fn per_contact(r: &SimulationResult, series: &[f64], c: usize) -> Vec<f64> {
+    let p = r.info.contacts.len();
+    series.iter().skip(c).step_by(p).copied().collect()
+}
+
+/// The whole approach–brace–release run (issue 9): a plastic touch-down impact with the
+/// normal velocity stopped by it, f_n on the minimum-jerk ramps (closed form from the phase
+/// start times) at every sample while the force task is on, no pull at any sample, and a
+/// lift-off that leaves the elbow at the release height. Regression: the run used to stop
+/// with a Painlevé `InconsistentContact` right after the lift-off (a sticking impulse that
+/// would have pulled, with sliding never tried).
+#[test]
+fn approach_brace_release_runs_to_the_release() {
+    use bracing::sim::EventKind;
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenarios/approach_brace_release.toml"
+    );
+    let sc = Scenario::from_file(path).expect("the scenario loads");
+    let r = run_scenario(&sc);
+    let t = times(&r);
+    let (f, phase, on) = (
+        f_n(&r, 0),
+        telemetry(&r, "phase"),
+        telemetry(&r, "force_on_elbow_on_table"),
+    );
+    let gap = per_contact(&r, &r.series.residual, 0);
+    let rate = per_contact(&r, &r.series.residual_rate, 0);
+    let modes = per_contact(&r, &r.series.contact_modes, 0);
+    let last = r.rows - 1;
+    assert_close(
+        t[last],
+        sc.simulation.duration,
+        1e-9,
+        "the run reaches its end",
+    );
+
+    // Touch-down: the first event, an impact with a positive impulse that closes the contact.
+    let (k_td, speed) = r
+        .events
+        .iter()
+        .find_map(|e| match e.kind {
+            EventKind::TouchDown { speed, .. } => Some((e.step, speed)),
+            _ => None,
+        })
+        .expect("a touch-down");
+    let (impulse, lost, closed) = r
+        .events
+        .iter()
+        .find_map(|e| match e.kind {
+            EventKind::Impact {
+                impulse,
+                energy_lost,
+                closed,
+                ..
+            } => Some((impulse, energy_lost, closed)),
+            _ => None,
+        })
+        .expect("an impact");
+    assert!(
+        impulse > 0.0 && closed,
+        "impulse {impulse} N·s, closed {closed}"
+    );
+    // Before it the elbow approaches at about the touch-down speed; e = 0: after it the
+    // normal velocity is 0 (to the integration error), and the impact removes at least the
+    // work of the normal impulse on the normal velocity, ½ Λ_n v⁻.
+    assert!(
+        (rate[k_td] + speed).abs() < 0.05 * speed,
+        "rate {} vs {speed}",
+        rate[k_td]
+    );
+    assert!(
+        rate[k_td + 1].abs() < 1e-6,
+        "normal velocity after the impact {}",
+        rate[k_td + 1]
+    );
+    assert!(
+        lost >= 0.5 * impulse * speed * (1.0 - 1e-9),
+        "lost {lost} J"
+    );
+    println!(
+        "touch-down: speed {speed:.6} m/s, impulse {impulse:.6} N·s, energy lost {lost:.6e} J \
+         (½Λv⁻ = {:.6e} J), normal rate after {:.2e} m/s",
+        0.5 * impulse * speed,
+        rate[k_td + 1]
+    );
+
+    // The force phases: touch_down (1, 2 N), ramp (2, to 30 N), task (3), ramp_down (4, to 2 N).
+    let start = |i: f64| t[phase.iter().position(|&p| p == i).expect("phase reached")];
+    let (t_ramp, t_down) = (start(2.0), start(4.0));
+    let mut worst: f64 = 0.0;
+    let mut checked = 0;
+    for k in 0..r.rows {
+        if on[k] != 1.0 || phase[k] >= 5.0 {
+            continue;
+        }
+        let target = match phase[k] as usize {
+            1 => 2.0,
+            2 => 2.0 + 28.0 * minimum_jerk(t[k] - t_ramp),
+            3 => 30.0,
+            4 => 30.0 - 28.0 * minimum_jerk(t[k] - t_down),
+            other => panic!("force task on in phase {other}"),
+        };
+        assert!(
+            modes[k] != 0.0,
+            "force task on with the contact open at t = {}",
+            t[k]
+        );
+        worst = worst.max(assert_close(f[k], target, 1e-9, "f_n = ramp"));
+        checked += 1;
+    }
+    assert!(checked > 2000, "{checked} samples with the force task on");
+
+    // No pulls at any sample.
+    let min = f.iter().copied().fold(f64::INFINITY, f64::min);
+    assert!(min >= -1e-9, "smallest f_n {min} N");
+
+    // Lift-off in the release, and the elbow at the release height at the end.
+    let lift = r
+        .events
+        .iter()
+        .rev()
+        .find(|e| matches!(e.kind, EventKind::LiftOff { .. }))
+        .expect("a lift-off");
+    assert!(
+        phase[lift.step] == 5.0,
+        "lift-off in phase {}",
+        phase[lift.step]
+    );
+    assert_eq!(modes[last], 0.0, "open at the end");
+    assert!((gap[last] - 0.05).abs() < 1e-3, "final gap {} m", gap[last]);
+    let lifts = r
+        .events
+        .iter()
+        .filter(|e| matches!(e.kind, EventKind::LiftOff { .. }))
+        .count();
+    let slips = r
+        .events
+        .iter()
+        .filter(|e| matches!(e.kind, EventKind::Slip { .. }))
+        .count();
+    println!(
+        "approach_brace_release: {checked} samples with the force task on, max |f_n − ramp| \
+         {worst:.2e} N; smallest f_n {min:.2e} N; {slips} slips; {lifts} lift-offs, the last \
+         at t = {:.4} s; final gap {:.6} m",
+        lift.time, gap[last]
+    );
+}
