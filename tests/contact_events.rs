@@ -687,3 +687,59 @@ fn the_paper_arm_on_a_unilateral_coulomb_table_keeps_its_force_exact() {
         );
     }
 }
+
+/// Regression (approach_brace_release after its lift-off): a plastic touch-down, slow along
+/// the normal and fast along the table, where a sticking impulse would have to pull
+/// (Λ_n < 0 from `G Λ = −v`, G = J M̃⁻¹ Jᵀ written here) is a sliding impulse, not a
+/// Painlevé error: Λ_n > 0, Λ_t = μ_k Λ_n, the normal velocity 0 after it.
+#[test]
+fn an_impact_that_cannot_stick_slides() {
+    let model = arm_model();
+    let tip = model.point_id("tip").unwrap();
+    let q1: f64 = 0.6;
+    let q2 = (-(0.5 * q1.sin()) / 0.4).asin() - q1;
+    let q = [q1, q2];
+    // J (rows z, y) of the tip by central differences of its position.
+    let mut data = model.create_data();
+    let mut j = nalgebra::Matrix2::zeros();
+    for k in 0..2 {
+        let (mut a, mut b) = (q, q);
+        a[k] += 1e-6;
+        b[k] -= 1e-6;
+        let pa = bracing::dynamics::point_position(&model, &mut data, &a, tip).unwrap();
+        let pb = bracing::dynamics::point_position(&model, &mut data, &b, tip).unwrap();
+        j[(0, k)] = (pa.z - pb.z) / 2e-6;
+        j[(1, k)] = (pa.y - pb.y) / 2e-6;
+    }
+    let (mu_k, mu_s) = (0.1, 0.15);
+    let contact = Contact::new(&model, &table("tip", mu_k, mu_s, 0.0)).unwrap();
+    let system = BracedSystem::with_settings(
+        model,
+        vec![contact],
+        Actuation::Torque,
+        SystemSettings {
+            friction_model: FrictionModel::Coulomb,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let mut sd = system.create_data();
+    system.prepare(&mut sd, &q, &[0.0, 0.0]).unwrap();
+    let m = nalgebra::Matrix2::from_fn(|a, b| sd.mass_matrix()[(a, b)]);
+    let g = j * m.try_inverse().unwrap() * j.transpose();
+    // Along the table the way that makes a sticking impulse pull.
+    let vt = -g[(0, 1)].signum();
+    let v = nalgebra::Vector2::new(-1e-3, vt);
+    let stick = g.try_inverse().unwrap() * (-v);
+    assert!(stick[0] < 0.0, "a sticking impulse would pull: {stick}");
+    let qd = j.try_inverse().unwrap() * v;
+    system.prepare(&mut sd, &q, qd.as_slice()).unwrap();
+    system.impact(&mut sd, &[0.0]).expect("a sliding impulse");
+    let (imp_n, imp_t, dqd, lost) = sd.last_impulses();
+    assert!(imp_n[0] > 0.0, "Λ_n = {}", imp_n[0]);
+    assert!((imp_t[0] - mu_k * imp_n[0]).abs() <= 1e-12 * imp_n[0]);
+    let after = qd + nalgebra::Vector2::new(dqd[0], dqd[1]);
+    let vn: f64 = (j.row(0) * after)[0];
+    assert!(vn.abs() < 1e-9, "v_n after {vn}");
+    assert!(lost > 0.0);
+}

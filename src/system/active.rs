@@ -33,9 +33,10 @@
 //! symmetric positive definite once dependent rows are dropped, hence a P-matrix, and the LCP
 //! has exactly one solution: the enumeration finds it. A sticking contact whose force leaves the
 //! cone, |λ_t| > μ_s λ_n, then slides along ŝ = −λ_t/|λ_t| (the way it would accelerate without
-//! the tangential force) and the LCP is solved again; when no subset is consistent with the sticking contacts held, they are tried
-//! sliding (a sticking force or impulse that would need a pull): at most 2p + 1 rounds. With sliding friction
-//! M is not symmetric and the LCP may have no solution (Painlevé): that gives
+//! the tangential force) and the LCP is solved again. When no subset is consistent with the
+//! sticking contacts held (a sticking force or impulse that would need a pull), they are tried
+//! sliding (along the sliding velocity, else the free tangential acceleration): at most
+//! 2p + 1 rounds. With sliding friction M is not symmetric and the LCP may have no solution (Painlevé): that gives
 //! [`Error::InconsistentContact`] naming the first unilateral candidate. Between events the
 //! modes are held.
 //!
