@@ -3,9 +3,9 @@
 //! (approach, touch-down, ramp, task, ramp down, release).
 //!
 //! The references are closed forms written here (the ramp profiles), the bracing algebra's
-//! exactness at the samples, and the constraint residuals. Contacts are bilateral and start
-//! closed, so the force parts run today; the touch-down and lift-off of a unilateral contact
-//! need the contact modes of the core part.
+//! exactness at the samples, and the constraint residuals. Most runs use bilateral contacts
+//! that start closed; `approach_brace_release_runs_to_the_release` runs the scenario file as
+//! it is (unilateral, Coulomb): touch-down impact, ramps, no pulls, lift-off.
 //!
 //! `cargo test --release --test control_phases -- --nocapture` prints the figures.
 
