@@ -304,8 +304,18 @@ impl<S: Sink> Simulation<S> {
         }
         let s = self.system.dof();
         let (q, rest) = self.x.split_at(s);
+        // Read the gaps with the unilateral contacts open: the rows of fresh data (every
+        // contact closed) can be dependent at q₀ for contacts far off their surface (the paper
+        // arm's wrist straight above the braced elbow has the elbow's normal row), and the
+        // coefficients of rows that are not in force must not be factored.
+        for (i, c) in self.system.contacts().iter().enumerate() {
+            if !c.is_bilateral() {
+                self.sd.prepared.modes[i] = crate::contact::ContactMode::Open;
+            }
+        }
         self.system.prepare(&mut self.sd, q, &rest[..s])?;
         let tol = self.settings.initial_gap_tolerance;
+        let mut changed = false;
         for (i, c) in self.system.contacts().iter().enumerate() {
             let (gap, rate) = (
                 self.sd.prepared.residual[i],
@@ -315,12 +325,18 @@ impl<S: Sink> Simulation<S> {
             // and the touch-down at θ = 0 of the first step applies the impact.
             let closed = c.is_bilateral()
                 || (gap.abs() <= tol && rate.abs() <= self.settings.initial_rate_tolerance);
-            self.sd.prepared.modes[i] = if closed {
+            let mode = if closed {
                 self.system.closed_mode(i)
             } else {
                 crate::contact::ContactMode::Open
             };
+            changed |= mode != self.sd.prepared.modes[i];
+            self.sd.prepared.modes[i] = mode;
             self.sd.prepared.active.gap_ref[i] = gap.min(0.0);
+        }
+        if changed {
+            // The rows and coefficients of the modes now in force.
+            self.system.prepare(&mut self.sd, q, &rest[..s])?;
         }
         Ok(())
     }
