@@ -376,6 +376,46 @@ impl BracedSystem {
                 }
             }
         }
+        Self::drop_dependent_tangents(ac, p);
+    }
+
+    /// Drops the sticking tangent rows that depend on the rows before them, of any contact:
+    /// residual `d = G_rr − gᵀG⁻¹g` below 1e-10 G_rr (G = J M̃⁻¹ Jᵀ, an incremental
+    /// Cholesky over the independent rows kept). Two sticking points rigidly linked along a
+    /// direction (the paper arm's elbow and wrist on the table with link 3 flat: both y rows
+    /// are the same) repeat a row; the tangential force the dropped row would carry is taken
+    /// by the row it repeats (their split is not determined). Normal rows are kept: a
+    /// dependent normal row is left to the enumeration (a singular subset is not a solution).
+    /// Uses `ac.lu` and `ac.piv` as scratch (they are rewritten by the solve that follows).
+    fn drop_dependent_tangents(ac: &mut super::data::Active, p: usize) {
+        let g = |ac: &super::data::Active, a: usize, b: usize| row_col(&ac.jall, a, &ac.xall, b);
+        let (mut kept, mut basis) = (0, 0);
+        for idx in 0..ac.rows.len() {
+            let r = ac.rows[idx];
+            let grr = g(ac, r, r);
+            let mut d = grr;
+            for b in 0..basis {
+                let mut l = g(ac, r, ac.piv[b]);
+                for c in 0..b {
+                    l -= ac.lu[(basis, c)] * ac.lu[(b, c)];
+                }
+                l /= ac.lu[(b, b)];
+                ac.lu[(basis, b)] = l;
+                d -= l * l;
+            }
+            let independent = d > 1e-10 * grr;
+            if r >= p && !independent {
+                continue;
+            }
+            if independent {
+                ac.lu[(basis, basis)] = d.sqrt();
+                ac.piv[basis] = r;
+                basis += 1;
+            }
+            ac.rows[kept] = r;
+            kept += 1;
+        }
+        ac.rows.truncate(kept);
     }
 
     /// `M̃⁻¹ W_cᵀ` of row c (a normal row with its friction φ folded in), entry j.
