@@ -97,7 +97,7 @@ def collision_snapshots(out: pathlib.Path, duration: float) -> None:
             i = min(free, key=lambda i: abs(chain[k, i, 2]))
             ax.plot(chain[k, i, 1], chain[k, i, 2], "kx", ms=6)
         ax.set_title(
-            f"{LABELS[form]}: {len(touch)} touch-downs, lowest z {lowest * 1e3:+.3f} mm",
+            f"{LABELS[form]}: {len(touch)} touch-downs, lowest z {lowest:+.1e} m",
             fontsize=9,
         )
         ax.set_xlabel("y (m)")
@@ -127,21 +127,24 @@ def contact_modes(out: pathlib.Path) -> None:
     )
     ax.plot(r.t, f_n, color="tab:blue", lw=1.2, label="f_n at the samples")
     ax.plot(r.t, target, "k--", lw=0.8, label="target f_nd (force task on)")
+    top = float(np.nanmax(f_n)) if len(f_n) else 1.0
+    labelled: set[str] = set()
     for e in r.events:
-        if e["kind"] in ("touch_down", "lift_off"):
-            ax.axvline(
-                e["time"],
-                color="tab:red" if e["kind"] == "touch_down" else "tab:purple",
-                lw=0.8,
-                ls=":",
-            )
+        kind = e["kind"]
+        if kind not in ("touch_down", "lift_off"):
+            continue
+        color = "tab:red" if kind == "touch_down" else "tab:purple"
+        ax.axvline(e["time"], color=color, lw=0.8, ls=":")
+        if kind not in labelled:  # the first of each kind (a chattering release repeats them)
+            labelled.add(kind)
             ax.text(
                 e["time"],
-                ax.get_ylim()[1] * 0.9 if ax.get_ylim()[1] > 0 else 1.0,
-                e["kind"].replace("_", "-"),
+                0.9 * top,
+                kind.replace("_", "-"),
                 rotation=90,
                 fontsize=7,
                 va="top",
+                color=color,
             )
     ax.set_ylabel("f_n (N)")
     ax.legend(fontsize=8, loc="center right")

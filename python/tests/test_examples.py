@@ -64,3 +64,19 @@ def test_sweep_scale_quick() -> None:
         timeout=600,
     )
     assert "(0 failed)" in run.stdout and "identical: True" in run.stdout, run.stdout
+
+
+def test_contact_figures(tmp_path: pathlib.Path) -> None:
+    out = tmp_path / "contact"
+    script = ROOT / "python" / "examples" / "contact_figures.py"
+    run = subprocess.run(
+        [sys.executable, str(script), "--out", out],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=600,
+    )
+    for name in ("collision_snapshots", "contact_modes"):
+        data = (out / f"{name}.png").read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000, run.stdout + run.stderr
+    assert run.stdout.count("paper_collisions") == 3 and "approach_brace_release" in run.stdout
