@@ -160,23 +160,13 @@ fn regularized_every_form() {
 }
 
 #[test]
-fn coulomb_paper_and_inverse_dynamics_forms() {
-    // In the inverse-dynamics form the wrist touches down while the braced elbow slides, with
-    // link 3 flat: the two sticking y rows coincide and one is dropped.
-    for form in ["paper", "inverse_dynamics"] {
+fn coulomb_every_form() {
+    // The braced elbow slides. In the inverse-dynamics and priority forms the wrist touches
+    // down with link 3 flat: the two sticking y rows coincide (one is dropped), and a wrist
+    // arriving linked to the sliding elbow slides too.
+    for form in FORMS {
         let r = scenario(form, "coulomb").run().unwrap();
         let f = check(form, "coulomb", &r);
         check_touch_downs(form, &f);
     }
-}
-
-/// Known failure (see the report of branch wip-pcoll): under exact Coulomb friction, in the
-/// priority form the run stops at step 1544 (t ≈ 7.72 s) with "no active set satisfies the
-/// contact complementarity conditions" for "wrist/table".
-#[test]
-#[ignore = "Coulomb, priority form: no consistent active set at step 1544 (Painlevé error)"]
-fn coulomb_priority_form() {
-    let r = scenario("priority", "coulomb").run().unwrap();
-    let f = check("priority", "coulomb", &r);
-    check_touch_downs("priority", &f);
 }

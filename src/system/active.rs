@@ -617,6 +617,9 @@ impl BracedSystem {
                     break;
                 }
             }
+            if !found && self.slide_moving_sticking(sd) {
+                continue;
+            }
             if !found {
                 let c = sd.prepared.active.cand_list.first().copied().unwrap_or(0);
                 return Err(Error::InconsistentContact {
@@ -654,6 +657,32 @@ impl BracedSystem {
             }
         }
         Ok(())
+    }
+
+    /// When no subset is consistent with sticking: the candidates tried as sticking whose point
+    /// moves along the surface (speed > [`SLIDE_SPEED_FLOOR`]) slide instead, along their
+    /// velocity (a touch-down onto a point rigidly linked to a sliding one: sticking it would
+    /// need the surface to pull). Says whether any changed (then the LCP is solved again).
+    fn slide_moving_sticking(&self, sd: &mut SystemData) -> bool {
+        let p = sd.p;
+        let pr = &mut sd.prepared;
+        let ac = &mut pr.active;
+        let mut changed = false;
+        for i in 0..p {
+            let speed = pr.sliding_speed[i];
+            if ac.candidate[i]
+                && self.coulomb(i)
+                && !ac.forced[i]
+                && self.closed_mode(i) == ContactMode::Sticking
+                && speed > SLIDE_SPEED_FLOOR
+            {
+                ac.slide[2 * i] = ac.vall[p + 2 * i] / speed;
+                ac.slide[2 * i + 1] = ac.vall[p + 2 * i + 1] / speed;
+                ac.forced[i] = true;
+                changed = true;
+            }
+        }
+        changed
     }
 
     /// The trial modes and friction vectors of enumeration subset `mask` (bit b set: the
