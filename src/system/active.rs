@@ -9,7 +9,11 @@
 //! tangent rows of sticking ones (m ≤ 3p rows). A tangent row is dropped when the point cannot
 //! move along it: its residual in the M̃⁻¹ metric after the rows of the same contact before it,
 //! `d = G_kk − gᵀG⁻¹g` with `G = J M̃⁻¹ Jᵀ`, is below 1e-10 G_kk (the paper arm's x direction,
-//! a zero row). Friction folds into the force map of a normal row:
+//! a zero row). Across contacts, a sticking tangent row whose residual after all the rows
+//! in force before it is below 1e-10 G_rr is dropped too (two points rigidly linked along a
+//! direction, like the paper arm's elbow and wrist both on the table with link 3 flat: the
+//! kept row carries their common tangential force). Friction folds into the force map of a
+//! normal row:
 //! `W_i = J_n,i − Σₖ φ_ik J_t,ik` with φ = μ_k ŝ for a sliding contact (ŝ the unit sliding
 //! direction in tangent coordinates, exact Coulomb, no ε), φ = K t̂ (regularized direction) under
 //! [`FrictionModel::Regularized`], φ = 0 for sticking or frictionless ones.
@@ -33,7 +37,9 @@
 //! symmetric positive definite once dependent rows are dropped, hence a P-matrix, and the LCP
 //! has exactly one solution: the enumeration finds it. A sticking contact whose force leaves the
 //! cone, |λ_t| > μ_s λ_n, then slides along ŝ = −λ_t/|λ_t| (the way it would accelerate without
-//! the tangential force) and the LCP is solved again (at most p rounds). With sliding friction
+//! the tangential force) and the LCP is solved again (at most p rounds). If no subset is
+//! consistent, the candidates tried as sticking whose point moves along the surface slide
+//! along their velocity instead and the LCP is solved again. With sliding friction
 //! M is not symmetric and the LCP may have no solution (Painlevé): that gives
 //! [`Error::InconsistentContact`] naming the first unilateral candidate. Between events the
 //! modes are held.
