@@ -162,11 +162,13 @@ def contact_modes(out: pathlib.Path) -> None:
     fig.tight_layout()
     save(fig, out / "contact_modes.png")
     impacts = [e for e in r.events if e["kind"] == "impact"]
-    lifts = [e for e in r.events if e["kind"] == "lift_off"]
+    lifts = [e["time"] for e in r.events if e["kind"] == "lift_off"]
     print(
-        f"approach_brace_release: {len(impacts)} impact(s) "
-        f"{[round(e['impulse'], 4) for e in impacts]} N·s, lift-off at "
-        f"{[round(e['time'], 4) for e in lifts]} s, final gap {r.residual[-1, 0]:+.4f} m"
+        f"approach_brace_release: {len(impacts)} impact(s), the first "
+        f"{impacts[0]['impulse'] if impacts else 0.0:.4f} N·s at "
+        f"{impacts[0]['time'] if impacts else float('nan'):.4f} s; {len(lifts)} lift-off(s) from "
+        f"{min(lifts, default=float('nan')):.3f} to {max(lifts, default=float('nan')):.3f} s; "
+        f"final gap {r.residual[-1, 0]:+.4f} m"
     )
 
 
