@@ -1,4 +1,4 @@
-//! Criterion benchmarks of the collision-candidate check (issue 9): the gaps of 6 candidate
+//! Criterion benchmarks of the collision-candidate check: the gaps of 6 candidate
 //! contacts of the paper arm from the step's kinematics, against one step of the paper
 //! scenario and one prepare (the kinematics and the augmented system the step evaluates 4
 //! times).

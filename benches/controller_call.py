@@ -1,4 +1,4 @@
-"""Cost per call of a standalone controller from Python (issue 12).
+"""Cost per call of a standalone controller from Python.
 
     python benches/controller_call.py [--number 20000]
 

@@ -1,4 +1,4 @@
-//! Worst-case step time of the paper scenario (issue 12): the distribution of single
+//! Worst-case step time of the paper scenario: the distribution of single
 //! `Simulation::step` wall times over 10⁶ steps after warm-up. Not run by CI.
 //!
 //! ```sh

@@ -1,5 +1,5 @@
 """Python at Rust speed? ``Scenario.run()`` against the core's own run time, and
-``Model.rnea`` against ``pinocchio.rnea``, measured in the same process (issue 12).
+``Model.rnea`` against ``pinocchio.rnea``, measured in the same process.
 
     python benches/python_speed.py [--repeat 21]
 

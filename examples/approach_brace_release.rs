@@ -1,4 +1,4 @@
-//! Approach, brace, release (issue 9): the paper arm lowers its elbow from 5 cm above the table
+//! Approach, brace, release: the paper arm lowers its elbow from 5 cm above the table
 //! onto it, ramps the elbow force to 30 N, draws the hand circle braced, ramps the force down
 //! and lifts the elbow off (`scenarios/approach_brace_release.toml`, phases in
 //! `src/control/phase.rs`).

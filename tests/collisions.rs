@@ -1,4 +1,4 @@
-//! Collision candidates (issue 9, item 4): the model's spheres and capsules against a scenario's
+//! Collision candidates: the model's spheres and capsules against a scenario's
 //! obstacles, as contacts.
 //!
 //! Oracles: gaps, normals and rates computed here from the link poses alone (the centres

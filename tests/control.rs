@@ -1,4 +1,4 @@
-//! Acceptance tests of issue 4: the bracing controller (paper, priority and inverse-dynamics
+//! Acceptance tests: the bracing controller (paper, priority and inverse-dynamics
 //! forms) and the paper's simulation (section 4).
 //!
 //! Every test prints the figures it measures (`cargo test --release --test control --
@@ -1163,7 +1163,7 @@ fn bad_controller_settings_are_typed_errors() {
     assert!(matches!(&sc.controller, ControllerSpec::Bracing(b) if b.tasks.len() == 1));
 }
 
-/// Two tasks on one point (the hand's y and z as separate tasks, issue 13 item 4): every
+/// Two tasks on one point (the hand's y and z as separate tasks): every
 /// telemetry column has its own name, and the summary reports each task's own error, checked
 /// against the error computed here from the recorded hand position and the circle's formula.
 #[test]

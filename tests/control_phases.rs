@@ -454,7 +454,7 @@ fn per_contact(r: &SimulationResult, series: &[f64], c: usize) -> Vec<f64> {
     series.iter().skip(c).step_by(p).copied().collect()
 }
 
-/// The whole approach–brace–release run (issue 9): a plastic touch-down impact with the
+/// The whole approach–brace–release run: a plastic touch-down impact with the
 /// normal velocity stopped by it, f_n on the minimum-jerk ramps (closed form from the phase
 /// start times) at every sample while the force task is on, no pull at any sample, and a
 /// lift-off that leaves the elbow at the release height. Regression: the run used to stop

@@ -1,4 +1,4 @@
-//! Internal consistency of the rigid-body dynamics (issue 2), independent of Pinocchio.
+//! Internal consistency of the rigid-body dynamics, independent of Pinocchio.
 //!
 //! The mass matrix is checked against RNEA, RNEA against the mass matrix and its derivatives
 //! (Christoffel symbols), the Jacobians and drift terms against finite differences of the

@@ -1,5 +1,5 @@
 //! Scenario and model files: every bad value is an error naming its full path and its line, in
-//! TOML and JSON (issue 13, items 5–7).
+//! TOML and JSON.
 
 use bracing::sim::Scenario;
 use bracing::{Error, Model};

@@ -1,4 +1,4 @@
-//! The model description (issue 2): built-in and file models, round trips through TOML and
+//! The model description: built-in and file models, round trips through TOML and
 //! JSON, validation errors (programmatic and with file positions), malformed files, lookups.
 
 mod support;
@@ -1496,7 +1496,7 @@ fn paper_arm_convention_positive_angle_turns_z_toward_minus_y() {
     assert!((r - expected).norm() < 1e-15, "{r}");
 }
 
-/// A massless link (mass 0, issue 10's leftover): accepted with a warning when it carries
+/// A massless link (mass 0): accepted with a warning when it carries
 /// links with mass, refused as a leaf. The paper arm with link 0 massless loses exactly that
 /// rod's inertia about joint 0, m L²/3 (thin rod about its end), from M₀₀ and nothing else.
 #[test]

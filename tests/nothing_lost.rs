@@ -1,6 +1,6 @@
 //! Nothing lost, nothing crashes: long runs are refused or grow their recording instead of
-//! aborting the process, writers replace files atomically, contacts must start closed, and
-//! the smaller errors of issue 13.
+//! aborting the process, writers replace files atomically, contacts must start closed,
+//! and the smaller typed errors of loading and running.
 
 mod support;
 

@@ -1,4 +1,4 @@
-//! `Simulation::run_paced` (issue 12) with a scripted clock: deadlines, misses and jitter are
+//! `Simulation::run_paced` with a scripted clock: deadlines, misses and jitter are
 //! checked against hand-computed schedules, with no timing of the machine involved.
 
 use bracing::Error;

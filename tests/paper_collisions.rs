@@ -1,4 +1,4 @@
-//! The paper arm with its collision geometry against the table (issue 9, "Must show"):
+//! The paper arm with its collision geometry against the table:
 //! `scenarios/paper_collisions.toml` in every form and under both friction models.
 //!
 //! Oracles: the closed-form planar tips of the paper arm (link i points along

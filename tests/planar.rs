@@ -1,4 +1,4 @@
-//! The planar fast path (issue 12) against the general 6-D path as the oracle.
+//! The planar fast path against the general 6-D path as the oracle.
 //!
 //! `Model::general_path` switches the planar path off; on random states every algorithm and the
 //! braced system's evaluation must agree to 1e-13 (scaled error), on the paper arm and on planar

@@ -1,4 +1,4 @@
-//! Simulation-level checks (issue 3): energy conservation and balance, RK4 order, constraint
+//! Simulation-level checks: energy conservation and balance, RK4 order, constraint
 //! drift with and without Baumgarte, zero-order hold versus continuous control, scenario and
 //! result files.
 //!

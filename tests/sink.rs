@@ -1,4 +1,4 @@
-//! Recording through a sink (issue 9, item 7): a user's own sink sees exactly the samples and
+//! Recording through a sink: a user's own sink sees exactly the samples and
 //! events the in-memory recorder keeps; a step retried after a failure is not recorded twice;
 //! the core run loop's hook stops a run where it says. And the layering: recording does not
 //! depend on the simulation (the simulation uses the sink and the recorder;

@@ -1,4 +1,4 @@
-//! What bracing buys (issue 11): disturbances and imperfect knowledge, the unbraced baseline,
+//! What bracing buys: disturbances and imperfect knowledge, the unbraced baseline,
 //! the effort metrics of the summary, scenario edits by path.
 //!
 //! Every test prints the figures it measures (run with `--nocapture`).

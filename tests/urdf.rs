@@ -544,7 +544,7 @@ fn a_ten_thousand_link_chain_loads() {
     assert!((p.z - 0.01 * n as f64).abs() < 1e-9, "{p}");
 }
 
-/// A massless body that carries a body with mass (issue 10's leftover): accepted with a
+/// A massless body that carries a body with mass: accepted with a
 /// warning when the mass matrix is regular, refused where it is singular.
 #[test]
 fn a_massless_body_that_carries_mass_is_a_warning_or_a_singular_error() {

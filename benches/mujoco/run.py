@@ -1,4 +1,4 @@
-"""The paper arm in MuJoCo next to bracing, per RK4 step, measured in the same run (issue 12).
+"""The paper arm in MuJoCo next to bracing, per RK4 step, measured in the same run.
 
     python benches/mujoco/run.py [--repeat 7] [--write-mjcf benches/mujoco/paper_arm.xml]
 

@@ -1,5 +1,5 @@
 """Collision candidates from Python: the paper arm's geometry, scenario obstacles and the
-candidate contacts they add (issue 9, item 4). The Rust tests (tests/collisions.rs) check the
+candidate contacts they add. The Rust tests (tests/collisions.rs) check the
 gaps against an independent computation; here: what Python sees, its round trips and errors."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Nothing lost, nothing crashes (issue 13): a run too long to record raises instead of
+"""Nothing lost, nothing crashes: a run too long to record raises instead of
 aborting the process, Ctrl-C stops a run promptly whatever its step count, writers replace
 files atomically, contacts must start on their surfaces, and the smaller errors."""
 

@@ -1,4 +1,4 @@
-"""What bracing buys (issue 11): disturbances, the unbraced baseline, grids, summary sweeps on
+"""What bracing buys: disturbances, the unbraced baseline, grids, summary sweeps on
 executors (a Dask LocalCluster with a worker killed mid-sweep)."""
 
 from __future__ import annotations
