@@ -414,6 +414,29 @@ fn pushed_block_sticks_slides_and_sticks_again() {
         "stick at {} vs {t_k}",
         sticks[0]
     );
+    // The summary's time in each mode, at the sample resolution (h = 5 ms): sticking on
+    // [0, t_s) and after t_k, sliding in between, never open; the smallest margin
+    // μ_s N − |F| over the sticking samples is that of the last sample before t_s (F = c t).
+    let summary = bracing::sim::Summary::new(&result);
+    let modes = &summary.contact_modes[0];
+    let (h, end) = (0.005, 1.8);
+    assert_eq!(modes.time_open, 0.0);
+    assert!(
+        (modes.time_sliding - (t_k - t_s)).abs() <= h + 1e-12,
+        "{modes:?}"
+    );
+    assert!(
+        (modes.time_sticking - (t_s + end - t_k)).abs() <= h + 1e-12,
+        "{modes:?}"
+    );
+    assert!((modes.time_open + modes.time_sticking + modes.time_sliding - end).abs() < 1e-12);
+    let last_stuck = (t_s / h).ceil() * h - h;
+    let margin = mu_s * n - c * last_stuck;
+    assert!(
+        (modes.min_friction_margin - margin).abs() < 1e-9,
+        "margin {} vs {margin}",
+        modes.min_friction_margin
+    );
 }
 
 /// The arm's tip on the table, moving down, at the prepared state.

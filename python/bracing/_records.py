@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 from ._records_base import Record, SummaryText
 
-__all__ = ["EffortSummary", "ForceSummary", "Summary", "TaskSummary"]
+__all__ = ["ContactModeSummary", "EffortSummary", "ForceSummary", "Summary", "TaskSummary"]
 
 
 @dataclass(frozen=True)
@@ -49,6 +49,29 @@ class TaskSummary(Record):
     """Max of |S(r_d − r)| over the position window."""
     max: float
     """Max over the whole run."""
+
+
+@dataclass(frozen=True)
+class ContactModeSummary(Record):
+    """Time in each contact mode, and the smallest tangential margin, of one contact.
+
+    Read from the recorded ``contact_modes`` and ``friction_margin`` series at the sample
+    resolution: each sample's mode counts until the next sample (a mode switch located
+    inside a step is credited to the sample after it).
+    """
+
+    contact: str
+    """Contact name."""
+    time_open: float
+    """Time open (s)."""
+    time_sticking: float
+    """Time sticking (s)."""
+    time_sliding: float
+    """Time sliding (s)."""
+    min_friction_margin: float
+    """Smallest tangential margin μ_s f_n − |f_t| over the sticking samples (N; NaN when the
+    contact never sticks under Coulomb friction).
+    """
 
 
 @dataclass(frozen=True)
@@ -104,6 +127,10 @@ class Summary(SummaryText):
     """Per contact with a force target."""
     tasks: list[TaskSummary]
     """Per motion task (in the controller's order)."""
+    contact_modes: list[ContactModeSummary]
+    """Per contact: time in each mode and the smallest tangential margin (empty for results
+    recorded without contact modes).
+    """
     residual_max: float
     """max |C(q)| (m)."""
     residual_rate_max: float

@@ -24,5 +24,7 @@ pub use simulation::{
     SampleMode, Simulation, SimulationSettings,
 };
 pub use sink::Sink;
-pub use summary::{EffortSummary, ForceSummary, Summary, SummaryOptions, TaskSummary};
+pub use summary::{
+    ContactModeSummary, EffortSummary, ForceSummary, Summary, SummaryOptions, TaskSummary,
+};
 pub use sweep::{MAX_SWEEP_THREADS, sweep, sweep_cancellable, sweep_summaries, sweep_thinned};

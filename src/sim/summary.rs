@@ -78,6 +78,26 @@ pub struct ForceSummary {
     pub min_force: f64,
 }
 
+/// Time in each contact mode, and the smallest tangential margin, of one contact.
+///
+/// Read from the recorded `contact_modes` and `friction_margin` series at the sample
+/// resolution: each sample's mode counts until the next sample (a mode switch located inside
+/// a step is credited to the sample after it).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct ContactModeSummary {
+    /// Contact name.
+    pub contact: String,
+    /// Time open (s).
+    pub time_open: f64,
+    /// Time sticking (s).
+    pub time_sticking: f64,
+    /// Time sliding (s).
+    pub time_sliding: f64,
+    /// Smallest tangential margin μ_s f_n − |f_t| over the sticking samples (N; NaN when the
+    /// contact never sticks under Coulomb friction).
+    pub min_friction_margin: f64,
+}
+
 /// Tracking of one motion task (m).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct TaskSummary {
@@ -141,6 +161,10 @@ pub struct Summary {
     pub forces: Vec<ForceSummary>,
     /// Per motion task (in the controller's order).
     pub tasks: Vec<TaskSummary>,
+    /// Per contact: time in each mode and the smallest tangential margin (empty for results
+    /// recorded without contact modes).
+    #[serde(default)]
+    pub contact_modes: Vec<ContactModeSummary>,
     /// max |C(q)| (m).
     pub residual_max: f64,
     /// max |Ċ| (m/s).
@@ -307,6 +331,34 @@ impl Summary {
             .filter(|e| matches!(e.kind, EventKind::SaturationStart { .. }))
             .count();
         let effort = effort(result, &channels, |k| in_window(k, options.position_window));
+        let mut contact_modes = Vec::new();
+        if consistent && ts.contact_modes.len() == n * p && ts.friction_margin.len() == n * p {
+            for (c, contact) in info.contacts.iter().enumerate() {
+                let mut time = [0.0f64; 3];
+                let mut margin = f64::NAN;
+                for k in 0..n {
+                    let code = ts.contact_modes[k * p + c];
+                    let held = if k + 1 < n {
+                        ts.t[k + 1] - ts.t[k]
+                    } else {
+                        0.0
+                    };
+                    if let Some(slot) = [0.0, 1.0, 2.0].iter().position(|&m| m == code) {
+                        time[slot] += held;
+                    }
+                    if code == 1.0 {
+                        margin = margin.min(ts.friction_margin[k * p + c]);
+                    }
+                }
+                contact_modes.push(ContactModeSummary {
+                    contact: contact.clone(),
+                    time_open: time[0],
+                    time_sticking: time[1],
+                    time_sliding: time[2],
+                    min_friction_margin: margin,
+                });
+            }
+        }
         Summary {
             name: result.name.clone(),
             duration: end,
@@ -322,6 +374,7 @@ impl Summary {
             friction: info.friction.clone(),
             forces,
             tasks,
+            contact_modes,
             residual_max: max_abs(ts.residual.iter().copied()),
             residual_rate_max: max_abs(ts.residual_rate.iter().copied()),
             closest_singularity,
