@@ -193,33 +193,15 @@ impl BracedSystem {
     /// The contact rows of the active-set path (see the module docs); fills the legacy
     /// accessors too (J_c, J_t with the regularized direction, W, γ, residuals, speeds).
     pub(crate) fn contact_rows_active(&self, sd: &mut SystemData) -> Result<()> {
-        let model = self.model();
         let eps2 = self.settings().friction_regularization.powi(2);
         let regularized = self.settings().friction_model == FrictionModel::Regularized;
-        let baumgarte = self.settings().baumgarte;
         let p = sd.p;
         let pr = &mut sd.prepared;
         let jp = &mut sd.scratch.jp;
         for (i, c) in self.contacts().iter().enumerate() {
-            let (r, rd, drift) =
-                crate::dynamics::kinematics::cached_point_terms(model, &sd.data, c.point(), jp);
-            let surface = c.surface();
-            let g = surface.gradient(&r);
-            let gn = g.norm();
-            if !(gn > 1e-12 && gn.is_finite()) {
-                return Err(Error::InconsistentContact {
-                    contact: c.name().to_string(),
-                    reason: format!(
-                        "the surface gradient vanishes at the point r = {:?} m; the normal is undefined",
-                        r.as_slice()
-                    ),
-                });
-            }
-            let n = g / gn;
-            let rdn = n.dot(&rd);
-            let rt = rd - n * rdn;
-            let speed = rt.norm();
-            let treg = rt / (speed * speed + eps2).sqrt();
+            let geo = self.contact_geometry(c, &sd.data, jp)?;
+            let (n, rd, drift, speed) = (geo.n, geo.velocity, geo.drift, geo.speed);
+            let treg = geo.sliding / (speed * speed + eps2).sqrt();
             let tb = tangent_basis(&n);
             let ac = &mut pr.active;
             ac.tangents[i] = tb;
@@ -259,21 +241,15 @@ impl BracedSystem {
                 pr.jt[(i, j)] = treg.dot(&col);
                 pr.w[(i, j)] = jn - phi[0] * j1 - phi[1] * j2;
             }
-            let value = surface.value(&r);
-            let rate = g.dot(&rd);
-            let mut gamma = -(n.dot(&drift) + surface.curvature(&r, &rd) / gn);
-            if let Some(b) = baumgarte {
-                gamma -= (b.alpha * rate + b.beta * value) / gn;
-            }
-            ac.gall[i] = gamma;
+            ac.gall[i] = geo.gamma;
             ac.gall[t1] = -tb[0].dot(&drift);
             ac.gall[t2] = -tb[1].dot(&drift);
-            ac.vall[i] = rdn;
+            ac.vall[i] = geo.normal_rate;
             ac.vall[t1] = vt[0];
             ac.vall[t2] = vt[1];
-            pr.gamma[i] = gamma;
-            pr.residual[i] = value;
-            pr.residual_rate[i] = rate;
+            pr.gamma[i] = geo.gamma;
+            pr.residual[i] = geo.value;
+            pr.residual_rate[i] = geo.rate;
             pr.sliding_speed[i] = speed;
         }
         Ok(())

@@ -1,15 +1,17 @@
 //! Evaluation of the braced system: the input-independent part (`prepare`) and the solve.
 
 use super::{Actuation, BracedSystem, Limit, Solver, SystemData};
+use crate::contact::Contact;
 use crate::dynamics::crba::{crba_pass, gravity_from_composites};
 use crate::dynamics::kinematics::{cached_point_terms, update_positions, update_velocities};
 use crate::dynamics::rnea::rnea_pass;
 use crate::error::{Error, Result, check_output, check_vector};
 use crate::linalg::{col_mut, view, view_mut};
+use crate::model::Data;
 use faer::Par;
 use faer::dyn_stack::MemStack;
 use faer::linalg::lu::partial_pivoting as plu;
-use nalgebra::DVector;
+use nalgebra::{DVector, Matrix3xX, Vector3};
 
 impl BracedSystem {
     /// Computes everything that does not depend on the input at state `(q, q̇)`: M̃, n, g,
@@ -280,31 +282,13 @@ impl BracedSystem {
     }
 
     fn contact_rows(&self, sd: &mut SystemData) -> Result<()> {
-        let model = self.model();
         let eps2 = self.settings().friction_regularization.powi(2);
-        let baumgarte = self.settings().baumgarte;
         let pr = &mut sd.prepared;
         let jp = &mut sd.scratch.jp;
         for (i, c) in self.contacts().iter().enumerate() {
-            let id = c.point();
-            let (r, rd, drift) = cached_point_terms(model, &sd.data, id, jp);
-            let surface = c.surface();
-            let g = surface.gradient(&r);
-            let gn = g.norm();
-            if !(gn > 1e-12 && gn.is_finite()) {
-                return Err(Error::InconsistentContact {
-                    contact: c.name().to_string(),
-                    reason: format!(
-                        "the surface gradient vanishes at the point r = {:?} m; the normal is undefined",
-                        r.as_slice()
-                    ),
-                });
-            }
-            let n = g / gn;
-            let rdn = n.dot(&rd);
-            let rt = rd - n * rdn;
-            let speed = rt.norm();
-            let t = rt / (speed * speed + eps2).sqrt();
+            let geo = self.contact_geometry(c, &sd.data, jp)?;
+            let (n, speed) = (geo.n, geo.speed);
+            let t = geo.sliding / (speed * speed + eps2).sqrt();
             let k = c.friction();
             for j in 0..sd.s {
                 let col = jp.column(j);
@@ -314,18 +298,60 @@ impl BracedSystem {
                 pr.jt[(i, j)] = jt;
                 pr.w[(i, j)] = jc - k * jt;
             }
-            let value = surface.value(&r);
-            let rate = g.dot(&rd);
-            let mut gamma = -(n.dot(&drift) + surface.curvature(&r, &rd) / gn);
-            if let Some(b) = baumgarte {
-                gamma -= (b.alpha * rate + b.beta * value) / gn;
-            }
-            pr.gamma[i] = gamma;
-            pr.residual[i] = value;
-            pr.residual_rate[i] = rate;
+            pr.gamma[i] = geo.gamma;
+            pr.residual[i] = geo.value;
+            pr.residual_rate[i] = geo.rate;
             pr.sliding_speed[i] = speed;
         }
         Ok(())
+    }
+
+    /// The geometry of contact `c` at the kinematics in `data`, common to the rows of both
+    /// paths: the point Jacobian into `jp` (3 × s), the unit normal n̂ = ∇C/|∇C|, the point's
+    /// velocity, normal and sliding parts, the drift J̇_p q̇, the residuals C and Ċ = ∇C·ṙ,
+    /// and γ of eq. (15) (Baumgarte included).
+    ///
+    /// # Errors
+    /// [`Error::InconsistentContact`] when the surface gradient vanishes at the point.
+    pub(crate) fn contact_geometry(
+        &self,
+        c: &Contact,
+        data: &Data,
+        jp: &mut Matrix3xX<f64>,
+    ) -> Result<ContactGeometry> {
+        let (r, rd, drift) = cached_point_terms(self.model(), data, c.point(), jp);
+        let surface = c.surface();
+        let g = surface.gradient(&r);
+        let gn = g.norm();
+        if !(gn > 1e-12 && gn.is_finite()) {
+            return Err(Error::InconsistentContact {
+                contact: c.name().to_string(),
+                reason: format!(
+                    "the surface gradient vanishes at the point r = {:?} m; the normal is undefined",
+                    r.as_slice()
+                ),
+            });
+        }
+        let n = g / gn;
+        let normal_rate = n.dot(&rd);
+        let sliding = rd - n * normal_rate;
+        let value = surface.value(&r);
+        let rate = g.dot(&rd);
+        let mut gamma = -(n.dot(&drift) + surface.curvature(&r, &rd) / gn);
+        if let Some(b) = self.settings().baumgarte {
+            gamma -= (b.alpha * rate + b.beta * value) / gn;
+        }
+        Ok(ContactGeometry {
+            velocity: rd,
+            drift,
+            n,
+            normal_rate,
+            sliding,
+            speed: sliding.norm(),
+            value,
+            rate,
+            gamma,
+        })
     }
 
     /// Cholesky of M̃, `X = M̃⁻¹J_cᵀ`, `Y = M̃⁻¹Wᵀ`, `m_c = J_c Y`, and `a`, `bᵀ`.
@@ -543,6 +569,28 @@ impl BracedSystem {
             so.di_dt.fill(0.0);
         }
     }
+}
+
+/// One contact's geometry at an evaluation ([`BracedSystem::contact_geometry`]).
+pub(crate) struct ContactGeometry {
+    /// ṙ, the point's velocity (m/s).
+    pub(crate) velocity: Vector3<f64>,
+    /// J̇_p q̇ (m/s²).
+    pub(crate) drift: Vector3<f64>,
+    /// The unit normal n̂.
+    pub(crate) n: Vector3<f64>,
+    /// n̂·ṙ (m/s).
+    pub(crate) normal_rate: f64,
+    /// ṙ_t = ṙ − n̂(n̂·ṙ), the sliding velocity (m/s).
+    pub(crate) sliding: Vector3<f64>,
+    /// |ṙ_t| (m/s).
+    pub(crate) speed: f64,
+    /// C(r) (m).
+    pub(crate) value: f64,
+    /// Ċ = ∇C·ṙ (m/s).
+    pub(crate) rate: f64,
+    /// γ of J_c q̈ = γ (m/s², Baumgarte included).
+    pub(crate) gamma: f64,
 }
 
 /// The current state that voltage actuation needs.
