@@ -976,6 +976,19 @@ impl Evaluator<'_> {
             })
     }
 
+    /// The controller's input at `state` into `shared.u`, through the perturbation's view
+    /// (measurement noise, the controller's own model) when one is set.
+    fn control(&mut self, state: &State<'_>) -> Result<()> {
+        let u = &mut self.shared.u;
+        match self.perturb.as_deref_mut() {
+            Some(p) => p.with_view(state, |seen, ctx| self.controller.control(seen, ctx, u)),
+            None => {
+                let mut ctx = ControlContext::new(self.system, self.sd);
+                self.controller.control(state, &mut ctx, u)
+            }
+        }
+    }
+
     fn events(&mut self, t: f64) -> Result<()> {
         let sys = self.system;
         let f_n = self.sd.normal_forces();
@@ -1056,16 +1069,7 @@ impl OdeSystem for Evaluator<'_> {
         }
         if sample || self.sample == SampleMode::Continuous {
             let state = State { t, q, qd, current };
-            let u = &mut self.shared.u;
-            match self.perturb.as_deref_mut() {
-                Some(p) => {
-                    p.with_view(&state, |seen, ctx| self.controller.control(seen, ctx, u))?
-                }
-                None => {
-                    let mut ctx = ControlContext::new(self.system, self.sd);
-                    self.controller.control(&state, &mut ctx, u)?;
-                }
-            }
+            self.control(&state)?;
             if sample {
                 self.shared.has_prev = true;
                 if let Some(p) = self.perturb.as_deref_mut() {
@@ -1085,16 +1089,7 @@ impl OdeSystem for Evaluator<'_> {
                 // The controller samples again with the new modes, so that its forces hold
                 // exactly at the sample (the input is then held as usual).
                 let state = State { t, q, qd, current };
-                let u = &mut self.shared.u;
-                match self.perturb.as_deref_mut() {
-                    Some(p) => {
-                        p.with_view(&state, |seen, ctx| self.controller.control(seen, ctx, u))?
-                    }
-                    None => {
-                        let mut ctx = ControlContext::new(self.system, self.sd);
-                        self.controller.control(&state, &mut ctx, u)?;
-                    }
-                }
+                self.control(&state)?;
                 self.system
                     .solve(self.sd, &self.shared.u, cur)
                     .map_err(|e| self.nonfinite(t, stage, e))?;
