@@ -58,6 +58,7 @@ from ._bracing import (
     SystemTerms,
     __version__,
 )
+from ._files import save_figure
 from ._records import EffortSummary, ForceSummary, Summary, TaskSummary
 from ._scenario import Scenario, grid, sweep
 from ._spec_base import Controller
@@ -158,6 +159,7 @@ __all__ = [
     "VoltageLaw",
     "__version__",
     "grid",
+    "save_figure",
     "sweep",
 ]
 # --- end of generated ---

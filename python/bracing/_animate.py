@@ -17,6 +17,7 @@ What is drawn, per frame (a subsample of at most ``max_frames`` samples):
 
 An ``.html`` path gets ``FuncAnimation.to_jshtml()`` (frames embedded as base64 PNG, script
 inline: no network); ``.gif`` uses Pillow, ``.mp4`` ffmpeg, when matplotlib has the writer.
+The file is written atomically (a temporary file renamed into place).
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from ._bracing import Model
+from ._files import atomic_path
 
 FORCE_SCALE = 0.005  # m per N of normal force
 
@@ -205,16 +207,16 @@ def animate(
         return [*links, *paths, *arrows]
 
     anim = animation.FuncAnimation(fig, draw, frames=len(frames), interval=1000 / fps)
-    path.parent.mkdir(parents=True, exist_ok=True)
     try:
         if ext in (".html", ".htm"):
-            path.write_text(
-                _offline(anim.to_jshtml(fps=round(fps), embed_frames=True)), encoding="utf-8"
-            )
+            html = _offline(anim.to_jshtml(fps=round(fps), embed_frames=True))
+            with atomic_path(path) as temp:
+                temp.write_text(html, encoding="utf-8")
         else:
             writer = "pillow" if ext == ".gif" else "ffmpeg"
             if not animation.writers.is_available(writer):
                 raise RuntimeError(f"animate: no {writer} writer for {ext} (try .html)")
-            anim.save(str(path), writer=writer, fps=round(fps))
+            with atomic_path(path) as temp:
+                anim.save(str(temp), writer=writer, fps=round(fps))
     finally:
         plt.close(fig)

@@ -72,8 +72,7 @@ def paired(sc: bracing.Scenario, seeds: int, out: pathlib.Path) -> None:
         )
     fig.suptitle("Braced against free, paired by noise seed (95% CI)")
     fig.tight_layout()
-    fig.savefig(out / "study_paired.png", dpi=110)
-    plt.close(fig)
+    bracing.save_figure(fig, out / "study_paired.png", dpi=110)
 
 
 def heat_maps(sc: bracing.Scenario, n: int, out: pathlib.Path) -> None:
@@ -111,8 +110,7 @@ def heat_maps(sc: bracing.Scenario, n: int, out: pathlib.Path) -> None:
         )
     print(f"heat maps: {len(df)} runs, {failed} failed")
     fig.tight_layout()
-    fig.savefig(out / "study_heatmaps.png", dpi=110)
-    plt.close(fig)
+    bracing.save_figure(fig, out / "study_heatmaps.png", dpi=110)
 
 
 def mass_error(sc: bracing.Scenario, n: int, out: pathlib.Path) -> None:
@@ -131,8 +129,7 @@ def mass_error(sc: bracing.Scenario, n: int, out: pathlib.Path) -> None:
     ax.set_title("Force error against model-mass error (f_nd = 30 N)")
     ax.legend()
     fig.tight_layout()
-    fig.savefig(out / "study_mass_error.png", dpi=110)
-    plt.close(fig)
+    bracing.save_figure(fig, out / "study_mass_error.png", dpi=110)
     for e, rms, mx in zip(pct, df["forces[0].sample_rms"], df["forces[0].sample_max"], strict=True):
         print(f"mass error {e:4.1f}%: force error at the samples RMS {rms:.3g} N, max {mx:.3g} N")
 

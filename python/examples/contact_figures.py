@@ -17,9 +17,7 @@ Figures (PNG, matplotlib with the Agg backend):
 from __future__ import annotations
 
 import argparse
-import os
 import pathlib
-from typing import Any
 
 import matplotlib
 
@@ -35,21 +33,6 @@ FORMS = ("paper", "priority", "inverse_dynamics")
 LABELS = {"paper": "paper (42)–(45)", "priority": "priority", "inverse_dynamics": "inverse dyn."}
 MODES = ("open", "sticking", "sliding")
 MODE_COLORS = ("0.85", "tab:green", "tab:orange")
-
-
-def save(fig: Any, path: pathlib.Path) -> None:
-    """Writes a figure atomically (a temporary file in the same folder, then renamed), and
-    closes it."""
-    temp = path.with_name(f".{path.name}.{os.getpid()}.tmp{path.suffix}")
-    try:
-        with open(temp, "wb") as f:
-            fig.savefig(f, dpi=120, format=path.suffix.lstrip("."))
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(temp, path)
-    finally:
-        temp.unlink(missing_ok=True)
-        plt.close(fig)
 
 
 def with_form(sc: bracing.Scenario, form: str) -> bracing.Scenario:
@@ -113,7 +96,7 @@ def collision_snapshots(out: pathlib.Path, duration: float) -> None:
     first.legend(fontsize=7, loc="upper left")
     fig.suptitle("The paper arm with every link checked against the table (x: touch-downs)")
     fig.tight_layout()
-    save(fig, out / "collision_snapshots.png")
+    bracing.save_figure(fig, out / "collision_snapshots.png")
 
 
 def contact_modes(out: pathlib.Path) -> None:
@@ -160,7 +143,7 @@ def contact_modes(out: pathlib.Path) -> None:
         "Approach, touch-down, force ramp, task, ramp down, release: the elbow on the table"
     )
     fig.tight_layout()
-    save(fig, out / "contact_modes.png")
+    bracing.save_figure(fig, out / "contact_modes.png")
     impacts = [e for e in r.events if e["kind"] == "impact"]
     lifts = [e["time"] for e in r.events if e["kind"] == "lift_off"]
     print(

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import pathlib
 import time
 from typing import Any
@@ -41,22 +40,6 @@ FORMS = ("paper", "priority", "inverse_dynamics")
 COLORS = {"paper": "tab:blue", "priority": "tab:orange", "inverse_dynamics": "tab:green"}
 LABELS = {"paper": "paper (42)–(45)", "priority": "priority", "inverse_dynamics": "inverse dyn."}
 GAINS = (100.0, 200.0, 300.0, 500.0)
-
-
-def save(fig: Any, path: pathlib.Path) -> None:
-    """Writes a figure atomically, as the core writes its files: to a temporary file in the
-    same folder, fsynced, then renamed over ``path`` (a failed write keeps the previous
-    figure); closes the figure."""
-    temp = path.with_name(f".{path.name}.{os.getpid()}.tmp{path.suffix}")
-    try:
-        with open(temp, "wb") as f:
-            fig.savefig(f, dpi=120, format=path.suffix.lstrip("."))
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(temp, path)
-    finally:
-        temp.unlink(missing_ok=True)
-        plt.close(fig)
 
 
 def scenario(form: str, duration: float) -> bracing.Scenario:
@@ -93,7 +76,7 @@ def fig4_force(results: dict[str, bracing.Result], out: pathlib.Path) -> None:
     bottom.set_xlabel("t (s)")
     bottom.set_title("inside the 5 ms steps, with the input held", fontsize=9)
     fig.tight_layout()
-    save(fig, out / "fig4_force.png")
+    bracing.save_figure(fig, out / "fig4_force.png")
 
 
 def fig5_elbow(results: dict[str, bracing.Result], out: pathlib.Path) -> None:
@@ -106,7 +89,7 @@ def fig5_elbow(results: dict[str, bracing.Result], out: pathlib.Path) -> None:
     ax.set_title("Fig. 5: elbow position (the paper form's elbow term vanishes: M₁M₂ = 0)")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    save(fig, out / "fig5_elbow.png")
+    bracing.save_figure(fig, out / "fig5_elbow.png")
 
 
 def fig6_hand(
@@ -126,7 +109,7 @@ def fig6_hand(
     np.atleast_1d(axes)[0].legend(fontsize=8, loc="lower left")
     fig.suptitle("Fig. 6: hand path in the y–z plane (last 10 s RMS in the titles)")
     fig.tight_layout()
-    save(fig, out / "fig6_hand.png")
+    bracing.save_figure(fig, out / "fig6_hand.png")
 
 
 def decoupling(duration: float, out: pathlib.Path) -> dict[str, list[float]]:
@@ -181,7 +164,7 @@ def decoupling(duration: float, out: pathlib.Path) -> dict[str, list[float]]:
         ax.set_xlabel("hand gain k_p (N/m; 1/s² for inverse dynamics), k_d = 50")
     fig.suptitle("Decoupling: hand-gain sweep (torque actuation)")
     fig.tight_layout()
-    save(fig, out / "decoupling.png")
+    bracing.save_figure(fig, out / "decoupling.png")
     return figures
 
 
@@ -224,7 +207,7 @@ def arm_snapshots(
     first.legend(fontsize=7, loc="upper left")
     fig.suptitle("The arm braced on the table (only the elbow is in contact): snapshots")
     fig.tight_layout()
-    save(fig, out / "arm_snapshots.png")
+    bracing.save_figure(fig, out / "arm_snapshots.png")
 
 
 def main() -> None:

@@ -188,3 +188,42 @@ def test_an_unknown_model_name_lists_the_built_in_models() -> None:
     text = str(info.value)
     assert 'no built-in model or model file "paperarm"' in text and '["paper_arm"]' in text
     assert "unsupported file format" not in text
+
+
+# ---- figures and animations: written atomically ---------------------------------------------
+
+
+def test_save_figure_keeps_the_previous_file_when_the_write_fails(tmp_path: Path) -> None:
+    import doctest
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from bracing import _files
+
+    failures, tried = doctest.testmod(_files, verbose=False)
+    assert tried > 0 and failures == 0
+
+    out = tmp_path / "fig.png"
+    fig, ax = plt.subplots()
+    ax.plot([0, 1], [0, 1])
+    bracing.save_figure(fig, out)
+    good = out.read_bytes()
+    assert good[:4] == b"\x89PNG"
+
+    class Broken(Exception):
+        pass
+
+    def half_then_fail(temp: Path, **_: object) -> None:
+        temp.write_bytes(b"half")  # a truncated figure, as a full disk would leave
+        raise Broken
+
+    fig, ax = plt.subplots()
+    fig.savefig = half_then_fail  # type: ignore[method-assign, assignment]
+    with pytest.raises(Broken):
+        bracing.save_figure(fig, out)
+    assert out.read_bytes() == good  # the old figure, whole
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fig.png"]  # no temporary left
+    assert not plt.fignum_exists(fig.number)  # closed even on failure
