@@ -2,7 +2,8 @@
 //! every unsupported or malformed input one by one (typed error, element, line).
 //! The real robots are compared against Pinocchio's own URDF parser in `tests/pinocchio.rs`.
 
-use bracing::model::{MimicPolicy, Shape, UrdfOverlay};
+use bracing::model::mesh::bounding_sphere;
+use bracing::model::{MeshPolicy, MimicPolicy, Shape, UrdfOverlay};
 use bracing::{Error, Model, dynamics};
 use nalgebra::Vector3;
 
@@ -138,7 +139,22 @@ fn collision_geometry_becomes_spheres_and_capsules() {
          </link>{}",
         joint("j1", "revolute", "world", "a")
     ));
-    let m = Model::from_urdf_str(&text).unwrap();
+    // The mesh file is not there: an error naming the link, the file and the line, unless
+    // meshes are skipped.
+    let e = Model::from_urdf_str(&text).unwrap_err().to_string();
+    for w in [
+        "<mesh> of <link name=\"a\">",
+        "\"a.stl\" not found",
+        "line 4",
+        "skip",
+    ] {
+        assert!(e.contains(w), "{e:?} lacks {w:?}");
+    }
+    let skip = UrdfOverlay {
+        meshes: MeshPolicy::Skip,
+        ..UrdfOverlay::default()
+    };
+    let m = Model::from_urdf_str_with(&text, &skip).unwrap();
     let c = &m.spec().collisions;
     assert_eq!(c.len(), 3, "the mesh is skipped");
     assert!(c.iter().all(|c| c.link == "a"));
@@ -590,4 +606,435 @@ fn a_massless_body_that_carries_mass_is_a_warning_or_a_singular_error() {
     // Both joints on one axis through the child's centre: M = 0.1 [[1, 1], [1, 1]], singular.
     let t = text(0.0);
     expect(&t, false, line_of(&t, "\"j1\""), &["\"mid\"", "singular"]);
+}
+
+// --- Meshes as bounding spheres ----------------------------------------------------------------
+
+/// The 12 triangles of the axis-aligned box [0, 1]³ (outward winding is irrelevant here).
+fn cube_triangles() -> Vec<[[f32; 3]; 3]> {
+    let c = |i: u8| {
+        [
+            f32::from(i & 1),
+            f32::from((i >> 1) & 1),
+            f32::from((i >> 2) & 1),
+        ]
+    };
+    let quads = [
+        [0, 1, 3, 2],
+        [4, 5, 7, 6],
+        [0, 1, 5, 4],
+        [2, 3, 7, 6],
+        [0, 2, 6, 4],
+        [1, 3, 7, 5],
+    ];
+    quads
+        .iter()
+        .flat_map(|q| [[c(q[0]), c(q[1]), c(q[2])], [c(q[0]), c(q[2]), c(q[3])]])
+        .collect()
+}
+
+/// A binary STL written byte by byte (80-byte header, u32 count, 50 bytes per triangle).
+fn binary_stl(triangles: &[[[f32; 3]; 3]]) -> Vec<u8> {
+    let mut out = vec![0u8; 80];
+    out.extend((triangles.len() as u32).to_le_bytes());
+    for t in triangles {
+        out.extend([0u8; 12]); // normal
+        for v in t {
+            for x in v {
+                out.extend(x.to_le_bytes());
+            }
+        }
+        out.extend([0u8; 2]);
+    }
+    out
+}
+
+fn ascii_stl(triangles: &[[[f32; 3]; 3]]) -> String {
+    let mut s = String::from("solid cube\n");
+    for t in triangles {
+        s += "facet normal 0 0 0\nouter loop\n";
+        for v in t {
+            s += &format!("vertex {} {} {}\n", v[0], v[1], v[2]);
+        }
+        s += "endloop\nendfacet\n";
+    }
+    s + "endsolid cube\n"
+}
+
+fn obj(triangles: &[[[f32; 3]; 3]]) -> String {
+    let mut s = String::from("o cube\n");
+    for t in triangles {
+        for v in t {
+            s += &format!("v {} {} {}\n", v[0], v[1], v[2]);
+        }
+    }
+    for k in 0..triangles.len() {
+        s += &format!("f {} {} {}\n", 3 * k + 1, 3 * k + 2, 3 * k + 3);
+    }
+    s
+}
+
+/// A COLLADA cube in centimetres whose node is scaled ×2, turned 90° about z and moved by
+/// (10, 0, 0) cm: [0, 2]³ cm turned and moved, i.e. [0.08, 0.1] × [0, 0.02] × [0, 0.02] m.
+fn collada() -> String {
+    let corners: Vec<String> = (0..8u8)
+        .map(|i| format!("{} {} {}", i & 1, (i >> 1) & 1, (i >> 2) & 1))
+        .collect();
+    format!(
+        r##"<?xml version="1.0"?>
+<COLLADA xmlns="http://www.collada.org/2005/11/COLLADASchema" version="1.4.1">
+<asset><unit name="centimeter" meter="0.01"/><up_axis>Y_UP</up_axis></asset>
+<library_geometries><geometry id="cube-mesh"><mesh>
+<source id="cube-positions"><float_array id="cube-positions-array" count="24">{}</float_array>
+<technique_common><accessor source="#cube-positions-array" count="8" stride="3">
+<param name="X" type="float"/><param name="Y" type="float"/><param name="Z" type="float"/>
+</accessor></technique_common></source>
+<vertices id="cube-vertices"><input semantic="POSITION" source="#cube-positions"/></vertices>
+<triangles count="1"><input semantic="VERTEX" source="#cube-vertices" offset="0"/><p>0 1 2</p></triangles>
+</mesh></geometry></library_geometries>
+<library_visual_scenes><visual_scene id="Scene"><node id="outer">
+<translate>10 0 0</translate><rotate>0 0 1 90</rotate>
+<node id="inner"><scale>2 2 2</scale><instance_geometry url="#cube-mesh"/></node>
+</node></visual_scene></library_visual_scenes>
+<scene><instance_visual_scene url="#Scene"/></scene>
+</COLLADA>"##,
+        corners.join(" ")
+    )
+}
+
+fn mesh_link(name: &str, origin: &str, mesh: &str) -> String {
+    format!(
+        "<link name=\"{name}\">{LINK}<collision><origin {origin}/><geometry>{mesh}</geometry>\
+         </collision></link>"
+    )
+}
+
+fn mesh_dir(tag: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("bracing-mesh-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(dir.join("robot/urdf")).unwrap();
+    std::fs::create_dir_all(dir.join("share/cubes/meshes")).unwrap();
+    dir
+}
+
+fn sphere(m: &Model, k: usize) -> (Vector3<f64>, f64) {
+    match m.spec().collisions[k].shape {
+        Shape::Sphere { center, radius } => (Vector3::from(center), radius),
+        ref other => panic!("{other:?}"),
+    }
+}
+
+/// The unit cube in each format (binary and ASCII STL, OBJ, COLLADA), found by a relative
+/// path, `package://` (through `package_dirs`) and `file://`, scaled and placed by the
+/// collision origin: each sphere is the cube's circumscribed sphere, by hand.
+#[test]
+fn a_cube_mesh_becomes_its_circumscribed_sphere_in_every_format() {
+    let dir = mesh_dir("cube");
+    let cube = cube_triangles();
+    let share = dir.join("share");
+    std::fs::write(share.join("cubes/meshes/cube.stl"), binary_stl(&cube)).unwrap();
+    std::fs::write(share.join("cubes/meshes/ascii.STL"), ascii_stl(&cube)).unwrap();
+    std::fs::write(share.join("cubes/meshes/cube.obj"), obj(&cube)).unwrap();
+    std::fs::write(dir.join("robot/urdf/cube.dae"), collada()).unwrap();
+    let abs = share.join("cubes/meshes/cube.stl");
+    let quarter = "rpy=\"0 0 1.5707963267948966\"";
+    let text = robot(&format!(
+        "{}{}{}{}{}{}{}{}{}{}",
+        // Scale 2, turned 90° about z and moved: centre (1, 2, 3) + Rz·(1, 1, 1).
+        mesh_link(
+            "a",
+            &format!("xyz=\"1 2 3\" {quarter}"),
+            "<mesh filename=\"package://cubes/meshes/cube.stl\" scale=\"2 2 2\"/>"
+        ),
+        joint("j1", "revolute", "world", "a"),
+        // A 1 × 2 × 3 box (non-uniform scale): radius √14/2.
+        mesh_link(
+            "b",
+            "xyz=\"0 0 0\"",
+            "<mesh filename=\"package://cubes/meshes/ascii.STL\" scale=\"1 2 3\"/>"
+        ),
+        joint("j2", "revolute", "a", "b"),
+        mesh_link(
+            "c",
+            "xyz=\"0 0 -1\"",
+            "<mesh filename=\"package://cubes/meshes/cube.obj\"/>"
+        ),
+        joint("j3", "revolute", "b", "c"),
+        mesh_link("d", "xyz=\"0 0 0\"", "<mesh filename=\"cube.dae\"/>"),
+        joint("j4", "revolute", "c", "d"),
+        mesh_link(
+            "e",
+            "xyz=\"0 0 0\"",
+            &format!(
+                "<mesh filename=\"file://{}\" scale=\"0.5 0.5 0.5\"/>",
+                abs.display()
+            )
+        ),
+        joint("j5", "revolute", "d", "e"),
+    ));
+    let urdf = dir.join("robot/urdf/cubes.urdf");
+    std::fs::write(&urdf, &text).unwrap();
+    // Without the package folder the package:// file is not found.
+    let e = Model::from_urdf(&urdf).unwrap_err().to_string();
+    assert!(
+        e.contains("package://cubes/meshes/cube.stl") && e.contains("<link name=\"a\">"),
+        "{e}"
+    );
+    let overlay = UrdfOverlay {
+        package_dirs: vec![share.display().to_string()],
+        ..UrdfOverlay::default()
+    };
+    let m = Model::from_urdf_with(&urdf, &overlay).unwrap();
+    assert_eq!(m.spec().collisions.len(), 5);
+    let expect = [
+        (Vector3::new(0.0, 3.0, 4.0), 3f64.sqrt()),
+        (Vector3::new(0.5, 1.0, 1.5), 14f64.sqrt() / 2.0),
+        (Vector3::new(0.5, 0.5, -0.5), 3f64.sqrt() / 2.0),
+        (Vector3::new(0.09, 0.01, 0.01), 0.02 * 3f64.sqrt() / 2.0),
+        (Vector3::new(0.25, 0.25, 0.25), 3f64.sqrt() / 4.0),
+    ];
+    for (k, (c, r)) in expect.iter().enumerate() {
+        let (got_c, got_r) = sphere(&m, k);
+        assert!((got_c - c).norm() < 1e-12, "{k}: centre {got_c} ≠ {c}");
+        assert!((got_r - r).abs() < 1e-11 * r, "{k}: radius {got_r} ≠ {r}");
+        assert!(got_r >= *r, "{k}: every vertex inside");
+    }
+    // The same package found as an ancestor of the URDF named like it.
+    let inside = share.join("cubes/urdf");
+    std::fs::create_dir_all(&inside).unwrap();
+    std::fs::write(
+        inside.join("cubes.urdf"),
+        text.replace("cube.dae", "../meshes/cube.obj"),
+    )
+    .unwrap();
+    let m = Model::from_urdf(inside.join("cubes.urdf")).unwrap();
+    assert_eq!(
+        sphere(&m, 0),
+        sphere(&Model::from_urdf_with(&urdf, &overlay).unwrap(), 0)
+    );
+    assert!((sphere(&m, 3).1 - 3f64.sqrt() / 2.0).abs() < 1e-11);
+    // An overlay file's package_dirs are relative to it.
+    let over = dir.join("robot/cubes.overlay.toml");
+    std::fs::write(
+        &over,
+        "urdf = \"urdf/cubes.urdf\"\npackage_dirs = [\"../share\"]\n",
+    )
+    .unwrap();
+    let m = Model::from_urdf_overlay(&over).unwrap();
+    assert_eq!(m.spec().collisions.len(), 5);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn unreadable_meshes_are_errors_naming_link_file_and_line() {
+    let dir = mesh_dir("bad");
+    let urdf_dir = dir.join("robot/urdf");
+    let mut stl = binary_stl(&cube_triangles());
+    stl.truncate(300);
+    std::fs::write(urdf_dir.join("cut.stl"), &stl).unwrap();
+    std::fs::write(urdf_dir.join("shape.ply"), "ply\n").unwrap();
+    std::fs::write(urdf_dir.join("empty.obj"), "# nothing\n").unwrap();
+    std::fs::write(urdf_dir.join("bad.dae"), "<COLLADA><library_geometries>").unwrap();
+    for (file, words) in [
+        ("cut.stl", &["STL"][..]),
+        ("shape.ply", &["unsupported mesh format"][..]),
+        ("empty.obj", &["no vertices"][..]),
+        ("bad.dae", &["COLLADA"][..]),
+        ("nowhere.stl", &["not found"][..]),
+    ] {
+        let text = robot(&format!(
+            "{}\n{}",
+            mesh_link(
+                "arm",
+                "xyz=\"0 0 0\"",
+                &format!("<mesh filename=\"{file}\"/>")
+            ),
+            joint("j1", "revolute", "world", "arm")
+        ));
+        let path = urdf_dir.join("r.urdf");
+        std::fs::write(&path, &text).unwrap();
+        let err = Model::from_urdf(&path).unwrap_err();
+        let Error::InvalidUrdf { line, .. } = &err else {
+            panic!("{file}: {err:?}")
+        };
+        assert_eq!(*line, Some(line_of(&text, "<mesh")), "{err}");
+        let e = err.to_string();
+        for w in words.iter().chain(&[file, "<link name=\"arm\">", "skip"]) {
+            assert!(e.contains(w), "{file}: {e:?} lacks {w:?}");
+        }
+        let skip = UrdfOverlay {
+            meshes: MeshPolicy::Skip,
+            ..UrdfOverlay::default()
+        };
+        let m = Model::from_urdf_with(&path, &skip).unwrap();
+        assert!(m.spec().collisions.is_empty());
+    }
+    let skip = UrdfOverlay::from_toml_str("meshes = \"skip\"").unwrap();
+    assert_eq!(skip.meshes, MeshPolicy::Skip);
+    assert!(UrdfOverlay::from_toml_str("meshes = \"boxes\"").is_err());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Ritter's sphere holds every point of seeded random clouds (uniform, flat, needle-like and
+/// clustered); its radius lies between the lower bound D/2 of the minimal sphere and D.
+#[test]
+fn every_point_is_inside_ritters_sphere() {
+    use rand::{RngExt, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let mut worst: f64 = 1.0;
+    for case in 0..400 {
+        let n = 1 + case % 97;
+        let scale = match case % 4 {
+            0 => [1.0, 1.0, 1.0],
+            1 => [1.0, 1.0, 1e-9],
+            2 => [1e-3, 1e-3, 5.0],
+            _ => [1e3, 2e3, 3e3],
+        };
+        let points: Vec<[f64; 3]> = (0..n)
+            .map(|_| {
+                let mut v = [0.0; 3];
+                for (k, x) in v.iter_mut().enumerate() {
+                    *x = scale[k] * rng.random_range(-1.0..1.0) + 0.3 * scale[k];
+                }
+                v
+            })
+            .collect();
+        let (c, r) = bounding_sphere(&points).unwrap();
+        let c = Vector3::from(c);
+        let mut diameter: f64 = 0.0;
+        for p in &points {
+            assert!(
+                (Vector3::from(*p) - c).norm() <= r,
+                "case {case}: a point outside"
+            );
+            for q in &points {
+                diameter = diameter.max((Vector3::from(*p) - Vector3::from(*q)).norm());
+            }
+        }
+        assert!(
+            r >= diameter / 2.0 && r <= diameter * (1.0 + 1e-9),
+            "case {case}"
+        );
+        if diameter > 0.0 {
+            worst = worst.max(r / (diameter / 2.0));
+        }
+    }
+    eprintln!("Ritter: radius ≤ {worst:.3} × D/2 over 400 random clouds");
+    assert_eq!(bounding_sphere(&[]), None);
+    assert_eq!(bounding_sphere(&[[f64::NAN, 0.0, 0.0]]), None);
+    assert_eq!(
+        bounding_sphere(&[[1.0, 2.0, 3.0]]),
+        Some(([1.0, 2.0, 3.0], 0.0))
+    );
+}
+
+/// The real robots of the installed example-robot-data (found through the live Pinocchio
+/// fixtures that `./test.sh` writes): the Panda and the UR5 load with their mesh collisions,
+/// one sphere per `<collision>`, each holding every vertex of its mesh in the link frame.
+#[test]
+fn example_robot_data_robots_load_with_mesh_spheres() {
+    let Some(dir) = std::env::var_os("BRACING_PINOCCHIO_DIR") else {
+        eprintln!("skipped: BRACING_PINOCCHIO_DIR is not set (./test.sh sets it)");
+        return;
+    };
+    let overlay = UrdfOverlay {
+        mimic: MimicPolicy::Independent,
+        ..UrdfOverlay::default()
+    };
+    for (name, collisions) in [
+        ("panda", 17),
+        ("ur5", 8),
+        ("kinova", 11),
+        ("xarm7", 8),
+        ("z1", 10),
+    ] {
+        let path = std::path::Path::new(&dir).join(format!("pinocchio_urdf_{name}.json"));
+        let fixture: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        let urdf = fixture["urdf"].as_str().unwrap();
+        let start = std::time::Instant::now();
+        let m = Model::from_urdf_with(urdf, &overlay).unwrap();
+        let ms = start.elapsed().as_secs_f64() * 1e3;
+        let skip = UrdfOverlay {
+            meshes: MeshPolicy::Skip,
+            ..overlay.clone()
+        };
+        let start = std::time::Instant::now();
+        let bare = Model::from_urdf_with(urdf, &skip).unwrap();
+        let bare_ms = start.elapsed().as_secs_f64() * 1e3;
+        assert_eq!(bare.links(), m.links(), "{name}: meshes change no dynamics");
+        let c = &m.spec().collisions;
+        assert_eq!(c.len(), collisions, "{name}: one shape per <collision>");
+        // Each mesh's own vertices (read again, in the link frame of its <collision>) lie
+        // inside its sphere, moved into the body frame as the loader does, checked by
+        // forward kinematics at q = 0: the sphere centre and every vertex go through the same
+        // link pose.
+        let text = std::fs::read_to_string(urdf).unwrap();
+        let doc = roxmltree::Document::parse(&text).unwrap();
+        let children: std::collections::HashSet<&str> = doc
+            .descendants()
+            .filter(|n| n.has_tag_name("child"))
+            .filter_map(|n| n.attribute("link"))
+            .collect();
+        let (mut k, mut checked) = (0, 0);
+        let mut radii = Vec::new();
+        for link in doc.descendants().filter(|n| n.has_tag_name("link")) {
+            for col in link.children().filter(|n| n.has_tag_name("collision")) {
+                let mesh = col.descendants().find(|n| n.has_tag_name("mesh"));
+                if let Some(mesh) = mesh {
+                    let file = mesh.attribute("filename").unwrap();
+                    let resolved = bracing::model::mesh::resolve_mesh(
+                        file,
+                        std::path::Path::new(urdf).parent(),
+                        &[],
+                    )
+                    .unwrap();
+                    let scale: Vec<f64> = mesh
+                        .attribute("scale")
+                        .unwrap_or("1 1 1")
+                        .split_whitespace()
+                        .map(|w| w.parse().unwrap())
+                        .collect();
+                    let o = col.children().find(|n| n.has_tag_name("origin"));
+                    let f = |a: &str| -> Vec<f64> {
+                        o.and_then(|o| o.attribute(a))
+                            .unwrap_or("0 0 0")
+                            .split_whitespace()
+                            .map(|w| w.parse().unwrap())
+                            .collect()
+                    };
+                    let (xyz, rpy) = (f("xyz"), f("rpy"));
+                    let rot = nalgebra::Rotation3::from_euler_angles(rpy[0], rpy[1], rpy[2]);
+                    let (centre, r) = sphere(&m, k);
+                    radii.push(r);
+                    // Shapes of links merged into a body by fixed joints are in the body's
+                    // frame (python/tests/test_urdf.py checks them all in the world frame
+                    // against Pinocchio's own mesh loader); here the link's own frame.
+                    let link_name = link.attribute("name").unwrap();
+                    let body = c[k].link.as_str();
+                    if body == link_name || (body == "base" && !children.contains(link_name)) {
+                        let vertices = bracing::model::mesh::mesh_vertices(&resolved).unwrap();
+                        for v in &vertices {
+                            let v = Vector3::new(v[0] * scale[0], v[1] * scale[1], v[2] * scale[2]);
+                            let v = rot * v + Vector3::new(xyz[0], xyz[1], xyz[2]);
+                            assert!((v - centre).norm() <= r, "{name}: {file}: a vertex outside");
+                        }
+                        checked += vertices.len();
+                    }
+                }
+                k += 1;
+            }
+        }
+        let meshes = radii.len();
+        eprintln!(
+            "{name}: {} shapes ({meshes} meshes), {} candidates, mesh radii {:.3}..{:.3} m, \
+             {checked} vertices checked inside; load {ms:.1} ms ({bare_ms:.1} ms with \
+             meshes = \"skip\")",
+            c.len(),
+            m.candidates().len(),
+            radii.iter().copied().fold(f64::INFINITY, f64::min),
+            radii.iter().copied().fold(0.0, f64::max),
+        );
+        assert!(meshes > 0 && checked > 0, "{name}");
+    }
 }

@@ -12,6 +12,7 @@
 mod data;
 pub(crate) mod de;
 mod io;
+pub mod mesh;
 mod paper;
 mod spec;
 pub mod urdf;
@@ -24,7 +25,7 @@ pub use spec::{
     Collision, DcMotor, Inertia, Inertial, Joint, JointType, Limits, Link, MAX_GEAR_RATIO,
     MAX_MASS, ModelSpec, Origin, Point, Shape, default_gravity,
 };
-pub use urdf::{MimicPolicy, UrdfOverlay};
+pub use urdf::{MeshPolicy, MimicPolicy, UrdfOverlay};
 
 use crate::dynamics::planar::Planar;
 use crate::error::{Error, Result};

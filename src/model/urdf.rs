@@ -26,8 +26,15 @@
 //!   itself; a cylinder (and urdfdom's capsule) of radius r and length l along its z axis as the
 //!   capsule with the same axis segment and radius (a cylinder is over-approximated by its
 //!   hemispherical caps, at most r beyond each end); a box of size (a, b, c) as its bounding
-//!   sphere of radius √(a² + b² + c²)/2 at its centre. Meshes are skipped (bracing reads no
-//!   mesh files). Shapes on links fixed to the root are kept on `"base"`.
+//!   sphere of radius √(a² + b² + c²)/2 at its centre; a `<mesh filename scale>` as the
+//!   bounding sphere of its vertices (Ritter's algorithm: every vertex inside, not the minimal
+//!   sphere; `scale` applied per axis, then the collision origin; see [`mesh`](super::mesh)
+//!   for the formats, STL, OBJ and COLLADA, and where `package://` files are looked for).
+//!   A mesh file that cannot be found or read is an [`Error::InvalidUrdf`] naming the link,
+//!   the file and the line, unless the overlay says `meshes = "skip"` (no mesh is read).
+//!   Spheres over-approximate: an elongated link's sphere reaches well beyond its surface, so
+//!   hand-made capsules (a [`ModelSpec`]'s `collisions`) fit arms braced near a surface
+//!   better. Shapes on links fixed to the root are kept on `"base"`.
 //!
 //! # Not supported (typed errors naming the element and its line)
 //!
@@ -58,6 +65,8 @@
 //! inductance = 0.001
 //! rotor_inertia = 1e-5
 //! gear_ratio = 100.0
+//! meshes = "spheres"            # <mesh> collisions: "spheres" (default) or "skip"
+//! package_dirs = ["../share"]   # searched first for package://NAME/… (holding NAME/)
 //! [[points]]                    # extra named points, on any URDF link (merged ones too)
 //! name = "forearm_pad"
 //! link = "panda_link5"
@@ -69,6 +78,7 @@
 //! whose `urdf` key names the URDF).
 
 use super::de::de_finite3;
+use super::mesh;
 use super::spec::{
     Collision, DcMotor, Inertia, Inertial, Joint, JointType, Limits, Link, ModelSpec, Origin,
     Point, Shape, default_gravity,
@@ -79,8 +89,9 @@ use nalgebra::{Matrix3, Rotation3, Vector3};
 use roxmltree::{Document, Node};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
+use std::cell::RefCell;
 use std::collections::{BTreeMap, HashMap};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// What to do with a URDF `<mimic>` joint.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
@@ -91,6 +102,19 @@ pub enum MimicPolicy {
     Error,
     /// Give it its own coordinate, ignoring the coupling (Pinocchio's default).
     Independent,
+}
+
+/// What to do with URDF `<mesh>` collision geometry.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum MeshPolicy {
+    /// Read each mesh file and make its bounding sphere (see [`mesh`](super::mesh)); a file
+    /// that cannot be found or read is an [`Error::InvalidUrdf`].
+    #[default]
+    Spheres,
+    /// Skip meshes (no file is read): e.g. when the overlay's points or hand-made shapes
+    /// stand for them, or the mesh files are not installed.
+    Skip,
 }
 
 /// What a URDF does not say: motors, extra points, joints to lock (see the module docs).
@@ -122,6 +146,15 @@ pub struct UrdfOverlay {
     /// Extra named points; `link` is any URDF link, `position` in its frame.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub points: Vec<Point>,
+    /// `<mesh>` collision geometry: bounding spheres (default) or skipped.
+    #[serde(default)]
+    pub meshes: MeshPolicy,
+    /// Folders searched first for `package://NAME/…` mesh files, as `DIR/NAME/…` (see
+    /// [`mesh`](super::mesh) for the whole search). Relative folders are relative to the
+    /// overlay file when it is read with [`UrdfOverlay::from_file`], else to the working
+    /// directory.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub package_dirs: Vec<String>,
 }
 
 fn de_gravity<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<[f64; 3]>, D::Error> {
@@ -144,12 +177,20 @@ impl UrdfOverlay {
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
         let text = read_text(path)?;
-        parse(
+        let mut overlay: Self = parse(
             "URDF overlay",
             &path.display().to_string(),
             &text,
             Format::Toml,
-        )
+        )?;
+        // `package_dirs` relative to the overlay's folder.
+        let dir = path.parent().unwrap_or(Path::new(""));
+        for d in &mut overlay.package_dirs {
+            if Path::new(d.as_str()).is_relative() {
+                *d = dir.join(d.as_str()).display().to_string();
+            }
+        }
+        Ok(overlay)
     }
 }
 
@@ -172,7 +213,7 @@ impl Model {
     pub fn from_urdf_with(path: impl AsRef<Path>, overlay: &UrdfOverlay) -> Result<Model> {
         let path = path.as_ref();
         let text = read_text(path)?;
-        urdf_model(&text, &path.display().to_string(), overlay)
+        urdf_model(&text, &path.display().to_string(), path.parent(), overlay)
     }
 
     /// Reads a robot from a URDF document.
@@ -180,7 +221,7 @@ impl Model {
     /// # Errors
     /// As [`Model::from_urdf`].
     pub fn from_urdf_str(text: &str) -> Result<Model> {
-        urdf_model(text, "<string>", &UrdfOverlay::default())
+        urdf_model(text, "<string>", None, &UrdfOverlay::default())
     }
 
     /// Reads a robot from a URDF document completed by an overlay.
@@ -188,7 +229,7 @@ impl Model {
     /// # Errors
     /// As [`Model::from_urdf_with`].
     pub fn from_urdf_str_with(text: &str, overlay: &UrdfOverlay) -> Result<Model> {
-        urdf_model(text, "<string>", overlay)
+        urdf_model(text, "<string>", None, overlay)
     }
 
     /// Reads an overlay file and the URDF its `urdf` key names (relative to the overlay).
@@ -275,6 +316,15 @@ fn parallel(m: f64, c: &Vector3<f64>) -> Matrix3<f64> {
 struct Reader<'a> {
     doc: &'a Document<'a>,
     source: &'a str,
+    meshes: Meshes<'a>,
+}
+
+/// How `<mesh>` files are found and read, with the vertices of each file read once.
+struct Meshes<'a> {
+    policy: MeshPolicy,
+    urdf_dir: Option<&'a Path>,
+    package_dirs: Vec<PathBuf>,
+    read: RefCell<HashMap<PathBuf, Vec<[f64; 3]>>>,
 }
 
 impl<'a> Reader<'a> {
@@ -470,10 +520,53 @@ impl<'a> Reader<'a> {
                         radius: nonneg(radius, "size")?,
                     });
                 }
-                _ => {} // meshes: not read
+                "mesh" if self.meshes.policy == MeshPolicy::Skip => {}
+                "mesh" => {
+                    let (c, radius) = self.mesh_sphere(geom)?;
+                    out.push(Shape::Sphere {
+                        center: frame.apply(&c).into(),
+                        radius,
+                    });
+                }
+                _ => {}
             }
         }
         Ok(out)
+    }
+}
+
+impl Reader<'_> {
+    /// A `<mesh filename scale>`'s bounding sphere in its `<collision>` frame.
+    fn mesh_sphere(&self, geom: Node) -> Result<(Vector3<f64>, f64)> {
+        let filename = geom
+            .attribute("filename")
+            .ok_or_else(|| self.invalid(geom, "missing attribute `filename`"))?;
+        let scale = Vector3::from(self.floats::<3>(geom, "scale", Some([1.0; 3]))?);
+        let skip = "or set meshes = \"skip\" in the overlay";
+        let path = mesh::resolve_mesh(filename, self.meshes.urdf_dir, &self.meshes.package_dirs)
+            .map_err(|tried| {
+                let tried: Vec<String> = tried.iter().map(|p| p.display().to_string()).collect();
+                self.invalid(
+                    geom,
+                    format!(
+                        "mesh file {filename:?} not found (tried {tried:?}); give the folder \
+                         holding its package in `package_dirs` (or ROS_PACKAGE_PATH), {skip}"
+                    ),
+                )
+            })?;
+        let mut read = self.meshes.read.borrow_mut();
+        if !read.contains_key(&path) {
+            let v = mesh::mesh_vertices(&path)
+                .map_err(|e| self.invalid(geom, format!("mesh file {filename:?}: {e}; {skip}")))?;
+            read.insert(path.clone(), v);
+        }
+        let scaled: Vec<[f64; 3]> = read[&path]
+            .iter()
+            .map(|v| Vector3::from(*v).component_mul(&scale).into())
+            .collect();
+        let (c, r) = mesh::bounding_sphere(&scaled)
+            .ok_or_else(|| self.invalid(geom, format!("mesh file {filename:?} has no vertices")))?;
+        Ok((Vector3::from(c), r))
     }
 }
 
@@ -489,7 +582,12 @@ fn origin_of(f: &Frame) -> Origin {
     }
 }
 
-fn urdf_model(text: &str, source: &str, overlay: &UrdfOverlay) -> Result<Model> {
+fn urdf_model(
+    text: &str,
+    source: &str,
+    urdf_dir: Option<&Path>,
+    overlay: &UrdfOverlay,
+) -> Result<Model> {
     let doc = Document::parse(text).map_err(|e| {
         // roxmltree places an unclosed root at 1:1; the file ends where it was cut.
         let (line, column, message) = match e {
@@ -517,7 +615,16 @@ fn urdf_model(text: &str, source: &str, overlay: &UrdfOverlay) -> Result<Model> 
             message,
         }
     })?;
-    let rd = Reader { doc: &doc, source };
+    let rd = Reader {
+        doc: &doc,
+        source,
+        meshes: Meshes {
+            policy: overlay.meshes,
+            urdf_dir,
+            package_dirs: overlay.package_dirs.iter().map(PathBuf::from).collect(),
+            read: RefCell::new(HashMap::new()),
+        },
+    };
     let robot = doc.root_element();
     if !robot.has_tag_name("robot") {
         return Err(rd.invalid(robot, "the root element must be <robot>"));
