@@ -85,6 +85,40 @@ def geometry(result: Any, scenario: Any = None, model: Any = None) -> tuple[Any,
     return model, contacts
 
 
+def link_segments(result: Any, model: Any, frames: np.ndarray) -> np.ndarray:
+    """The segments drawn for the links at the samples ``frames``: shape (T', m, 2, 3), from
+    ``model``'s kinematics at the recorded ``q`` (each link from its parent's origin, and to
+    its named points), or a polyline through the recorded points without a model."""
+    points = {k: np.asarray(v) for k, v in result.points.items()}
+    if model is not None:
+        q = np.asarray(result.q)[frames]
+        origins = np.asarray(model.link_origins(q))  # (T', s, 3)
+        segs = []
+        for i, p in enumerate(model.parents):
+            start = np.zeros((len(frames), 3)) if p < 0 else origins[:, p]
+            segs.append(np.stack([start, origins[:, i]], axis=1))
+        for name, link in zip(model.point_names, model.point_links, strict=True):
+            if name in points:
+                segs.append(np.stack([origins[:, link], points[name][frames]], axis=1))
+        return np.stack(segs, axis=1)
+    chain = [np.zeros((len(frames), 3))] + [v[frames] for v in points.values()]
+    return np.stack([np.stack([a, b], axis=1) for a, b in itertools.pairwise(chain)], axis=1)
+
+
+def plane_patch(surface: Any, anchor: np.ndarray, half: float) -> np.ndarray:
+    """The corners (2, 2, 3) of a square of side ``2 half`` on the plane ``surface`` (normal
+    and offset), centred at ``anchor``'s projection onto it."""
+    n = np.asarray(surface.normal, dtype=float)
+    n = n / np.linalg.norm(n)
+    u = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    v = np.cross(n, u)
+    anchor = anchor - n * (n @ anchor - surface.offset)
+    s_, r_ = np.meshgrid([-half, half], [-half, half])
+    out: np.ndarray = anchor + s_[..., None] * u + r_[..., None] * v
+    return out
+
+
 def _normal(surface: Any, x: np.ndarray) -> np.ndarray:
     if hasattr(surface, "normal"):
         n: np.ndarray = np.asarray(surface.normal, dtype=float)
@@ -121,25 +155,7 @@ def animate(
     frames = np.unique(np.linspace(0, count - 1, min(max_frames, count)).round().astype(int))
     points = {k: np.asarray(v) for k, v in result.points.items()}
 
-    # Segments per sample: (T', m, 2, 3).
-    if model is not None:
-        q = np.asarray(result.q)[frames]
-        origins = np.asarray(model.link_origins(q))  # (T', s, 3)
-        parents = model.parents
-        point_links = model.point_links
-        segs = []
-        for i, p in enumerate(parents):
-            start = np.zeros((len(frames), 3)) if p < 0 else origins[:, p]
-            segs.append(np.stack([start, origins[:, i]], axis=1))
-        for name, link in zip(model.point_names, point_links, strict=True):
-            if name in points:
-                segs.append(np.stack([origins[:, link], points[name][frames]], axis=1))
-        segments = np.stack(segs, axis=1)
-    else:
-        chain = [np.zeros((len(frames), 3))] + [v[frames] for v in points.values()]
-        segments = np.stack(
-            [np.stack([a, b], axis=1) for a, b in itertools.pairwise(chain)], axis=1
-        )
+    segments = link_segments(result, model, frames)
 
     f_n = np.asarray(result.f_n)
     telemetry = result.telemetry
@@ -161,15 +177,8 @@ def animate(
     ax.set_zlabel("z (m)")
     for _, point, surface in contacts:
         if hasattr(surface, "normal"):
-            n = np.asarray(surface.normal, dtype=float)
-            n = n / np.linalg.norm(n)
-            u = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
-            u /= np.linalg.norm(u)
-            v = np.cross(n, u)
             anchor = points[point][frames].mean(axis=0) if point in points else center
-            anchor = anchor - n * (n @ anchor - surface.offset)
-            s_, r_ = np.meshgrid([-half, half], [-half, half])
-            patch = anchor + s_[..., None] * u + r_[..., None] * v
+            patch = plane_patch(surface, anchor, half)
             ax.plot_surface(patch[..., 0], patch[..., 1], patch[..., 2], alpha=0.25, color="tan")
         else:
             c = np.asarray(surface.center, dtype=float)

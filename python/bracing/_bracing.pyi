@@ -17,7 +17,7 @@ of a :class:`Result`, which are read-only arrays the result keeps (``np.array(r.
 
 import os
 from collections.abc import Callable, Iterable, Iterator, Sequence
-from typing import Any, Final, TypeAlias, final
+from typing import Any, Final, Literal, TypeAlias, final
 
 import numpy as np
 import numpy.typing as npt
@@ -187,19 +187,40 @@ class Model:
 
     @classmethod
     def from_urdf(
-        cls, path: str | os.PathLike[str], overlay: str | os.PathLike[str] | None = None
+        cls,
+        path: str | os.PathLike[str],
+        overlay: str | os.PathLike[str] | None = None,
+        *,
+        meshes: Literal["spheres", "skip"] | None = None,
+        package_dirs: Sequence[str | os.PathLike[str]] | None = None,
     ) -> Model:
         """Reads a robot from a URDF file (revolute, continuous, prismatic and fixed joints;
         fixed joints merged), completed by an optional TOML overlay (motors by joint name,
-        extra points, ``lock``, ``mimic``). Raises :class:`ModelError` naming the element and
-        line for what is malformed or unsupported (floating, planar or mimic joints, loops,
-        duplicate names, bad inertias, NaN, a truncated file)."""
+        extra points, ``lock``, ``mimic``, ``meshes``, ``package_dirs``). Raises
+        :class:`ModelError` naming the element and line for what is malformed or unsupported
+        (floating, planar or mimic joints, loops, duplicate names, bad inertias, NaN, a
+        truncated file).
+
+        ``<mesh>`` collision geometry (STL, OBJ, COLLADA) becomes the bounding sphere of its
+        vertices (Ritter's: every vertex inside, not the minimal sphere), in
+        :attr:`collisions`. ``meshes="skip"`` reads no mesh file; otherwise a mesh that cannot
+        be found or read is a :class:`ModelError` naming the link, the file and the line.
+        ``package://NAME/...`` is looked for in ``DIR/NAME/...`` for each of ``package_dirs``,
+        then ``ROS_PACKAGE_PATH``, ``AMENT_PREFIX_PATH`` (``share/NAME``) and the folders
+        above the URDF named ``NAME``. ``meshes`` and ``package_dirs`` replace the overlay's;
+        a ``meshes`` other than ``"spheres"`` or ``"skip"`` is an :class:`InputError`."""
     @property
     def warnings(self) -> list[str]:
         """What the loader accepted but reports, one sentence each: a URDF link moved by a
         joint that has no mass but carries bodies with mass (loading it also issues each as a
         ``UserWarning``; a singular mass matrix is a :class:`ModelError`). Empty for models
         built from a spec or read from TOML/JSON."""
+    def candidate_positions(self, q: npt.ArrayLike) -> _Array:
+        """World positions of the collision candidates' centres (m), in the order of
+        :attr:`candidate_names`: shape (k, 3) for q of shape (s,), (T, k, 3) for (T, s)."""
+    @property
+    def candidate_radii(self) -> list[float]:
+        """Radii of the collision candidates (m), in the order of :attr:`candidate_names`."""
     def link_origins(self, q: npt.ArrayLike) -> _Array:
         """World positions of every link frame's origin (m): shape (s, 3) for q of shape (s,),
         (T, s, 3) for q of shape (T, s)."""
@@ -803,6 +824,20 @@ class Result:
         records in ``info``), contacts with their force arrows and surfaces from ``scenario``
         (else the contacts the result records), and the task points' paths. Nothing but the
         result is needed."""
+    def to_rerun(
+        self,
+        path: str | os.PathLike[str],
+        scenario: Any = None,
+        model: Model | None = None,
+    ) -> None:
+        """Writes a rerun recording (``.rrd``) of the run, on the timeline ``time``: the links
+        as line strips (as :meth:`animate` draws them), the named points, each contact's force
+        as an arrow along its normal (0.005 m/N) and f_n as a scalar plot, the task points'
+        paths, the surfaces, and the collision candidates (URDF meshes' bounding spheres
+        included) as spheres. The model and contacts come from ``model`` and ``scenario``, else
+        from what the result records. Written atomically (a temporary file in the same folder,
+        renamed). Needs the optional package ``rerun-sdk`` (imported only here): without it,
+        :class:`ImportError` naming it."""
     def to_csv(self, path: str | os.PathLike[str]) -> None:
         """Writes the series as CSV (one row per sample, columns ``columns``), creating
         folders.

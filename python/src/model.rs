@@ -66,6 +66,19 @@ impl PyModel {
         conv::finite_vector(value, name, self.model.dof())
     }
 
+    /// `q` as one row (s,) or as rows (T, s).
+    fn q_rows(&self, q: &Bound<'_, PyAny>) -> PyResult<Vec<Vector>> {
+        Ok(match self.vec(q, "q") {
+            Ok(v) => vec![v],
+            Err(_) => {
+                let list: Vec<Bound<'_, PyAny>> = q.try_iter()?.collect::<PyResult<_>>()?;
+                list.iter()
+                    .map(|row| self.vec(row, "q"))
+                    .collect::<PyResult<_>>()?
+            }
+        })
+    }
+
     fn point(&self, name: &str) -> PyResult<PointId> {
         self.model.point_id(name).into_py_result()
     }
@@ -101,18 +114,34 @@ impl PyModel {
     }
 
     /// Reads a robot from a URDF file, completed by an optional overlay file (TOML: motors,
-    /// extra points, locked joints, mimic policy).
+    /// extra points, locked joints, mimic policy, meshes, package folders). `meshes`
+    /// (``"spheres"`` or ``"skip"``) and `package_dirs` replace the overlay's.
     #[classmethod]
-    #[pyo3(signature = (path, overlay=None))]
+    #[pyo3(signature = (path, overlay=None, *, meshes=None, package_dirs=None))]
     fn from_urdf(
         cls: &Bound<'_, PyType>,
         path: PathBuf,
         overlay: Option<PathBuf>,
+        meshes: Option<&str>,
+        package_dirs: Option<Vec<PathBuf>>,
     ) -> PyResult<Self> {
-        let overlay = match overlay {
+        let mut overlay = match overlay {
             Some(o) => bracing::model::UrdfOverlay::from_file(o).into_py_result()?,
             None => bracing::model::UrdfOverlay::default(),
         };
+        match meshes {
+            None => {}
+            Some("spheres") => overlay.meshes = bracing::model::MeshPolicy::Spheres,
+            Some("skip") => overlay.meshes = bracing::model::MeshPolicy::Skip,
+            Some(other) => {
+                return Err(crate::errors::input_error(format!(
+                    "meshes must be \"spheres\" or \"skip\", got {other:?}"
+                )));
+            }
+        }
+        if let Some(dirs) = package_dirs {
+            overlay.package_dirs = dirs.iter().map(|d| d.display().to_string()).collect();
+        }
         let model = Model::from_urdf_with(path, &overlay).into_py_result()?;
         warn_loaded(cls.py(), &model)?;
         Ok(PyModel::new(model))
@@ -133,15 +162,7 @@ impl PyModel {
         q: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let s = self.model.dof();
-        let rows: Vec<Vector> = match self.vec(q, "q") {
-            Ok(v) => vec![v],
-            Err(_) => {
-                let list: Vec<Bound<'py, PyAny>> = q.try_iter()?.collect::<PyResult<_>>()?;
-                list.iter()
-                    .map(|row| self.vec(row, "q"))
-                    .collect::<PyResult<_>>()?
-            }
-        };
+        let rows = self.q_rows(q)?;
         let mut flat = Vec::with_capacity(rows.len() * s * 3);
         for q in &rows {
             self.with_data(|m, d| {
@@ -161,6 +182,38 @@ impl PyModel {
             vec![rows.len(), s, 3]
         };
         array.call_method1("reshape", (shape,))
+    }
+
+    /// World positions of the collision candidates' centres (m), in the order of
+    /// `candidate_names`, at `q` (s,): shape (k, 3); at every row of `q` (T, s): (T, k, 3).
+    fn candidate_positions<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let k = self.model.candidates().len();
+        let rows = self.q_rows(q)?;
+        let mut flat = Vec::with_capacity(rows.len() * k * 3);
+        for q in &rows {
+            self.with_data(|m, d| {
+                for c in m.candidates() {
+                    flat.extend(dynamics::point_position(m, d, q, c.point)?.iter());
+                }
+                Ok(())
+            })?;
+        }
+        let shape: Vec<usize> = if self.vec(q, "q").is_ok() {
+            vec![k, 3]
+        } else {
+            vec![rows.len(), k, 3]
+        };
+        conv::to_array(py, &flat).call_method1("reshape", (shape,))
+    }
+
+    /// Radii of the collision candidates (m), in the order of `candidate_names`.
+    #[getter]
+    fn candidate_radii(&self) -> Vec<f64> {
+        self.model.candidates().iter().map(|c| c.radius).collect()
     }
 
     /// Parent link index of every link (-1 for the fixed base), length s.

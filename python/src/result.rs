@@ -322,6 +322,22 @@ impl PyRunResult {
         Ok(())
     }
 
+    /// Writes a rerun recording (``.rrd``) of the run (see ``bracing._rerun``); needs the
+    /// optional package ``rerun-sdk`` (ImportError without it).
+    #[pyo3(signature = (path, scenario=None, model=None))]
+    fn to_rerun(
+        slf: &Bound<'_, Self>,
+        path: PathBuf,
+        scenario: Option<Bound<'_, PyAny>>,
+        model: Option<Bound<'_, PyAny>>,
+    ) -> PyResult<()> {
+        let py = slf.py();
+        py.import("bracing._rerun")?
+            .getattr("to_rerun")?
+            .call1((slf, path, scenario, model))?;
+        Ok(())
+    }
+
     /// Writes the time series as CSV (one row per sample; columns as in ``to_pandas``).
     fn to_csv(&self, path: PathBuf) -> PyResult<()> {
         self.result.to_csv(path).into_py_result_in(Files::Output)

@@ -238,3 +238,83 @@ def test_animate_writes_html_that_a_browser_shows(tmp_path: pathlib.Path) -> Non
     keep.mkdir(parents=True, exist_ok=True)
     shutil.copy(shot, keep / "paper_chromium.png")
     print(f"screenshot: {blue.sum()} link pixels, std {pixels.std():.1f}", file=sys.stderr)
+
+
+def share_dir() -> pathlib.Path:
+    """The folder holding the example-robot-data package (``share/``)."""
+    dist = importlib.metadata.distribution("example-robot-data")
+    return pathlib.Path(str(dist.locate_file("cmeel.prefix/share")))
+
+
+@pytest.mark.parametrize("name", sorted(ROBOTS))
+def test_mesh_spheres_hold_the_vertices_pinocchio_reads(name: str, overlay: pathlib.Path) -> None:
+    """Every collision mesh of the robot, read by Pinocchio's own loader (coal, Assimp) and
+    placed on its joint: all its vertices lie inside one of our spheres on the same link, and
+    each link has as many shapes as Pinocchio has geometry objects on it."""
+    urdf = robot_path(name)
+    ours = bracing.Model.from_urdf(urdf, overlay)
+    model = pin.buildModelFromUrdf(str(urdf))
+    geoms = pin.buildGeomFromUrdf(model, str(urdf), pin.COLLISION, package_dirs=[str(share_dir())])
+    links = ["base", *ours.link_names]
+    on_link: dict[str, list[tuple[np.ndarray, float]]] = {link: [] for link in links}
+    for c in ours.collisions:
+        shape = c["shape"]
+        if "center" in shape:
+            on_link[c["link"]].append((np.asarray(shape["center"]), shape["radius"]))
+        else:
+            on_link[c["link"]].append((np.full(3, np.nan), 0.0))
+    meshes, vertices, radii = 0, 0, []
+    for obj in geoms.geometryObjects:
+        link = links[obj.parentJoint]
+        count = sum(o.parentJoint == obj.parentJoint for o in geoms.geometryObjects)
+        assert len(on_link[link]) == count, f"{link}: {len(on_link[link])} shapes ≠ {count}"
+        if not obj.meshPath or not hasattr(obj.geometry, "vertices"):
+            continue
+        v = np.asarray(obj.geometry.vertices())  # scaled by the loader
+        placed = v @ obj.placement.rotation.T + obj.placement.translation
+        inside = [
+            r for c, r in on_link[link] if np.linalg.norm(placed - c, axis=1).max() <= r + 1e-9
+        ]
+        assert inside, f"{name}: no sphere on {link} holds the vertices of {obj.meshPath}"
+        meshes, vertices = meshes + 1, vertices + len(v)
+        radii.append(min(inside))
+    assert meshes > 0
+    print(
+        f"{name}: {meshes} meshes, {vertices} vertices inside their spheres, radii "
+        f"{min(radii):.3f}..{max(radii):.3f} m, {len(ours.candidate_names)} candidates",
+        file=sys.stderr,
+    )
+
+
+def test_mesh_options_and_errors(tmp_path: pathlib.Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """meshes="skip" reads none; a URDF moved out of its package finds its meshes through
+    package_dirs or ROS_PACKAGE_PATH, and otherwise names the link, the file and the line."""
+    urdf = robot_path("ur5")
+    share = share_dir()
+    assert (share / "example-robot-data").is_dir()
+    spheres = bracing.Model.from_urdf(urdf)
+    skipped = bracing.Model.from_urdf(urdf, meshes="skip")
+    assert len(spheres.collisions) == 8 and len(skipped.collisions) == 1  # a box stays
+    moved = tmp_path / "ur5.urdf"
+    moved.write_text(urdf.read_text())
+    monkeypatch.delenv("ROS_PACKAGE_PATH", raising=False)
+    monkeypatch.delenv("AMENT_PREFIX_PATH", raising=False)
+    with pytest.raises(bracing.ModelError) as info:
+        bracing.Model.from_urdf(moved)
+    message = str(info.value)
+    line = next(k for k, t in enumerate(moved.read_text().splitlines(), 1) if "collision/" in t)
+    for w in ["not found", "base.stl", f"line {line}", "<link name=", "skip"]:
+        assert w in message, message
+    assert bracing.Model.from_urdf(moved, package_dirs=[share]) == spheres
+    monkeypatch.setenv("ROS_PACKAGE_PATH", f"/nonexistent:{share}")
+    assert bracing.Model.from_urdf(moved) == spheres
+    with pytest.raises(bracing.InputError, match="spheres"):
+        bracing.Model.from_urdf(urdf, meshes="boxes")  # type: ignore[arg-type]
+    over = tmp_path / "sub" / "ur5.overlay.toml"
+    over.parent.mkdir()
+    over.write_text('package_dirs = ["../share"]\n')
+    (tmp_path / "share").symlink_to(share)
+    monkeypatch.delenv("ROS_PACKAGE_PATH")
+    assert bracing.Model.from_urdf(moved, over) == spheres
+    over.write_text('meshes = "skip"\n')
+    assert bracing.Model.from_urdf(moved, over) == skipped
