@@ -28,7 +28,7 @@
 //!   hemispherical caps, at most r beyond each end); a box of size (a, b, c) as its bounding
 //!   sphere of radius √(a² + b² + c²)/2 at its centre; a `<mesh filename scale>` as the
 //!   bounding sphere of its vertices (Ritter's algorithm: every vertex inside, not the minimal
-//!   sphere; `scale` applied per axis, then the collision origin; see [`mesh`](super::mesh)
+//!   sphere; `scale` applied per axis, then the collision origin; see [`mesh`]
 //!   for the formats, STL, OBJ and COLLADA, and where `package://` files are looked for).
 //!   A mesh file that cannot be found or read is an [`Error::InvalidUrdf`] naming the link,
 //!   the file and the line, unless the overlay says `meshes = "skip"` (no mesh is read).
@@ -108,7 +108,7 @@ pub enum MimicPolicy {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum MeshPolicy {
-    /// Read each mesh file and make its bounding sphere (see [`mesh`](super::mesh)); a file
+    /// Read each mesh file and make its bounding sphere (see [`mesh`]); a file
     /// that cannot be found or read is an [`Error::InvalidUrdf`].
     #[default]
     Spheres,
@@ -150,7 +150,7 @@ pub struct UrdfOverlay {
     #[serde(default)]
     pub meshes: MeshPolicy,
     /// Folders searched first for `package://NAME/…` mesh files, as `DIR/NAME/…` (see
-    /// [`mesh`](super::mesh) for the whole search). Relative folders are relative to the
+    /// [`mesh`] for the whole search). Relative folders are relative to the
     /// overlay file when it is read with [`UrdfOverlay::from_file`], else to the working
     /// directory.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
