@@ -674,23 +674,26 @@ fn obj(triangles: &[[[f32; 3]; 3]]) -> String {
     s
 }
 
-/// A COLLADA cube in centimetres whose node is scaled ×2, turned 90° about z and moved by
+/// A COLLADA cube in centimetres (its triangles index positions and normals) whose node is scaled ×2, turned 90° about z and moved by
 /// (10, 0, 0) cm: [0, 2]³ cm turned and moved, i.e. [0.08, 0.1] × [0, 0.02] × [0, 0.02] m.
 fn collada() -> String {
+    // A ninth position that no triangle uses must not count.
     let corners: Vec<String> = (0..8u8)
         .map(|i| format!("{} {} {}", i & 1, (i >> 1) & 1, (i >> 2) & 1))
+        .chain(["1000 1000 1000".to_string()])
         .collect();
     format!(
         r##"<?xml version="1.0"?>
 <COLLADA xmlns="http://www.collada.org/2005/11/COLLADASchema" version="1.4.1">
 <asset><unit name="centimeter" meter="0.01"/><up_axis>Y_UP</up_axis></asset>
 <library_geometries><geometry id="cube-mesh"><mesh>
-<source id="cube-positions"><float_array id="cube-positions-array" count="24">{}</float_array>
-<technique_common><accessor source="#cube-positions-array" count="8" stride="3">
+<source id="cube-positions"><float_array id="cube-positions-array" count="27">{}</float_array>
+<technique_common><accessor source="#cube-positions-array" count="9" stride="3">
 <param name="X" type="float"/><param name="Y" type="float"/><param name="Z" type="float"/>
 </accessor></technique_common></source>
 <vertices id="cube-vertices"><input semantic="POSITION" source="#cube-positions"/></vertices>
-<triangles count="1"><input semantic="VERTEX" source="#cube-vertices" offset="0"/><p>0 1 2</p></triangles>
+<triangles count="3"><input semantic="VERTEX" source="#cube-vertices" offset="0"/>
+<input semantic="NORMAL" source="#cube-normals" offset="1"/><p>0 0 1 0 2 0 3 0 4 0 5 0 6 0 7 0 0 0</p></triangles>
 </mesh></geometry></library_geometries>
 <library_visual_scenes><visual_scene id="Scene"><node id="outer">
 <translate>10 0 0</translate><rotate>0 0 1 90</rotate>

@@ -272,8 +272,9 @@ def test_mesh_spheres_hold_the_vertices_pinocchio_reads(name: str, overlay: path
             continue
         v = np.asarray(obj.geometry.vertices())  # scaled by the loader
         placed = v @ obj.placement.rotation.T + obj.placement.translation
+        # Assimp keeps vertices in float32: 1e-7 m covers its rounding of the file's numbers.
         inside = [
-            r for c, r in on_link[link] if np.linalg.norm(placed - c, axis=1).max() <= r + 1e-9
+            r for c, r in on_link[link] if np.linalg.norm(placed - c, axis=1).max() <= r + 1e-7
         ]
         assert inside, f"{name}: no sphere on {link} holds the vertices of {obj.meshPath}"
         meshes, vertices = meshes + 1, vertices + len(v)

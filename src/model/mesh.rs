@@ -23,7 +23,8 @@
 //! - **STL** (binary or ASCII) with [`stl_io`]; vertices are `f32` in the file.
 //! - **OBJ** with [`tobj`]: the `v` positions of every object (materials are not read).
 //! - **COLLADA** with `roxmltree`: the `<float_array>` of each `<geometry>`'s `POSITION` source
-//!   (all of its positions, used or not), placed by the `<node>` transforms of the scene
+//!   (the positions its primitives' `<p>` index, or all of them when it has no primitive),
+//!   placed by the `<node>` transforms of the scene
 //!   (`<matrix>`, `<translate>`, `<rotate>`, `<scale>`, composed in document order, and
 //!   `<instance_node>`), and scaled by `<asset><unit meter>`. `<up_axis>` is not applied (as
 //!   Pinocchio's mesh loader reads these files: the robot's axes are the file's). A document
@@ -204,11 +205,52 @@ fn geometry_positions(doc: &Document, geometry: Node) -> Result<Vec<Vector3<f64>
             values.len()
         ));
     }
-    Ok((0..count)
+    let all: Vec<Vector3<f64>> = (0..count)
         .map(|k| {
             let i = offset + k * stride;
             Vector3::new(values[i], values[i + 1], values[i + 2])
         })
+        .collect();
+    // Only the positions the primitives use (exporters leave unused ones in the arrays).
+    let mut used = vec![false; all.len()];
+    let mut any = false;
+    for prim in mesh.children().filter(Node::is_element) {
+        let inputs: Vec<Node> = prim
+            .children()
+            .filter(|n| n.has_tag_name("input"))
+            .collect();
+        let Some(vertex) = inputs
+            .iter()
+            .find(|i| i.attribute("semantic") == Some("VERTEX"))
+        else {
+            continue;
+        };
+        let offset_of = |i: &Node| i.attribute("offset").and_then(|o| o.parse::<usize>().ok());
+        let own = offset_of(vertex).unwrap_or(0);
+        let width = inputs.iter().filter_map(offset_of).max().unwrap_or(0) + 1;
+        for p in prim.children().filter(|n| n.has_tag_name("p")) {
+            for (k, word) in p.text().unwrap_or("").split_whitespace().enumerate() {
+                if k % width != own {
+                    continue;
+                }
+                let index: usize = word
+                    .parse()
+                    .map_err(|_| format!("geometry {name:?}: index {word:?} is not a count"))?;
+                let slot = used.get_mut(index).ok_or_else(|| {
+                    format!("geometry {name:?}: index {index} beyond its {count} positions")
+                })?;
+                *slot = true;
+                any = true;
+            }
+        }
+    }
+    if !any {
+        return Ok(all);
+    }
+    Ok(all
+        .into_iter()
+        .zip(used)
+        .filter_map(|(v, u)| u.then_some(v))
         .collect())
 }
 
