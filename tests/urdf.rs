@@ -789,6 +789,12 @@ fn a_cube_mesh_becomes_its_circumscribed_sphere_in_every_format() {
     };
     let m = Model::from_urdf_with(&urdf, &overlay).unwrap();
     assert_eq!(m.spec().collisions.len(), 5);
+    let found = bracing::model::mesh::resolve_mesh(
+        "package:///cubes/meshes/cube.stl",
+        None,
+        std::slice::from_ref(&share),
+    );
+    assert_eq!(found, Ok(share.join("cubes/meshes/cube.stl")));
     let expect = [
         (Vector3::new(0.0, 3.0, 4.0), 3f64.sqrt()),
         (Vector3::new(0.5, 1.0, 1.5), 14f64.sqrt() / 2.0),

@@ -395,6 +395,8 @@ pub fn resolve_mesh(
         }
     };
     if let Some(rest) = filename.strip_prefix("package://") {
+        // `package:///NAME/…` (seen in the wild) is read as `package://NAME/…`, as Pinocchio does.
+        let rest = rest.trim_start_matches('/');
         let (name, rest) = rest.split_once('/').unwrap_or((rest, ""));
         let env = |var: &str| -> Vec<PathBuf> {
             std::env::var_os(var)
