@@ -215,7 +215,10 @@ fn true_hand_error_matches_the_series() {
     assert!((e.hand_error_max - max).abs() <= 1e-12);
 }
 
-/// The effort figures against sums written here over the recorded series.
+/// The effort figures against the recorded series: RMS and peak over the samples, the time
+/// integrals the recorded ones (integrated at the RK4 stages) at the last sample. The
+/// integrals themselves are checked against closed forms and the energy balance in
+/// `tests/effort.rs`.
 #[test]
 fn effort_metrics_match_the_series() {
     for actuation in [
@@ -229,24 +232,11 @@ fn effort_metrics_match_the_series() {
         let e = Summary::new(&r).effort;
         let ts = &r.series;
         let n = r.rows;
-        let h = sc.simulation.dt;
-        let system = sc.system().unwrap();
-        let res = system.resistances();
         let at = |v: &[f64], k: usize, j: usize| v[4 * k + j];
-        // Trapezoid with the uniform step h.
-        let trap =
-            |f: &dyn Fn(usize) -> f64| h * ((0..n).map(f).sum::<f64>() - 0.5 * (f(0) + f(n - 1)));
         let tt = |k: usize| (0..4).map(|j| at(&ts.tau, k, j).powi(2)).sum::<f64>();
         let rms = ((0..n).map(tt).sum::<f64>() / n as f64).sqrt();
-        let int_tt = trap(&tt);
-        let work = trap(&|k| (0..4).map(|j| at(&ts.tau, k, j) * at(&ts.qd, k, j)).sum());
-        let copper = trap(&|k| (0..4).map(|j| res[j] * at(&ts.current, k, j).powi(2)).sum());
-        let vi = trap(&|k| {
-            (0..4)
-                .map(|j| at(&ts.input, k, j) * at(&ts.current, k, j))
-                .sum()
-        });
         let peak = ts.tau.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let last = |v: &[f64]| v[n - 1];
         println!(
             "{actuation:?}: τ RMS {:.4} N·m, ∫τᵀτ {:.4}, work {:.4} J, copper {:.4} J, electrical {:.4} J",
             e.torque_rms,
@@ -263,24 +253,32 @@ fn effort_metrics_match_the_series() {
         };
         close(e.torque_rms, rms, "torque RMS");
         close(e.torque_peak, peak, "torque peak");
-        close(e.torque_squared_integral, int_tt, "∫τᵀτ");
-        close(e.mechanical_work, work, "work");
+        close(
+            e.torque_squared_integral,
+            last(&ts.torque_squared_integral),
+            "∫τᵀτ",
+        );
+        close(e.mechanical_work, last(&ts.mechanical_work), "work");
         match actuation {
-            bracing::Actuation::Voltage => {
-                close(e.copper_loss, copper, "copper");
-                close(e.electrical_energy, vi, "∫vᵀi");
-            }
-            bracing::Actuation::Current => {
-                close(e.copper_loss, copper, "copper");
+            bracing::Actuation::Voltage | bracing::Actuation::Current => {
+                close(e.copper_loss, last(&ts.copper_loss), "copper");
                 close(
                     e.electrical_energy,
-                    copper + work,
-                    "current-mode electrical",
+                    last(&ts.electrical_energy),
+                    "electrical",
                 );
+                assert!(e.copper_loss > 0.0);
             }
             bracing::Actuation::Torque => {
                 assert!(e.copper_loss.is_nan() && e.electrical_energy.is_nan());
             }
+        }
+        if actuation == bracing::Actuation::Current {
+            close(
+                e.electrical_energy,
+                e.copper_loss + e.mechanical_work,
+                "current-mode electrical",
+            );
         }
     }
 }

@@ -736,6 +736,21 @@ class Result:
     def impact_energy(self) -> _Array:
         """Kinetic energy removed by impacts since the start (J), shape (T,)."""
     @property
+    def torque_squared_integral(self) -> _Array:
+        """∫τᵀτ dt since the start (N²·m²·s), integrated at the RK4 stages, shape (T,)."""
+    @property
+    def mechanical_work(self) -> _Array:
+        """Work of the joint torques ∫τᵀq̇ dt since the start (J), integrated at the RK4
+        stages, shape (T,)."""
+    @property
+    def copper_loss(self) -> _Array:
+        """Copper loss ∫iᵀRi dt since the start (J; 0 in torque mode), integrated at the RK4
+        stages, shape (T,)."""
+    @property
+    def electrical_energy(self) -> _Array:
+        """Electrical input energy since the start (J), integrated at the RK4 stages: ∫vᵀi dt in
+        voltage mode, ∫(iᵀRi + τᵀq̇) dt in current mode, 0 in torque mode; shape (T,)."""
+    @property
     def residual(self) -> _Array:
         """Constraint residuals C(q) (m), shape (T, p)."""
     @property

@@ -76,12 +76,14 @@ class ContactModeSummary(Record):
 
 @dataclass(frozen=True)
 class EffortSummary(Record):
-    """Effort and precision of a run (the whole run unless stated). Integrals are trapezoidal
-    over the samples, so they resolve only what changes slowly within a step: in voltage
-    mode, when the current settles faster than a step (L/R ≪ dt, as on the paper's
-    motors), the sampled vᵀi misses the transient inside each step and
-    ``electrical_energy`` is not the energy drawn (it can even come out negative); the
-    current-mode figures do not have this limitation.
+    """Effort and precision of a run (the whole run unless stated). The time integrals are
+    those integrated at the RK4 stages (the recorded series ``torque_squared_integral``,
+    ``mechanical_work``, ``copper_loss`` and ``electrical_energy`` at the last sample; see
+    ``EffortIntegrals``): they carry RK4's error, not a quadrature's over the samples, and
+    in voltage mode pair the voltage held over each step with the current inside it, so
+    ∫vᵀi dt balances the copper loss, the magnetic and mechanical energy and the losses.
+    Under zero-order hold in current and torque mode they are exact per step. A result
+    without these series (written before they were recorded) has NaN.
     """
 
     torque_rms: float

@@ -227,6 +227,33 @@ impl PyRunResult {
         self.array(py, "impact_energy")
     }
 
+    /// ∫τᵀτ dt since the start (N²·m²·s), integrated at the RK4 stages, shape (T,).
+    #[getter]
+    fn torque_squared_integral<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        self.array(py, "torque_squared_integral")
+    }
+
+    /// Work of the joint torques ∫τᵀq̇ dt since the start (J), integrated at the RK4 stages,
+    /// shape (T,).
+    #[getter]
+    fn mechanical_work<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        self.array(py, "mechanical_work")
+    }
+
+    /// Copper loss ∫iᵀRi dt since the start (J; 0 in torque mode), integrated at the RK4
+    /// stages, shape (T,).
+    #[getter]
+    fn copper_loss<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        self.array(py, "copper_loss")
+    }
+
+    /// Electrical input energy since the start (J), integrated at the RK4 stages: ∫vᵀi dt in
+    /// voltage mode, ∫(iᵀRi + τᵀq̇) dt in current mode, 0 in torque mode; shape (T,).
+    #[getter]
+    fn electrical_energy<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        self.array(py, "electrical_energy")
+    }
+
     /// Constraint residuals C(q) (m), shape (T, p).
     #[getter]
     fn residual<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {

@@ -1,6 +1,7 @@
 //! Simulation: the RK4 loop with a sampled controller, recording, scenarios.
 
 mod disturbance;
+mod effort;
 mod pacing;
 mod paper;
 mod recorder;

@@ -136,7 +136,7 @@ pub struct RunInfo {
     /// Linear solver.
     pub solver: Solver,
     /// Armature resistance R of each joint's motor (Ω; empty in results written before it was
-    /// recorded), for the copper loss ∫iᵀRi dt of the summary.
+    /// recorded).
     #[serde(default)]
     pub resistance: Vec<f64>,
     /// The description of the model run (links, joints, points, collision shapes), so that a
@@ -414,6 +414,20 @@ time_series! {
         |x, out| out.extend_from_slice(x.sd.friction_margins().as_slice());
     impact_energy: Scalar, "J", "Kinetic energy removed by impacts since the start",
         |x, out| out.push(x.sd.impact_energy());
+    torque_squared_integral: Scalar, "N²·m²·s",
+        "∫τᵀτ dt since the start, integrated at the RK4 stages",
+        |x, out| out.push(x.sd.effort_integrals().torque_squared);
+    mechanical_work: Scalar, "J",
+        "Work of the joint torques ∫τᵀq̇ dt since the start, integrated at the RK4 stages",
+        |x, out| out.push(x.sd.effort_integrals().mechanical_work);
+    copper_loss: Scalar, "J",
+        "Copper loss ∫iᵀRi dt since the start, integrated at the RK4 stages (0 in torque mode)",
+        |x, out| out.push(x.sd.effort_integrals().copper_loss);
+    electrical_energy: Scalar, "J",
+        "Electrical input energy since the start, integrated at the RK4 stages: ∫vᵀi dt in \
+         voltage mode, ∫(iᵀRi + τᵀq̇) dt in current mode (the inductance neglected), 0 in \
+         torque mode",
+        |x, out| out.push(x.sd.effort_integrals().electrical_energy);
     point_position: Points(["x", "y", "z"]), "m", "World positions of the named points",
         |x, out| points(x, out, cached_point_position);
     point_velocity: Points(["vx", "vy", "vz"]), "m/s", "World velocities of the named points",
@@ -469,12 +483,12 @@ pub struct Recorder {
 const EVENT_CAPACITY: usize = 4096;
 
 /// Rows (samples) a recorder reserves up front at most: 65 536, i.e. 327 s of a run at 5 ms;
-/// the paper's arm records 60 values per row, so this is 31 MB. Longer runs grow their
+/// the paper's arm records 64 values per row, so this is 34 MB. Longer runs grow their
 /// storage as samples arrive.
 pub const RESERVE_CHUNK_ROWS: usize = 1 << 16;
 
-/// The largest recording a run accepts: 16 GB (16e9 bytes) of time series, e.g. 3.3e7 samples
-/// of the paper's arm (60 values per sample), 1.7e5 s at 5 ms. A larger run is refused with
+/// The largest recording a run accepts: 16 GB (16e9 bytes) of time series, e.g. 3.1e7 samples
+/// of the paper's arm (64 values per sample), 1.6e5 s at 5 ms. A larger run is refused with
 /// [`Error::OutOfMemory`] before it starts.
 pub const MAX_RECORDING_BYTES: u64 = 16_000_000_000;
 

@@ -107,6 +107,8 @@ struct Shared {
     telemetry: Vec<f64>,
     /// Samples handed to the sink so far.
     recorded: usize,
+    /// The effort integrands at the stages and their running integrals.
+    effort: super::effort::EffortQuadrature,
 }
 
 impl Simulation {
@@ -205,6 +207,7 @@ impl<S: Sink> Simulation<S> {
                 saturated: vec![None; s],
                 telemetry: vec![0.0; telemetry_width],
                 recorded: 0,
+                effort: super::effort::EffortQuadrature::new(),
             },
             recorder,
             zeros: vec![0.0; s],
@@ -462,17 +465,21 @@ impl<S: Sink> Simulation<S> {
         let t = self.t;
         let t1 = (self.step + 1) as f64 * self.settings.dt;
         self.x_start.copy_from_slice(&self.x);
+        let effort_start = self.shared.effort.totals();
         if self.sd.prepared.active.general {
             if let Err(e) = self.step_with_events(t, t1) {
                 self.x.copy_from_slice(&self.x_start);
+                self.shared.effort.set_totals(effort_start);
                 return Err(e);
             }
         } else {
             let mut eval = evaluator!(self);
             self.rk4.finish_to(&mut eval, t, t1, &mut self.x)?;
+            self.shared.effort.add_step(t1 - t);
         }
         if let Some(k) = self.x.iter().position(|v| !v.is_finite()) {
             self.x.copy_from_slice(&self.x_start);
+            self.shared.effort.set_totals(effort_start);
             return Err(Error::NonFiniteState {
                 step: self.step + 1,
                 time: t1,
@@ -480,6 +487,7 @@ impl<S: Sink> Simulation<S> {
             });
         }
         self.clamp_currents();
+        self.sd.effort = self.shared.effort.integrals();
         self.step += 1;
         self.t = t1;
         Ok(())
@@ -511,10 +519,13 @@ impl<S: Sink> Simulation<S> {
         let mut ta = t;
         for _ in 0..MAX_EVENTS_PER_STEP {
             self.ev.x_sub.copy_from_slice(&self.x);
+            let effort_sub = self.shared.effort.totals();
             {
                 let mut eval = evaluator!(self);
                 eval.sampling = false;
                 self.rk4.step_to(&mut eval, ta, t1, &mut self.x)?;
+                // The sub-step's effort quadrature, kept if no event cuts it short.
+                eval.shared.effort.add_step(t1 - ta);
                 eval.derivative(1, t1, &self.x, &mut self.dx)?;
             }
             event_values(
@@ -540,11 +551,13 @@ impl<S: Sink> Simulation<S> {
             };
             let te = ta + theta * (t1 - ta);
             self.x.copy_from_slice(&self.ev.x_sub);
+            self.shared.effort.set_totals(effort_sub);
             {
                 let mut eval = evaluator!(self);
                 eval.sampling = false;
                 if theta > 0.0 {
                     self.rk4.step_to(&mut eval, ta, te, &mut self.x)?;
+                    eval.shared.effort.add_step(te - ta);
                 }
                 eval.derivative(1, te, &self.x, &mut self.dx)?;
             }
@@ -562,7 +575,9 @@ impl<S: Sink> Simulation<S> {
         // Too many events in one step: finish it at the modes reached.
         let mut eval = evaluator!(self);
         eval.sampling = false;
-        self.rk4.step_to(&mut eval, ta, t1, &mut self.x)
+        self.rk4.step_to(&mut eval, ta, t1, &mut self.x)?;
+        eval.shared.effort.add_step(t1 - ta);
+        Ok(())
     }
 
     /// The event function `k` at θ of the sub-step from `ta` (re-integrated from its start).
@@ -1104,6 +1119,7 @@ impl OdeSystem for Evaluator<'_> {
         let p = self.system.contact_count();
         self.shared.stage_forces[stage * p..(stage + 1) * p]
             .copy_from_slice(self.sd.normal_forces().as_slice());
+        self.shared.effort.stage(stage, self.system, self.sd);
         dx[..s].copy_from_slice(qd);
         dx[s..2 * s].copy_from_slice(self.sd.qdd().as_slice());
         if voltage {

@@ -113,11 +113,14 @@ pub struct TaskSummary {
     pub max: f64,
 }
 
-/// Effort and precision of a run (the whole run unless stated). Integrals are trapezoidal over
-/// the samples, so they resolve only what changes slowly within a step: in voltage mode, when
-/// the current settles faster than a step (L/R ≪ dt, as on the paper's motors), the sampled
-/// vᵀi misses the transient inside each step and `electrical_energy` is not the energy drawn
-/// (it can even come out negative); the current-mode figures do not have this limitation.
+/// Effort and precision of a run (the whole run unless stated). The time integrals are those
+/// integrated at the RK4 stages (the recorded series `torque_squared_integral`,
+/// `mechanical_work`, `copper_loss` and `electrical_energy` at the last sample; see
+/// [`EffortIntegrals`](crate::system::EffortIntegrals)): they carry RK4's error, not a
+/// quadrature's over the samples, and in voltage mode pair the voltage held over each step with
+/// the current inside it, so ∫vᵀi dt balances the copper loss, the magnetic and mechanical
+/// energy and the losses. Under zero-order hold in current and torque mode they are exact per
+/// step. A result without these series (written before they were recorded) has NaN.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct EffortSummary {
     /// RMS over the samples of |τ| (N·m; τ the recorded joint torque, disturbance included).
@@ -391,13 +394,6 @@ impl Summary {
     }
 }
 
-/// Trapezoidal ∫ f(k) dt over the samples.
-fn trapezoid(t: &[f64], f: impl Fn(usize) -> f64) -> f64 {
-    (1..t.len())
-        .map(|k| 0.5 * (t[k] - t[k - 1]) * (f(k) + f(k - 1)))
-        .sum()
-}
-
 fn effort<'a>(
     result: &'a SimulationResult,
     channels: &[(usize, &TelemetryChannel)],
@@ -405,7 +401,7 @@ fn effort<'a>(
 ) -> EffortSummary {
     let (info, ts, n) = (&result.info, &result.series, result.rows);
     let s = info.dof;
-    let ok = ts.tau.len() == n * s && ts.qd.len() == n * s && ts.current.len() == n * s;
+    let ok = ts.tau.len() == n * s && ts.current.len() == n * s;
     if !ok || n == 0 {
         let nan = f64::NAN;
         return EffortSummary {
@@ -426,24 +422,13 @@ fn effort<'a>(
         let tau = row(&ts.tau, k);
         dot(tau, tau)
     };
-    let mechanical = trapezoid(&ts.t, |k| dot(row(&ts.tau, k), row(&ts.qd, k)));
+    // The integrals at the last sample (NaN for a result without them).
+    let last = |v: &[f64]| if v.len() == n { v[n - 1] } else { f64::NAN };
     let motors = info.actuation != crate::system::Actuation::Torque;
-    let copper = if motors && info.resistance.len() == s {
-        trapezoid(&ts.t, |k| {
-            let i = row(&ts.current, k);
-            (0..s)
-                .map(|j| info.resistance[j] * i[j] * i[j])
-                .sum::<f64>()
-        })
+    let (copper, electrical) = if motors {
+        (last(&ts.copper_loss), last(&ts.electrical_energy))
     } else {
-        f64::NAN
-    };
-    let electrical = match info.actuation {
-        crate::system::Actuation::Voltage => {
-            trapezoid(&ts.t, |k| dot(row(&ts.input, k), row(&ts.current, k)))
-        }
-        crate::system::Actuation::Current => copper + mechanical,
-        crate::system::Actuation::Torque => f64::NAN,
+        (f64::NAN, f64::NAN)
     };
     // The first task's target channel and the recorded position of its point.
     let nt = info.telemetry.len();
@@ -471,8 +456,8 @@ fn effort<'a>(
     EffortSummary {
         torque_rms: ((0..n).map(tt).sum::<f64>() / n as f64).sqrt(),
         torque_peak: max_abs(ts.tau.iter().copied()),
-        torque_squared_integral: trapezoid(&ts.t, tt),
-        mechanical_work: mechanical,
+        torque_squared_integral: last(&ts.torque_squared_integral),
+        mechanical_work: last(&ts.mechanical_work),
         copper_loss: copper,
         electrical_energy: electrical,
         current_peak: if motors {

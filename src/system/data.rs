@@ -314,6 +314,27 @@ pub struct SystemData {
     pub(crate) general: GeneralLu,
     pub(crate) map: ConstrainedMap,
     pub(crate) scratch: Scratch,
+    /// The effort integrals since the start of the run (set by the simulation).
+    pub(crate) effort: EffortIntegrals,
+}
+
+/// The effort integrals of a run from its start to the state of the data, integrated by the
+/// [`Simulation`](crate::Simulation) at the RK4 stages with the RK4 weights (as if they were
+/// states: `E(t + h) = E(t) + h/6 (e₁ + 2e₂ + 2e₃ + e₄)`, eᵢ the integrand at stage i), so
+/// that the voltage held over a step is paired with the current inside it. Zero outside a
+/// simulation. τ is the applied joint torque (disturbance included), q̇ the joint
+/// velocities, i the motor currents and v the applied (clipped) voltages.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EffortIntegrals {
+    /// ∫ τᵀτ dt (N²·m²·s).
+    pub torque_squared: f64,
+    /// Mechanical work of the joint torques ∫ τᵀq̇ dt (J).
+    pub mechanical_work: f64,
+    /// Copper loss ∫ iᵀ R i dt (J; 0 in torque mode).
+    pub copper_loss: f64,
+    /// Electrical input energy (J): ∫ vᵀi dt in voltage mode; in current mode its equivalent
+    /// with the inductance neglected, ∫ (iᵀ R i + τᵀq̇) dt; 0 in torque mode.
+    pub electrical_energy: f64,
 }
 
 impl std::fmt::Debug for SystemData {
@@ -359,6 +380,7 @@ impl SystemData {
                 jp: Matrix3xX::zeros(s),
                 stack: MemBuffer::new(req),
             },
+            effort: EffortIntegrals::default(),
         }
     }
 
@@ -501,6 +523,12 @@ impl SystemData {
     /// The kinetic energy removed by every impact since the data was made (J).
     pub fn impact_energy(&self) -> f64 {
         self.prepared.active.energy_total
+    }
+
+    /// The effort integrals from the start of the simulation to this data's state (zero
+    /// outside a simulation; see [`EffortIntegrals`]).
+    pub fn effort_integrals(&self) -> &EffortIntegrals {
+        &self.effort
     }
 
     /// `M̃ = M + J_m` of the prepared state (s × s).

@@ -1,0 +1,99 @@
+//! The effort integrals of a run (∫τᵀτ dt, ∫τᵀq̇ dt, ∫iᵀRi dt, ∫vᵀi dt), integrated at the
+//! RK4 stages.
+//!
+//! Each integrand e(t) is evaluated at every RK4 stage from the solved system data of that
+//! stage and combined with the RK4 weights, as if the integrals were extra states of the ODE:
+//!
+//! ```text
+//! E(t + h) = E(t) + h/6 (e₁ + 2e₂ + 2e₃ + e₄),   eᵢ = e(stage i)
+//! ```
+//!
+//! so they carry RK4's own O(h⁴) error and see what happens inside a step. A trapezoid over the
+//! samples cannot: in voltage mode the voltage recorded at a sample is the one held over the
+//! next step, while the current moves inside that step. Under zero-order hold in current or
+//! torque mode the input (and so τ and i) is constant over a step, and these integrals are
+//! exact to round-off: `∫τᵀτ dt = h τ_kᵀτ_k`, `∫iᵀRi dt = h i_kᵀRi_k` and
+//! `∫τᵀq̇ dt = τ_kᵀ(q_{k+1} − q_k)` per step (the RK4 weights of q̇ are those of q's update).
+//! On the active-set path every sub-step between located events adds its own quadrature.
+
+use crate::system::{Actuation, BracedSystem, EffortIntegrals, SystemData};
+
+/// Number of integrated terms.
+const TERMS: usize = 4;
+
+/// The integrands at the four stages of the current (sub-)step and the running totals.
+pub(super) struct EffortQuadrature {
+    stage: [[f64; TERMS]; 4],
+    total: [f64; TERMS],
+}
+
+impl EffortQuadrature {
+    pub(super) fn new() -> Self {
+        EffortQuadrature {
+            stage: [[0.0; TERMS]; 4],
+            total: [0.0; TERMS],
+        }
+    }
+
+    /// The integrands of the last solve in `sd`, kept as those of RK4 stage `stage` (0–3):
+    /// τᵀτ, τᵀq̇, iᵀRi and the electrical power (vᵀi in voltage mode, iᵀRi + τᵀq̇ in current
+    /// mode, 0 in torque mode).
+    #[inline]
+    pub(super) fn stage(&mut self, stage: usize, system: &BracedSystem, sd: &SystemData) {
+        let tau = sd.joint_torques().as_slice();
+        let qd = sd.velocities().as_slice();
+        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+        let tt = dot(tau, tau);
+        let work = dot(tau, qd);
+        let (copper, electrical) = match system.actuation() {
+            Actuation::Torque => (0.0, 0.0),
+            actuation => {
+                let i = sd.currents().as_slice();
+                let r = system.resistances();
+                let copper = i.iter().zip(r).map(|(i, r)| r * i * i).sum::<f64>();
+                let electrical = if actuation == Actuation::Voltage {
+                    dot(sd.applied_input().as_slice(), i)
+                } else {
+                    copper + work
+                };
+                (copper, electrical)
+            }
+        };
+        self.stage[stage] = [tt, work, copper, electrical];
+    }
+
+    /// Adds the quadrature of the last (sub-)step of length `h` (its four stages) to the totals.
+    #[inline]
+    pub(super) fn add_step(&mut self, h: f64) {
+        let [e1, e2, e3, e4] = &self.stage;
+        for k in 0..TERMS {
+            self.total[k] += h / 6.0 * (e1[k] + 2.0 * e2[k] + 2.0 * e3[k] + e4[k]);
+        }
+    }
+
+    /// The running totals.
+    pub(super) fn totals(&self) -> [f64; TERMS] {
+        self.total
+    }
+
+    /// Sets the running totals (to restore them when a step fails).
+    pub(super) fn set_totals(&mut self, total: [f64; TERMS]) {
+        self.total = total;
+    }
+
+    /// The totals as the system data's [`EffortIntegrals`].
+    pub(super) fn integrals(&self) -> EffortIntegrals {
+        let [
+            torque_squared,
+            mechanical_work,
+            copper_loss,
+            electrical_energy,
+        ] = self.total;
+        EffortIntegrals {
+            torque_squared,
+            mechanical_work,
+            copper_loss,
+            electrical_energy,
+        }
+    }
+}
