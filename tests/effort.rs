@@ -448,3 +448,62 @@ fn held_inputs_give_exact_integrals() {
         }
     }
 }
+
+/// The same exact sums on the active-set path, whose steps are cut at the events located
+/// inside them (touch-down with its impact, lift-off; the approach–brace–release scenario in
+/// current mode): each sub-step adds its own quadrature, the trial integrations of the event
+/// location add nothing, and the sums over the sub-steps still equal h τ_kᵀτ_k, h i_kᵀRi_k
+/// and τ_kᵀ(q_{k+1} − q_k) per step.
+#[test]
+fn located_events_keep_the_integrals_exact() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenarios/approach_brace_release.toml"
+    );
+    let sc = bracing::Scenario::from_file(path).unwrap();
+    assert_eq!(sc.actuation, Actuation::Current);
+    let h = sc.simulation.dt;
+    let r = sc.run().unwrap();
+    let events = r
+        .events
+        .iter()
+        .filter(|e| {
+            matches!(
+                e.kind,
+                bracing::sim::EventKind::TouchDown { .. } | bracing::sim::EventKind::LiftOff { .. }
+            )
+        })
+        .count();
+    let system = sc.system().unwrap();
+    let res = system.resistances();
+    let ts = &r.series;
+    let s = system.dof();
+    let (mut tt, mut work, mut copper) = (0.0, 0.0, 0.0);
+    let mut worst = 0.0f64;
+    for k in 0..r.rows {
+        let got = [
+            ts.torque_squared_integral[k],
+            ts.mechanical_work[k],
+            ts.copper_loss[k],
+        ];
+        for (g, w) in got.iter().zip([tt, work, copper]) {
+            worst = worst.max((g - w).abs() / w.abs().max(1.0));
+        }
+        if k + 1 == r.rows {
+            break;
+        }
+        let (tau, i) = (row(&ts.tau, k, s), row(&ts.current, k, s));
+        let (q0, q1) = (row(&ts.q, k, s), row(&ts.q, k + 1, s));
+        for j in 0..s {
+            tt += h * tau[j] * tau[j];
+            work += tau[j] * (q1[j] - q0[j]);
+            copper += h * res[j] * i[j] * i[j];
+        }
+    }
+    println!(
+        "approach–brace–release ({events} touch-downs and lift-offs): ∫τᵀτ {tt:.4}, ∫τᵀq̇ \
+         {work:.4} J, ∫iᵀRi {copper:.4} J; max relative deviation from the exact sums {worst:.1e}"
+    );
+    assert!(events >= 2, "the run has its touch-down and lift-off: {events}");
+    assert!(worst < 1e-10, "{worst:e}");
+}
