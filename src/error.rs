@@ -358,6 +358,7 @@ impl Error {
 }
 
 /// Checks that `values` has length `expected` and only finite entries.
+#[inline]
 pub(crate) fn check_vector(argument: &'static str, values: &[f64], expected: usize) -> Result<()> {
     if values.len() != expected {
         return Err(Error::DimensionMismatch {
@@ -370,7 +371,11 @@ pub(crate) fn check_vector(argument: &'static str, values: &[f64], expected: usi
 }
 
 /// Checks that every entry of a computed quantity is finite ([`Error::NonFiniteOutput`]).
+#[inline]
 pub(crate) fn check_output(quantity: &'static str, values: &[f64]) -> Result<()> {
+    if all_finite(values) {
+        return Ok(());
+    }
     first_non_finite(values).map_or(Ok(()), |(index, value)| {
         Err(Error::NonFiniteOutput {
             quantity,
@@ -380,13 +385,36 @@ pub(crate) fn check_output(quantity: &'static str, values: &[f64]) -> Result<()>
     })
 }
 
+/// Whether every entry is finite, without a branch per entry: `v − v` is 0 for a finite v and
+/// NaN for ±∞ and NaN, and a NaN survives the sums (four of them, so that they vectorize).
+#[inline]
+fn all_finite(values: &[f64]) -> bool {
+    let mut acc = [0.0f64; 4];
+    let chunks = values.chunks_exact(4);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for k in 0..4 {
+            acc[k] += c[k] - c[k];
+        }
+    }
+    for (k, v) in rest.iter().enumerate() {
+        acc[k] += v - v;
+    }
+    (acc[0] + acc[1] + acc[2] + acc[3]) == 0.0
+}
+
+#[cold]
 fn first_non_finite(values: &[f64]) -> Option<(usize, f64)> {
     let index = values.iter().position(|v| !v.is_finite())?;
     Some((index, values[index]))
 }
 
 /// Checks that every entry of `values` is finite.
+#[inline]
 pub(crate) fn check_finite(argument: &'static str, values: &[f64]) -> Result<()> {
+    if all_finite(values) {
+        return Ok(());
+    }
     first_non_finite(values).map_or(Ok(()), |(index, value)| {
         Err(Error::NonFinite {
             argument,

@@ -504,6 +504,9 @@ fn located_events_keep_the_integrals_exact() {
         "approach–brace–release ({events} touch-downs and lift-offs): ∫τᵀτ {tt:.4}, ∫τᵀq̇ \
          {work:.4} J, ∫iᵀRi {copper:.4} J; max relative deviation from the exact sums {worst:.1e}"
     );
-    assert!(events >= 2, "the run has its touch-down and lift-off: {events}");
+    assert!(
+        events >= 2,
+        "the run has its touch-down and lift-off: {events}"
+    );
     assert!(worst < 1e-10, "{worst:e}");
 }

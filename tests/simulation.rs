@@ -966,7 +966,15 @@ fn expected_row(r: &SimulationResult, k: usize) -> Vec<(String, f64)> {
             out.push((format!("{prefix}_{name}"), series[k * p + c]));
         }
     }
-    out.push(("impact_energy".to_string(), ts.impact_energy[k]));
+    for (name, series) in [
+        ("impact_energy", &ts.impact_energy),
+        ("torque_squared_integral", &ts.torque_squared_integral),
+        ("mechanical_work", &ts.mechanical_work),
+        ("copper_loss", &ts.copper_loss),
+        ("electrical_energy", &ts.electrical_energy),
+    ] {
+        out.push((name.to_string(), series[k]));
+    }
     for (axes, series) in [
         (["x", "y", "z"], &ts.point_position),
         (["vx", "vy", "vz"], &ts.point_velocity),
@@ -997,7 +1005,7 @@ fn result_csv_and_json_files() {
     let header = result.csv_header();
     assert_eq!(
         header.len(),
-        2 + 5 * s + 8 * p + 6 * np + result.info.telemetry.len()
+        6 + 5 * s + 8 * p + 6 * np + result.info.telemetry.len()
     );
 
     let csv_path = dir.join("nested/run.csv");
@@ -1080,6 +1088,10 @@ fn result_csv_and_json_files() {
             "contact_modes",
             "friction_margin",
             "impact_energy",
+            "torque_squared_integral",
+            "mechanical_work",
+            "copper_loss",
+            "electrical_energy",
             "point_position",
             "point_velocity",
             "telemetry"

@@ -42,22 +42,24 @@ impl EffortQuadrature {
     pub(super) fn stage(&mut self, stage: usize, system: &BracedSystem, sd: &SystemData) {
         let tau = sd.joint_torques().as_slice();
         let qd = sd.velocities().as_slice();
-        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
-        let tt = dot(tau, tau);
-        let work = dot(tau, qd);
-        let (copper, electrical) = match system.actuation() {
-            Actuation::Torque => (0.0, 0.0),
-            actuation => {
-                let i = sd.currents().as_slice();
-                let r = system.resistances();
-                let copper = i.iter().zip(r).map(|(i, r)| r * i * i).sum::<f64>();
-                let electrical = if actuation == Actuation::Voltage {
-                    dot(sd.applied_input().as_slice(), i)
-                } else {
-                    copper + work
-                };
-                (copper, electrical)
+        let (mut tt, mut work) = (0.0, 0.0);
+        for (t, v) in tau.iter().zip(qd) {
+            tt += t * t;
+            work += t * v;
+        }
+        let actuation = system.actuation();
+        let (mut copper, mut vi) = (0.0, 0.0);
+        if actuation != Actuation::Torque {
+            let (i, v) = (sd.currents().as_slice(), sd.applied_input().as_slice());
+            for ((i, r), v) in i.iter().zip(system.resistances()).zip(v) {
+                copper += r * i * i;
+                vi += v * i;
             }
+        }
+        let electrical = match actuation {
+            Actuation::Voltage => vi,
+            Actuation::Current => copper + work,
+            Actuation::Torque => 0.0,
         };
         self.stage[stage] = [tt, work, copper, electrical];
     }
