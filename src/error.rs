@@ -385,22 +385,11 @@ pub(crate) fn check_output(quantity: &'static str, values: &[f64]) -> Result<()>
     })
 }
 
-/// Whether every entry is finite, without a branch per entry: `v − v` is 0 for a finite v and
-/// NaN for ±∞ and NaN, and a NaN survives the sums (four of them, so that they vectorize).
+/// Whether every entry is finite, without a branch per entry (a non-short-circuit `&`, which
+/// vectorizes).
 #[inline]
 fn all_finite(values: &[f64]) -> bool {
-    let mut acc = [0.0f64; 4];
-    let chunks = values.chunks_exact(4);
-    let rest = chunks.remainder();
-    for c in chunks {
-        for k in 0..4 {
-            acc[k] += c[k] - c[k];
-        }
-    }
-    for (k, v) in rest.iter().enumerate() {
-        acc[k] += v - v;
-    }
-    (acc[0] + acc[1] + acc[2] + acc[3]) == 0.0
+    values.iter().fold(true, |ok, v| ok & v.is_finite())
 }
 
 #[cold]
