@@ -766,3 +766,83 @@ fn an_impact_that_cannot_stick_slides() {
     assert!(vn.abs() < 1e-9, "v_n after {vn}");
     assert!(lost > 0.0);
 }
+
+/// Fails once, at its first call that sees a closed contact (a controller error inside the
+/// step of the touch-down, after it), when `fail` is set.
+struct FailOnce {
+    fail: bool,
+}
+impl Controller for FailOnce {
+    fn control(
+        &mut self,
+        _: &State<'_>,
+        ctx: &mut ControlContext<'_>,
+        u: &mut [f64],
+    ) -> bracing::Result<()> {
+        u.fill(0.0);
+        if self.fail && ctx.data().contact_modes()[0].is_closed() {
+            self.fail = false;
+            return Err(bracing::Error::InvalidParameter {
+                what: "test".into(),
+                reason: "fails once".into(),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// A plastic touch-down (e = 0) closes the contact inside a step; the step then fails (the
+/// controller errs at a later stage of it). Taken again, it must start from the open contact
+/// it began with: the run equals one without the failure, sample by sample, with one
+/// touch-down at t₁ = √(2h/g). (With the closed mode kept, the retried step would hold the
+/// ball at its gap above the table.)
+#[test]
+fn a_retried_step_restores_the_contact_modes() {
+    let h = 0.1;
+    let t1 = (2.0 * h / G).sqrt();
+    let run = |fail: bool| {
+        let model = ball_model();
+        let contact = Contact::new(&model, &table("ball", 0.0, 0.0, 0.0)).unwrap();
+        let system = BracedSystem::new(model, vec![contact], Actuation::Torque).unwrap();
+        let settings = SimulationSettings {
+            dt: 0.005,
+            duration: 0.3,
+            sample: SampleMode::Continuous,
+            ..Default::default()
+        };
+        let initial = InitialState {
+            q: vec![h],
+            qd: vec![0.0],
+            current: Default::default(),
+        };
+        let controller = FailOnce { fail };
+        let mut sim = Simulation::new(system, Box::new(controller), settings, &initial).unwrap();
+        let mut failures = 0;
+        while !sim.finished() {
+            if sim.step().is_err() {
+                failures += 1;
+                // The failed step began before the touch-down: open, at the start's height.
+                assert_eq!(sim.system_data().contact_modes()[0], ContactMode::Open);
+                assert!(sim.state()[0] > 0.0);
+            }
+        }
+        (failures, sim.into_result())
+    };
+    let (f0, clean) = run(false);
+    let (f1, retried) = run(true);
+    assert_eq!((f0, f1), (0, 1));
+    let downs: Vec<f64> = retried
+        .events
+        .iter()
+        .filter(|e| matches!(e.kind, EventKind::TouchDown { .. }))
+        .map(|e| e.time)
+        .collect();
+    assert_eq!(downs.len(), 1, "{:?}", retried.events);
+    assert!((downs[0] - t1).abs() < 1e-9);
+    assert_eq!(clean.series.t.len(), retried.series.t.len());
+    for k in 0..clean.series.t.len() {
+        assert_eq!(clean.series.q[k], retried.series.q[k], "q at sample {k}");
+        assert_eq!(clean.series.contact_modes[k], retried.series.contact_modes[k]);
+    }
+    assert_eq!(clean.events.len(), retried.events.len());
+}

@@ -93,6 +93,53 @@ struct EventBuffers {
     slide_ref: Vec<f64>,
     old_modes: Vec<crate::contact::ContactMode>,
     impacting: Vec<f64>,
+    /// The contact state at the start of the step, restored when the step fails.
+    start: ModeState,
+}
+
+/// The contact state a step changes at its events: the modes, the sliding directions (the
+/// system's and the sub-steps' reference), the gaps the open contacts opened at, and the
+/// impact energy so far.
+struct ModeState {
+    modes: Vec<crate::contact::ContactMode>,
+    slide: Vec<f64>,
+    slide_ref: Vec<f64>,
+    gap_ref: Vec<f64>,
+    energy: f64,
+}
+
+impl ModeState {
+    fn new(p: usize) -> Self {
+        ModeState {
+            modes: vec![crate::contact::ContactMode::Open; p],
+            slide: vec![0.0; 2 * p],
+            slide_ref: vec![0.0; 2 * p],
+            gap_ref: vec![0.0; p],
+            energy: 0.0,
+        }
+    }
+
+    /// Copies the contact state of `sd` and `slide_ref` into this one.
+    fn save(&mut self, sd: &SystemData, slide_ref: &[f64]) {
+        let ac = &sd.prepared.active;
+        self.modes.copy_from_slice(&sd.prepared.modes);
+        self.slide.copy_from_slice(ac.slide.as_slice());
+        self.slide_ref.copy_from_slice(slide_ref);
+        self.gap_ref.copy_from_slice(ac.gap_ref.as_slice());
+        self.energy = ac.energy_total;
+    }
+
+    /// Puts the saved contact state back.
+    fn restore(&self, sd: &mut SystemData, slide_ref: &mut [f64]) {
+        let ac = &mut sd.prepared.active;
+        sd.prepared.modes.copy_from_slice(&self.modes);
+        ac.slide.as_mut_slice().copy_from_slice(&self.slide);
+        slide_ref.copy_from_slice(&self.slide_ref);
+        ac.gap_ref.as_mut_slice().copy_from_slice(&self.gap_ref);
+        ac.energy_total = self.energy;
+        // The prepared terms belong to the failed attempt.
+        sd.invalidate();
+    }
 }
 
 /// Buffers the stage evaluations share.
@@ -220,6 +267,7 @@ impl<S: Sink> Simulation<S> {
                 slide_ref: vec![0.0; 2 * p],
                 old_modes: vec![crate::contact::ContactMode::Open; p],
                 impacting: vec![-1.0; p],
+                start: ModeState::new(p),
             },
             system,
         };
@@ -420,7 +468,9 @@ impl<S: Sink> Simulation<S> {
     /// [`Error::SimulationFinished`] after the last step; [`Error::NonFiniteState`] naming the
     /// step and quantity, [`Error::PullingContact`] under [`PullPolicy::Stop`],
     /// [`Error::InconsistentContact`], controller errors. After an error the state is the one
-    /// at the start of the failed step.
+    /// at the start of the failed step, and so are the contact modes, sliding directions and
+    /// impact energy (the events it located are dropped when it is taken again): a retried
+    /// step starts where the failed one did.
     pub fn step(&mut self) -> Result<()> {
         if self.finished() {
             return Err(Error::SimulationFinished {
@@ -446,8 +496,13 @@ impl<S: Sink> Simulation<S> {
             self.recorder.truncate(self.step);
             self.shared.recorded = self.step;
         }
+        self.ev.start.save(&self.sd, &self.ev.slide_ref);
         let mut eval = evaluator!(self);
-        eval.derivative(0, self.t, &self.x, self.rk4.k1_mut())
+        let r = eval.derivative(0, self.t, &self.x, self.rk4.k1_mut());
+        if r.is_err() {
+            self.ev.start.restore(&mut self.sd, &mut self.ev.slide_ref);
+        }
+        r
     }
 
     /// The integrate phase: RK4 from the sampled t (k₁ of [`sample`](Self::sample), the
@@ -465,6 +520,7 @@ impl<S: Sink> Simulation<S> {
         if self.sd.prepared.active.general {
             if let Err(e) = self.step_with_events(t, t1) {
                 self.x.copy_from_slice(&self.x_start);
+                self.ev.start.restore(&mut self.sd, &mut self.ev.slide_ref);
                 return Err(e);
             }
         } else {
@@ -473,6 +529,7 @@ impl<S: Sink> Simulation<S> {
         }
         if let Some(k) = self.x.iter().position(|v| !v.is_finite()) {
             self.x.copy_from_slice(&self.x_start);
+            self.ev.start.restore(&mut self.sd, &mut self.ev.slide_ref);
             return Err(Error::NonFiniteState {
                 step: self.step + 1,
                 time: t1,

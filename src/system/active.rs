@@ -26,30 +26,58 @@
 //! rows into [`SystemData::tangential_coefficients`] (2p, 2p × s; zero unless sticking).
 //!
 //! # The active set (acceleration level)
-//! At the start of a run and at every event, the modes are chosen by the linear
-//! complementarity problem of the candidate contacts (closed ones, and open ones at rest on
-//! their surface): with `w = J q̈ − γ` (m/s², the rows' accelerations),
-//! `w = q₀ + M λ`, `q₀ = J M̃⁻¹ (τ − n) − γ`, `M = J M̃⁻¹ Wᵀ`, a unilateral normal row satisfies
-//! `λ ≥ 0, w ≥ 0, λ w = 0`; bilateral normal rows and sticking tangent rows `w = 0`. It is
-//! solved exactly by enumerating the 2^k subsets of the k unilateral candidates that are
-//! active (all active first), solving `M_AA λ_A = −q₀_A` and testing the signs (relative
-//! tolerance 1e-11): no iteration with a tolerance. Frictionless or sticking, M = J M̃⁻¹ Jᵀ is
-//! symmetric positive definite once dependent rows are dropped, hence a P-matrix, and the LCP
-//! has exactly one solution: the enumeration finds it. A sticking contact whose force leaves the
-//! cone, |λ_t| > μ_s λ_n, then slides along ŝ = −λ_t/|λ_t| (the way it would accelerate without
-//! the tangential force) and the LCP is solved again. When no subset is consistent with the
-//! sticking contacts held (a sticking force or impulse that would need a pull), they are tried
-//! sliding (along the sliding velocity, else the free tangential acceleration): at most
-//! 2p + 1 rounds. With sliding friction M is not symmetric and the LCP may have no solution (Painlevé): that gives
-//! [`Error::InconsistentContact`] naming the first unilateral candidate. Between events the
-//! modes are held.
+//! At the start of a run and at every event, the modes are chosen by the complementarity
+//! problem of the candidate contacts (closed ones, and open ones at rest on their surface):
+//! with `w = J q̈ − γ` (m/s², the rows' accelerations), `w = q₀ + M λ`,
+//! `q₀ = J M̃⁻¹ (τ − n) − γ`, `M = J M̃⁻¹ Wᵀ`. Each candidate takes one of its options:
+//!
+//! - open: λ = 0 and `w_n ≥ 0`;
+//! - closed (any mode): `w_n = 0` and `λ_n ≥ 0` (bilateral: λ_n free, never open);
+//! - sticking (Coulomb, at rest along the surface): `w_t = 0` on its reachable tangent rows
+//!   and `|λ_t| ≤ μ_s λ_n`;
+//! - sliding along its velocity (moving): `λ_t = −μ_k λ_n ŝ`, ŝ the unit sliding velocity;
+//! - sliding from rest along ±ŝ: ŝ the direction of the contact's tangential acceleration
+//!   `w_t` when the contacts sliding from rest carry no friction (the rest of the assignment
+//!   as tried), then `λ_t = −μ_k λ_n (±ŝ)` and the point must accelerate forward:
+//!   `w_t · (±ŝ) ≥ 0` (the friction opposes the motion it starts).
+//!
+//! Every assignment of options is tried in a fixed order, a mixed-radix count over the
+//! candidates (the first candidate the least significant digit; per contact: sticking,
+//! sliding +ŝ, sliding −ŝ, open), each by one LU solve of `M_AA λ_A = −q₀_A` on the rows
+//! in force and the sign tests above (relative tolerance 1e-11): a finite enumeration, no
+//! iteration with a tolerance, at most [`MAX_ASSIGNMENTS`] assignments. The first consistent
+//! one is taken (most closed, sticking before sliding); [`BracedSystem::consistent_modes`]
+//! lists them all.
+//!
+//! **Uniqueness.** (i) Frictionless, regularized or sticking contacts only: M = J M̃⁻¹ Jᵀ
+//! (regularized: with the fixed K t̂ folded in) is symmetric positive definite once dependent
+//! rows are dropped, hence a P-matrix, and the normal LCP has exactly one solution. (ii) With
+//! contacts sliding along known directions, M is not symmetric; the LCP has exactly one
+//! solution for every q₀ iff M (after the sticking rows are eliminated) is a P-matrix, which
+//! holds when its symmetric part is positive definite, i.e. when μ_k is small enough:
+//! `μ_k ‖G_nt Ŝ‖₂ < λ_min(G_nn)` (G = J M̃⁻¹ Jᵀ, Ŝ the sliding directions). For a single
+//! contact this is `m_c = G_nn − μ_k G_nt ŝ > 0`. An assignment in which a closed contact
+//! has `m_c,ii ≤ 0` is not taken (the Painlevé rod can then be open or sliding with
+//! f_n = −q₀/m_c > 0: it opens), and such a mode is refused when the coefficients are formed.
+//! (iii) A contact at rest
+//! is both sticking- and sliding-consistent when `μ_k λ_n ≤ |λ_t,stick| ≤ μ_s λ_n`: the
+//! order keeps it sticking (static friction holds until its cone is left). (iv) In one
+//! tangent direction (planar motion) the sliding sign is forced (the opposite sign decelerates
+//! the point) and the rule is exact; in a 2-D tangent plane it is exact when the contact's
+//! tangential block of the Delassus matrix G is isotropic (a point mass, a block on a plane),
+//! and otherwise a documented choice: the onset direction is that of the frictionless
+//! acceleration, and the forward test still holds. When no assignment is consistent (sliding
+//! friction too large: Painlevé) the result is [`Error::InconsistentContact`] naming the
+//! first candidate. Between events the modes are held.
 //!
 //! # Velocity jumps (impacts)
 //! At a touch-down the velocity jumps by `Δq̇ = M̃⁻¹ Wᵀ Λ` with impulses Λ (N·s) from the same
-//! LCP at velocity level: `w = J q̇⁺ − target`, `q₀ = J q̇⁻ + e_i min(J_n,i q̇⁻, 0)` for the
-//! normal rows (Newton restitution `v_n⁺ ≥ −e v_n⁻` with complementarity; e = 0 for the contacts
-//! already closed), `q₀ = J_t q̇⁻` for the tangent rows (stick at impact). A tangential impulse
-//! outside the cone |Λ_t| ≤ μ_s Λ_n becomes a sliding impulse `−μ_k Λ_n ŝ`. The kinetic energy
+//! enumeration at velocity level: `w = J q̇⁺ − target`, `q₀ = J q̇⁻ + e_i min(J_n,i q̇⁻, 0)`
+//! for the normal rows (Newton restitution `v_n⁺ ≥ −e v_n⁻` with complementarity; e = 0 for
+//! the contacts already closed), `q₀ = J_t q̇⁻` for the tangent rows. Every Coulomb contact
+//! takes the options of a contact at rest: a sticking impulse (`v_t⁺ = 0`, |Λ_t| ≤ μ_s Λ_n),
+//! else a sliding impulse `−μ_k Λ_n ŝ` with ŝ along the tangential velocity after a
+//! frictionless impulse and the velocity after it forward along ŝ. The kinetic energy
 //! removed, ½q̇⁻ᵀM̃q̇⁻ − ½q̇⁺ᵀM̃q̇⁺ (J), is kept. Under the regularized model the impulse is
 //! frictionless.
 
@@ -69,8 +97,37 @@ pub const AT_REST_TOLERANCE: f64 = 1e-9;
 /// Relative tolerance of the sign tests of the enumeration.
 const SIGN_TOLERANCE: f64 = 1e-11;
 
-/// Largest number of unilateral candidates the enumeration takes (2^16 subsets).
-const MAX_CANDIDATES: usize = 16;
+/// Largest number of mode assignments the enumeration takes (e.g. 8 unilateral Coulomb
+/// contacts at rest, 4 options each).
+pub const MAX_ASSIGNMENTS: usize = 1 << 16;
+
+/// The modes a contact may take in the enumeration of the active set.
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+pub(crate) enum Options {
+    /// Not a candidate: open.
+    Open,
+    /// One closed mode with a known force map (regularized, frictionless, or sliding along
+    /// its velocity), then open if unilateral.
+    Closed,
+    /// A Coulomb contact at rest along its surface (or any at impulse level): sticking,
+    /// sliding along +ŝ, along −ŝ (ŝ the direction of its frictionless tangential
+    /// acceleration), then open if unilateral.
+    Rest,
+    /// Sticking without the cone test (a projection), then open if unilateral.
+    Stick,
+}
+
+impl Options {
+    /// The number of options.
+    pub(crate) fn count(self, bilateral: bool) -> usize {
+        let open = usize::from(!bilateral);
+        match self {
+            Options::Open => 1,
+            Options::Closed | Options::Stick => 1 + open,
+            Options::Rest => 3 + open,
+        }
+    }
+}
 
 /// The level of a mode selection.
 #[derive(Clone, Copy, PartialEq, Eq)]
@@ -365,13 +422,15 @@ impl BracedSystem {
     /// residual `d = G_rr − gᵀG⁻¹g` below 1e-10 G_rr (G = J M̃⁻¹ Jᵀ, an incremental
     /// Cholesky over the independent rows kept). Two sticking points rigidly linked along a
     /// direction (the paper arm's elbow and wrist on the table with link 3 flat: both y rows
-    /// are the same) repeat a row; the tangential force the dropped row would carry is taken
-    /// by the row it repeats (their split is not determined). Normal rows are kept: a
+    /// are the same) repeat a row. The dependence `J_r = Σ_b c_b J_b` (b over the rows kept
+    /// before it, c = G_BB⁻¹ g) of each dropped row is kept for the split of the tangential
+    /// forces ([`split_tangential`](Self::split_tangential)). Normal rows are kept: a
     /// dependent normal row is left to the enumeration (a singular subset is not a solution).
     /// Uses `ac.lu` and `ac.piv` as scratch (they are rewritten by the solve that follows).
     fn drop_dependent_tangents(ac: &mut super::data::Active, p: usize) {
         let g = |ac: &super::data::Active, a: usize, b: usize| row_col(&ac.jall, a, &ac.xall, b);
         let (mut kept, mut basis) = (0, 0);
+        ac.dep_rows.clear();
         for idx in 0..ac.rows.len() {
             let r = ac.rows[idx];
             let grr = g(ac, r, r);
@@ -387,6 +446,19 @@ impl BracedSystem {
             }
             let independent = d > 1e-10 * grr;
             if r >= p && !independent {
+                // c = L⁻ᵀ l over the basis so far.
+                let k = ac.dep_rows.len();
+                for b in (0..basis).rev() {
+                    let mut v = ac.lu[(basis, b)];
+                    for c in b + 1..basis {
+                        v -= ac.lu[(c, b)] * ac.dep_coef[(k, c)];
+                    }
+                    ac.dep_coef[(k, b)] = v / ac.lu[(b, b)];
+                }
+                for b in basis..ac.dep_coef.ncols() {
+                    ac.dep_coef[(k, b)] = 0.0;
+                }
+                ac.dep_rows.push(r);
                 continue;
             }
             if independent {
@@ -398,6 +470,65 @@ impl BracedSystem {
             kept += 1;
         }
         ac.rows.truncate(kept);
+        ac.basis_rows.clear();
+        ac.basis_rows.extend_from_slice(&ac.piv[..basis]);
+        // Only dependences among tangent rows move force: one that involves a normal row
+        // (|c_b| above 1e-9 of the largest) is left with the rows kept.
+        let mut n = 0;
+        for k in 0..ac.dep_rows.len() {
+            let big = (0..basis).map(|b| ac.dep_coef[(k, b)].abs()).fold(0.0, f64::max);
+            let normal = (0..basis).any(|b| ac.basis_rows[b] < p && ac.dep_coef[(k, b)].abs() > 1e-9 * big);
+            if normal {
+                continue;
+            }
+            ac.dep_rows[n] = ac.dep_rows[k];
+            for b in 0..basis {
+                ac.dep_coef[(n, b)] = ac.dep_coef[(k, b)];
+            }
+            n += 1;
+        }
+        ac.dep_rows.truncate(n);
+        // (NᵀN) of the null vectors n_k = e_{r_k} − Σ_b c_kb e_b, factored for the split.
+        let nd = ac.dep_rows.len();
+        for a in 0..nd {
+            for b in 0..nd {
+                let dot: f64 = (0..basis).map(|c| ac.dep_coef[(a, c)] * ac.dep_coef[(b, c)]).sum();
+                ac.dep_gram[(a, b)] = dot + if a == b { 1.0 } else { 0.0 };
+            }
+        }
+        // NᵀN = I + CCᵀ is SPD with eigenvalues ≥ 1: the LU cannot fail.
+        let ok = lu_factor(&mut ac.dep_gram, nd, &mut ac.dep_piv);
+        debug_assert!(ok);
+    }
+
+    /// The minimum-norm split of the tangential forces between linked sticking rows: `v =
+    /// ac.vrow` (indexed by all rows, zero on the dropped rows) is moved along the null vectors
+    /// `n_k = e_{r_k} − Σ_b c_kb e_b` of the dropped rows' dependences (which leave the
+    /// generalized force `Jᵀv` unchanged) to the v of least norm: `v ← v − N (NᵀN)⁻¹ Nᵀ v`.
+    /// Two points sharing a tangent row then carry half the common force each. Linear in v,
+    /// so that it maps the coefficients `(A, Bᵀ)` too.
+    fn split_tangential(ac: &mut super::data::Active) {
+        let v = ac.vrow.as_mut_slice();
+        let nd = ac.dep_rows.len();
+        if nd == 0 {
+            return;
+        }
+        let basis = ac.basis_rows.len();
+        for k in 0..nd {
+            let ntv: f64 = v[ac.dep_rows[k]]
+                - (0..basis)
+                    .map(|b| ac.dep_coef[(k, b)] * v[ac.basis_rows[b]])
+                    .sum::<f64>();
+            ac.dep_x[k] = ntv;
+        }
+        lu_solve(&ac.dep_gram, nd, &ac.dep_piv, ac.dep_x.as_mut_slice());
+        for k in 0..nd {
+            let x = ac.dep_x[k];
+            v[ac.dep_rows[k]] -= x;
+            for b in 0..basis {
+                v[ac.basis_rows[b]] += ac.dep_coef[(k, b)] * x;
+            }
+        }
     }
 
     /// `M̃⁻¹ W_cᵀ` of row c (a normal row with its friction φ folded in), entry j.
@@ -489,6 +620,25 @@ impl BracedSystem {
                 }
             }
         }
+        // The reported tangential coefficients: the minimum-norm split between linked rows.
+        ac.ats.copy_from(&ac.at);
+        ac.btts.copy_from(&ac.btt);
+        if !ac.dep_rows.is_empty() {
+            for j in 0..=s {
+                ac.vrow.fill(0.0);
+                for k in 0..2 * p {
+                    ac.vrow[p + k] = if j == s { ac.at[k] } else { ac.btt[(k, j)] };
+                }
+                Self::split_tangential(ac);
+                for k in 0..2 * p {
+                    if j == s {
+                        ac.ats[k] = ac.vrow[p + k];
+                    } else {
+                        ac.btts[(k, j)] = ac.vrow[p + k];
+                    }
+                }
+            }
+        }
         Ok(())
     }
 
@@ -499,12 +649,16 @@ impl BracedSystem {
         let (pr, so) = (&sd.prepared, &mut sd.solution);
         let ac = &pr.active;
         pr.reaction_force(so.tau.as_slice(), so.f_n.as_mut_slice());
+        // The dynamics with the rows in force (f_dyn); the reported forces split between
+        // linked rows (the same generalized force).
+        let f_dyn = &mut sd.scratch.f_dyn;
         for k in 0..2 * p {
-            so.f_tan[k] = ac.at[k] - (0..s).map(|j| ac.btt[(k, j)] * so.tau[j]).sum::<f64>();
+            f_dyn[k] = ac.at[k] - (0..s).map(|j| ac.btt[(k, j)] * so.tau[j]).sum::<f64>();
+            so.f_tan[k] = ac.ats[k] - (0..s).map(|j| ac.btts[(k, j)] * so.tau[j]).sum::<f64>();
         }
         for j in 0..s {
             let normal: f64 = (0..p).map(|i| pr.w[(i, j)] * so.f_n[i]).sum();
-            let tangential: f64 = (0..2 * p).map(|k| ac.jall[(p + k, j)] * so.f_tan[k]).sum();
+            let tangential: f64 = (0..2 * p).map(|k| ac.jall[(p + k, j)] * f_dyn[k]).sum();
             so.qdd[j] = so.tau[j] - pr.nle[j] + normal + tangential;
         }
         pr.factor
@@ -571,149 +725,265 @@ impl BracedSystem {
             }
             ac.cand_list.clear();
             for i in 0..p {
-                ac.forced[i] = level == Level::Acceleration
-                    && pr.modes[i] == ContactMode::Sliding
+                let moving = level == Level::Acceleration
                     && self.coulomb(i)
-                    && pr.sliding_speed[i] > SLIDE_SPEED_FLOOR;
-                if ac.candidate[i] && !self.contacts()[i].is_bilateral() {
+                    && pr.sliding_speed[i] > SLIDE_SPEED_FLOOR
+                    && (pr.modes[i] == ContactMode::Sliding
+                        || pr.sliding_speed[i] > AT_REST_TOLERANCE);
+                ac.options[i] = if !ac.candidate[i] {
+                    Options::Open
+                } else if !self.coulomb(i) || moving {
+                    Options::Closed
+                } else if matches!(level, Level::Impulse { cone: false }) {
+                    Options::Stick
+                } else {
+                    Options::Rest
+                };
+                if ac.options[i].count(self.contacts()[i].is_bilateral()) > 1 {
                     ac.cand_list.push(i);
                 }
             }
         }
-        let k = sd.prepared.active.cand_list.len();
-        if k > MAX_CANDIDATES {
+        let mut total = 1usize;
+        for &i in &sd.prepared.active.cand_list {
+            let n = sd.prepared.active.options[i].count(self.contacts()[i].is_bilateral());
+            total = total.saturating_mul(n);
+        }
+        if total > MAX_ASSIGNMENTS {
+            let k = sd.prepared.active.cand_list.len();
             return Err(Error::invalid_parameter(
                 "contacts",
                 format!(
-                    "{k} unilateral contacts closed at once: the exact active set takes at most {MAX_CANDIDATES}"
+                    "{k} contacts closed at once ({total} mode assignments): the exact active set \
+                     enumerates at most {MAX_ASSIGNMENTS}"
                 ),
             ));
         }
-        for _round in 0..=2 * p {
-            let mut found = false;
-            for mask in 0..(1usize << k) {
-                self.set_trial(sd, level, mask);
-                self.rows_in_force(sd, true);
-                if self.try_subset(sd, s, p) {
-                    found = true;
-                    break;
-                }
-            }
-            // No subset with the sticking contacts held: a closed candidate may have to
-            // slide (a sticking force or impulse that would pull), so try them sliding.
-            if !found && self.force_sliding(sd, level) {
-                continue;
-            }
-            if !found {
-                let c = sd.prepared.active.cand_list.first().copied().unwrap_or(0);
-                return Err(Error::InconsistentContact {
-                    contact: self.contacts()[c].name().to_string(),
-                    reason: "no active set satisfies the contact complementarity conditions \
-                             (f_n ≥ 0, normal acceleration ≥ 0): the rigid contact problem with \
-                             sliding friction has no solution here (Painlevé)"
-                        .to_string(),
-                });
-            }
-            // Friction cone of the sticking contacts.
-            let cone = !matches!(level, Level::Impulse { cone: false });
-            let mut changed = false;
-            let ac = &mut sd.prepared.active;
-            for i in 0..p {
-                if !(cone && ac.trial[i] == ContactMode::Sticking && self.coulomb(i)) {
-                    continue;
-                }
-                let (l1, l2) = (ac.lam[p + 2 * i], ac.lam[p + 2 * i + 1]);
-                let lt = l1.hypot(l2);
-                let ln = ac.lam[i];
-                let mu_s = self.contacts()[i].static_friction();
-                if lt > mu_s * ln * (1.0 + SIGN_TOLERANCE) + 1e-300 && lt > 0.0 {
-                    ac.slide[2 * i] = -l1 / lt;
-                    ac.slide[2 * i + 1] = -l2 / lt;
-                    let mu = self.contacts()[i].friction();
-                    ac.phi[2 * i] = mu * ac.slide[2 * i];
-                    ac.phi[2 * i + 1] = mu * ac.slide[2 * i + 1];
-                    ac.forced[i] = true;
-                    changed = true;
-                }
-            }
-            if !changed {
-                return Ok(());
-            }
+        sd.prepared.active.assignments = total;
+        if self.select_from(sd, level, 0).is_some() {
+            return Ok(());
         }
-        Ok(())
+        let c = sd.prepared.active.cand_list.first().copied().unwrap_or(0);
+        Err(Error::InconsistentContact {
+            contact: self.contacts()[c].name().to_string(),
+            reason: format!(
+                "none of the {total} mode assignments (open, sticking, sliding) satisfies the \
+                 contact conditions (f_n ≥ 0, normal acceleration ≥ 0, the friction cone, \
+                 sliding along the tangential acceleration): the rigid contact problem with \
+                 sliding friction has no solution here (Painlevé)"
+            ),
+        })
     }
 
-    /// Makes every sticking Coulomb candidate not yet forced slide, along its sliding
-    /// velocity (above [`SLIDE_SPEED_FLOOR`]), else along its free tangential acceleration
-    /// (acceleration level; the stored direction if that vanishes too); says whether one
-    /// changed. With sliding allowed the LCP covers every mode of a closed contact, so a
-    /// failure after this is a true inconsistency.
-    fn force_sliding(&self, sd: &mut SystemData, level: Level) -> bool {
-        let p = sd.p;
-        let pr = &mut sd.prepared;
-        let ac = &mut pr.active;
-        let mut changed = false;
-        for i in 0..p {
-            if !ac.candidate[i] || ac.forced[i] || !self.coulomb(i) {
-                continue;
-            }
-            let (k0, k1) = (2 * i, 2 * i + 1);
-            if pr.sliding_speed[i] <= SLIDE_SPEED_FLOOR && level == Level::Acceleration {
-                let a = [
-                    if ac.reachable[k0] { ac.q0[p + k0] } else { 0.0 },
-                    if ac.reachable[k1] { ac.q0[p + k1] } else { 0.0 },
-                ];
-                let n = a[0].hypot(a[1]);
-                if n > 0.0 {
-                    ac.slide[k0] = a[0] / n;
-                    ac.slide[k1] = a[1] / n;
+    /// The first consistent mode assignment of the enumeration at index ≥ `start` (the
+    /// options set up by [`select`](Self::select)): its index, with its modes in `ac.trial`,
+    /// its multipliers in `ac.lam` and the sliding directions of the contacts that start
+    /// sliding in `ac.slide`; `None` if there is none.
+    fn select_from(&self, sd: &mut SystemData, level: Level, start: usize) -> Option<usize> {
+        let total = sd.prepared.active.assignments;
+        for idx in start..total {
+            if self.try_assignment(sd, level, idx) {
+                let p = sd.p;
+                let ac = &mut sd.prepared.active;
+                for i in 0..p {
+                    if ac.options[i] == Options::Rest && ac.trial[i] == ContactMode::Sliding {
+                        ac.slide[2 * i] = ac.dir[2 * i];
+                        ac.slide[2 * i + 1] = ac.dir[2 * i + 1];
+                    }
                 }
+                return Some(idx);
             }
-            ac.forced[i] = true;
-            changed = true;
         }
-        changed
+        None
     }
 
-    /// The trial modes and friction vectors of enumeration subset `mask` (bit b set: the
-    /// b-th unilateral candidate open).
-    fn set_trial(&self, sd: &mut SystemData, level: Level, mask: usize) {
+    /// Every consistent mode assignment of the acceleration-level problem at the prepared
+    /// state with input `u` (and the current state in voltage mode), in the order of the
+    /// enumeration (the first is the one [`update_modes`](Self::update_modes) takes). One entry:
+    /// the solution is unique. A diagnostic: it allocates, and leaves the modes unchanged.
+    ///
+    /// # Errors
+    /// As [`solve`](Self::solve); more contacts closed at once than the enumeration takes.
+    pub fn consistent_modes(
+        &self,
+        sd: &mut SystemData,
+        u: &[f64],
+        current: Option<&[f64]>,
+    ) -> Result<Vec<Vec<ContactMode>>> {
+        self.check_data(sd)?;
+        if !sd.prepared.valid {
+            return Err(Error::NotPrepared {
+                call: "consistent_modes",
+            });
+        }
+        if !sd.prepared.active.general {
+            return Ok(vec![sd.prepared.modes.clone()]);
+        }
+        self.solve(sd, u, current)?;
+        self.mark_candidates(sd);
+        let slide = sd.prepared.active.slide.clone_owned();
+        let mut found = Vec::new();
+        match self.select(sd, Level::Acceleration, &[]) {
+            Ok(()) => {}
+            Err(Error::InconsistentContact { .. }) => return Ok(found),
+            Err(e) => return Err(e),
+        }
+        let mut idx = 0;
+        while let Some(i) = self.select_from(sd, Level::Acceleration, idx) {
+            found.push(sd.prepared.active.trial.clone());
+            idx = i + 1;
+        }
+        sd.prepared.active.slide.copy_from(&slide);
+        Ok(found)
+    }
+
+    /// Sets the trial modes of assignment `idx` (mixed radix over `ac.cand_list`, the first
+    /// candidate the least significant digit), solves, and tests the conditions of the module
+    /// docs; the multipliers go into `ac.lam`.
+    fn try_assignment(&self, sd: &mut SystemData, level: Level, idx: usize) -> bool {
         let p = sd.p;
         let regularized = self.settings().friction_model == FrictionModel::Regularized;
+        let pending;
+        {
+            let ac = &mut sd.prepared.active;
+            for i in 0..p {
+                ac.digit[i] = 0;
+            }
+            let mut rest = idx;
+            for &i in &ac.cand_list {
+                let n = ac.options[i].count(self.contacts()[i].is_bilateral());
+                ac.digit[i] = (rest % n) as u8;
+                rest /= n;
+            }
+            let mut any = false;
+            for i in 0..p {
+                let (k0, k1) = (2 * i, 2 * i + 1);
+                let d = ac.digit[i];
+                let (mode, phi) = match (ac.options[i], d) {
+                    (Options::Open, _) => (ContactMode::Open, [0.0, 0.0]),
+                    (Options::Closed | Options::Stick, 1) | (Options::Rest, 3) => {
+                        (ContactMode::Open, [0.0, 0.0])
+                    }
+                    (Options::Closed, _) if regularized => {
+                        let phi = if level == Level::Acceleration {
+                            [ac.phi_reg[k0], ac.phi_reg[k1]]
+                        } else {
+                            [0.0, 0.0]
+                        };
+                        (ContactMode::Sticking, phi)
+                    }
+                    (Options::Closed, _) if !self.coulomb(i) => {
+                        (self.closed_mode(i), [0.0, 0.0])
+                    }
+                    (Options::Closed, _) => {
+                        let mu = self.contacts()[i].friction();
+                        (
+                            ContactMode::Sliding,
+                            [mu * ac.slide[k0], mu * ac.slide[k1]],
+                        )
+                    }
+                    (Options::Stick, _) | (Options::Rest, 0) => {
+                        (ContactMode::Sticking, [0.0, 0.0])
+                    }
+                    (Options::Rest, _) => {
+                        // Sliding from rest: first without friction, for its direction.
+                        any = true;
+                        (ContactMode::Sliding, [0.0, 0.0])
+                    }
+                };
+                ac.trial[i] = mode;
+                ac.phi[k0] = phi[0];
+                ac.phi[k1] = phi[1];
+            }
+            pending = any;
+        }
+        self.rows_in_force(sd, true);
+        if !Self::solve_rows(&mut sd.prepared.active, p) {
+            return false;
+        }
         let ac = &mut sd.prepared.active;
-        for i in 0..p {
-            let open_bit = ac
-                .cand_list
-                .iter()
-                .position(|&c| c == i)
-                .is_some_and(|b| mask & (1 << b) != 0);
-            let (k0, k1) = (2 * i, 2 * i + 1);
-            if !ac.candidate[i] || open_bit {
-                ac.trial[i] = ContactMode::Open;
-                ac.phi[k0] = 0.0;
-                ac.phi[k1] = 0.0;
-            } else if regularized {
-                ac.trial[i] = ContactMode::Sticking;
-                let impulse = level != Level::Acceleration;
-                ac.phi[k0] = if impulse { 0.0 } else { ac.phi_reg[k0] };
-                ac.phi[k1] = if impulse { 0.0 } else { ac.phi_reg[k1] };
-            } else if ac.forced[i] || self.closed_mode(i) == ContactMode::Sliding {
+        if pending {
+            // ŝ = ±w_t/|w_t|, w_t the tangential acceleration (velocity after, at impulse
+            // level) with the frictionless trial; then the solve with f_t = −μ_k f_n ŝ.
+            for i in 0..p {
+                if !(ac.options[i] == Options::Rest && ac.trial[i] == ContactMode::Sliding) {
+                    continue;
+                }
+                let (k0, k1) = (2 * i, 2 * i + 1);
+                let w = [Self::row_value(ac, p, p + k0), Self::row_value(ac, p, p + k1)];
+                let norm = w[0].hypot(w[1]);
+                let scale = ac.q0[p + k0].abs() + ac.q0[p + k1].abs();
+                if !(norm > SIGN_TOLERANCE * (1.0 + scale)) {
+                    return false;
+                }
+                if !(ac.reachable[k0] || ac.reachable[k1]) {
+                    return false;
+                }
+                let sign = if ac.digit[i] == 1 { 1.0 } else { -1.0 };
                 let mu = self.contacts()[i].friction();
-                ac.trial[i] = ContactMode::Sliding;
-                ac.phi[k0] = mu * ac.slide[k0];
-                ac.phi[k1] = mu * ac.slide[k1];
-            } else {
-                ac.trial[i] = ContactMode::Sticking;
-                ac.phi[k0] = 0.0;
-                ac.phi[k1] = 0.0;
+                ac.dir[k0] = sign * w[0] / norm;
+                ac.dir[k1] = sign * w[1] / norm;
+                ac.phi[k0] = mu * ac.dir[k0];
+                ac.phi[k1] = mu * ac.dir[k1];
+            }
+            if !Self::solve_rows(ac, p) {
+                return false;
             }
         }
+        let cone = !matches!(level, Level::Impulse { cone: false });
+        // The cone test takes the split of the tangential forces between linked rows.
+        ac.vrow.copy_from(&ac.lam);
+        Self::split_tangential(ac);
+        for i in 0..p {
+            let bilateral = self.contacts()[i].is_bilateral();
+            let ln = ac.lam[i];
+            match ac.trial[i] {
+                ContactMode::Open => {
+                    if !ac.candidate[i] {
+                        continue;
+                    }
+                    let w = Self::row_value(ac, p, i);
+                    if w < -SIGN_TOLERANCE * (1.0 + ac.q0[i].abs()) {
+                        return false;
+                    }
+                }
+                // Strict: a contact located at its lift-off (f_n just below 0) must open.
+                _ if !bilateral && ln < 0.0 => return false,
+                // m_c,ii = J_n,i M̃⁻¹ W_iᵀ ≤ 0: refused when its coefficients are formed.
+                _ if !(Self::m_entry(ac, p, i, i) > 1e-9 * ac.gram[(i, i)]) => return false,
+                ContactMode::Sticking if cone && self.coulomb(i) => {
+                    let lt = ac.vrow[p + 2 * i].hypot(ac.vrow[p + 2 * i + 1]);
+                    let mu_s = self.contacts()[i].static_friction();
+                    if lt > mu_s * ln.abs() * (1.0 + SIGN_TOLERANCE) {
+                        return false;
+                    }
+                }
+                ContactMode::Sliding if ac.options[i] == Options::Rest => {
+                    let (k0, k1) = (2 * i, 2 * i + 1);
+                    let w = [Self::row_value(ac, p, p + k0), Self::row_value(ac, p, p + k1)];
+                    let scale = 1.0 + ac.q0[p + k0].abs() + ac.q0[p + k1].abs();
+                    if w[0] * ac.dir[k0] + w[1] * ac.dir[k1] < -SIGN_TOLERANCE * scale {
+                        return false;
+                    }
+                }
+                _ => {}
+            }
+        }
+        true
     }
 
-    /// Solves the trial subset (rows in `ac.rows`) and tests the signs; the multipliers go
-    /// into `ac.lam`.
-    fn try_subset(&self, sd: &mut SystemData, s: usize, p: usize) -> bool {
-        let ac = &mut sd.prepared.active;
+    /// `w_r = q₀_r + Σ_c M_rc λ_c` of row r (over the rows in force).
+    fn row_value(ac: &super::data::Active, p: usize, r: usize) -> f64 {
+        ac.q0[r]
+            + ac.rows
+                .iter()
+                .map(|&c| Self::m_entry(ac, p, r, c) * ac.lam[c])
+                .sum::<f64>()
+    }
+
+    /// Solves `M_AA λ_A = −q₀_A` over the rows in force (`ac.rows`) into `ac.lam` (zero
+    /// elsewhere); false if M_AA is singular.
+    fn solve_rows(ac: &mut super::data::Active, p: usize) -> bool {
         let m = ac.rows.len();
         for a in 0..m {
             let r = ac.rows[a];
@@ -723,34 +993,13 @@ impl BracedSystem {
             }
             ac.rhs[a] = -ac.q0[r];
         }
-        let _ = s;
         if !lu_factor(&mut ac.lu, m, &mut ac.piv) {
             return false;
         }
         lu_solve(&ac.lu, m, &ac.piv, ac.rhs.as_mut_slice());
         ac.lam.fill(0.0);
-        let mut scale = 0.0f64;
         for a in 0..m {
             ac.lam[ac.rows[a]] = ac.rhs[a];
-            scale = scale.max(ac.rhs[a].abs());
-        }
-        for &i in &ac.cand_list {
-            if ac.trial[i].is_closed() {
-                // Strict: a contact located at its lift-off (f_n just below 0) must open.
-                let _ = scale;
-                if ac.lam[i] < 0.0 {
-                    return false;
-                }
-            } else {
-                let w: f64 = ac.q0[i]
-                    + ac.rows
-                        .iter()
-                        .map(|&c| Self::m_entry(ac, p, i, c) * ac.lam[c])
-                        .sum::<f64>();
-                if w < -SIGN_TOLERANCE * (1.0 + ac.q0[i].abs()) {
-                    return false;
-                }
-            }
         }
         true
     }

@@ -104,8 +104,27 @@ pub(crate) struct Active {
     pub(crate) energy_total: f64,
     /// The regularized friction vector K t̂ in tangent coordinates (2p).
     pub(crate) phi_reg: DVector<f64>,
-    /// Contacts the mode selection holds sliding (p).
-    pub(crate) forced: Vec<bool>,
+    /// The enumeration: each contact's options, the digit of the trial assignment (p), the
+    /// trial sliding directions from rest (2p, tangent coordinates) and the number of
+    /// assignments.
+    pub(crate) options: Vec<super::active::Options>,
+    pub(crate) digit: Vec<u8>,
+    pub(crate) dir: DVector<f64>,
+    pub(crate) assignments: usize,
+    /// The reported tangential coefficients (2p, 2p × s): `at`, `btt` with the force split
+    /// between linked rows.
+    pub(crate) ats: DVector<f64>,
+    pub(crate) btts: DMatrix<f64>,
+    /// The dependences of the dropped tangent rows: their rows, coefficients over the basis
+    /// rows (2p × 3p), the basis rows, the factored NᵀN (2p × 2p) and a solve buffer.
+    pub(crate) dep_rows: Vec<usize>,
+    pub(crate) dep_coef: DMatrix<f64>,
+    pub(crate) basis_rows: Vec<usize>,
+    pub(crate) dep_gram: DMatrix<f64>,
+    pub(crate) dep_piv: Vec<usize>,
+    pub(crate) dep_x: DVector<f64>,
+    /// A vector over all rows (3p).
+    pub(crate) vrow: DVector<f64>,
 }
 
 impl Active {
@@ -143,7 +162,19 @@ impl Active {
             energy_lost: 0.0,
             energy_total: 0.0,
             phi_reg: DVector::zeros(2 * p),
-            forced: vec![false; p],
+            options: vec![super::active::Options::Open; p],
+            digit: vec![0; p],
+            dir: DVector::zeros(2 * p),
+            assignments: 1,
+            ats: DVector::zeros(2 * p),
+            btts: DMatrix::zeros(2 * p, s),
+            dep_rows: Vec::with_capacity(2 * p),
+            dep_coef: DMatrix::zeros(2 * p, r),
+            basis_rows: Vec::with_capacity(r),
+            dep_gram: DMatrix::zeros(2 * p, 2 * p),
+            dep_piv: vec![0; 2 * p],
+            dep_x: DVector::zeros(2 * p),
+            vrow: DVector::zeros(r),
         }
     }
 }
@@ -190,6 +221,25 @@ impl Prepared {
             *f = self.a[i] - row.zip(tau).map(|(b, t)| b * t).sum::<f64>();
         }
     }
+}
+
+/// The reaction coefficients under the current contact modes ([`SystemData::coefficients`]):
+/// `f_n = a − bᵀτ` (N) and `f_t = a_t − b_tᵀτ` (N, tangent coordinates: row `2i + k` the force
+/// of contact i along t̂ₖ of [`SystemData::tangent_basis`]), τ the joint torque (N·m, length s).
+/// An open contact has zero rows; a sliding one has zero tangential rows (its friction
+/// `−μ_k f_n ŝ` is folded into its normal row's force map).
+#[derive(Clone, Copy, Debug)]
+pub struct ReactionCoefficients<'a> {
+    /// a (N, length p).
+    pub a: &'a DVector<f64>,
+    /// bᵀ (p × s, N per N·m).
+    pub bt: &'a DMatrix<f64>,
+    /// a_t (N, length 2p).
+    pub at: &'a DVector<f64>,
+    /// b_tᵀ (2p × s).
+    pub btt: &'a DMatrix<f64>,
+    /// The mode of each contact (length p).
+    pub modes: &'a [crate::contact::ContactMode],
 }
 
 /// The results of the last solve (see the module docs).
@@ -286,6 +336,8 @@ pub(crate) struct Scratch {
     pub(crate) jp: Matrix3xX<f64>,
     /// faer's work memory (Cholesky and LU factors and solves).
     pub(crate) stack: MemBuffer,
+    /// The tangential forces of the rows in force (2p, N; the dynamics of the active set).
+    pub(crate) f_dyn: DVector<f64>,
 }
 
 /// Preallocated buffers and the results of the last evaluation of a [`BracedSystem`].
@@ -358,6 +410,7 @@ impl SystemData {
             scratch: Scratch {
                 jp: Matrix3xX::zeros(s),
                 stack: MemBuffer::new(req),
+                f_dyn: DVector::zeros(2 * p),
             },
         }
     }
@@ -457,6 +510,21 @@ impl SystemData {
         (&self.prepared.a, &self.prepared.bt)
     }
 
+    /// The reaction coefficients of the prepared state under its contact modes, in one view:
+    /// `[f_n; f_t] = A − Bᵀτ` with the normal part `(a, bᵀ)` of
+    /// [`reaction_coefficients`](Self::reaction_coefficients), the tangential part of
+    /// [`tangential_coefficients`](Self::tangential_coefficients), and the modes they hold for.
+    pub fn coefficients(&self) -> ReactionCoefficients<'_> {
+        let ac = &self.prepared.active;
+        ReactionCoefficients {
+            a: &self.prepared.a,
+            bt: &self.prepared.bt,
+            at: &ac.ats,
+            btt: &ac.btts,
+            modes: &self.prepared.modes,
+        }
+    }
+
     /// The mode of each contact at the prepared state (length p): open contacts carry no
     /// force, and their rows of `a`, `bᵀ` are zero.
     pub fn contact_modes(&self) -> &[crate::contact::ContactMode] {
@@ -468,8 +536,12 @@ impl SystemData {
     /// force of contact i along its tangent t̂ₖ ([`tangent_basis`](Self::tangent_basis)). With
     /// [`reaction_coefficients`](Self::reaction_coefficients) these are `[f_n; f_t] = A − Bᵀτ`.
     /// Zero rows unless the contact sticks under Coulomb friction and can move along t̂ₖ.
+    /// Sticking points linked along a direction (their tangent rows dependent: the paper arm's
+    /// elbow and wrist on the table with link 3 flat) share their common tangential force by
+    /// the minimum-norm split (two identical rows: half each), which leaves the generalized
+    /// force unchanged.
     pub fn tangential_coefficients(&self) -> (&DVector<f64>, &DMatrix<f64>) {
-        (&self.prepared.active.at, &self.prepared.active.btt)
+        (&self.prepared.active.ats, &self.prepared.active.btts)
     }
 
     /// The tangent basis (t̂₁, t̂₂) of contact i at the prepared state (active-set path;

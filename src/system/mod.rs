@@ -33,7 +33,7 @@ mod data;
 mod evaluate;
 mod general;
 
-pub use data::SystemData;
+pub use data::{ReactionCoefficients, SystemData};
 
 use crate::contact::Contact;
 use crate::error::{Error, Result};
