@@ -424,7 +424,7 @@ impl BracedSystem {
     /// direction (the paper arm's elbow and wrist on the table with link 3 flat: both y rows
     /// are the same) repeat a row. The dependence `J_r = Σ_b c_b J_b` (b over the rows kept
     /// before it, c = G_BB⁻¹ g) of each dropped row is kept for the split of the tangential
-    /// forces ([`split_tangential`](Self::split_tangential)). Normal rows are kept: a
+    /// forces (`split_tangential`). Normal rows are kept: a
     /// dependent normal row is left to the enumeration (a singular subset is not a solution).
     /// Uses `ac.lu` and `ac.piv` as scratch (they are rewritten by the solve that follows).
     fn drop_dependent_tangents(ac: &mut super::data::Active, p: usize) {
@@ -488,45 +488,63 @@ impl BracedSystem {
             n += 1;
         }
         ac.dep_rows.truncate(n);
-        // (NᵀN) of the null vectors n_k = e_{r_k} − Σ_b c_kb e_b, factored for the split.
-        let nd = ac.dep_rows.len();
-        for a in 0..nd {
-            for b in 0..nd {
-                let dot: f64 = (0..basis).map(|c| ac.dep_coef[(a, c)] * ac.dep_coef[(b, c)]).sum();
-                ac.dep_gram[(a, b)] = dot + if a == b { 1.0 } else { 0.0 };
-            }
-        }
-        // NᵀN = I + CCᵀ is SPD with eigenvalues ≥ 1: the LU cannot fail.
-        let ok = lu_factor(&mut ac.dep_gram, nd, &mut ac.dep_piv);
-        debug_assert!(ok);
     }
 
-    /// The minimum-norm split of the tangential forces between linked sticking rows: `v =
-    /// ac.vrow` (indexed by all rows, zero on the dropped rows) is moved along the null vectors
-    /// `n_k = e_{r_k} − Σ_b c_kb e_b` of the dropped rows' dependences (which leave the
-    /// generalized force `Jᵀv` unchanged) to the v of least norm: `v ← v − N (NᵀN)⁻¹ Nᵀ v`.
-    /// Two points sharing a tangent row then carry half the common force each. Linear in v,
-    /// so that it maps the coefficients `(A, Bᵀ)` too.
-    fn split_tangential(ac: &mut super::data::Active) {
-        let v = ac.vrow.as_mut_slice();
+    /// The split of the tangential forces between linked sticking rows, in proportion to
+    /// the contacts' friction capacities `c_i = μ_s |λ_n,i|` (`ac.split_w`, per contact):
+    /// `v = ac.vrow` (indexed by all rows, zero on the dropped rows) is moved along the null
+    /// vectors `n_k = e_{r_k} − Σ_b c_kb e_b` of the dropped rows' dependences (which leave
+    /// the generalized force `Jᵀv` unchanged) to the v of least `Σ_r v_r²/c_r`:
+    /// `v ← v − N (NᵀDN)⁻¹ NᵀD v`, D = diag(1/c_r). Two points sharing a tangent row then
+    /// carry the common force F in proportion to their capacities, `F c_i/(c_1 + c_2)`, each
+    /// at the same fraction of its cone: the split is inside both cones iff
+    /// |F| ≤ c_1 + c_2 (a sticking pair holds iff some split does).
+    fn split_tangential(ac: &mut super::data::Active, p: usize) {
         let nd = ac.dep_rows.len();
         if nd == 0 {
             return;
         }
         let basis = ac.basis_rows.len();
+        // 1/c_r of each tangent row involved; equal weights when every capacity is 0.
+        let big = ac.split_w.iter().copied().fold(0.0, f64::max);
+        let inv = |w: &[f64], r: usize| {
+            let c = if r < p { 1.0 } else { w[(r - p) / 2] };
+            if big > 0.0 { 1.0 / c.max(1e-12 * big) } else { 1.0 }
+        };
+        for a in 0..nd {
+            for b in 0..nd {
+                let mut g: f64 = (0..basis)
+                    .map(|c| {
+                        ac.dep_coef[(a, c)] * ac.dep_coef[(b, c)] * inv(&ac.split_w, ac.basis_rows[c])
+                    })
+                    .sum();
+                if a == b {
+                    g += inv(&ac.split_w, ac.dep_rows[a]);
+                }
+                ac.dep_gram[(a, b)] = g;
+            }
+        }
+        // NᵀDN is SPD (D > 0, N of full column rank): the LU cannot fail.
+        if !lu_factor(&mut ac.dep_gram, nd, &mut ac.dep_piv) {
+            return;
+        }
         for k in 0..nd {
-            let ntv: f64 = v[ac.dep_rows[k]]
+            let r = ac.dep_rows[k];
+            let ntv: f64 = ac.vrow[r] * inv(&ac.split_w, r)
                 - (0..basis)
-                    .map(|b| ac.dep_coef[(k, b)] * v[ac.basis_rows[b]])
+                    .map(|b| {
+                        let rb = ac.basis_rows[b];
+                        ac.dep_coef[(k, b)] * ac.vrow[rb] * inv(&ac.split_w, rb)
+                    })
                     .sum::<f64>();
             ac.dep_x[k] = ntv;
         }
         lu_solve(&ac.dep_gram, nd, &ac.dep_piv, ac.dep_x.as_mut_slice());
         for k in 0..nd {
             let x = ac.dep_x[k];
-            v[ac.dep_rows[k]] -= x;
+            ac.vrow[ac.dep_rows[k]] -= x;
             for b in 0..basis {
-                v[ac.basis_rows[b]] += ac.dep_coef[(k, b)] * x;
+                ac.vrow[ac.basis_rows[b]] += ac.dep_coef[(k, b)] * x;
             }
         }
     }
@@ -620,25 +638,6 @@ impl BracedSystem {
                 }
             }
         }
-        // The reported tangential coefficients: the minimum-norm split between linked rows.
-        ac.ats.copy_from(&ac.at);
-        ac.btts.copy_from(&ac.btt);
-        if !ac.dep_rows.is_empty() {
-            for j in 0..=s {
-                ac.vrow.fill(0.0);
-                for k in 0..2 * p {
-                    ac.vrow[p + k] = if j == s { ac.at[k] } else { ac.btt[(k, j)] };
-                }
-                Self::split_tangential(ac);
-                for k in 0..2 * p {
-                    if j == s {
-                        ac.ats[k] = ac.vrow[p + k];
-                    } else {
-                        ac.btts[(k, j)] = ac.vrow[p + k];
-                    }
-                }
-            }
-        }
         Ok(())
     }
 
@@ -649,20 +648,34 @@ impl BracedSystem {
         let (pr, so) = (&sd.prepared, &mut sd.solution);
         let ac = &pr.active;
         pr.reaction_force(so.tau.as_slice(), so.f_n.as_mut_slice());
-        // The dynamics with the rows in force (f_dyn); the reported forces split between
-        // linked rows (the same generalized force).
-        let f_dyn = &mut sd.scratch.f_dyn;
         for k in 0..2 * p {
-            f_dyn[k] = ac.at[k] - (0..s).map(|j| ac.btt[(k, j)] * so.tau[j]).sum::<f64>();
-            so.f_tan[k] = ac.ats[k] - (0..s).map(|j| ac.btts[(k, j)] * so.tau[j]).sum::<f64>();
+            so.f_tan[k] = ac.at[k] - (0..s).map(|j| ac.btt[(k, j)] * so.tau[j]).sum::<f64>();
         }
         for j in 0..s {
             let normal: f64 = (0..p).map(|i| pr.w[(i, j)] * so.f_n[i]).sum();
-            let tangential: f64 = (0..2 * p).map(|k| ac.jall[(p + k, j)] * f_dyn[k]).sum();
+            let tangential: f64 = (0..2 * p).map(|k| ac.jall[(p + k, j)] * so.f_tan[k]).sum();
             so.qdd[j] = so.tau[j] - pr.nle[j] + normal + tangential;
         }
         pr.factor
             .solve_mut(&pr.chol, &mut so.qdd, &mut sd.scratch.stack);
+        // Linked sticking rows: the common force split by the friction capacities (the same
+        // generalized force, so q̈ above is unchanged).
+        let ac = &mut sd.prepared.active;
+        if !ac.dep_rows.is_empty() {
+            for (i, c) in self.contacts().iter().enumerate() {
+                ac.split_w[i] = c.static_friction() * so.f_n[i].abs();
+            }
+            ac.vrow.fill(0.0);
+            for k in 0..2 * p {
+                ac.vrow[p + k] = so.f_tan[k];
+            }
+            Self::split_tangential(ac, p);
+            for k in 0..2 * p {
+                so.f_tan[k] = ac.vrow[p + k];
+            }
+        }
+        let ac = &sd.prepared.active;
+        let pr = &sd.prepared;
         for (i, c) in self.contacts().iter().enumerate() {
             let ft = so.f_tan[2 * i].hypot(so.f_tan[2 * i + 1]);
             let phi = ac.phi[2 * i].hypot(ac.phi[2 * i + 1]);
@@ -933,7 +946,10 @@ impl BracedSystem {
         let cone = !matches!(level, Level::Impulse { cone: false });
         // The cone test takes the split of the tangential forces between linked rows.
         ac.vrow.copy_from(&ac.lam);
-        Self::split_tangential(ac);
+        for i in 0..p {
+            ac.split_w[i] = self.contacts()[i].static_friction() * ac.lam[i].abs();
+        }
+        Self::split_tangential(ac, p);
         for i in 0..p {
             let bilateral = self.contacts()[i].is_bilateral();
             let ln = ac.lam[i];

@@ -111,18 +111,16 @@ pub(crate) struct Active {
     pub(crate) digit: Vec<u8>,
     pub(crate) dir: DVector<f64>,
     pub(crate) assignments: usize,
-    /// The reported tangential coefficients (2p, 2p × s): `at`, `btt` with the force split
-    /// between linked rows.
-    pub(crate) ats: DVector<f64>,
-    pub(crate) btts: DMatrix<f64>,
     /// The dependences of the dropped tangent rows: their rows, coefficients over the basis
-    /// rows (2p × 3p), the basis rows, the factored NᵀN (2p × 2p) and a solve buffer.
+    /// rows (2p × 3p), the basis rows, NᵀDN (2p × 2p) and its pivots, a solve buffer, and
+    /// the friction capacity μ_s|λ_n| of each contact (p) that weighs the split.
     pub(crate) dep_rows: Vec<usize>,
     pub(crate) dep_coef: DMatrix<f64>,
     pub(crate) basis_rows: Vec<usize>,
     pub(crate) dep_gram: DMatrix<f64>,
     pub(crate) dep_piv: Vec<usize>,
     pub(crate) dep_x: DVector<f64>,
+    pub(crate) split_w: Vec<f64>,
     /// A vector over all rows (3p).
     pub(crate) vrow: DVector<f64>,
 }
@@ -166,14 +164,13 @@ impl Active {
             digit: vec![0; p],
             dir: DVector::zeros(2 * p),
             assignments: 1,
-            ats: DVector::zeros(2 * p),
-            btts: DMatrix::zeros(2 * p, s),
             dep_rows: Vec::with_capacity(2 * p),
             dep_coef: DMatrix::zeros(2 * p, r),
             basis_rows: Vec::with_capacity(r),
             dep_gram: DMatrix::zeros(2 * p, 2 * p),
             dep_piv: vec![0; 2 * p],
             dep_x: DVector::zeros(2 * p),
+            split_w: vec![0.0; p],
             vrow: DVector::zeros(r),
         }
     }
@@ -336,8 +333,6 @@ pub(crate) struct Scratch {
     pub(crate) jp: Matrix3xX<f64>,
     /// faer's work memory (Cholesky and LU factors and solves).
     pub(crate) stack: MemBuffer,
-    /// The tangential forces of the rows in force (2p, N; the dynamics of the active set).
-    pub(crate) f_dyn: DVector<f64>,
 }
 
 /// Preallocated buffers and the results of the last evaluation of a [`BracedSystem`].
@@ -410,7 +405,6 @@ impl SystemData {
             scratch: Scratch {
                 jp: Matrix3xX::zeros(s),
                 stack: MemBuffer::new(req),
-                f_dyn: DVector::zeros(2 * p),
             },
         }
     }
@@ -519,8 +513,8 @@ impl SystemData {
         ReactionCoefficients {
             a: &self.prepared.a,
             bt: &self.prepared.bt,
-            at: &ac.ats,
-            btt: &ac.btts,
+            at: &ac.at,
+            btt: &ac.btt,
             modes: &self.prepared.modes,
         }
     }
@@ -537,11 +531,11 @@ impl SystemData {
     /// [`reaction_coefficients`](Self::reaction_coefficients) these are `[f_n; f_t] = A − Bᵀτ`.
     /// Zero rows unless the contact sticks under Coulomb friction and can move along t̂ₖ.
     /// Sticking points linked along a direction (their tangent rows dependent: the paper arm's
-    /// elbow and wrist on the table with link 3 flat) share their common tangential force by
-    /// the minimum-norm split (two identical rows: half each), which leaves the generalized
-    /// force unchanged.
+    /// elbow and wrist on the table with link 3 flat) have one row here, the first kept, that
+    /// carries their common tangential force (the dropped row is zero);
+    /// [`tangential_forces`](Self::tangential_forces) splits it between them.
     pub fn tangential_coefficients(&self) -> (&DVector<f64>, &DMatrix<f64>) {
-        (&self.prepared.active.ats, &self.prepared.active.btts)
+        (&self.prepared.active.at, &self.prepared.active.btt)
     }
 
     /// The tangent basis (t̂₁, t̂₂) of contact i at the prepared state (active-set path;
@@ -551,7 +545,10 @@ impl SystemData {
     }
 
     /// Tangential forces of the last solve in tangent coordinates (N, length 2p; zero unless
-    /// sticking).
+    /// sticking). Sticking points linked along a direction share their common tangential
+    /// force in proportion to their friction capacities μ_s f_n (each at the same fraction
+    /// of its cone; two identical rows with equal f_n: half each), which leaves the
+    /// generalized force, hence q̈, unchanged.
     pub fn tangential_forces(&self) -> &DVector<f64> {
         &self.solution.f_tan
     }
