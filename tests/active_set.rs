@@ -167,7 +167,11 @@ fn pushed_block_sticks_keeps_sticking_in_the_static_band_and_slides_from_rest() 
         assert_eq!(all, vec![vec![Sliding]], "F = {f}");
         assert_eq!(modes, vec![Sliding]);
         let expect = (f - mu_k * n * f.signum()) / my;
-        assert!((sd.qdd()[0] - expect).abs() < 1e-12, "ÿ {} vs {expect}", sd.qdd()[0]);
+        assert!(
+            (sd.qdd()[0] - expect).abs() < 1e-12,
+            "ÿ {} vs {expect}",
+            sd.qdd()[0]
+        );
         assert!(sd.qdd()[1].abs() < 1e-12);
         assert!((sd.normal_forces()[0] - n).abs() < 1e-12);
         assert!((sd.friction_forces()[0] - mu_k * n).abs() < 1e-12);
@@ -203,8 +207,12 @@ fn rod_on_two_contacts_sticks_slides_and_lifts_one_end() {
     for i in 0..2 {
         assert!((sd.normal_forces()[i] - w / 2.0).abs() < 1e-12);
         let ft = sd.tangential_forces();
-        let along_y = ft[2 * i] * sd.tangent_basis(i)[0][1] + ft[2 * i + 1] * sd.tangent_basis(i)[1][1];
-        assert!((along_y + 1.5).abs() < 1e-12, "contact {i}: f_t,y = {along_y}");
+        let along_y =
+            ft[2 * i] * sd.tangent_basis(i)[0][1] + ft[2 * i + 1] * sd.tangent_basis(i)[1][1];
+        assert!(
+            (along_y + 1.5).abs() < 1e-12,
+            "contact {i}: f_t,y = {along_y}"
+        );
     }
     assert!(sd.qdd().norm() < 1e-12);
     // Pushed above μ_s m g: both slide from rest, ÿ = (F − μ_k m g)/m.
@@ -226,7 +234,11 @@ fn rod_on_two_contacts_sticks_slides_and_lifts_one_end() {
     assert_eq!(all, vec![vec![Sticking, Open]]);
     assert_eq!(modes, vec![Sticking, Open]);
     let fl = (G + ROD_L * tau / ROD_I) / (1.0 / ROD_M + ROD_L * ROD_L / ROD_I);
-    assert!((sd.normal_forces()[0] - fl).abs() < 1e-12, "{} vs {fl}", sd.normal_forces()[0]);
+    assert!(
+        (sd.normal_forces()[0] - fl).abs() < 1e-12,
+        "{} vs {fl}",
+        sd.normal_forces()[0]
+    );
     assert_eq!(sd.normal_forces()[1], 0.0);
     let (zdd, thdd) = (sd.qdd()[1], sd.qdd()[2]);
     assert!((zdd - (-G + fl / ROD_M)).abs() < 1e-12);
@@ -258,25 +270,39 @@ fn painleve_rod_is_a_typed_error_or_opens() {
     let free = |tau: f64| -G - l * theta.cos() * tau / i;
     system.prepare(&mut sd, &q, &qd).unwrap();
     assert!((sd.constraint_residual()[0]).abs() < 1e-15);
-    let err = system.update_modes(&mut sd, &[0.0, 0.0, 0.0], None).unwrap_err();
+    let err = system
+        .update_modes(&mut sd, &[0.0, 0.0, 0.0], None)
+        .unwrap_err();
     match &err {
         Error::InconsistentContact { contact, .. } => assert_eq!(contact, "left"),
         e => panic!("expected InconsistentContact, got {e:?}"),
     }
     system.prepare(&mut sd, &q, &qd).unwrap();
-    assert!(system.consistent_modes(&mut sd, &[0.0; 3], None).unwrap().is_empty());
+    assert!(
+        system
+            .consistent_modes(&mut sd, &[0.0; 3], None)
+            .unwrap()
+            .is_empty()
+    );
     // A torque that lifts the end: q₀ = g > 0.
     let tau = -2.0 * G * i / (l * theta.cos());
     let q0 = free(tau);
     assert!((q0 - G).abs() < 1e-12);
     system.prepare(&mut sd, &q, &qd).unwrap();
-    let all = system.consistent_modes(&mut sd, &[0.0, 0.0, tau], None).unwrap();
+    let all = system
+        .consistent_modes(&mut sd, &[0.0, 0.0, tau], None)
+        .unwrap();
     assert_eq!(all, vec![vec![ContactMode::Open]]);
-    system.update_modes(&mut sd, &[0.0, 0.0, tau], None).unwrap();
+    system
+        .update_modes(&mut sd, &[0.0, 0.0, tau], None)
+        .unwrap();
     assert_eq!(sd.contact_modes(), &[ContactMode::Open]);
     let qdd = sd.qdd();
     let w = qdd[1] - l * theta.cos() * qdd[2];
-    assert!((w - q0).abs() < 1e-12, "the end accelerates up at q₀: {w} vs {q0}");
+    assert!(
+        (w - q0).abs() < 1e-12,
+        "the end accelerates up at q₀: {w} vs {q0}"
+    );
     // The sliding solution the LCP also has: f_n = −q₀/m_c > 0 with w = 0.
     assert!(-q0 / m_c > 0.0);
 }
@@ -343,7 +369,12 @@ fn a_point_mass_starts_sliding_along_the_force_in_3d() {
         assert_eq!(all, vec![vec![Sliding]], "F = ({fx}, {fy})");
         assert_eq!(modes, vec![Sliding]);
         let a = (f - mu_k * G) / f;
-        assert!((sd.qdd()[0] - a * fx).abs() < 1e-12, "ẍ {} vs {}", sd.qdd()[0], a * fx);
+        assert!(
+            (sd.qdd()[0] - a * fx).abs() < 1e-12,
+            "ẍ {} vs {}",
+            sd.qdd()[0],
+            a * fx
+        );
         assert!((sd.qdd()[1] - a * fy).abs() < 1e-12);
         assert!(sd.qdd()[2].abs() < 1e-12);
         assert!((sd.friction_forces()[0] - mu_k * G).abs() < 1e-12);

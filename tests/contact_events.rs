@@ -842,7 +842,10 @@ fn a_retried_step_restores_the_contact_modes() {
     assert_eq!(clean.series.t.len(), retried.series.t.len());
     for k in 0..clean.series.t.len() {
         assert_eq!(clean.series.q[k], retried.series.q[k], "q at sample {k}");
-        assert_eq!(clean.series.contact_modes[k], retried.series.contact_modes[k]);
+        assert_eq!(
+            clean.series.contact_modes[k],
+            retried.series.contact_modes[k]
+        );
     }
     assert_eq!(clean.events.len(), retried.events.len());
 }

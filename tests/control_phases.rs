@@ -457,9 +457,12 @@ fn per_contact(r: &SimulationResult, series: &[f64], c: usize) -> Vec<f64> {
 /// The whole approach–brace–release run: a plastic touch-down impact with the
 /// normal velocity stopped by it, f_n on the minimum-jerk ramps (closed form from the phase
 /// start times) at every sample while the force task is on, no pull at any sample, and a
-/// lift-off that leaves the elbow at the release height. Regression: the run used to stop
+/// lift-off that leaves the elbow at the release height. Regressions: the run used to stop
 /// with a Painlevé `InconsistentContact` right after the lift-off (a sticking impulse that
-/// would have pulled, with sliding never tried).
+/// would have pulled, with sliding never tried); and the lift-off chattered (19–26 lift-offs,
+/// each followed by a touch-down inside the step at ~5e-8 m/s) because the controller
+/// re-sampled at the mode switch read the constrained map of the closed contact, which pushed
+/// the elbow back onto the table: now one lift-off and a monotonic rise.
 #[test]
 fn approach_brace_release_runs_to_the_release() {
     use bracing::sim::EventKind;
@@ -585,6 +588,31 @@ fn approach_brace_release_runs_to_the_release() {
         .iter()
         .filter(|e| matches!(e.kind, EventKind::LiftOff { .. }))
         .count();
+    // One clean lift-off (no touch-down after it), then the elbow rises: its gap grows at
+    // every sample, with a positive normal velocity, until it first reaches the release
+    // height h = 0.05 m of the scenario's release phase.
+    let downs = r
+        .events
+        .iter()
+        .filter(|e| matches!(e.kind, EventKind::TouchDown { .. }))
+        .count();
+    assert_eq!((lifts, downs), (1, 1), "events {:?}", r.events);
+    let h = 0.05;
+    let k_lift = lift.step + 1;
+    let k_top = (k_lift..r.rows)
+        .find(|&k| gap[k] >= h)
+        .expect("the elbow reaches the release height");
+    for k in k_lift..=k_top {
+        assert!(modes[k] == 0.0, "open at t = {}", t[k]);
+        assert!(
+            gap[k] > gap[k - 1],
+            "the gap falls at t = {}: {} after {}",
+            t[k],
+            gap[k],
+            gap[k - 1]
+        );
+        assert!(rate[k] > 0.0, "normal velocity {} at t = {}", rate[k], t[k]);
+    }
     let slips = r
         .events
         .iter()

@@ -476,8 +476,11 @@ impl BracedSystem {
         // (|c_b| above 1e-9 of the largest) is left with the rows kept.
         let mut n = 0;
         for k in 0..ac.dep_rows.len() {
-            let big = (0..basis).map(|b| ac.dep_coef[(k, b)].abs()).fold(0.0, f64::max);
-            let normal = (0..basis).any(|b| ac.basis_rows[b] < p && ac.dep_coef[(k, b)].abs() > 1e-9 * big);
+            let big = (0..basis)
+                .map(|b| ac.dep_coef[(k, b)].abs())
+                .fold(0.0, f64::max);
+            let normal =
+                (0..basis).any(|b| ac.basis_rows[b] < p && ac.dep_coef[(k, b)].abs() > 1e-9 * big);
             if normal {
                 continue;
             }
@@ -509,13 +512,19 @@ impl BracedSystem {
         let big = ac.split_w.iter().copied().fold(0.0, f64::max);
         let inv = |w: &[f64], r: usize| {
             let c = if r < p { 1.0 } else { w[(r - p) / 2] };
-            if big > 0.0 { 1.0 / c.max(1e-12 * big) } else { 1.0 }
+            if big > 0.0 {
+                1.0 / c.max(1e-12 * big)
+            } else {
+                1.0
+            }
         };
         for a in 0..nd {
             for b in 0..nd {
                 let mut g: f64 = (0..basis)
                     .map(|c| {
-                        ac.dep_coef[(a, c)] * ac.dep_coef[(b, c)] * inv(&ac.split_w, ac.basis_rows[c])
+                        ac.dep_coef[(a, c)]
+                            * ac.dep_coef[(b, c)]
+                            * inv(&ac.split_w, ac.basis_rows[c])
                     })
                     .sum();
                 if a == b {
@@ -885,19 +894,12 @@ impl BracedSystem {
                         };
                         (ContactMode::Sticking, phi)
                     }
-                    (Options::Closed, _) if !self.coulomb(i) => {
-                        (self.closed_mode(i), [0.0, 0.0])
-                    }
+                    (Options::Closed, _) if !self.coulomb(i) => (self.closed_mode(i), [0.0, 0.0]),
                     (Options::Closed, _) => {
                         let mu = self.contacts()[i].friction();
-                        (
-                            ContactMode::Sliding,
-                            [mu * ac.slide[k0], mu * ac.slide[k1]],
-                        )
+                        (ContactMode::Sliding, [mu * ac.slide[k0], mu * ac.slide[k1]])
                     }
-                    (Options::Stick, _) | (Options::Rest, 0) => {
-                        (ContactMode::Sticking, [0.0, 0.0])
-                    }
+                    (Options::Stick, _) | (Options::Rest, 0) => (ContactMode::Sticking, [0.0, 0.0]),
                     (Options::Rest, _) => {
                         // Sliding from rest: first without friction, for its direction.
                         any = true;
@@ -923,7 +925,10 @@ impl BracedSystem {
                     continue;
                 }
                 let (k0, k1) = (2 * i, 2 * i + 1);
-                let w = [Self::row_value(ac, p, p + k0), Self::row_value(ac, p, p + k1)];
+                let w = [
+                    Self::row_value(ac, p, p + k0),
+                    Self::row_value(ac, p, p + k1),
+                ];
                 let norm = w[0].hypot(w[1]);
                 let scale = ac.q0[p + k0].abs() + ac.q0[p + k1].abs();
                 if !(norm > SIGN_TOLERANCE * (1.0 + scale)) {
@@ -976,7 +981,10 @@ impl BracedSystem {
                 }
                 ContactMode::Sliding if ac.options[i] == Options::Rest => {
                     let (k0, k1) = (2 * i, 2 * i + 1);
-                    let w = [Self::row_value(ac, p, p + k0), Self::row_value(ac, p, p + k1)];
+                    let w = [
+                        Self::row_value(ac, p, p + k0),
+                        Self::row_value(ac, p, p + k1),
+                    ];
                     let scale = 1.0 + ac.q0[p + k0].abs() + ac.q0[p + k1].abs();
                     if w[0] * ac.dir[k0] + w[1] * ac.dir[k1] < -SIGN_TOLERANCE * scale {
                         return false;
@@ -1041,6 +1049,11 @@ impl BracedSystem {
             let (old, new) = (pr.modes[i], pr.active.trial[i]);
             if old.is_closed() && !new.is_closed() {
                 pr.active.gap_ref[i] = pr.residual[i].min(0.0);
+                // A lift-off: the constrained map q̈ = Qτ + q̈₀ (built on demand) is rebuilt,
+                // so that a controller re-sampled now sees the contact open (with the held
+                // map it would push the point back onto its surface: the release chattered).
+                // At the other switches the re-sample keeps the map of the modes before.
+                sd.map.valid = false;
             }
             pr.modes[i] = new;
         }
