@@ -215,6 +215,24 @@ fn rod_on_two_contacts_sticks_slides_and_lifts_one_end() {
         );
     }
     assert!(sd.qdd().norm() < 1e-12);
+    // The coefficients under these modes: f_n = a − bᵀτ, and f_t = a_t − b_tᵀτ carrying the
+    // common force −F on the first kept y row (the split is in tangential_forces).
+    let tau = [3.0, 0.0, 0.0];
+    let c = sd.coefficients();
+    assert_eq!(c.modes, &[Sticking, Sticking]);
+    let row = |a: &nalgebra::DVector<f64>, b: &nalgebra::DMatrix<f64>, k: usize| {
+        a[k] - (0..3).map(|j| b[(k, j)] * tau[j]).sum::<f64>()
+    };
+    for i in 0..2 {
+        assert!((row(c.a, c.bt, i) - w / 2.0).abs() < 1e-12);
+    }
+    let total_y: f64 = (0..4)
+        .map(|k| row(c.at, c.btt, k) * sd.tangent_basis(k / 2)[k % 2][1])
+        .sum();
+    assert!(
+        (total_y + 3.0).abs() < 1e-12,
+        "common tangential force {total_y}"
+    );
     // Pushed above μ_s m g: both slide from rest, ÿ = (F − μ_k m g)/m.
     let f = 10.0;
     let (modes, all) = modes_at(&system, &mut sd, &q, &qd, &[f, 0.0, 0.0]);
