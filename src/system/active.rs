@@ -156,7 +156,9 @@ fn row_col(a: &DMatrix<f64>, r: usize, b: &DMatrix<f64>, c: usize) -> f64 {
 }
 
 /// LU with partial pivoting of the leading m × m block of `a`, in place; false if a pivot is
-/// below 1e-13 of the largest entry (singular).
+/// below 1e-13 of the largest entry (singular). Written out rather than faer's: at the sizes
+/// of the active set (m ≤ 3p) factor + solve measured 65 ns against faer's 193 ns at m = 3,
+/// 418 against 641 ns at m = 9, and even at m = 12 (851 against 875 ns).
 pub(crate) fn lu_factor(a: &mut DMatrix<f64>, m: usize, piv: &mut [usize]) -> bool {
     let mut scale = 0.0f64;
     for j in 0..m {
