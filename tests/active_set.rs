@@ -1,7 +1,7 @@
 //! The exact active set (open / sticking / sliding per contact) against hand-solved cases: a
 //! block pushed on a plane (stick, the static band where sticking is kept, slide from rest in
 //! either direction), a rod lying on the table on two contacts (both sticking with the
-//! minimum-norm split of their common tangential force, both sliding, one end lifting off
+//! split of their common tangential force by their friction capacities, both sliding, one end lifting off
 //! under a torque), and Painlevé's rod (no consistent mode: the typed error naming the
 //! contact; and the configuration with two consistent assignments, where the documented first
 //! one is taken).
@@ -200,7 +200,7 @@ fn rod_on_two_contacts_sticks_slides_and_lifts_one_end() {
     let (q, qd) = ([0.0; 3], [0.0; 3]);
     let w = ROD_M * G;
     // Pushed along y below μ_s m g: both stick, f_n = mg/2 each, and the common tangential
-    // force F (their y rows are the same) splits evenly (minimum norm).
+    // force F (their y rows are the same) splits in proportion to μ_s f_n: evenly.
     let (modes, all) = modes_at(&system, &mut sd, &q, &qd, &[3.0, 0.0, 0.0]);
     assert_eq!(all, vec![vec![Sticking, Sticking]]);
     assert_eq!(modes, vec![Sticking, Sticking]);
