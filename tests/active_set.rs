@@ -1,10 +1,11 @@
 //! The exact active set (open / sticking / sliding per contact) against hand-solved cases: a
 //! block pushed on a plane (stick, the static band where sticking is kept, slide from rest in
-//! either direction), a rod lying on the table on two contacts (both sticking with the
-//! split of their common tangential force by their friction capacities, both sliding, one end lifting off
-//! under a torque), and Painlevé's rod (no consistent mode: the typed error naming the
-//! contact; and the configuration with two consistent assignments, where the documented first
-//! one is taken).
+//! either direction), a rod lying on the table on two contacts (both sticking, their common
+//! tangential force split by their friction capacities; both sliding; one end lifting off
+//! under a torque), Painlevé's rod (no consistent mode: the typed error naming the contact;
+//! with the end pulled up, the sliding solution with m_c < 0 is not taken and it opens), and a
+//! point mass on a plane (sliding from rest along the force in 3-D; a turning sliding
+//! direction against the Coulomb ODE integrated independently).
 
 use bracing::{
     Actuation, BracedSystem, Contact, ContactMode, ContactSpec, Error, FrictionModel, Model,
