@@ -528,6 +528,20 @@ class BracedSystem:
     def reaction_coefficients(self, q: npt.ArrayLike, qd: npt.ArrayLike) -> tuple[_Array, _Array]:
         """``(a, bT)`` with f_n = a − bᵀ τ (eqs. (16)–(20), friction folded in; M + J_m and
         D + D_m when motors are modelled): a in N of shape (p,), bᵀ of shape (p, s)."""
+    def contact_state(
+        self,
+        q: npt.ArrayLike,
+        qd: npt.ArrayLike,
+        u: npt.ArrayLike,
+        current: npt.ArrayLike | None = None,
+    ) -> dict[str, Any]:
+        """The contact modes the exact active set chooses at (q, q̇) with input ``u`` (and
+        ``current`` in voltage mode), and the forces under them: ``modes`` (p strings,
+        ``"open"``, ``"sticking"`` or ``"sliding"``), ``a`` (N, (p,)) and ``bT`` ((p, s)) with
+        f_n = a − bᵀτ, ``a_t`` (N, (2p,)) and ``bT_t`` ((2p, s)) with f_t = a_t − b_tᵀτ in
+        tangent coordinates (row 2i + k along t̂ₖ of contact i, zero unless sticking),
+        ``tangent_basis`` ((2p, 3)), ``f_n`` (N, (p,)), ``f_t`` (N, (2p,)), ``friction_margins``
+        (N, (p,): μ_s f_n − |f_t| of the sticking contacts, else 0) and ``impact_energy`` (J)."""
     def augmented_matrix(
         self,
         q: npt.ArrayLike,

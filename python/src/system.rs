@@ -482,6 +482,66 @@ impl PyBracedSystem {
         Ok((a.into_array(), bt.into_array()))
     }
 
+    /// The contact modes the exact active set chooses at (q, q̇) with input ``u`` (and
+    /// ``current`` in voltage mode), and the forces under them, as a dict: ``modes`` (p strings,
+    /// ``"open"``, ``"sticking"`` or ``"sliding"``), ``a`` (N, (p,)) and ``bT`` ((p, s)) with
+    /// f_n = a − bᵀτ, ``a_t`` (N, (2p,)) and ``bT_t`` ((2p, s)) with f_t = a_t − b_tᵀτ in
+    /// tangent coordinates (row 2i + k along t̂ₖ of contact i, zero unless sticking),
+    /// ``tangent_basis`` ((2p, 3): row 2i + k is t̂ₖ of contact i), ``f_n`` (N, (p,)), ``f_t``
+    /// (N, (2p,), tangent coordinates), ``friction_margins`` (N, (p,): μ_s f_n − |f_t| of the
+    /// sticking contacts, else 0), ``impact_energy`` (J: the kinetic energy removed by impacts
+    /// in this system's work data so far).
+    #[pyo3(signature = (q, qd, u, current = None))]
+    fn contact_state<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        qd: &Bound<'py, PyAny>,
+        u: &Bound<'py, PyAny>,
+        current: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+        let (q, qd, u) = (self.vec(q, "q")?, self.vec(qd, "qd")?, self.vec(u, "u")?);
+        let current = self.opt_vec(current, "current")?;
+        let (s, p) = (self.system.dof(), self.system.contact_count());
+        let mut modes: Vec<&'static str> = Vec::with_capacity(p);
+        let (mut a, mut bt, mut at, mut btt) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let (mut basis, mut f_n, mut f_t, mut margins) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let mut energy = 0.0;
+        self.with_data(|sys, sd| {
+            sys.prepare(sd, &q, &qd)?;
+            sys.update_modes(sd, &u, current.as_deref())?;
+            let c = sd.coefficients();
+            modes.extend(c.modes.iter().map(|m| m.as_str()));
+            a.extend_from_slice(c.a.as_slice());
+            conv::row_major(c.bt, &mut bt);
+            at.extend_from_slice(c.at.as_slice());
+            conv::row_major(c.btt, &mut btt);
+            for i in 0..p {
+                for t in sd.tangent_basis(i) {
+                    basis.extend_from_slice(t.as_slice());
+                }
+            }
+            f_n.extend_from_slice(sd.normal_forces().as_slice());
+            f_t.extend_from_slice(sd.tangential_forces().as_slice());
+            margins.extend_from_slice(sd.friction_margins().as_slice());
+            energy = sd.impact_energy();
+            Ok(())
+        })?;
+        let d = pyo3::types::PyDict::new(py);
+        d.set_item("modes", modes)?;
+        d.set_item("a", conv::to_array(py, &a))?;
+        d.set_item("bT", conv::to_matrix(py, &bt, p, s))?;
+        d.set_item("a_t", conv::to_array(py, &at))?;
+        d.set_item("bT_t", conv::to_matrix(py, &btt, 2 * p, s))?;
+        d.set_item("tangent_basis", conv::to_matrix(py, &basis, 2 * p, 3))?;
+        d.set_item("f_n", conv::to_array(py, &f_n))?;
+        d.set_item("f_t", conv::to_array(py, &f_t))?;
+        d.set_item("friction_margins", conv::to_array(py, &margins))?;
+        d.set_item("impact_energy", energy)?;
+        Ok(d)
+    }
+
     /// The augmented matrix M* (n, n) and right-hand side c (n,) of eqs. (36)–(41), unknowns
     /// (q̈, f_n, di/dt); ``u`` and ``current`` default to zeros.
     #[pyo3(signature = (q, qd, u = None, current = None))]

@@ -423,3 +423,60 @@ def test_pickle_and_results_protocol() -> None:
     assert repr(fd).startswith("ForwardDynamics(qdd=array([")
     for out in (qdd, f_n, f_t, di_dt, system.reaction_coefficients(q, qd)[1]):
         assert out.dtype == np.float64 and out.flags.c_contiguous and out.flags.writeable
+
+
+BLOCK_TOML = """
+name = "block"
+gravity = [0.0, 0.0, -9.81]
+[[links]]
+name = "carriage"
+[links.joint]
+type = "prismatic"
+axis = [0.0, 1.0, 0.0]
+[links.inertial]
+mass = 0.5
+com = [0.0, 0.0, 0.0]
+inertia = { ixx = 0.01, iyy = 0.01, izz = 0.01 }
+[[links]]
+name = "block"
+[links.joint]
+type = "prismatic"
+axis = [0.0, 0.0, 1.0]
+[links.inertial]
+mass = 1.0
+com = [0.0, 0.0, 0.0]
+inertia = { ixx = 0.01, iyy = 0.01, izz = 0.01 }
+[[points]]
+name = "foot"
+link = "block"
+position = [0.0, 0.0, 0.0]
+"""
+
+
+def test_contact_state_of_a_pushed_block() -> None:
+    # A block (carriage 0.5 kg along y, block 1 kg along z) on the table z = 0, μ_k = 0.3,
+    # μ_s = 0.5: pushed along y by F it sticks (f_t = −F, margin μ_s m g − |F|) below
+    # μ_s m g and slides (f_t folded into the normal row: zero tangential coefficients) above.
+    model = bracing.Model.from_toml(BLOCK_TOML)
+    spec = bracing.ContactSpec("foot", bracing.Plane(), friction=0.3, static_friction=0.5)
+    system = bracing.BracedSystem(model, [spec], "torque", settings={"friction_model": "coulomb"})
+    q, qd, g = np.zeros(2), np.zeros(2), 9.81
+    st = system.contact_state(q, qd, np.array([2.0, 0.0]))
+    assert st["modes"] == ["sticking"]
+    tau = np.array([2.0, 0.0])
+    np.testing.assert_allclose(st["f_n"], [g], rtol=1e-12)
+    np.testing.assert_allclose(st["a"] - st["bT"] @ tau, st["f_n"], rtol=1e-12)
+    f_t = st["a_t"] - st["bT_t"] @ tau
+    np.testing.assert_allclose(f_t, st["f_t"], atol=1e-12)
+    world = st["tangent_basis"].T @ st["f_t"]
+    np.testing.assert_allclose(world, [0.0, -2.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(st["friction_margins"], [0.5 * g - 2.0], rtol=1e-12)
+    assert st["tangent_basis"].shape == (2, 3) and st["bT_t"].shape == (2, 2)
+    st = system.contact_state(q, qd, np.array([6.0, 0.0]))
+    assert st["modes"] == ["sliding"]
+    np.testing.assert_allclose(st["f_n"], [g], rtol=1e-12)
+    assert np.all(st["a_t"] == 0.0) and np.all(st["f_t"] == 0.0)
+    assert st["friction_margins"][0] == 0.0 and st["impact_energy"] == 0.0
+    st = system.contact_state(q, qd, np.array([0.0, 12.0]))
+    assert st["modes"] == ["open"]
+    assert st["f_n"][0] == 0.0
