@@ -33,7 +33,7 @@ mod data;
 mod evaluate;
 mod general;
 
-pub use data::{EffortIntegrals, SystemData};
+pub use data::{EffortIntegrals, ReactionCoefficients, SystemData};
 
 use crate::contact::Contact;
 use crate::error::{Error, Result};
