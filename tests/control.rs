@@ -810,7 +810,7 @@ fn id_acceleration_errors(
         let r = dynamics::point_position(&model, &mut data, q, id).unwrap();
         let v = dynamics::point_velocity(&model, &mut data, q, qd, id).unwrap();
         let drift = dynamics::point_drift(&model, &mut data, q, qd, id).unwrap();
-        let d = task.trajectory.build().unwrap().sample(t);
+        let d = task.trajectory.as_ref().unwrap().build().unwrap().sample(t);
         let axes = task.axes.clone().unwrap();
         let sel = |x: nalgebra::Vector3<f64>| {
             DVector::from_iterator(
@@ -1138,7 +1138,7 @@ fn bad_controller_settings_are_typed_errors() {
     ];
     for (label, traj) in bad_trajectories.drain(..) {
         assert!(traj.build().is_err(), "{label}: build() accepts it");
-        let e = build_error(&label, |sc| bracing(sc).tasks[0].trajectory = traj);
+        let e = build_error(&label, |sc| bracing(sc).tasks[0].trajectory = Some(traj));
         assert!(what(&e).contains("trajectory"), "{label}");
     }
     // The same errors come out of a scenario read from text (no panic on the way).

@@ -155,6 +155,29 @@ pub struct BracingSpec {
     /// `force_target`.
     #[serde(default)]
     pub phases: Vec<PhaseSpec>,
+    /// Joint-space posture task of lowest priority (see the module docs); none by default.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub posture: Option<PostureSpec>,
+}
+
+/// A joint-space posture task: PD toward a posture q_d in the null space left by the force
+/// and the motion tasks, so that a redundant arm's remaining freedom is resolved.
+///
+/// ```toml
+/// [controller.posture]
+/// q = [0.0, -0.5, 0.0, -2.0, 0.0, 1.6, 0.8]   # q_d (rad, m), length s
+/// kp = 20.0     # N·m/rad (Jacobian-transpose forms) or 1/s² (inverse dynamics)
+/// kd = 8.0      # N·m·s/rad or 1/s
+/// ```
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct PostureSpec {
+    /// The desired posture q_d (length s).
+    pub q: Vec<f64>,
+    /// Position gain K_p.
+    pub kp: f64,
+    /// Velocity gain K_d.
+    pub kd: f64,
 }
 
 /// The bracing position/force controller (see the module docs).
@@ -165,6 +188,8 @@ pub struct BracingController {
     feedforward: FeedForward,
     dls: DampedLeastSquares,
     null_damping: f64,
+    /// The posture task, if any.
+    posture: Option<Posture>,
     motor: MotorInversion,
     /// The motion tasks of the spec (`tasks[..n_user]`); the brace-point task of the phases,
     /// if any, is `tasks[n_user]`.
@@ -201,11 +226,77 @@ pub struct BracingController {
     sources: Vec<(Source, usize, usize)>,
 }
 
+/// The posture task: q_d, gains, the PD term or desired acceleration (s), and its task terms
+/// (A = Q, s × s) in the inverse-dynamics form.
+struct Posture {
+    q_d: DVector<f64>,
+    kp: f64,
+    kd: f64,
+    /// `K_p (q_d − q) − K_d q̇` (s).
+    pd: DVector<f64>,
+    terms: TaskTerms,
+    /// σ_min of B = Q N and the damping λ² of the last call.
+    sigma: f64,
+    lambda2: f64,
+    /// |q_d − q| of the last call (rad, m).
+    error: f64,
+}
+
+impl Posture {
+    fn new(spec: &PostureSpec, s: usize) -> Result<Self> {
+        if spec.q.len() != s {
+            return Err(Error::DimensionMismatch {
+                argument: "controller.posture.q",
+                expected: s,
+                actual: spec.q.len(),
+            });
+        }
+        if let Some(x) = spec.q.iter().find(|x| !x.is_finite()) {
+            return Err(Error::invalid_parameter(
+                "controller.posture.q",
+                format!("must be finite, got {x}"),
+            ));
+        }
+        for (name, v) in [("kp", spec.kp), ("kd", spec.kd)] {
+            if !(v.is_finite() && (0.0..=crate::bounds::MAX_GAIN).contains(&v)) {
+                return Err(Error::invalid_parameter(
+                    format!("controller.posture.{name}"),
+                    format!(
+                        "must be finite, non-negative and at most {:e}, got {v}",
+                        crate::bounds::MAX_GAIN
+                    ),
+                ));
+            }
+        }
+        Ok(Posture {
+            q_d: DVector::from_column_slice(&spec.q),
+            kp: spec.kp,
+            kd: spec.kd,
+            pd: DVector::zeros(s),
+            terms: TaskTerms::new(s, s),
+            sigma: f64::NAN,
+            lambda2: 0.0,
+            error: f64::NAN,
+        })
+    }
+
+    fn update(&mut self, state: &State<'_>) {
+        let mut e2 = 0.0;
+        for j in 0..self.pd.len() {
+            let e = self.q_d[j] - state.q[j];
+            e2 += e * e;
+            self.pd[j] = self.kp * e - self.kd * state.qd[j];
+        }
+        self.error = e2.sqrt();
+    }
+}
+
 /// What fills a telemetry channel (indices into the controller's tasks and force targets).
 #[derive(Clone, Copy, Debug)]
 enum Source {
     Target(usize),
     Error(usize),
+    PostureError,
     Sigma(usize),
     Manipulability,
     ForceTarget(usize),
@@ -334,6 +425,11 @@ impl BracingController {
                 format!("must be finite and non-negative, got {}", spec.null_damping),
             ));
         }
+        let posture = spec
+            .posture
+            .as_ref()
+            .map(|p| Posture::new(p, s))
+            .transpose()?;
         let phases = Phases::new(&spec.phases, &spec.force_target)?;
         let brace_gains: Vec<_> = spec.phases.iter().map(phase::brace_gains).collect();
         let mut tasks = spec
@@ -353,7 +449,8 @@ impl BracingController {
                 axes: Some(vec![[0.0, 0.0, 1.0]]),
                 kp: 0.0,
                 kd: 0.0,
-                trajectory: TrajectorySpec::Constant { position: [0.0; 3] },
+                trajectory: Some(TrajectorySpec::Constant { position: [0.0; 3] }),
+                orientation: None,
             };
             tasks.push(Task::new(model, &brace, n_user)?);
         }
@@ -365,6 +462,7 @@ impl BracingController {
             .unwrap_or(1)
             .max(p)
             .max(mtot)
+            .max(if posture.is_some() { s } else { 1 })
             .max(1);
         let par = Par::Seq;
         let req = StackReq::any_of(&[
@@ -377,8 +475,13 @@ impl BracingController {
                 Default::default(),
             ),
         ]);
-        let (channels, sources) =
-            telemetry_channels(system, &tasks[..n_user], nf, !phases.is_empty());
+        let (channels, sources) = telemetry_channels(
+            system,
+            &tasks[..n_user],
+            nf,
+            !phases.is_empty(),
+            posture.is_some(),
+        );
         let sources = telemetry::with_offsets(&channels)
             .zip(sources)
             .map(|((offset, c), source)| (source, offset, c.width))
@@ -389,6 +492,7 @@ impl BracingController {
             feedforward: spec.feedforward,
             dls: d,
             null_damping: spec.null_damping,
+            posture,
             motor: MotorInversion::new(s, spec.voltage_law),
             n_user,
             brace_gains,
@@ -552,38 +656,14 @@ impl BracingController {
     /// Damped least squares on task k: `sigma[k]` (smallest singular value of B_k),
     /// `lambda2[k]`, and `X_k = (B Bᵀ + λ²)⁻¹ B`.
     fn dls(&mut self, k: usize) -> Result<()> {
-        let tt = &mut self.task_terms[k];
-        let sc = &mut self.scratch;
-        let m = tt.gram.nrows();
-        mul_abt(&mut tt.gram, &tt.b, &tt.b);
-        let smin = smallest_eigenvalue(&tt.gram, &mut sc.eig, &mut sc.stack)
-            .max(0.0)
-            .sqrt();
-        let (lmax, eps) = (self.dls.lambda_max, self.dls.threshold);
-        let l2 = if smin < eps && eps > 0.0 {
-            lmax * lmax * (1.0 - (smin / eps).powi(2))
-        } else {
-            0.0
-        };
+        let (smin, l2) = damped_solve(
+            &mut self.task_terms[k],
+            &self.dls,
+            &mut self.scratch,
+            &self.tasks[k].name,
+        )?;
         self.sigma[k] = smin;
         self.lambda2[k] = l2;
-        // Without damping a vanishing task map would make the Gram matrix singular; a
-        // round-off-sized floor keeps the factorization defined without changing the result.
-        let floor = f64::EPSILON * (1.0 + tt.gram.amax());
-        for i in 0..m {
-            tt.gram[(i, i)] += l2.max(floor);
-        }
-        let Some(f) = SpdFactor::factor(&tt.gram, &mut tt.gram_dense, &mut sc.stack) else {
-            return Err(Error::invalid_parameter(
-                "controller",
-                format!(
-                    "the Gram matrix of task {:?} is not positive definite",
-                    self.tasks[k].name
-                ),
-            ));
-        };
-        tt.x.copy_from(&tt.b);
-        f.solve_mut(&tt.gram_dense, &mut tt.x, &mut sc.stack);
         Ok(())
     }
 
@@ -626,6 +706,10 @@ impl BracingController {
         sc.tmp.copy_from(&self.dtau);
         sc.tmp.gemv(-1.0, m1, &sc.m1_dtau, 1.0);
         self.tau.gemv(1.0, m1, &sc.tmp, 1.0); // + M₁ M₂ Δτ₂ (= 0 up to rounding)
+        if let Some(p) = &self.posture {
+            // + M₁ (K_p (q_d − q) − K_d q̇): beside the tasks (no priority), f_n stays exact.
+            self.tau.gemv(1.0, m1, &p.pd, 1.0);
+        }
     }
 
     fn prioritized(&mut self, state: &State<'_>, ctx: &mut ControlContext<'_>) -> Result<()> {
@@ -634,6 +718,9 @@ impl BracingController {
         self.qdd0.copy_from(qdd0);
         for (task, tt) in self.tasks.iter().zip(&mut self.task_terms) {
             tt.a.gemm(1.0, &task.js, q_map, 0.0);
+        }
+        if let Some(p) = &mut self.posture {
+            p.terms.a.copy_from(q_map);
         }
         self.tau.copy_from(&self.force.tau_f);
         if !inverse_dynamics {
@@ -660,6 +747,24 @@ impl BracingController {
                 self.tau.gemv(1.0, &self.nproj, &self.dtau, 1.0);
             }
             self.shrink_null_space(k);
+        }
+        if let Some(p) = &mut self.posture {
+            if inverse_dynamics {
+                // The posture as the lowest task with A = Q (J = 1): q̈* = K_p(q_d − q) − K_d q̇,
+                // y = q̈* − q̈₀ − Qτ, δ = Xᵀ y, X = (BBᵀ + λ²)⁻¹B, B = Q N.
+                let tt = &mut p.terms;
+                tt.b.gemm(1.0, &tt.a, &self.nproj, 0.0);
+                let (smin, l2) = damped_solve(tt, &self.dls, &mut self.scratch, "posture")?;
+                p.sigma = smin;
+                p.lambda2 = l2;
+                tt.y.copy_from(&p.pd);
+                tt.y -= &self.qdd0;
+                tt.y.gemv(-1.0, &tt.a, &self.tau, 1.0);
+                self.tau.gemv_tr(1.0, &tt.x, &tt.y, 1.0);
+                self.nproj.gemm_tr(-1.0, &tt.b, &tt.x, 1.0);
+            } else {
+                self.tau.gemv(1.0, &self.nproj, &p.pd, 1.0);
+            }
         }
         if self.null_damping > 0.0 {
             let tmp = &mut self.scratch.tmp;
@@ -730,6 +835,7 @@ fn telemetry_channels(
     tasks: &[Task],
     nf: usize,
     with_phases: bool,
+    with_posture: bool,
 ) -> (Vec<TelemetryChannel>, Vec<Source>) {
     let mut channels = Vec::new();
     let mut sources = Vec::new();
@@ -737,19 +843,41 @@ fn telemetry_channels(
         channels.push(TelemetryChannel::new(name, width, meaning));
         sources.push(source);
     };
-    // A task's channels are named by its point, with the task's index where two tasks share
-    // a point (`hand_0_error`, `hand_1_error`), so that every column name is unique.
+    // A task's channels are named by its point (`<point>_orientation` for an orientation
+    // task), with the task's index where two tasks of the same kind share a point
+    // (`hand_0_error`, `hand_1_error`), so that every column name is unique.
     let label = |k: usize, t: &Task| {
-        let shared = tasks.iter().filter(|o| o.name == t.name).count() > 1;
-        if shared {
-            format!("{}_{k}", t.name)
+        let shared = tasks
+            .iter()
+            .filter(|o| o.name == t.name && o.is_orientation() == t.is_orientation())
+            .count()
+            > 1;
+        let stem = if t.is_orientation() {
+            format!("{}_orientation", t.name)
         } else {
             t.name.clone()
-        }
+        };
+        if shared { format!("{stem}_{k}") } else { stem }
     };
     for (k, t) in tasks.iter().enumerate() {
         let point = || t.name.clone();
         let label = label(k, t);
+        if t.is_orientation() {
+            // log R_d (rad, width 3) and |S e_R| (rad).
+            declare(
+                format!("{label}_target"),
+                3,
+                Meaning::Other,
+                Source::Target(k),
+            );
+            declare(
+                format!("{label}_error"),
+                1,
+                Meaning::Other,
+                Source::Error(k),
+            );
+            continue;
+        }
         declare(
             format!("{label}_target"),
             3,
@@ -771,6 +899,14 @@ fn telemetry_channels(
                 point: t.name.clone(),
             },
             Source::Sigma(k),
+        );
+    }
+    if with_posture {
+        declare(
+            "posture_error".into(),
+            1,
+            Meaning::Other,
+            Source::PostureError,
         );
     }
     declare(
@@ -811,6 +947,42 @@ fn telemetry_channels(
     (channels, sources)
 }
 
+/// Damped least squares on one task's terms: the Gram matrix `BBᵀ + λ²` with λ² from σ_min of
+/// B (see the module docs), and `X = (BBᵀ + λ²)⁻¹ B`. Returns (σ_min, λ²).
+fn damped_solve(
+    tt: &mut TaskTerms,
+    dls: &DampedLeastSquares,
+    sc: &mut Scratch,
+    name: &str,
+) -> Result<(f64, f64)> {
+    let m = tt.gram.nrows();
+    mul_abt(&mut tt.gram, &tt.b, &tt.b);
+    let smin = smallest_eigenvalue(&tt.gram, &mut sc.eig, &mut sc.stack)
+        .max(0.0)
+        .sqrt();
+    let (lmax, eps) = (dls.lambda_max, dls.threshold);
+    let l2 = if smin < eps && eps > 0.0 {
+        lmax * lmax * (1.0 - (smin / eps).powi(2))
+    } else {
+        0.0
+    };
+    // Without damping a vanishing task map would make the Gram matrix singular; a
+    // round-off-sized floor keeps the factorization defined without changing the result.
+    let floor = f64::EPSILON * (1.0 + tt.gram.amax());
+    for i in 0..m {
+        tt.gram[(i, i)] += l2.max(floor);
+    }
+    let Some(f) = SpdFactor::factor(&tt.gram, &mut tt.gram_dense, &mut sc.stack) else {
+        return Err(Error::invalid_parameter(
+            "controller",
+            format!("the Gram matrix of task {name:?} is not positive definite"),
+        ));
+    };
+    tt.x.copy_from(&tt.b);
+    f.solve_mut(&tt.gram_dense, &mut tt.x, &mut sc.stack);
+    Ok((smin, l2))
+}
+
 /// `out = a bᵀ` without temporaries (a: m × k, b: n × k, out: m × n).
 fn mul_abt(out: &mut DMatrix<f64>, a: &DMatrix<f64>, b: &DMatrix<f64>) {
     for i in 0..a.nrows() {
@@ -829,6 +1001,9 @@ impl Controller for BracingController {
     ) -> Result<()> {
         for t in &mut self.tasks[..self.n_user] {
             t.update(state.t, ctx)?;
+        }
+        if let Some(p) = &mut self.posture {
+            p.update(state);
         }
         self.phase_part(state.t, ctx)?;
         self.force_part(ctx)?;
@@ -865,6 +1040,9 @@ impl Controller for BracingController {
             match source {
                 Source::Target(t) => out.copy_from_slice(self.tasks[t].target.as_slice()),
                 Source::Error(t) => out[0] = self.tasks[t].error_norm(),
+                Source::PostureError => {
+                    out[0] = self.posture.as_ref().map_or(f64::NAN, |p| p.error)
+                }
                 Source::Sigma(t) => out[0] = self.sigma[t],
                 Source::Manipulability => out[0] = self.manipulability.value,
                 Source::ForceTarget(i) => {

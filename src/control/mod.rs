@@ -17,11 +17,13 @@ pub mod telemetry;
 mod trajectory;
 
 pub use basic::{ConstantInput, GravityCompensation};
-pub use bracing::{BracingController, BracingForm, BracingSpec, DampedLeastSquares, FeedForward};
+pub use bracing::{
+    BracingController, BracingForm, BracingSpec, DampedLeastSquares, FeedForward, PostureSpec,
+};
 pub use motor::{MotorInversion, VoltageLaw};
 pub use phase::PhaseSpec;
 pub use standalone::StandaloneController;
-pub use task::TaskSpec;
+pub use task::{OrientationSpec, TaskSpec, rotation_log};
 pub use telemetry::{Meaning, TelemetryChannel};
 pub use trajectory::{
     Circle, ConstantPoint, Interpolation, Line, LineProfile, MIN_TRAJECTORY_TIME, Sampled,
@@ -149,6 +151,48 @@ impl<'a> ControlContext<'a> {
             self.data.rigid_body(),
             point,
             jac,
+        ))
+    }
+
+    /// World rotation R, angular velocity ω (rad/s) and angular drift J̇_ω q̇ (rad/s²) of the
+    /// frame of the link a point is fixed on, and its 3 × s angular Jacobian J_ω into `jac`
+    /// (column i: the world axis of revolute joint i on the link's path to the base, 0 for
+    /// the others and for prismatic joints). General (3-D) path only: on a planar model the
+    /// link poses are not kept and this returns an error.
+    ///
+    /// # Errors
+    /// A point id that is not from this model; `jac` not 3 × s; a planar model.
+    pub fn frame_terms(
+        &self,
+        point: PointId,
+        jac: &mut Matrix3xX<f64>,
+    ) -> Result<(nalgebra::Matrix3<f64>, Vector3<f64>, Vector3<f64>)> {
+        self.check_point(point)?;
+        self.check_jacobian(jac)?;
+        let model = self.model();
+        if model.is_planar() {
+            return Err(crate::Error::invalid_parameter(
+                "frame_terms",
+                "link rotations are not kept on the planar path (use Model::general_path)",
+            ));
+        }
+        let data = self.data.rigid_body();
+        let Some(k) = model.point_link(point) else {
+            return Err(crate::Error::invalid_parameter(
+                "frame_terms",
+                "the point is not on a link",
+            ));
+        };
+        jac.fill(0.0);
+        let mut j = Some(k);
+        while let Some(i) = j {
+            jac.set_column(i, &data.subspaces[i].angular);
+            j = model.parent(i);
+        }
+        Ok((
+            data.poses[k].rotation,
+            data.velocities[k].angular,
+            data.bias_accelerations[k].angular,
         ))
     }
 

@@ -1,13 +1,44 @@
-//! Motion tasks: a named point following a trajectory on chosen world directions.
+//! Motion tasks: a named point following a trajectory on chosen world directions, or the
+//! orientation of the link frame a named point is fixed on.
+//!
+//! # Position tasks (`trajectory`)
+//!
+//! With S the selected world directions (m rows, unit), r the point's world position and J its
+//! 3 × s Jacobian: rows `S J`, error `e = S(r_d − r)`, `ė = S(ṙ_d − ṙ)`, drift `S J̇q̇` (m/s²).
+//!
+//! # Orientation tasks (`orientation`)
+//!
+//! With R the world rotation of the point's link frame, R_d the desired rotation (constant,
+//! given as roll-pitch-yaw `R_d = Rz(yaw)·Ry(pitch)·Rx(roll)`), ω the link's world angular
+//! velocity and J_ω its 3 × s angular Jacobian (the angular rows of the world Jacobian: column
+//! i is the world axis of joint i for the revolute joints the link hangs from, 0 otherwise):
+//!
+//! ```text
+//! e_R = log(R_d Rᵀ)          world-frame rotation vector (rad), |e_R| = angle ∈ [0, π]
+//! rows  S J_ω,   e = S e_R,   ė = S(ω_d − ω) = −S ω,   drift S J̇_ω q̇ = S α(q̈ = 0)  (rad/s²)
+//! ```
+//!
+//! `ė = −Sω` is the derivative of e_R to first order in |e_R| (exactly `d/dt log(R_d Rᵀ) =
+//! −J_l⁻¹(e_R) ω`, with J_l the left Jacobian of SO(3)), which is all the PD laws need at
+//! convergence. Selecting directions with `axes` frees the others: with
+//! `R_d = Rx(π)` (the link's z axis pointing down) and `axes = [[1, 0, 0], [0, 1, 0]]`, the two
+//! rows vanish exactly when the link's z axis is vertical (then `R_d Rᵀ` fixes the vertical and
+//! `e_R` is along z), whatever the rotation about the vertical: a pen held vertical with 2 rows.
+//! Gains: K_p in N·m/rad and K_d in N·m·s/rad (Jacobian-transpose forms) or 1/s² and 1/s
+//! (inverse dynamics). The link frame is the frame of the model link the point is fixed on
+//! (for a URDF, the frame of the moving body a merged link belongs to: give R_d for that
+//! frame). Orientation tasks need the general (3-D) path: a planar model is refused (its fast
+//! path keeps no link rotations; use [`Model::general_path`]).
 
 use super::trajectory::{Trajectory, TrajectoryPoint, TrajectorySpec};
 use crate::error::{Error, Result};
 use crate::model::{Model, PointId};
-use nalgebra::{DMatrix, DVector, Matrix3xX, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix3, Matrix3xX, Rotation3, Vector3};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-/// A motion task as written in scenario files.
+/// A motion task as written in scenario files: a position task (`trajectory`) or an
+/// orientation task (`orientation`), exactly one of the two.
 ///
 /// ```toml
 /// [[controller.tasks]]
@@ -16,22 +47,95 @@ use serde::{Deserialize, Serialize};
 /// kp = 100.0                   # N/m (Jacobian-transpose forms) or 1/s² (inverse dynamics)
 /// kd = 20.0                    # N·s/m or 1/s
 /// trajectory = { type = "constant", position = [0.0, 0.54, 0.0] }
+///
+/// [[controller.tasks]]
+/// point = "hand"                          # the frame of the link "hand" is fixed on
+/// axes = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]   # world directions of the angular error
+/// kp = 400.0                   # N·m/rad or 1/s²
+/// kd = 40.0                    # N·m·s/rad or 1/s
+/// orientation = { rpy = [3.141592653589793, 0.0, 0.0] }   # z axis down
 /// ```
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct TaskSpec {
-    /// The model's named point.
+    /// The model's named point (position task), or the point whose link frame is oriented
+    /// (orientation task).
     pub point: String,
-    /// World directions the task controls (rows of the selection S, normalized); all three
-    /// axes when omitted.
+    /// World directions the task controls (rows of the selection S, normalized): of the
+    /// position error, or of the angular error; all three axes when omitted.
     #[serde(default, deserialize_with = "crate::model::de::de_opt_finite3_list")]
     pub axes: Option<Vec<[f64; 3]>>,
     /// Position gain K_p.
     pub kp: f64,
     /// Velocity gain K_d.
     pub kd: f64,
-    /// The desired trajectory r_d(t).
-    pub trajectory: TrajectorySpec,
+    /// The desired trajectory r_d(t) of a position task.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trajectory: Option<TrajectorySpec>,
+    /// The desired orientation R_d of an orientation task.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub orientation: Option<OrientationSpec>,
+}
+
+/// A constant desired orientation of a link frame in the world.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct OrientationSpec {
+    /// Roll, pitch, yaw (rad): `R_d = Rz(yaw)·Ry(pitch)·Rx(roll)` (the URDF convention).
+    #[serde(deserialize_with = "crate::model::de::de_finite3")]
+    pub rpy: [f64; 3],
+}
+
+impl OrientationSpec {
+    /// The rotation matrix R_d.
+    pub fn rotation(&self) -> Matrix3<f64> {
+        let [r, p, y] = self.rpy;
+        Rotation3::from_euler_angles(r, p, y).into_inner()
+    }
+}
+
+/// `log(R)`: the rotation vector θ u of a rotation matrix (rad), θ ∈ [0, π].
+///
+/// Uses the skew part for θ away from π and the symmetric part near π (where the skew part
+/// vanishes), so that it is accurate over the whole range.
+pub fn rotation_log(r: &Matrix3<f64>) -> Vector3<f64> {
+    let w = Vector3::new(
+        r[(2, 1)] - r[(1, 2)],
+        r[(0, 2)] - r[(2, 0)],
+        r[(1, 0)] - r[(0, 1)],
+    ); // 2 sin θ u
+    let c = ((r.trace() - 1.0) / 2.0).clamp(-1.0, 1.0);
+    let s = w.norm() / 2.0;
+    let theta = s.atan2(c);
+    if c > -0.9 {
+        // θ/(2 sin θ) → 1/2 as θ → 0.
+        let k = if s < 1e-8 {
+            0.5 + theta * theta / 12.0
+        } else {
+            theta / (2.0 * s)
+        };
+        return w * k;
+    }
+    // Near π: R + Rᵀ = 2 cos θ 1 + 2(1 − cos θ) u uᵀ; take the largest diagonal for u.
+    let b = (r + r.transpose()) / 2.0 - Matrix3::identity() * c;
+    let k = (0..3)
+        .max_by(|&i, &j| b[(i, i)].total_cmp(&b[(j, j)]))
+        .unwrap_or(0);
+    let mut u = b.column(k).into_owned() / b[(k, k)].max(f64::MIN_POSITIVE).sqrt();
+    u /= u.norm().max(f64::MIN_POSITIVE);
+    if u.dot(&w) < 0.0 {
+        u = -u;
+    }
+    u * theta
+}
+
+/// What a task controls.
+#[derive(Debug)]
+enum Goal {
+    /// The point's position follows r_d(t).
+    Position(Box<dyn Trajectory>),
+    /// The link frame's rotation is R_d.
+    Orientation(Matrix3<f64>),
 }
 
 /// A resolved task with its work buffers.
@@ -42,18 +146,19 @@ pub(crate) struct Task {
     pub(crate) axes: Vec<Vector3<f64>>,
     pub(crate) kp: f64,
     pub(crate) kd: f64,
-    pub(crate) trajectory: Box<dyn Trajectory>,
+    goal: Goal,
     /// Selected Jacobian S J (m × s).
     pub(crate) js: DMatrix<f64>,
-    /// Position error S (r_d − r) (m).
+    /// Position error S (r_d − r), or angular error S e_R (m).
     pub(crate) e: DVector<f64>,
-    /// Velocity error S (ṙ_d − ṙ) (m).
+    /// Velocity error S (ṙ_d − ṙ), or −S ω (m).
     pub(crate) ed: DVector<f64>,
-    /// S r̈_d (m).
+    /// S r̈_d (m; zero for an orientation task).
     pub(crate) acc_d: DVector<f64>,
     /// S J̇q̇ (m).
     pub(crate) drift: DVector<f64>,
-    /// Desired position of the last evaluation.
+    /// Desired position of the last evaluation (position task), or the desired rotation
+    /// vector log R_d (orientation task).
     pub(crate) target: Vector3<f64>,
     jp: Matrix3xX<f64>,
 }
@@ -97,6 +202,40 @@ impl Task {
             }
             axes.push(v.normalize());
         }
+        let goal = match (&spec.trajectory, &spec.orientation) {
+            (Some(t), None) => Goal::Position(t.build().map_err(|e| match e {
+                Error::InvalidParameter { reason, .. } => {
+                    Error::invalid_parameter(what("trajectory"), reason)
+                }
+                other => other,
+            })?),
+            (None, Some(o)) => {
+                if model.is_planar() {
+                    return Err(Error::invalid_parameter(
+                        what("orientation"),
+                        "orientation tasks need the general (3-D) path; this planar model \
+                         keeps no link rotations (use Model::general_path)",
+                    ));
+                }
+                Goal::Orientation(o.rotation())
+            }
+            (Some(_), Some(_)) => {
+                return Err(Error::invalid_parameter(
+                    what("orientation"),
+                    "a task has either `trajectory` (position) or `orientation`, not both",
+                ));
+            }
+            (None, None) => {
+                return Err(Error::invalid_parameter(
+                    what("trajectory"),
+                    "missing: a task needs `trajectory` (position) or `orientation`",
+                ));
+            }
+        };
+        let target = match &goal {
+            Goal::Orientation(rd) => rotation_log(rd),
+            Goal::Position(_) => Vector3::zeros(),
+        };
         let s = model.dof();
         let m = axes.len();
         Ok(Task {
@@ -105,18 +244,13 @@ impl Task {
             axes,
             kp: spec.kp,
             kd: spec.kd,
-            trajectory: spec.trajectory.build().map_err(|e| match e {
-                Error::InvalidParameter { reason, .. } => {
-                    Error::invalid_parameter(what("trajectory"), reason)
-                }
-                other => other,
-            })?,
+            goal,
             js: DMatrix::zeros(m, s),
             e: DVector::zeros(m),
             ed: DVector::zeros(m),
             acc_d: DVector::zeros(m),
             drift: DVector::zeros(m),
-            target: Vector3::zeros(),
+            target,
             jp: Matrix3xX::zeros(s),
         })
     }
@@ -126,13 +260,30 @@ impl Task {
         self.axes.len()
     }
 
-    /// Evaluates the trajectory, errors, selected Jacobian and drift at time `t`.
-    pub(crate) fn update(&mut self, t: f64, ctx: &super::ControlContext<'_>) -> Result<()> {
-        let d = self.trajectory.sample(t);
-        self.update_with(&d, ctx)
+    /// Whether this is an orientation task.
+    pub(crate) fn is_orientation(&self) -> bool {
+        matches!(self.goal, Goal::Orientation(_))
     }
 
-    /// As [`update`](Self::update), with the desired point `d` given instead of sampled.
+    /// Evaluates the trajectory, errors, selected Jacobian and drift at time `t`.
+    pub(crate) fn update(&mut self, t: f64, ctx: &super::ControlContext<'_>) -> Result<()> {
+        match &self.goal {
+            Goal::Position(traj) => {
+                let d = traj.sample(t);
+                self.update_with(&d, ctx)
+            }
+            Goal::Orientation(rd) => {
+                let rd = *rd;
+                let (r, w, alpha) = ctx.frame_terms(self.point, &mut self.jp)?;
+                let e_r = rotation_log(&(rd * r.transpose()));
+                self.select(&e_r, &(-w), &Vector3::zeros(), &alpha);
+                Ok(())
+            }
+        }
+    }
+
+    /// As [`update`](Self::update) for a position task, with the desired point `d` given
+    /// instead of sampled.
     pub(crate) fn update_with(
         &mut self,
         d: &TrajectoryPoint,
@@ -140,16 +291,33 @@ impl Task {
     ) -> Result<()> {
         self.target = d.position;
         let (r, v, drift) = ctx.point_terms(self.point, &mut self.jp)?;
+        self.select(
+            &(d.position - r),
+            &(d.velocity - v),
+            &d.acceleration,
+            &drift,
+        );
+        Ok(())
+    }
+
+    /// Selects the rows S of the error, its rate, the desired acceleration, the drift and the
+    /// Jacobian in `jp`.
+    fn select(
+        &mut self,
+        e: &Vector3<f64>,
+        ed: &Vector3<f64>,
+        acc: &Vector3<f64>,
+        drift: &Vector3<f64>,
+    ) {
         for (k, a) in self.axes.iter().enumerate() {
-            self.e[k] = a.dot(&(d.position - r));
-            self.ed[k] = a.dot(&(d.velocity - v));
-            self.acc_d[k] = a.dot(&d.acceleration);
-            self.drift[k] = a.dot(&drift);
+            self.e[k] = a.dot(e);
+            self.ed[k] = a.dot(ed);
+            self.acc_d[k] = a.dot(acc);
+            self.drift[k] = a.dot(drift);
             for j in 0..self.js.ncols() {
                 self.js[(k, j)] = a.dot(&self.jp.column(j));
             }
         }
-        Ok(())
     }
 
     /// The Jacobian-transpose PD torque `Δτ = (SJ)ᵀ (K_p e + K_d ė)` (eqs. (46)–(47)) into `out`.

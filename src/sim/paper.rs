@@ -73,7 +73,7 @@ impl Scenario {
                         axes: Some(vec![axis_y, axis_z]),
                         kp: 300.0,
                         kd: 50.0,
-                        trajectory: TrajectorySpec::Circle {
+                        trajectory: Some(TrajectorySpec::Circle {
                             center: [0.0, 1.1, 0.6],
                             radius: 0.2,
                             period: 10.0,
@@ -81,16 +81,18 @@ impl Scenario {
                             clockwise: false,
                             u: axis_y,
                             v: axis_z,
-                        },
+                        }),
+                        orientation: None,
                     },
                     TaskSpec {
                         point: "elbow".into(),
                         axes: Some(vec![axis_y]),
                         kp: 100.0,
                         kd: 20.0,
-                        trajectory: TrajectorySpec::Constant {
+                        trajectory: Some(TrajectorySpec::Constant {
                             position: [0.0, 0.54, 0.0],
-                        },
+                        }),
+                        orientation: None,
                     },
                 ],
                 feedforward: FeedForward::None,
@@ -98,6 +100,7 @@ impl Scenario {
                 null_damping: 0.0,
                 voltage_law: VoltageLaw::Compensated { current_gain: 10.0 },
                 phases: Vec::new(),
+                posture: None,
             }),
             disturbances: Default::default(),
             controller_model: None,

@@ -6,7 +6,8 @@
 //! - [`controllers`]: [`PressAndWiggle`] and the controller [`Probe`];
 //! - [`run`](mod@run): [`run()`] (a braced system under a controller, to the end),
 //!   [`run_scenario`] and [`run_all`] (scenarios, in parallel);
-//! - [`paper`]: the paper scenario's variants, targets and the figures of its runs.
+//! - [`paper`]: the paper scenario's variants, targets and the figures of its runs;
+//! - [`panda`]: the Panda bracing scenario in each form and an independent Panda kinematics.
 //!
 //! Everything is re-exported here, so a test file writes `use support::*;` (or names what it
 //! uses).
@@ -19,6 +20,7 @@
 pub mod check;
 pub mod controllers;
 pub mod fixtures;
+pub mod panda;
 pub mod paper;
 pub mod run;
 

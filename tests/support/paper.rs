@@ -54,7 +54,7 @@ pub fn paper(form: BracingForm, actuation: Actuation) -> Scenario {
 /// Sets the hand circle's radius (m).
 pub fn set_radius(sc: &mut Scenario, r: f64) {
     match &mut bracing(sc).tasks[0].trajectory {
-        TrajectorySpec::Circle { radius, .. } => *radius = r,
+        Some(TrajectorySpec::Circle { radius, .. }) => *radius = r,
         other => panic!("the hand follows a circle, got {other:?}"),
     }
 }
