@@ -94,7 +94,7 @@ pub enum MimicPolicy {
 }
 
 /// What a URDF does not say: motors, extra points, joints to lock (see the module docs).
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct UrdfOverlay {
     /// The URDF file, relative to the overlay file (used by [`Model::from_file`]).
@@ -122,6 +122,38 @@ pub struct UrdfOverlay {
     /// Extra named points; `link` is any URDF link, `position` in its frame.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub points: Vec<Point>,
+    /// Whether the URDF's own `<collision>` geometry becomes candidates (default true);
+    /// false to use only the overlay's `collisions`.
+    #[serde(default = "yes", skip_serializing_if = "is_yes")]
+    pub urdf_collisions: bool,
+    /// Extra collision candidates; `link` is any URDF link (merged ones too), the shape in
+    /// its frame.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub collisions: Vec<Collision>,
+}
+
+fn yes() -> bool {
+    true
+}
+
+fn is_yes(b: &bool) -> bool {
+    *b
+}
+
+impl Default for UrdfOverlay {
+    fn default() -> Self {
+        UrdfOverlay {
+            urdf: None,
+            name: None,
+            gravity: None,
+            mimic: MimicPolicy::default(),
+            lock: Vec::new(),
+            motors: BTreeMap::new(),
+            points: Vec::new(),
+            urdf_collisions: true,
+            collisions: Vec::new(),
+        }
+    }
 }
 
 fn de_gravity<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<[f64; 3]>, D::Error> {
@@ -205,8 +237,33 @@ impl Model {
                 format!("{} has no `urdf` key naming the URDF file", path.display()),
             ));
         };
-        let urdf = path.parent().unwrap_or(Path::new("")).join(urdf);
+        let urdf = path
+            .parent()
+            .unwrap_or(Path::new(""))
+            .join(expand_env(urdf)?);
         Self::from_urdf_with(urdf, &overlay)
+    }
+}
+
+/// Replaces a leading `${NAME}` of an overlay's `urdf` path by the environment variable NAME,
+/// so that an overlay can name a URDF installed outside the repository (e.g.
+/// `${BRACING_ROBOT_DATA}/panda_description/urdf/panda.urdf`).
+fn expand_env(path: &str) -> Result<String> {
+    let Some(rest) = path.strip_prefix("${") else {
+        return Ok(path.to_string());
+    };
+    let Some((name, tail)) = rest.split_once('}') else {
+        return Err(Error::invalid_parameter(
+            "URDF overlay.urdf",
+            format!("unclosed `${{` in {path:?}"),
+        ));
+    };
+    match std::env::var(name) {
+        Ok(v) if !v.is_empty() => Ok(format!("{v}{tail}")),
+        _ => Err(Error::invalid_parameter(
+            "URDF overlay.urdf",
+            format!("{path:?} needs the environment variable {name}, which is not set"),
+        )),
     }
 }
 
@@ -798,7 +855,11 @@ fn urdf_model(text: &str, source: &str, overlay: &UrdfOverlay) -> Result<Model> 
         let Some((body, frame)) = place[l] else {
             continue;
         };
-        let shapes = rd.collisions(node)?;
+        let shapes = if overlay.urdf_collisions {
+            rd.collisions(node)?
+        } else {
+            Vec::new()
+        };
         let body_name = body.map_or("base".to_string(), |b| links[b].name.clone());
         for s in shapes {
             let moved = match s {
@@ -876,6 +937,41 @@ fn urdf_model(text: &str, source: &str, overlay: &UrdfOverlay) -> Result<Model> 
             name: p.name.clone(),
             link: links[b].name.clone(),
             position: frame.apply(&p.position.into()).into(),
+        });
+    }
+
+    // Overlay collisions: on any link, in its frame.
+    for c in &overlay.collisions {
+        let Some(&l) = link_ix.get(c.link.as_str()) else {
+            return Err(rd.invalid(
+                robot,
+                format!("overlay collision {:?}: unknown link {:?}", c.name, c.link),
+            ));
+        };
+        let Some((body, frame)) = place[l] else {
+            return Err(rd.invalid(
+                link_nodes[l],
+                format!(
+                    "overlay collision {:?}: link {:?} is not placed",
+                    c.name, c.link
+                ),
+            ));
+        };
+        let shape = match c.shape {
+            Shape::Sphere { center, radius } => Shape::Sphere {
+                center: frame.apply(&center.into()).into(),
+                radius,
+            },
+            Shape::Capsule { a, b, radius } => Shape::Capsule {
+                a: frame.apply(&a.into()).into(),
+                b: frame.apply(&b.into()).into(),
+                radius,
+            },
+        };
+        collisions.push(Collision {
+            name: c.name.clone(),
+            link: body.map_or("base".to_string(), |b| links[b].name.clone()),
+            shape,
         });
     }
 
