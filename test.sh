@@ -15,6 +15,8 @@ step "python venv ($venv)"
 "$venv/bin/python" -m pip install -q --upgrade pip
 "$venv/bin/python" -m pip install -q -r python/requirements-test.txt
 export PYO3_PYTHON="$venv/bin/python"
+# The Panda scenario reads its URDF from the installed example-robot-data (models/panda.overlay.toml).
+export BRACING_ROBOT_DATA=$("$venv/bin/python" -c 'import importlib.metadata as m; print(m.distribution("example-robot-data").locate_file("cmeel.prefix/share/example-robot-data/robots"))')
 
 # The 3-D view's test opens its HTML in a real headless browser: Debian's chromium, installed
 # only when missing (and only where apt-get can run as root); otherwise that test skips.
@@ -47,6 +49,7 @@ step "examples"
 cargo run --release --example paper -- --out target/example-out
 cargo run --release --example decoupling
 cargo run --release --example approach_brace_release   # (writes out/, ignored by git)
+cargo run --release --example panda_brace
 cargo run --release --example schema -- target/schema   # (tests/schema.rs compares docs/schema)
 
 # --- Python package (pyproject.toml, python/) ------------------------------------------------

@@ -295,24 +295,18 @@ fn stepping_and_kernels_do_not_allocate() {
     }
 
     // The Panda bracing scenario (7 joints, orientation and posture tasks, 33 contacts) in
-    // every form, when example-robot-data is installed (BRACING_ROBOT_DATA set, as test.sh does).
-    if std::env::var_os("BRACING_ROBOT_DATA").is_some() {
-        for form in [
-            BracingForm::Paper,
-            BracingForm::Priority,
-            BracingForm::InverseDynamics,
-        ] {
-            let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/panda_brace.toml");
-            let mut sc = Scenario::from_file(path).unwrap();
-            if let bracing::sim::ControllerSpec::Bracing(b) = &mut sc.controller {
-                b.form = form;
-            }
-            sc.simulation.duration = 1.5;
-            let counts = count_steps_and_rest(&mut sc.build().unwrap());
-            report_case(format!("panda_brace, {form:?}"), counts, &mut failures);
-        }
-    } else {
-        eprintln!("panda_brace: skipped (BRACING_ROBOT_DATA unset; ./test.sh sets it)");
+    // every form, when example-robot-data is installed (it prints why it skips otherwise).
+    for form in [
+        BracingForm::Paper,
+        BracingForm::Priority,
+        BracingForm::InverseDynamics,
+    ] {
+        let Some(mut sc) = panda::panda_scenario(form) else {
+            break;
+        };
+        sc.simulation.duration = 1.5;
+        let counts = count_steps_and_rest(&mut sc.build().unwrap());
+        report_case(format!("panda_brace, {form:?}"), counts, &mut failures);
     }
 
     // Negative control: a controller that allocates on every call is caught.

@@ -157,10 +157,15 @@ fn link_rotation(model: &Model, q: &[f64], link: usize) -> Matrix3<f64> {
     data.link_pose(link).unwrap().rotation
 }
 
-/// vee(log(R_b R_aᵀ)): the world rotation vector from R_a to R_b (closed form through the
-/// axis–angle of nalgebra, independent of `rotation_log`).
+/// The world rotation vector from R_a to R_b for a small rotation: vee of the skew part of
+/// `R_b R_aᵀ` (= sin θ u, θ u to O(θ³); independent of `rotation_log`).
 fn rotvec(ra: &Matrix3<f64>, rb: &Matrix3<f64>) -> Vector3<f64> {
-    Rotation3::from_matrix_unchecked(rb * ra.transpose()).scaled_axis()
+    let d = rb * ra.transpose();
+    Vector3::new(
+        d[(2, 1)] - d[(1, 2)],
+        d[(0, 2)] - d[(2, 0)],
+        d[(1, 0)] - d[(0, 1)],
+    ) / 2.0
 }
 
 /// J_ω column j is the world rotation rate per unit q̇_j (central differences of the link's
@@ -172,7 +177,7 @@ fn angular_jacobian_and_drift_match_finite_differences() {
     let s = model.dof();
     let q: Vec<f64> = (0..s).map(|k| 0.3 - 0.17 * k as f64).collect();
     let qd: Vec<f64> = (0..s).map(|k| 0.5 * (k as f64 * 1.3).sin()).collect();
-    for point in ["l7", "l4"] {
+    for point in ["hand", "elbow"] {
         let id = model.point_id(point).unwrap();
         let link = model.point_link(id).unwrap();
         let mut sd = system.create_data();
@@ -322,7 +327,10 @@ fn bad_task_specs_name_their_field() {
             unreachable!()
         };
         edit(b);
-        let err = sc.build().expect_err(field).to_string();
+        let Err(err) = sc.build() else {
+            panic!("{field}: accepted")
+        };
+        let err = err.to_string();
         assert!(err.contains(field), "{field}: {err}");
     }
     // The paper scenario's tasks still parse and serialize as before (no new keys).

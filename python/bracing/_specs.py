@@ -56,8 +56,10 @@ __all__ = [
     "InitialState",
     "Line",
     "ObstacleSpec",
+    "OrientationSpec",
     "PhaseSpec",
     "Plane",
+    "PostureSpec",
     "Predictive",
     "QuasiStatic",
     "RampDownPhase",
@@ -636,25 +638,49 @@ class Sampled(TrajectoryBase):
         self._init(locals())
 
 
+class OrientationSpec(Spec):
+    """A constant desired orientation of a link frame in the world."""
+
+    rpy = Field[Vec3, npt.ArrayLike](
+        _vec3, "Roll, pitch, yaw (rad): ``R_d = Rz(yaw)·Ry(pitch)·Rx(roll)`` (the URDF convention)."
+    )
+
+    def __init__(self, rpy: npt.ArrayLike) -> None:
+        self._init(locals())
+
+
 TrajectorySpec: TypeAlias = Constant | Circle | Line | Sampled
 
 
 class TaskSpec(Spec):
-    """A motion task as written in scenario files.
+    """A motion task as written in scenario files: a position task (``trajectory``) or an
+    orientation task (``orientation``), exactly one of the two.
 
     ```toml [[controller.tasks]] point = "elbow" axes = [[0.0, 1.0, 0.0]]     # only along
     the surface (y) kp = 100.0                   # N/m (Jacobian-transpose forms) or 1/s²
     (inverse dynamics) kd = 20.0                    # N·s/m or 1/s trajectory = { type =
-    "constant", position = [0.0, 0.54, 0.0] } ```
+    "constant", position = [0.0, 0.54, 0.0] }
+
+    [[controller.tasks]] point = "hand"                          # the frame of the link
+    "hand" is fixed on axes = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]   # world directions of
+    the angular error kp = 400.0                   # N·m/rad or 1/s² kd = 40.0
+    # N·m·s/rad or 1/s orientation = { rpy = [3.141592653589793, 0.0, 0.0] }   # z axis
+    down ```
     """
 
-    point = Field[str, str](_str, "The model's named point.")
+    point = Field[str, str](
+        _str,
+        (
+            "The model's named point (position task), or the point whose link frame is oriented "
+            "(orientation task)."
+        ),
+    )
 
     axes = Field[list[Vec3] | None, npt.ArrayLike | None](
         _optional(_vec3s),
         (
-            "World directions the task controls (rows of the selection S, normalized); all three "
-            "axes when omitted."
+            "World directions the task controls (rows of the selection S, normalized): of the "
+            "position error, or of the angular error; all three axes when omitted."
         ),
         required=False,
         default=None,
@@ -664,8 +690,20 @@ class TaskSpec(Spec):
 
     kd = Field[float, float](_real, "Velocity gain K_d.")
 
-    trajectory = Field[TrajectorySpec, TrajectorySpec | Mapping[str, Any] | str](
-        _union("TrajectorySpec", TrajectorySpec), "The desired trajectory r_d(t)."
+    trajectory = Field[TrajectorySpec | None, TrajectorySpec | Mapping[str, Any] | str | None](
+        _optional(_union("TrajectorySpec", TrajectorySpec)),
+        "The desired trajectory r_d(t) of a position task.",
+        required=False,
+        default=None,
+    )
+
+    orientation = Field[
+        OrientationSpec | None, OrientationSpec | Mapping[str, Any] | tuple[Any, ...] | None
+    ](
+        _optional(_struct(OrientationSpec)),
+        "The desired orientation R_d of an orientation task.",
+        required=False,
+        default=None,
     )
 
     def __init__(
@@ -673,9 +711,10 @@ class TaskSpec(Spec):
         point: str,
         kp: float,
         kd: float,
-        trajectory: TrajectorySpec | Mapping[str, Any] | str,
         *,
         axes: npt.ArrayLike | None = None,
+        trajectory: TrajectorySpec | Mapping[str, Any] | str | None = None,
+        orientation: OrientationSpec | Mapping[str, Any] | tuple[Any, ...] | None = None,
     ) -> None:
         self._init(locals())
 
@@ -856,6 +895,25 @@ class ReleasePhase(Spec):
         self._init(locals())
 
 
+class PostureSpec(Spec):
+    """A joint-space posture task: PD toward a posture q_d in the null space left by the
+    force and the motion tasks, so that a redundant arm's remaining freedom is resolved.
+
+    ```toml [controller.posture] q = [0.0, -0.5, 0.0, -2.0, 0.0, 1.6, 0.8]   # q_d (rad,
+    m), length s kp = 20.0     # N·m/rad (Jacobian-transpose forms) or 1/s² (inverse
+    dynamics) kd = 8.0      # N·m·s/rad or 1/s ```
+    """
+
+    q = Field[list[float], npt.ArrayLike](_floats, "The desired posture q_d (length s).")
+
+    kp = Field[float, float](_real, "Position gain K_p.")
+
+    kd = Field[float, float](_real, "Velocity gain K_d.")
+
+    def __init__(self, q: npt.ArrayLike, kp: float, kd: float) -> None:
+        self._init(locals())
+
+
 PhaseSpec: TypeAlias = (
     ApproachPhase | TouchDownPhase | RampPhase | TaskPhase | RampDownPhase | ReleasePhase
 )
@@ -932,6 +990,13 @@ class BracingSpec(Spec):
         none_is_default=True,
     )
 
+    posture = Field[PostureSpec | None, PostureSpec | Mapping[str, Any] | tuple[Any, ...] | None](
+        _optional(_struct(PostureSpec)),
+        "Joint-space posture task of lowest priority (see the module docs); none by default.",
+        required=False,
+        default=None,
+    )
+
     def __init__(
         self,
         force_target: npt.ArrayLike,
@@ -943,6 +1008,7 @@ class BracingSpec(Spec):
         null_damping: float = 0.0,
         voltage_law: VoltageLaw | Mapping[str, Any] | str | None = None,
         phases: Sequence[PhaseSpec | Mapping[str, Any] | str] | None = None,
+        posture: PostureSpec | Mapping[str, Any] | tuple[Any, ...] | None = None,
     ) -> None:
         self._init(locals())
 

@@ -80,3 +80,20 @@ def test_contact_figures(tmp_path: pathlib.Path) -> None:
         data = (out / f"{name}.png").read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000, run.stdout + run.stderr
     assert run.stdout.count("paper_collisions") == 3 and "approach_brace_release" in run.stdout
+
+
+def test_panda_figures(tmp_path: pathlib.Path) -> None:
+    """python/examples/panda_figures.py writes its two figures (a short run: 3 s per form)."""
+    out = tmp_path / "panda"
+    script = ROOT / "python" / "examples" / "panda_figures.py"
+    run = subprocess.run(
+        [sys.executable, str(script), "--out", out, "--duration", "3"],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=600,
+    )
+    for name in ("panda_brace", "panda_force"):
+        data = (out / f"{name}.png").read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000, name
+    assert run.stdout.count("at the samples") == 3, run.stdout
