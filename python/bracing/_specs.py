@@ -711,9 +711,9 @@ class TaskSpec(Spec):
         point: str,
         kp: float,
         kd: float,
+        trajectory: TrajectorySpec | Mapping[str, Any] | str | None = None,
         *,
         axes: npt.ArrayLike | None = None,
-        trajectory: TrajectorySpec | Mapping[str, Any] | str | None = None,
         orientation: OrientationSpec | Mapping[str, Any] | tuple[Any, ...] | None = None,
     ) -> None:
         self._init(locals())

@@ -58,6 +58,9 @@ HOOKS: dict[str, tuple[str, str, str, str | None]] = {
 }
 # Fields that take more than their type: (class, key) -> (check wrapper, extra setter type).
 FIELD_HOOKS = {("Scenario", "controller"): ("_or_python_controller", "Controller")}
+# Optional fields that stay positional (after the required ones, default None): fields that were
+# required before, so that positional calls keep working.
+POSITIONAL_OPTIONAL = {("TaskSpec", "trajectory")}
 # Base classes beyond Spec, by the Rust enum a variant belongs to.
 VARIANT_BASES = {"TrajectorySpec": "TrajectoryBase"}
 # Record classes with another base than Record (in bracing._records_base).
@@ -271,7 +274,7 @@ class SpecGenerator:
         tag_key = c.tag[0] if c.tag else None
         props = {k: v for k, v in c.node.get("properties", {}).items() if k != tag_key}
         required = set(c.node.get("required", []))
-        pos, kw = [], []
+        pos, pos_opt, kw = [], [], []
         for key, p in props.items():
             ft = self.field_type(p)
             hook = FIELD_HOOKS.get((c.name, key))
@@ -300,14 +303,17 @@ class SpecGenerator:
                 f"        {ft.check},\n        {text}{extra}\n    )\n"
             )
             arg = ft.set.replace("'", "")  # (annotations need no quotes)
-            if has_default and (literal or vec3):
+            if has_default and (c.name, key) in POSITIONAL_OPTIONAL:
+                none = "" if arg.endswith("| None") else " | None"
+                pos_opt.append(f"{name}: {arg}{none} = None")
+            elif has_default and (literal or vec3):
                 value = pyvalue(tuple(default) if vec3 else default)
                 kw.append(f"{name}: {arg} = {value}")
             elif has_default:  # None: the core's default (a fresh copy)
                 kw.append(f"{name}: {arg} | None = None")
             else:
                 pos.append(f"{name}: {arg}")
-        args = ", ".join(["self", *pos, *(["*", *kw] if kw else [])])
+        args = ", ".join(["self", *pos, *pos_opt, *(["*", *kw] if kw else [])])
         out.append(f"\n    def __init__({args}) -> None:\n")
         out.append("        self._init(locals())\n")
         return "".join(out)

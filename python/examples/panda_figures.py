@@ -81,7 +81,7 @@ def scenario(form: str, duration: float) -> bracing.Scenario:
     assert isinstance(controller, bracing.BracingSpec)
     controller.form = form  # type: ignore[assignment]
     if form != "inverse_dynamics":
-        controller.feedforward = "gravity"  # type: ignore[assignment]
+        controller.feedforward = "gravity"
         for task, (kp, kd) in zip(controller.tasks, JT_GAINS, strict=True):
             task.kp, task.kd = kp, kd
         assert controller.posture is not None
@@ -98,13 +98,14 @@ def hand_target(t: np.ndarray[Any, Any]) -> np.ndarray[Any, Any]:
 def pen_angle(r: bracing.Result) -> np.ndarray[Any, Any]:
     d = r.points["hand"] - r.points["pen_top"]
     cos = -d[:, 2] / np.linalg.norm(d, axis=1)
-    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+    angle: np.ndarray[Any, Any] = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+    return angle
 
 
 def panda_brace(r: bracing.Result, out: pathlib.Path) -> None:
     fig, (side, top) = plt.subplots(1, 2, figsize=(11, 4.8))
     target = hand_target(np.linspace(0.0, 10.0, 361))
-    instants = np.linspace(0.0, r.t[-1], 5)
+    instants = np.linspace(0.0, min(r.t[-1], 10.0), 4, endpoint=False)  # one lap
     shades = plt.get_cmap("viridis")(np.linspace(0.0, 0.85, len(instants)))
     side.fill_between([-0.1, 0.7], TABLE - 0.08, TABLE, color="0.85", zorder=0)
     side.axhline(TABLE, color="0.4", lw=2, zorder=0)

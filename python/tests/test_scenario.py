@@ -385,6 +385,7 @@ def test_trajectory_sampling_matches_the_run() -> None:
     sc.simulation.duration = 1.0
     r = sc.run()
     hand = bracing_controller(sc).tasks[0].trajectory
+    assert hand is not None
     target = np.stack([r.telemetry[f"hand_target_{a}"] for a in "xyz"], axis=1)
     np.testing.assert_array_equal(hand.sample(r.t)[0], target)
 

@@ -29,6 +29,17 @@
 //!   stays bounded near singular configurations such as links 3–4 aligned), added in order of
 //!   priority with the same projectors. Gains are then accelerations: K_p in 1/s², K_d in 1/s.
 //!
+//! Motion tasks are position tasks or orientation tasks (a link frame's rotation, error
+//! `log(R_d Rᵀ)` on chosen world directions; see [`TaskSpec`]); both enter every form through
+//! their rows `S J`, errors and drift alike.
+//!
+//! Posture ([`PostureSpec`], optional, lowest priority): a joint-space PD toward q_d that
+//! resolves a redundant arm's remaining freedom, `Δτ_q = K_p(q_d − q) − K_d q̇`.
+//! In the priority form `τ += N Δτ_q` with N the null space left by the force and every task;
+//! in the inverse-dynamics form it is the last task with `A = Q` (J = 1): `q̈* = Δτ_q` (gains
+//! in 1/s², 1/s), `y = q̈* − q̈₀ − Qτ`, `B = Q N`, `δ = Bᵀ(BBᵀ + λ²)⁻¹y` (s × s Gram matrix); in
+//! the paper form `τ += M₁ Δτ_q`, beside the tasks (no priority; f_n stays exact).
+//!
 //! Damping (Nakamura & Hanafusa 1986; Chiaverini 1997): with σ the smallest singular value of
 //! `B_k`, `λ_k² = λ_max² (1 − (σ/ε)²)` when σ < ε, else 0 ([`DampedLeastSquares`]).
 //!
