@@ -227,7 +227,14 @@ impl BracedSystem {
             cm.map.copy_from(&cm.minv);
             cm.offset.gemv(-1.0, &cm.minv, &pr.nle, 0.0);
             if sd.p > 0 {
-                cm.map.gemm(-1.0, &pr.y, &pr.bt, 1.0);
+                // Q −= Y bᵀ by loops: with many contacts (p ≳ 16) nalgebra hands this product
+                // to matrixmultiply, which allocates its packing buffers.
+                for l in 0..cm.map.ncols() {
+                    for j in 0..cm.map.nrows() {
+                        cm.map[(j, l)] -=
+                            (0..sd.p).map(|k| pr.y[(j, k)] * pr.bt[(k, l)]).sum::<f64>();
+                    }
+                }
                 cm.offset.gemv(1.0, &pr.y, &pr.a, 1.0);
             }
             if pr.active.general {
