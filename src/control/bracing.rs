@@ -764,7 +764,9 @@ impl BracingController {
                 // The posture as the lowest task with A = Q (J = 1): q̈* = K_p(q_d − q) − K_d q̇,
                 // y = q̈* − q̈₀ − Qτ, δ = Xᵀ y, X = (BBᵀ + λ²)⁻¹B, B = Q N.
                 let tt = &mut p.terms;
-                tt.b.gemm(1.0, &tt.a, &self.nproj, 0.0);
+                // s × s × s products by loops: nalgebra hands products this size to
+                // matrixmultiply, which allocates its packing buffers.
+                mul_ab(&mut tt.b, &tt.a, &self.nproj);
                 let (smin, l2) = damped_solve(tt, &self.dls, &mut self.scratch, "posture")?;
                 p.sigma = smin;
                 p.lambda2 = l2;
@@ -772,7 +774,7 @@ impl BracingController {
                 tt.y -= &self.qdd0;
                 tt.y.gemv(-1.0, &tt.a, &self.tau, 1.0);
                 self.tau.gemv_tr(1.0, &tt.x, &tt.y, 1.0);
-                self.nproj.gemm_tr(-1.0, &tt.b, &tt.x, 1.0);
+                sub_atb(&mut self.nproj, &tt.b, &tt.x);
             } else {
                 self.tau.gemv(1.0, &self.nproj, &p.pd, 1.0);
             }
@@ -992,6 +994,24 @@ fn damped_solve(
     tt.x.copy_from(&tt.b);
     f.solve_mut(&tt.gram_dense, &mut tt.x, &mut sc.stack);
     Ok((smin, l2))
+}
+
+/// `out = a b` by loops (a: m × k, b: k × n, out: m × n).
+fn mul_ab(out: &mut DMatrix<f64>, a: &DMatrix<f64>, b: &DMatrix<f64>) {
+    for j in 0..b.ncols() {
+        for i in 0..a.nrows() {
+            out[(i, j)] = (0..a.ncols()).map(|k| a[(i, k)] * b[(k, j)]).sum();
+        }
+    }
+}
+
+/// `out −= aᵀ b` by loops (a: k × m, b: k × n, out: m × n).
+fn sub_atb(out: &mut DMatrix<f64>, a: &DMatrix<f64>, b: &DMatrix<f64>) {
+    for j in 0..b.ncols() {
+        for i in 0..a.ncols() {
+            out[(i, j)] -= (0..a.nrows()).map(|k| a[(k, i)] * b[(k, j)]).sum::<f64>();
+        }
+    }
 }
 
 /// `out = a bᵀ` without temporaries (a: m × k, b: n × k, out: m × n).
