@@ -5,6 +5,8 @@
 //! `cargo bench --bench panda` (needs the example-robot-data Python package: the URDF is read
 //! from it, through `$BRACING_ROBOT_DATA` or `python3`).
 
+// The tests' helpers (the bench uses the scenario per form only).
+#[allow(dead_code)]
 #[path = "../tests/support/panda.rs"]
 mod panda;
 

@@ -188,7 +188,7 @@ fn scenario(args: &Args) -> Result<Scenario> {
         if let Some(hand) = b.tasks.get_mut(0) {
             set(args.kp, &mut hand.kp);
             set(args.kd, &mut hand.kd);
-            if let (Some(r), TrajectorySpec::Circle { radius, .. }) =
+            if let (Some(r), Some(TrajectorySpec::Circle { radius, .. })) =
                 (args.radius, &mut hand.trajectory)
             {
                 *radius = r;

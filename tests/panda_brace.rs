@@ -234,7 +234,7 @@ fn rotation_error_matches_the_closed_form() {
         1.0,
         2.5,
         3.0,
-        3.14,
+        3.1,
         std::f64::consts::PI - 1e-7,
     ] {
         let r = Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(u), theta);
@@ -284,7 +284,8 @@ fn bad_task_specs_name_their_field() {
     use bracing::sim::Scenario;
     let base = Scenario::paper();
     let orient = || bracing::control::OrientationSpec { rpy: [0.0; 3] };
-    let cases: Vec<(&str, Box<dyn Fn(&mut bracing::control::BracingSpec)>)> = vec![
+    type Edit = Box<dyn Fn(&mut bracing::control::BracingSpec)>;
+    let cases: Vec<(&str, Edit)> = vec![
         (
             "controller.tasks[1].trajectory",
             Box::new(|b| b.tasks[1].trajectory = None),
