@@ -167,7 +167,7 @@ pub struct BracingSpec {
     #[serde(default)]
     pub phases: Vec<PhaseSpec>,
     /// Joint-space posture task of lowest priority (see the module docs); none by default.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default)]
     pub posture: Option<PostureSpec>,
 }
 

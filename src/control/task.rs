@@ -70,10 +70,10 @@ pub struct TaskSpec {
     /// Velocity gain K_d.
     pub kd: f64,
     /// The desired trajectory r_d(t) of a position task.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default)]
     pub trajectory: Option<TrajectorySpec>,
     /// The desired orientation R_d of an orientation task.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default)]
     pub orientation: Option<OrientationSpec>,
 }
 
