@@ -294,6 +294,21 @@ fn stepping_and_kernels_do_not_allocate() {
         );
     }
 
+    // The Panda bracing scenario (7 joints, orientation and posture tasks, 33 contacts) in
+    // every form, when example-robot-data is installed (it prints why it skips otherwise).
+    for form in [
+        BracingForm::Paper,
+        BracingForm::Priority,
+        BracingForm::InverseDynamics,
+    ] {
+        let Some(mut sc) = panda::panda_scenario(form) else {
+            break;
+        };
+        sc.simulation.duration = 1.5;
+        let counts = count_steps_and_rest(&mut sc.build().unwrap());
+        report_case(format!("panda_brace, {form:?}"), counts, &mut failures);
+    }
+
     // Negative control: a controller that allocates on every call is caught.
     let (steps, _) = stepping_allocations(
         system(
