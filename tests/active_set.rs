@@ -7,6 +7,9 @@
 //! point mass on a plane (sliding from rest along the force in 3-D; a turning sliding
 //! direction against the Coulomb ODE integrated independently).
 
+mod support;
+use support::block_model;
+
 use bracing::{
     Actuation, BracedSystem, Contact, ContactMode, ContactSpec, Error, FrictionModel, Model,
     SystemSettings,
@@ -38,39 +41,6 @@ fn coulomb(model: Model, contacts: Vec<Contact>) -> BracedSystem {
             friction_model: FrictionModel::Coulomb,
             ..Default::default()
         },
-    )
-    .unwrap()
-}
-
-/// A block on two prismatic joints: y (carriage 0.5 kg), then z (block 1 kg).
-fn block_model() -> Model {
-    Model::from_toml_str(
-        r#"
-name = "block"
-gravity = [0.0, 0.0, -9.81]
-[[links]]
-name = "carriage"
-[links.joint]
-type = "prismatic"
-axis = [0.0, 1.0, 0.0]
-[links.inertial]
-mass = 0.5
-com = [0.0, 0.0, 0.0]
-inertia = { ixx = 0.01, iyy = 0.01, izz = 0.01 }
-[[links]]
-name = "block"
-[links.joint]
-type = "prismatic"
-axis = [0.0, 0.0, 1.0]
-[links.inertial]
-mass = 1.0
-com = [0.0, 0.0, 0.0]
-inertia = { ixx = 0.01, iyy = 0.01, izz = 0.01 }
-[[points]]
-name = "foot"
-link = "block"
-position = [0.0, 0.0, 0.0]
-"#,
     )
     .unwrap()
 }

@@ -2,6 +2,9 @@
 //! rebound speeds, accumulation, rest), a pushed block (stick, Coulomb slide, stick again),
 //! impacts (energy), and the bilateral regularized paper scenario against main's summaries.
 
+mod support;
+use support::block_model;
+
 use bracing::control::{ControlContext, Controller, State};
 use bracing::sim::{EventKind, InitialState, SampleMode, SimulationSettings};
 use bracing::{
@@ -29,39 +32,6 @@ inertia = { ixx = 0.01, iyy = 0.01, izz = 0.01 }
 [[points]]
 name = "ball"
 link = "slider"
-position = [0.0, 0.0, 0.0]
-"#,
-    )
-    .unwrap()
-}
-
-/// A block on two prismatic joints: y (carriage 0.5 kg), then z (block 1 kg).
-fn block_model() -> Model {
-    Model::from_toml_str(
-        r#"
-name = "block"
-gravity = [0.0, 0.0, -9.81]
-[[links]]
-name = "carriage"
-[links.joint]
-type = "prismatic"
-axis = [0.0, 1.0, 0.0]
-[links.inertial]
-mass = 0.5
-com = [0.0, 0.0, 0.0]
-inertia = { ixx = 0.01, iyy = 0.01, izz = 0.01 }
-[[links]]
-name = "block"
-[links.joint]
-type = "prismatic"
-axis = [0.0, 0.0, 1.0]
-[links.inertial]
-mass = 1.0
-com = [0.0, 0.0, 0.0]
-inertia = { ixx = 0.01, iyy = 0.01, izz = 0.01 }
-[[points]]
-name = "foot"
-link = "block"
 position = [0.0, 0.0, 0.0]
 "#,
     )

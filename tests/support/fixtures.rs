@@ -263,3 +263,37 @@ pub fn plane_configuration(rng: &mut ChaCha8Rng, min_sin_q4: f64) -> Vec<f64> {
         }
     }
 }
+
+/// A block on two prismatic joints: y (carriage 0.5 kg), then z (block 1 kg), point `foot` at
+/// the block (the pushed block of the contact tests).
+pub fn block_model() -> Model {
+    Model::from_toml_str(
+        r#"
+name = "block"
+gravity = [0.0, 0.0, -9.81]
+[[links]]
+name = "carriage"
+[links.joint]
+type = "prismatic"
+axis = [0.0, 1.0, 0.0]
+[links.inertial]
+mass = 0.5
+com = [0.0, 0.0, 0.0]
+inertia = { ixx = 0.01, iyy = 0.01, izz = 0.01 }
+[[links]]
+name = "block"
+[links.joint]
+type = "prismatic"
+axis = [0.0, 0.0, 1.0]
+[links.inertial]
+mass = 1.0
+com = [0.0, 0.0, 0.0]
+inertia = { ixx = 0.01, iyy = 0.01, izz = 0.01 }
+[[points]]
+name = "foot"
+link = "block"
+position = [0.0, 0.0, 0.0]
+"#,
+    )
+    .unwrap()
+}
