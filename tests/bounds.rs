@@ -1,4 +1,4 @@
-//! Issue 13, item 8: the documented limits of [`bracing::bounds`] are enforced where a value
+//! The documented limits of [`bracing::bounds`] are enforced where a value
 //! enters (file readers with field path and line, `Model::new`, scenario checks), a value at the
 //! limit is accepted, and outputs that overflow `f64` are typed errors naming the quantity.
 
@@ -265,7 +265,7 @@ fn prepare_rejects_overflowing_terms() {
     assert!(matches!(e, Error::NotPrepared { .. }), "{e:?}");
 }
 
-/// Issue 13's smaller defect: a consistency error of an inline model names `model.` and its
+/// A consistency error of an inline model names `model.` and its
 /// line.
 #[test]
 fn inline_model_errors_name_the_model_path_and_line() {

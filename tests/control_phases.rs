@@ -1,4 +1,4 @@
-//! Issue 9, item 5: the bracing controller in a world where contacts change: force tasks that
+//! The bracing controller in a world where contacts change: force tasks that
 //! apply while their contact is closed, passive contacts beyond `force_target`, and the phases
 //! (approach, touch-down, ramp, task, ramp down, release).
 //!
