@@ -14,12 +14,18 @@
 //! smallest gap of the other links' capsules to the table, and the wall time of the run.
 
 use bracing::Result;
-use bracing::control::{BracingForm, FeedForward};
+use bracing::control::BracingForm;
 use bracing::sim::{ControllerSpec, Scenario, SimulationResult};
 use std::time::Instant;
 
 /// The scenario file.
 const SCENARIO: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/panda_brace.toml");
+
+/// The Jacobian-transpose forms' gains, as edits of the scenario.
+const JT_GAINS: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/scenarios/panda_brace.jt_gains.toml"
+);
 
 /// Samples before this time are the start transient (the circle starts at 3 cm/s, the arm at
 /// rest), left out of the hand and pen statistics (s).
@@ -55,7 +61,7 @@ fn main() -> Result<()> {
         BracingForm::Priority,
         BracingForm::Paper,
     ] {
-        let sc = with_form(&base, form);
+        let sc = with_form(&base, form)?;
         let start = Instant::now();
         let r = sc.run();
         let secs = start.elapsed().as_secs_f64();
@@ -79,27 +85,31 @@ fn main() -> Result<()> {
     Ok(())
 }
 
-/// The scenario in `form`. The Jacobian-transpose forms (paper, priority) take gains in N/m,
-/// N·m/rad and the gravity feed-forward `M₁(g − J_cᵀ f_nd)`; the inverse-dynamics gains of the
-/// file are accelerations (1/s², 1/s).
-fn with_form(base: &Scenario, form: BracingForm) -> Scenario {
+/// The scenario in `form`. The Jacobian-transpose forms (paper, priority) take their gains
+/// (N/m, N·m/rad) and the gravity feed-forward `M₁(g − J_cᵀ f_nd)` from
+/// `scenarios/panda_brace.jt_gains.toml` (edits by dotted path); the inverse-dynamics gains of
+/// the scenario file are accelerations (1/s², 1/s).
+fn with_form(base: &Scenario, form: BracingForm) -> Result<Scenario> {
     let mut sc = base.clone();
     let ControllerSpec::Bracing(spec) = &mut sc.controller else {
         unreachable!("the Panda scenario has a bracing controller")
     };
     spec.form = form;
     if form != BracingForm::InverseDynamics {
-        spec.feedforward = FeedForward::Gravity;
-        for (task, (kp, kd)) in spec.tasks.iter_mut().zip([(3000.0, 150.0), (60.0, 4.0)]) {
-            task.kp = kp;
-            task.kd = kd;
-        }
-        if let Some(p) = &mut spec.posture {
-            p.kp = 20.0;
-            p.kd = 2.0;
+        let text = std::fs::read_to_string(JT_GAINS).map_err(|source| bracing::Error::Io {
+            path: JT_GAINS.into(),
+            source,
+        })?;
+        let edits: toml::Table =
+            toml::from_str(&text).map_err(|e| bracing::Error::InvalidParameter {
+                what: JT_GAINS.into(),
+                reason: e.to_string(),
+            })?;
+        for (path, value) in &edits {
+            sc = sc.with_value(path, serde_json::to_value(value).expect("TOML is JSON"))?;
         }
     }
-    sc
+    Ok(sc)
 }
 
 struct Metrics {

@@ -15,8 +15,9 @@ Figures (PNG, matplotlib with the Agg backend):
 The URDF is read from the installed ``example-robot-data`` package: its ``robots`` folder is
 ``$BRACING_ROBOT_DATA``, set here from ``importlib.metadata`` when it is unset. The pen angle is
 the angle between −z and the direction from the recorded point ``pen_top`` (10 cm up the TCP's
-z axis) to the TCP. The Jacobian-transpose forms (paper, priority) get gains in N/m, N·m/rad
-and the gravity feed-forward, as ``cargo run --example panda_brace``.
+z axis) to the TCP. The Jacobian-transpose forms (paper, priority) take their gains (N/m,
+N·m/rad) and the gravity feed-forward from ``scenarios/panda_brace.jt_gains.toml``, as
+``cargo run --example panda_brace`` does.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ import argparse
 import importlib.metadata
 import os
 import pathlib
+import sys
 from typing import Any
 
 import matplotlib
@@ -36,33 +38,20 @@ import numpy as np
 
 import bracing
 
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # Python 3.10: the same parser, from PyPI
+    import tomli as tomllib  # type: ignore[import-not-found]
+
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 SCENARIO = ROOT / "scenarios" / "panda_brace.toml"
 FORMS = ("paper", "priority", "inverse_dynamics")
 COLORS = {"paper": "tab:blue", "priority": "tab:orange", "inverse_dynamics": "tab:green"}
 LABELS = {"paper": "paper (42)–(45)", "priority": "priority", "inverse_dynamics": "inverse dyn."}
-# Gains of the Jacobian-transpose forms: hand (N/m, N·s/m), pen (N·m/rad, N·m·s/rad), posture.
-JT_GAINS = ((3000.0, 150.0), (60.0, 4.0))
-JT_POSTURE = (20.0, 2.0)
-F_ND = 20.0
-TABLE = 0.2
+# The Jacobian-transpose forms' gains and feed-forward: edits of the scenario by dotted path.
+JT_GAINS = ROOT / "scenarios" / "panda_brace.jt_gains.toml"
 CHAIN = [f"panda_link{k}" for k in range(1, 8)] + ["hand"]
 SETTLE = 1.0
-
-
-def save(fig: Any, path: pathlib.Path) -> None:
-    """Writes a figure atomically: to a temporary file in the same folder, fsynced, then renamed
-    over ``path`` (a failed write keeps the previous figure); closes the figure."""
-    temp = path.with_name(f".{path.name}.{os.getpid()}.tmp{path.suffix}")
-    try:
-        with open(temp, "wb") as f:
-            fig.savefig(f, dpi=120, format=path.suffix.lstrip("."))
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(temp, path)
-    finally:
-        temp.unlink(missing_ok=True)
-        plt.close(fig)
 
 
 def robot_data() -> None:
@@ -77,22 +66,16 @@ def robot_data() -> None:
 def scenario(form: str, duration: float) -> bracing.Scenario:
     sc = bracing.Scenario.from_file(SCENARIO)
     sc.simulation.duration = duration
-    controller = sc.controller
-    assert isinstance(controller, bracing.BracingSpec)
-    controller.form = form  # type: ignore[assignment]
+    sc = sc.with_value("controller.form", form)
     if form != "inverse_dynamics":
-        controller.feedforward = "gravity"
-        for task, (kp, kd) in zip(controller.tasks, JT_GAINS, strict=True):
-            task.kp, task.kd = kp, kd
-        assert controller.posture is not None
-        controller.posture.kp, controller.posture.kd = JT_POSTURE
+        for path, value in tomllib.loads(JT_GAINS.read_text(encoding="utf-8")).items():
+            sc = sc.with_value(path, value)
     return sc
 
 
-def hand_target(t: np.ndarray[Any, Any]) -> np.ndarray[Any, Any]:
-    """The scenario's circle: centre (0.45, 0, 0.25) m, radius 5 cm, 10 s a lap."""
-    a = 2.0 * np.pi * t / 10.0
-    return np.stack([0.45 + 0.05 * np.cos(a), 0.05 * np.sin(a), np.full_like(t, 0.25)], axis=1)
+def hand_target(r: bracing.Result) -> np.ndarray[Any, Any]:
+    """The hand's desired position at the samples (the controller's telemetry), shape (T, 3)."""
+    return np.stack([r.telemetry[f"hand_target_{a}"] for a in "xyz"], axis=1)
 
 
 def pen_angle(r: bracing.Result) -> np.ndarray[Any, Any]:
@@ -102,14 +85,14 @@ def pen_angle(r: bracing.Result) -> np.ndarray[Any, Any]:
     return angle
 
 
-def panda_brace(r: bracing.Result, out: pathlib.Path) -> None:
+def panda_brace(r: bracing.Result, table: float, out: pathlib.Path) -> None:
     fig, (side, top) = plt.subplots(1, 2, figsize=(11, 4.8))
-    target = hand_target(np.linspace(0.0, 10.0, 361))
+    target = hand_target(r)
     instants = np.linspace(0.0, min(r.t[-1], 10.0), 4, endpoint=False)  # one lap
     shades = plt.get_cmap("viridis")(np.linspace(0.0, 0.85, len(instants)))
-    side.fill_between([-0.1, 0.7], TABLE - 0.08, TABLE, color="0.85", zorder=0)
-    side.axhline(TABLE, color="0.4", lw=2, zorder=0)
-    side.text(0.68, TABLE - 0.05, f"table z = {TABLE} m", ha="right", fontsize=8, color="0.3")
+    side.fill_between([-0.1, 0.7], table - 0.08, table, color="0.85", zorder=0)
+    side.axhline(table, color="0.4", lw=2, zorder=0)
+    side.text(0.68, table - 0.05, f"table z = {table} m", ha="right", fontsize=8, color="0.3")
     for t, c in zip(instants, shades, strict=True):
         k = int(np.argmin(np.abs(r.t - t)))
         pts = np.array([r.points[p][k] for p in CHAIN])
@@ -138,20 +121,21 @@ def panda_brace(r: bracing.Result, out: pathlib.Path) -> None:
         fontsize=10,
     )
     fig.tight_layout()
-    save(fig, out / "panda_brace.png")
+    bracing.save_figure(fig, out / "panda_brace.png")
 
 
 def panda_force(results: dict[str, bracing.Result], out: pathlib.Path) -> None:
     fig, (force, hand, pen) = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
     for form, r in results.items():
         c = COLORS[form]
-        err = np.linalg.norm(r.points["hand"] - hand_target(r.t), axis=1)
-        force.plot(r.t, r.f_n[:, 0] - F_ND, color=c, lw=1.0, label=LABELS[form])
+        err = np.linalg.norm(r.points["hand"] - hand_target(r), axis=1)
+        f_nd = r.telemetry["f_nd_elbow_on_table"]
+        force.plot(r.t, r.f_n[:, 0] - f_nd, color=c, lw=1.0, label=LABELS[form])
         hand.semilogy(r.t, np.maximum(err, 1e-9) * 1e3, color=c, lw=1.0, label=LABELS[form])
         pen.semilogy(r.t, np.maximum(pen_angle(r), 1e-7), color=c, lw=1.0, label=LABELS[form])
         late = r.t >= SETTLE
         print(
-            f"{form}: max |f_n - f_nd| = {np.max(np.abs(r.f_n[:, 0] - F_ND)):.2e} N at the "
+            f"{form}: max |f_n - f_nd| = {np.max(np.abs(r.f_n[:, 0] - f_nd)):.2e} N at the "
             f"samples, hand RMS {np.sqrt(np.mean(err[late] ** 2)) * 1e3:.4f} mm, "
             f"pen max {np.max(pen_angle(r)[late]):.4f} deg"
         )
@@ -163,7 +147,7 @@ def panda_force(results: dict[str, bracing.Result], out: pathlib.Path) -> None:
     pen.axhline(1.0, color="k", ls="--", lw=0.8)
     pen.set_xlabel("t (s)")
     fig.tight_layout()
-    save(fig, out / "panda_force.png")
+    bracing.save_figure(fig, out / "panda_force.png")
 
 
 def main() -> None:
@@ -173,8 +157,12 @@ def main() -> None:
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     robot_data()
-    results = {form: scenario(form, args.duration).run() for form in FORMS}
-    panda_brace(results["inverse_dynamics"], args.out)
+    scenarios = {form: scenario(form, args.duration) for form in FORMS}
+    results = {form: sc.run() for form, sc in scenarios.items()}
+    surface = scenarios["inverse_dynamics"].contacts[0].surface
+    assert isinstance(surface, bracing.Plane)
+    table = surface.offset
+    panda_brace(results["inverse_dynamics"], table, args.out)
     panda_force(results, args.out)
     print(f"wrote {args.out / 'panda_brace.png'} and {args.out / 'panda_force.png'}")
 

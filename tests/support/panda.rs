@@ -2,13 +2,19 @@
 //! lookup of the installed `example-robot-data`, and the Panda's forward kinematics written
 //! out from its URDF's joint origins (independent of bracing's model code).
 
-use bracing::control::{BracingForm, FeedForward};
+use bracing::control::BracingForm;
 use bracing::sim::{ControllerSpec, Scenario};
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use std::sync::OnceLock;
 
 /// The scenario file.
 pub const PANDA_SCENARIO: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/panda_brace.toml");
+
+/// The Jacobian-transpose forms' gains, as edits of the Panda scenario.
+pub const PANDA_JT_GAINS: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/scenarios/panda_brace.jt_gains.toml"
+);
 
 /// The `robots` folder of the installed example-robot-data: `$BRACING_ROBOT_DATA`, else asked
 /// of `python3` (or `$PYTHON`) and then exported to this process (once, before any scenario
@@ -41,8 +47,8 @@ pub fn robot_data() -> Option<&'static str> {
 }
 
 /// The Panda scenario in `form`, or `None` (with a message) when example-robot-data is not
-/// installed. The Jacobian-transpose forms get gains in N/m, N·m/rad and the gravity
-/// feed-forward (as the example).
+/// installed. The Jacobian-transpose forms take the gains (N/m, N·m/rad) and the gravity
+/// feed-forward of `scenarios/panda_brace.jt_gains.toml`, as the example does.
 pub fn panda_scenario(form: BracingForm) -> Option<Scenario> {
     if robot_data().is_none() {
         eprintln!("skipped: example-robot-data is not installed (pip install example-robot-data)");
@@ -54,14 +60,11 @@ pub fn panda_scenario(form: BracingForm) -> Option<Scenario> {
     };
     spec.form = form;
     if form != BracingForm::InverseDynamics {
-        spec.feedforward = FeedForward::Gravity;
-        for (task, (kp, kd)) in spec.tasks.iter_mut().zip([(3000.0, 150.0), (60.0, 4.0)]) {
-            task.kp = kp;
-            task.kd = kd;
-        }
-        if let Some(p) = &mut spec.posture {
-            p.kp = 20.0;
-            p.kd = 2.0;
+        let text = std::fs::read_to_string(PANDA_JT_GAINS).expect("the gains file reads");
+        let edits: toml::Table = toml::from_str(&text).expect("the gains file parses");
+        for (path, value) in &edits {
+            let value = serde_json::to_value(value).expect("TOML is JSON");
+            sc = sc.with_value(path, value).expect("the gains apply");
         }
     }
     Some(sc)
