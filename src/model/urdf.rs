@@ -331,6 +331,21 @@ impl Frame {
     fn apply(&self, x: &Vector3<f64>) -> Vector3<f64> {
         self.p + self.r * x
     }
+    /// A collision shape given in this frame, in the parent's frame.
+    fn place(&self, shape: &Shape) -> Shape {
+        let at = |x: &[f64; 3]| -> [f64; 3] { self.apply(&(*x).into()).into() };
+        match shape {
+            Shape::Sphere { center, radius } => Shape::Sphere {
+                center: at(center),
+                radius: *radius,
+            },
+            Shape::Capsule { a, b, radius } => Shape::Capsule {
+                a: at(a),
+                b: at(b),
+                radius: *radius,
+            },
+        }
+    }
 }
 
 #[derive(Clone, Copy, PartialEq)]
@@ -970,22 +985,11 @@ fn urdf_model(
             Vec::new()
         };
         let body_name = body.map_or("base".to_string(), |b| links[b].name.clone());
-        for s in shapes {
-            let moved = match s {
-                Shape::Sphere { center, radius } => Shape::Sphere {
-                    center: frame.apply(&center.into()).into(),
-                    radius,
-                },
-                Shape::Capsule { a, b, radius } => Shape::Capsule {
-                    a: frame.apply(&a.into()).into(),
-                    b: frame.apply(&b.into()).into(),
-                    radius,
-                },
-            };
+        for s in &shapes {
             collisions.push(Collision {
                 name: String::new(),
                 link: body_name.clone(),
-                shape: moved,
+                shape: frame.place(s),
             });
         }
         let Some(b) = body else { continue };
@@ -1066,21 +1070,10 @@ fn urdf_model(
                 ),
             ));
         };
-        let shape = match c.shape {
-            Shape::Sphere { center, radius } => Shape::Sphere {
-                center: frame.apply(&center.into()).into(),
-                radius,
-            },
-            Shape::Capsule { a, b, radius } => Shape::Capsule {
-                a: frame.apply(&a.into()).into(),
-                b: frame.apply(&b.into()).into(),
-                radius,
-            },
-        };
         collisions.push(Collision {
             name: c.name.clone(),
             link: body.map_or("base".to_string(), |b| links[b].name.clone()),
-            shape,
+            shape: frame.place(&c.shape),
         });
     }
 
