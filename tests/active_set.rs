@@ -8,7 +8,7 @@
 //! direction against the Coulomb ODE integrated independently).
 
 mod support;
-use support::block_model;
+use support::{block_model, prismatic_chain};
 
 use bracing::{
     Actuation, BracedSystem, Contact, ContactMode, ContactSpec, Error, FrictionModel, Model,
@@ -299,44 +299,15 @@ fn painleve_rod_is_a_typed_error_or_opens() {
 /// A point mass m = 1 kg on three prismatic joints x, y, z (massless carriages): its
 /// Delassus matrix is the identity, isotropic in the table's tangent plane.
 fn point_model() -> Model {
-    Model::from_toml_str(
-        r#"
-name = "point"
-gravity = [0.0, 0.0, -9.81]
-[[links]]
-name = "cx"
-[links.joint]
-type = "prismatic"
-axis = [1.0, 0.0, 0.0]
-[links.inertial]
-mass = 0.0
-com = [0.0, 0.0, 0.0]
-inertia = { ixx = 0.0, iyy = 0.0, izz = 0.0 }
-[[links]]
-name = "cy"
-[links.joint]
-type = "prismatic"
-axis = [0.0, 1.0, 0.0]
-[links.inertial]
-mass = 0.0
-com = [0.0, 0.0, 0.0]
-inertia = { ixx = 0.0, iyy = 0.0, izz = 0.0 }
-[[links]]
-name = "mass"
-[links.joint]
-type = "prismatic"
-axis = [0.0, 0.0, 1.0]
-[links.inertial]
-mass = 1.0
-com = [0.0, 0.0, 0.0]
-inertia = { ixx = 0.01, iyy = 0.01, izz = 0.01 }
-[[points]]
-name = "foot"
-link = "mass"
-position = [0.0, 0.0, 0.0]
-"#,
+    prismatic_chain(
+        "point",
+        &[
+            ("cx", [1.0, 0.0, 0.0], 0.0),
+            ("cy", [0.0, 1.0, 0.0], 0.0),
+            ("mass", [0.0, 0.0, 1.0], 1.0),
+        ],
+        "foot",
     )
-    .unwrap()
 }
 
 /// From rest in the 2-D tangent plane: a horizontal force F at an angle, |F| > μ_s m g,

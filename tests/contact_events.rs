@@ -3,7 +3,7 @@
 //! impacts (energy), and the bilateral regularized paper scenario against main's summaries.
 
 mod support;
-use support::block_model;
+use support::{block_model, prismatic_chain};
 
 use bracing::control::{ControlContext, Controller, State};
 use bracing::sim::{EventKind, InitialState, SampleMode, SimulationSettings};
@@ -16,26 +16,7 @@ const G: f64 = 9.81;
 
 /// A point mass on a vertical prismatic joint (m = 1 kg), point "ball" at the joint.
 fn ball_model() -> Model {
-    Model::from_toml_str(
-        r#"
-name = "ball"
-gravity = [0.0, 0.0, -9.81]
-[[links]]
-name = "slider"
-[links.joint]
-type = "prismatic"
-axis = [0.0, 0.0, 1.0]
-[links.inertial]
-mass = 1.0
-com = [0.0, 0.0, 0.0]
-inertia = { ixx = 0.01, iyy = 0.01, izz = 0.01 }
-[[points]]
-name = "ball"
-link = "slider"
-position = [0.0, 0.0, 0.0]
-"#,
-    )
-    .unwrap()
+    prismatic_chain("ball", &[("slider", [0.0, 0.0, 1.0], 1.0)], "ball")
 }
 
 /// A planar two-link arm about x with two tips (for impacts).

@@ -264,36 +264,35 @@ pub fn plane_configuration(rng: &mut ChaCha8Rng, min_sin_q4: f64) -> Vec<f64> {
     }
 }
 
+/// A chain of prismatic joints from the world, one link per `(name, axis, mass)` in order
+/// (centre of mass at the joint; inertia 0.01·1 kg·m², or 0 for a massless carriage), gravity
+/// −9.81 along z, and the point `point` at the last link's origin: the point masses and blocks
+/// of the contact tests.
+pub fn prismatic_chain(name: &str, joints: &[(&str, [f64; 3], f64)], point: &str) -> Model {
+    let mut toml = format!("name = \"{name}\"\ngravity = [0.0, 0.0, -9.81]\n");
+    for (link, axis, mass) in joints {
+        let i = if *mass > 0.0 { 0.01 } else { 0.0 };
+        toml += &format!(
+            "[[links]]\nname = \"{link}\"\n[links.joint]\ntype = \"prismatic\"\n\
+             axis = {axis:?}\n[links.inertial]\nmass = {mass:?}\ncom = [0.0, 0.0, 0.0]\n\
+             inertia = {{ ixx = {i:?}, iyy = {i:?}, izz = {i:?} }}\n"
+        );
+    }
+    let last = joints.last().expect("at least one joint").0;
+    toml +=
+        &format!("[[points]]\nname = \"{point}\"\nlink = \"{last}\"\nposition = [0.0, 0.0, 0.0]\n");
+    Model::from_toml_str(&toml).unwrap()
+}
+
 /// A block on two prismatic joints: y (carriage 0.5 kg), then z (block 1 kg), point `foot` at
 /// the block (the pushed block of the contact tests).
 pub fn block_model() -> Model {
-    Model::from_toml_str(
-        r#"
-name = "block"
-gravity = [0.0, 0.0, -9.81]
-[[links]]
-name = "carriage"
-[links.joint]
-type = "prismatic"
-axis = [0.0, 1.0, 0.0]
-[links.inertial]
-mass = 0.5
-com = [0.0, 0.0, 0.0]
-inertia = { ixx = 0.01, iyy = 0.01, izz = 0.01 }
-[[links]]
-name = "block"
-[links.joint]
-type = "prismatic"
-axis = [0.0, 0.0, 1.0]
-[links.inertial]
-mass = 1.0
-com = [0.0, 0.0, 0.0]
-inertia = { ixx = 0.01, iyy = 0.01, izz = 0.01 }
-[[points]]
-name = "foot"
-link = "block"
-position = [0.0, 0.0, 0.0]
-"#,
+    prismatic_chain(
+        "block",
+        &[
+            ("carriage", [0.0, 1.0, 0.0], 0.5),
+            ("block", [0.0, 0.0, 1.0], 1.0),
+        ],
+        "foot",
     )
-    .unwrap()
 }
