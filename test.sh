@@ -15,8 +15,9 @@ step "python venv ($venv)"
 "$venv/bin/python" -m pip install -q --upgrade pip
 "$venv/bin/python" -m pip install -q -r python/requirements-test.txt
 export PYO3_PYTHON="$venv/bin/python"
-# The Panda scenario reads its URDF from the installed example-robot-data (models/panda.overlay.toml).
-export BRACING_ROBOT_DATA=$("$venv/bin/python" -c 'import importlib.metadata as m; print(m.distribution("example-robot-data").locate_file("cmeel.prefix/share/example-robot-data/robots"))')
+# The Panda scenario reads its URDF from the installed example-robot-data (models/panda.overlay.toml),
+# which the Rust side finds by asking this interpreter (bracing::model::robot_data_dir).
+export BRACING_PYTHON="$venv/bin/python"
 
 # The 3-D view's test opens its HTML in a real headless browser: Debian's chromium, installed
 # only when missing (and only where apt-get can run as root); otherwise that test skips.

@@ -7,9 +7,9 @@
 //! cargo run --release --example panda_brace -- OTHER.toml # a variant of it
 //! ```
 //!
-//! The URDF comes from the installed `example-robot-data` Python package: its `robots` folder
-//! is `$BRACING_ROBOT_DATA`, or, when that is unset, asked of `python3` (or `$PYTHON`) by
-//! `importlib.metadata`. Prints per form the largest |f_n − f_nd| while braced, the hand
+//! The URDF comes from the installed `example-robot-data` Python package
+//! ([`bracing::model::robot_data_dir`]: `$BRACING_ROBOT_DATA`, else asked of `$BRACING_PYTHON`
+//! or `python3`). Prints per form the largest |f_n − f_nd| while braced, the hand
 //! error (RMS and max, after the first second), the largest pen angle from vertical, the
 //! smallest gap of the other links' capsules to the table, and the wall time of the run.
 
@@ -32,16 +32,12 @@ const JT_GAINS: &str = concat!(
 const SETTLE: f64 = 1.0;
 
 fn main() -> Result<()> {
-    if std::env::var_os("BRACING_ROBOT_DATA").is_none() {
-        let Some(dir) = robot_data_from_python() else {
-            eprintln!(
-                "example-robot-data is not installed (pip install example-robot-data), or set \
-                 BRACING_ROBOT_DATA to its robots folder"
-            );
-            std::process::exit(2);
-        };
-        // SAFETY: single-threaded here, before any other thread exists.
-        unsafe { std::env::set_var("BRACING_ROBOT_DATA", dir) };
+    if bracing::model::robot_data_dir().is_none() {
+        eprintln!(
+            "example-robot-data is not installed (pip install example-robot-data), or set \
+             BRACING_ROBOT_DATA to its robots folder"
+        );
+        std::process::exit(2);
     }
     let path = std::env::args().nth(1).unwrap_or_else(|| SCENARIO.into());
     let base = Scenario::from_file(&path)?;
@@ -164,19 +160,4 @@ fn metrics(r: &SimulationResult, sc: &Scenario) -> Metrics {
         pen_max,
         min_gap,
     }
-}
-
-/// The `robots` folder of the installed example-robot-data, asked of Python.
-fn robot_data_from_python() -> Option<String> {
-    let python = std::env::var("PYTHON").unwrap_or_else(|_| "python3".into());
-    let out = std::process::Command::new(python)
-        .args([
-            "-c",
-            "import importlib.metadata as m; print(m.distribution('example-robot-data')\
-             .locate_file('cmeel.prefix/share/example-robot-data/robots'))",
-        ])
-        .output()
-        .ok()?;
-    let dir = String::from_utf8(out.stdout).ok()?.trim().to_string();
-    (out.status.success() && std::path::Path::new(&dir).is_dir()).then_some(dir)
 }

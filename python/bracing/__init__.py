@@ -57,6 +57,7 @@ from ._bracing import (
     StandaloneController,
     SystemTerms,
     __version__,
+    robot_data_dir,
 )
 from ._files import save_figure
 from ._records import EffortSummary, ForceSummary, Summary, TaskSummary
@@ -163,6 +164,7 @@ __all__ = [
     "VoltageLaw",
     "__version__",
     "grid",
+    "robot_data_dir",
     "save_figure",
     "sweep",
 ]

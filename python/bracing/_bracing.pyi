@@ -52,6 +52,7 @@ __all__ = [
     "StandaloneController",
     "SystemTerms",
     "__version__",
+    "robot_data_dir",
 ]
 
 __version__: Final[str]
@@ -892,6 +893,13 @@ class Result:
     def __reduce__(self) -> tuple[Any, tuple[str, dict[str, bytes], Any]]: ...
 
 # ---- used by bracing._scenario, _specs and _records (not public) -------------------------------
+
+def robot_data_dir() -> str | None:
+    """The ``robots`` folder of the installed ``example-robot-data`` package, or ``None``.
+
+    ``$BRACING_ROBOT_DATA`` when it is set, else the folder this interpreter's
+    ``importlib.metadata`` reports; an overlay's ``${BRACING_ROBOT_DATA}`` resolves to it.
+    """
 
 def _scenario_parse(text: str, format: str) -> str: ...
 def _scenario_load(path: str | os.PathLike[str]) -> tuple[str, str | None]: ...

@@ -12,8 +12,8 @@ Figures (PNG, matplotlib with the Agg backend):
 - ``panda_force.png``: per form, the elbow force f_n against f_nd = 20 N at the samples, the
   hand (TCP) error and the pen's angle from vertical over time.
 
-The URDF is read from the installed ``example-robot-data`` package: its ``robots`` folder is
-``$BRACING_ROBOT_DATA``, set here from ``importlib.metadata`` when it is unset. The pen angle is
+The URDF is read from the installed ``example-robot-data`` package (``bracing.robot_data_dir()``:
+``$BRACING_ROBOT_DATA``, else this interpreter's ``importlib.metadata``). The pen angle is
 the angle between −z and the direction from the recorded point ``pen_top`` (10 cm up the TCP's
 z axis) to the TCP. The Jacobian-transpose forms (paper, priority) take their gains (N/m,
 N·m/rad) and the gravity feed-forward from ``scenarios/panda_brace.jt_gains.toml``, as
@@ -23,8 +23,6 @@ N·m/rad) and the gravity feed-forward from ``scenarios/panda_brace.jt_gains.tom
 from __future__ import annotations
 
 import argparse
-import importlib.metadata
-import os
 import pathlib
 import sys
 from typing import Any
@@ -52,15 +50,6 @@ LABELS = {"paper": "paper (42)–(45)", "priority": "priority", "inverse_dynamic
 JT_GAINS = ROOT / "scenarios" / "panda_brace.jt_gains.toml"
 CHAIN = [f"panda_link{k}" for k in range(1, 8)] + ["hand"]
 SETTLE = 1.0
-
-
-def robot_data() -> None:
-    """Sets ``BRACING_ROBOT_DATA`` to the installed example-robot-data's robots folder."""
-    if os.environ.get("BRACING_ROBOT_DATA"):
-        return
-    dist = importlib.metadata.distribution("example-robot-data")
-    robots = dist.locate_file("cmeel.prefix/share/example-robot-data/robots")
-    os.environ["BRACING_ROBOT_DATA"] = str(robots)
 
 
 def scenario(form: str, duration: float) -> bracing.Scenario:
@@ -156,7 +145,6 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=20.0)
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
-    robot_data()
     scenarios = {form: scenario(form, args.duration) for form in FORMS}
     results = {form: sc.run() for form, sc in scenarios.items()}
     surface = scenarios["inverse_dynamics"].contacts[0].surface

@@ -529,7 +529,24 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     q0.getattr("flags")?.setattr("writeable", false)?;
     m.add("PAPER_INITIAL_Q", q0)?;
     m.add("PAPER_ARM_TOML", bracing::model::PAPER_ARM_TOML)?;
+    m.add_function(wrap_pyfunction!(robot_data_dir, m)?)?;
+    // `${BRACING_ROBOT_DATA}` in an overlay falls back to asking this interpreter (the one
+    // whose environment has the package), not whichever python3 is on the PATH.
+    let executable: String = py.import("sys")?.getattr("executable")?.extract()?;
+    if !executable.is_empty() {
+        bracing::model::set_python_interpreter(executable);
+    }
     Ok(())
+}
+
+/// The ``robots`` folder of the installed ``example-robot-data`` package, or ``None``.
+///
+/// ``$BRACING_ROBOT_DATA`` when it is set, else the folder this interpreter's
+/// ``importlib.metadata`` reports. An overlay's ``urdf = "${BRACING_ROBOT_DATA}/..."`` resolves
+/// to it, so scenarios such as ``scenarios/panda_brace.toml`` load with nothing set.
+#[pyfunction]
+fn robot_data_dir() -> Option<String> {
+    bracing::model::robot_data_dir().map(|d| d.display().to_string())
 }
 
 /// Issues each of a loaded model's [`Model::warnings`] as a Python `UserWarning` (so that

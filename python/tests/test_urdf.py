@@ -4,6 +4,7 @@ view of a run rendered in a real headless browser (Chromium)."""
 from __future__ import annotations
 
 import importlib.metadata
+import os
 import pathlib
 import shutil
 import subprocess
@@ -319,3 +320,37 @@ def test_mesh_options_and_errors(tmp_path: pathlib.Path, monkeypatch: pytest.Mon
     assert bracing.Model.from_urdf(moved, over) == spheres
     over.write_text('meshes = "skip"\n')
     assert bracing.Model.from_urdf(moved, over) == skipped
+
+
+def test_robot_data_dir_is_the_installed_package_and_needs_no_variable() -> None:
+    """With ``BRACING_ROBOT_DATA`` unset, a fresh interpreter finds the package's robots folder
+    (as importlib.metadata gives it) and loads the Panda scenario through the overlay's
+    ``${BRACING_ROBOT_DATA}``; a set variable wins; an unusable one is a ModelError naming it."""
+    expected = robot_path("panda").parents[2]
+    env = {k: v for k, v in os.environ.items() if k not in ("BRACING_ROBOT_DATA", "BRACING_PYTHON")}
+    root = pathlib.Path(__file__).resolve().parents[2]
+    script = (
+        "import bracing\n"
+        "print(bracing.robot_data_dir())\n"
+        f"sc = bracing.Scenario.from_file({str(root / 'scenarios' / 'panda_brace.toml')!r})\n"
+        "print(sc.load_model().dof)\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True
+    ).stdout.split()
+    assert pathlib.Path(out[0]) == expected
+    assert out[1] == "7"
+    env["BRACING_ROBOT_DATA"] = "/nonexistent/robots"
+    script = (
+        "import bracing\n"
+        "print(bracing.robot_data_dir())\n"
+        "try:\n"
+        f"    bracing.Scenario.from_file({str(root / 'scenarios' / 'panda_brace.toml')!r})"
+        ".load_model()\n"
+        "except bracing.ModelError as e:\n"
+        "    print('ModelError', '/nonexistent/robots' in str(e))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True
+    ).stdout.split()
+    assert out == ["/nonexistent/robots", "ModelError", "True"]

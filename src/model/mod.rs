@@ -14,6 +14,7 @@ pub(crate) mod de;
 mod io;
 pub mod mesh;
 mod paper;
+pub mod robot_data;
 mod spec;
 pub mod urdf;
 
@@ -21,6 +22,7 @@ pub use data::Data;
 pub(crate) use io::{Format, parse, read_text, render, toml_position};
 pub use io::{write_atomic, write_text};
 pub use paper::{PAPER_ARM_TOML, PAPER_INITIAL_Q};
+pub use robot_data::{robot_data_dir, set_python_interpreter};
 pub use spec::{
     Collision, DcMotor, Inertia, Inertial, Joint, JointType, Limits, Link, MAX_GEAR_RATIO,
     MAX_MASS, ModelSpec, Origin, Point, Shape, default_gravity,

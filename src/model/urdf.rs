@@ -290,7 +290,8 @@ impl Model {
 
 /// Replaces a leading `${NAME}` of an overlay's `urdf` path by the environment variable NAME,
 /// so that an overlay can name a URDF installed outside the repository (e.g.
-/// `${BRACING_ROBOT_DATA}/panda_description/urdf/panda.urdf`).
+/// `${BRACING_ROBOT_DATA}/panda_description/urdf/panda.urdf`; that one variable falls back to
+/// [`robot_data_dir`](super::robot_data_dir) when it is unset).
 fn expand_env(path: &str) -> Result<String> {
     let Some(rest) = path.strip_prefix("${") else {
         return Ok(path.to_string());
@@ -303,6 +304,16 @@ fn expand_env(path: &str) -> Result<String> {
     };
     match std::env::var(name) {
         Ok(v) if !v.is_empty() => Ok(format!("{v}{tail}")),
+        _ if name == super::robot_data::ROBOT_DATA_VAR => match super::robot_data_dir() {
+            Some(dir) => Ok(format!("{}{tail}", dir.display())),
+            None => Err(Error::invalid_parameter(
+                "URDF overlay.urdf",
+                format!(
+                    "{path:?} names example-robot-data's robots folder, but {}",
+                    super::robot_data::looked_for()
+                ),
+            )),
+        },
         _ => Err(Error::invalid_parameter(
             "URDF overlay.urdf",
             format!("{path:?} needs the environment variable {name}, which is not set"),

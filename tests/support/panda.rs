@@ -1,11 +1,10 @@
 //! The Panda bracing scenario (`scenarios/panda_brace.toml`) in each controller form, the
-//! lookup of the installed `example-robot-data`, and the Panda's forward kinematics written
+//! installed `example-robot-data`, and the Panda's forward kinematics written
 //! out from its URDF's joint origins (independent of bracing's model code).
 
 use bracing::control::BracingForm;
 use bracing::sim::{ControllerSpec, Scenario};
 use nalgebra::{Matrix3, Rotation3, Vector3};
-use std::sync::OnceLock;
 
 /// The scenario file.
 pub const PANDA_SCENARIO: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/panda_brace.toml");
@@ -16,34 +15,10 @@ pub const PANDA_JT_GAINS: &str = concat!(
     "/scenarios/panda_brace.jt_gains.toml"
 );
 
-/// The `robots` folder of the installed example-robot-data: `$BRACING_ROBOT_DATA`, else asked
-/// of `python3` (or `$PYTHON`) and then exported to this process (once, before any scenario
-/// is read). `None` when the package is not installed.
-pub fn robot_data() -> Option<&'static str> {
-    static DIR: OnceLock<Option<String>> = OnceLock::new();
-    DIR.get_or_init(|| {
-        if let Ok(d) = std::env::var("BRACING_ROBOT_DATA") {
-            return Some(d);
-        }
-        let python = std::env::var("PYTHON").unwrap_or_else(|_| "python3".into());
-        let out = std::process::Command::new(python)
-            .args([
-                "-c",
-                "import importlib.metadata as m; print(m.distribution('example-robot-data')\
-                 .locate_file('cmeel.prefix/share/example-robot-data/robots'))",
-            ])
-            .output()
-            .ok()?;
-        let dir = String::from_utf8(out.stdout).ok()?.trim().to_string();
-        if !(out.status.success() && std::path::Path::new(&dir).is_dir()) {
-            return None;
-        }
-        // SAFETY: inside the OnceLock initialisation; every reader of the variable in these
-        // tests goes through `robot_data` first, so none reads it concurrently.
-        unsafe { std::env::set_var("BRACING_ROBOT_DATA", &dir) };
-        Some(dir)
-    })
-    .as_deref()
+/// The `robots` folder of the installed example-robot-data (`bracing::model::robot_data_dir`),
+/// or `None` when the package is not installed.
+pub fn robot_data() -> Option<std::path::PathBuf> {
+    bracing::model::robot_data_dir()
 }
 
 /// The Panda scenario in `form`, or `None` (with a message) when example-robot-data is not
