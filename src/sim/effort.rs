@@ -19,7 +19,7 @@
 use crate::system::{Actuation, BracedSystem, EffortIntegrals, SystemData};
 
 /// Number of integrated terms.
-const TERMS: usize = 4;
+pub(super) const TERMS: usize = 4;
 
 /// The integrands at the four stages of the current (sub-)step and the running totals.
 pub(super) struct EffortQuadrature {

@@ -523,9 +523,7 @@ impl<S: Sink> Simulation<S> {
         let effort_start = self.shared.effort.totals();
         if self.sd.prepared.active.general {
             if let Err(e) = self.step_with_events(t, t1) {
-                self.x.copy_from_slice(&self.x_start);
-                self.shared.effort.set_totals(effort_start);
-                self.ev.start.restore(&mut self.sd, &mut self.ev.slide_ref);
+                self.undo_step(effort_start);
                 return Err(e);
             }
         } else {
@@ -534,9 +532,7 @@ impl<S: Sink> Simulation<S> {
             self.shared.effort.add_step(t1 - t);
         }
         if let Some(k) = self.x.iter().position(|v| !v.is_finite()) {
-            self.x.copy_from_slice(&self.x_start);
-            self.shared.effort.set_totals(effort_start);
-            self.ev.start.restore(&mut self.sd, &mut self.ev.slide_ref);
+            self.undo_step(effort_start);
             return Err(Error::NonFiniteState {
                 step: self.step + 1,
                 time: t1,
@@ -548,6 +544,14 @@ impl<S: Sink> Simulation<S> {
         self.step += 1;
         self.t = t1;
         Ok(())
+    }
+
+    /// Puts back what a failed step changed: the state (from `x_start`), the effort totals
+    /// (`effort_start`, taken with it) and the contact state saved at the sample.
+    fn undo_step(&mut self, effort_start: [f64; super::effort::TERMS]) {
+        self.x.copy_from_slice(&self.x_start);
+        self.shared.effort.set_totals(effort_start);
+        self.ev.start.restore(&mut self.sd, &mut self.ev.slide_ref);
     }
 
     /// One step of the active-set path: the sample at t, then RK4 sub-steps to t1 that stop
