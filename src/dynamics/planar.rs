@@ -253,36 +253,143 @@ impl PlanarLink {
 
 /// Poses, subspaces and (with `inertias`) world inertias: one `sin_cos` per joint.
 pub(crate) fn positions(pl: &Planar, model: &Model, data: &mut Data, q: &[f64], inertias: bool) {
+    for i in 0..model.dof() {
+        place(pl, model, &mut data.planar, q, i, inertias);
+    }
+}
+
+/// Link i's placement, subspace and (with `inertias`) world inertia from its parent's.
+#[inline(always)]
+fn place(
+    pl: &Planar,
+    model: &Model,
+    links: &mut [PlanarLink],
+    q: &[f64],
+    i: usize,
+    inertias: bool,
+) {
     // θ_i = θ_λ + φ_i + σ_i q_i by angle addition from sin_cos(σ_i q_i): one sin_cos per joint,
     // rounded as the general path's rotation products.
-    for i in 0..model.dof() {
-        let (cp, sp, origin) = match model.parents[i] {
-            Some(p) => {
-                let l = &data.planar[p];
-                (l.cos, l.sin, l.transform(&pl.translation[i]))
+    let (cp, sp, origin) = match model.parents[i] {
+        Some(p) => {
+            let l = &links[p];
+            (l.cos, l.sin, l.transform(&pl.translation[i]))
+        }
+        None => (1.0, 0.0, pl.translation[i]),
+    };
+    let (cp, sp) = match pl.placement_rotation[i] {
+        Some((c, s)) => (cp * c - sp * s, sp * c + cp * s),
+        None => (cp, sp),
+    };
+    let sigma = pl.sign[i];
+    let (s, c) = (sigma * q[i]).sin_cos();
+    let (cos, sin) = (cp * c - sp * s, sp * c + cp * s);
+    let link = &mut links[i];
+    link.cos = cos;
+    link.sin = sin;
+    link.origin = origin;
+    link.subspace = PlanarMotion::new(sigma, Vector2::new(origin.y, -origin.x) * sigma);
+    if inertias {
+        let m = model.masses[i];
+        let c = link.transform(&pl.com[i]);
+        link.inertia = PlanarInertia {
+            mass: m,
+            first_moment: c * m,
+            rotational: pl.inertia_kk[i] + m * c.norm_squared(),
+        };
+    }
+}
+
+/// Link i's velocity `v_i = v_λ + S_i q̇_i` and velocity-product acceleration
+/// `c_i = c_λ + v_i ×ₘ S_i q̇_i` from its parent's (its subspace current).
+#[inline(always)]
+fn advance(model: &Model, links: &mut [PlanarLink], qd: &[f64], i: usize) {
+    let (vp, cp) = match model.parents[i] {
+        Some(p) => (links[p].velocity, links[p].bias),
+        None => (PlanarMotion::default(), PlanarMotion::default()),
+    };
+    let link = &mut links[i];
+    let sq = link.subspace.scale(qd[i]);
+    let v = vp.add(&sq);
+    link.velocity = v;
+    link.bias = cp.add(&v.cross_motion(&sq));
+}
+
+/// Link i's force at q̈ = 0, `f_i = I_i (c_i + a) + v_i ×* I_i v_i` (`a` the base acceleration).
+#[inline(always)]
+fn bias_force(link: &PlanarLink, a: &PlanarMotion) -> PlanarForce {
+    let v = link.velocity;
+    link.inertia
+        .mul_motion(&link.bias.add(a))
+        .add(&v.cross_force(&link.inertia.mul_motion(&v)))
+}
+
+/// The free-arm terms of one evaluation of the braced system in one pass out and one back,
+/// the same operations as [`positions`], [`velocities`], [`rnea_pass`] (q̈ = 0, gravity),
+/// [`crba`] and [`gravity_from_composites`] one after the other: out, each link's placement,
+/// inertia, velocity, bias acceleration and force; back, the composite inertias, the mass
+/// matrix M (into `mass`, s × s column-major), the bias torques `h + g` (into `bias`) and the
+/// gravity torques g (into `gravity`). Fills the planar buffers of `data` as those passes do.
+pub(crate) fn evaluation_terms(
+    pl: &Planar,
+    model: &Model,
+    data: &mut Data,
+    (q, qd): (&[f64], &[f64]),
+    mass: &mut [f64],
+    bias: &mut [f64],
+    gravity: &mut [f64],
+) {
+    let n = model.dof();
+    let links = &mut data.planar[..n];
+    let ag = PlanarMotion::new(0.0, -pl.gravity);
+    for i in 0..n {
+        place(pl, model, links, q, i, true);
+        advance(model, links, qd, i);
+        links[i].force = bias_force(&links[i], &ag);
+    }
+    let (mass, bias, gravity) = (&mut mass[..n * n], &mut bias[..n], &mut gravity[..n]);
+    let a = -pl.gravity;
+    if !model.is_chain {
+        mass.fill(0.0);
+        for l in links.iter_mut() {
+            l.composite = l.inertia;
+        }
+    }
+    // For a chain the composite and the force of link i are running sums from the tip.
+    let (mut ic, mut f) = (PlanarInertia::default(), PlanarForce::default());
+    for i in (0..n).rev() {
+        if model.is_chain {
+            ic = ic.add(&links[i].inertia);
+            f = f.add(&links[i].force);
+            links[i].composite = ic;
+            links[i].force = f;
+        } else {
+            (ic, f) = (links[i].composite, links[i].force);
+            if let Some(p) = model.parents[i] {
+                links[p].composite = links[p].composite.add(&ic);
+                links[p].force = links[p].force.add(&f);
             }
-            None => (1.0, 0.0, pl.translation[i]),
-        };
-        let (cp, sp) = match pl.placement_rotation[i] {
-            Some((c, s)) => (cp * c - sp * s, sp * c + cp * s),
-            None => (cp, sp),
-        };
-        let sigma = pl.sign[i];
-        let (s, c) = (sigma * q[i]).sin_cos();
-        let (cos, sin) = (cp * c - sp * s, sp * c + cp * s);
-        let link = &mut data.planar[i];
-        link.cos = cos;
-        link.sin = sin;
-        link.origin = origin;
-        link.subspace = PlanarMotion::new(sigma, Vector2::new(origin.y, -origin.x) * sigma);
-        if inertias {
-            let m = model.masses[i];
-            let c = link.transform(&pl.com[i]);
-            link.inertia = PlanarInertia {
-                mass: m,
-                first_moment: c * m,
-                rotational: pl.inertia_kk[i] + m * c.norm_squared(),
-            };
+        }
+        let s = links[i].subspace;
+        bias[i] = s.dot(&f);
+        gravity[i] = s.angular * cross(&ic.first_moment, &a) + ic.mass * s.linear.dot(&a);
+        // Column i, rows of i and its ancestors: M_ki = S_kᵀ I^c_i S_i; the row by symmetry.
+        let fi = ic.mul_motion(&s);
+        mass[i * n + i] = s.dot(&fi);
+        if model.is_chain {
+            for (k, l) in links[..i].iter().enumerate() {
+                let v = l.subspace.dot(&fi);
+                mass[i * n + k] = v;
+                mass[k * n + i] = v;
+            }
+        } else {
+            let mut j = model.parents[i];
+            while let Some(k) = j {
+                let v = links[k].subspace.dot(&fi);
+                mass[i * n + k] = v;
+                mass[k * n + i] = v;
+                j = model.parents[k];
+            }
         }
     }
 }
@@ -312,16 +419,7 @@ fn embed_motion(pl: &Planar, m: &PlanarMotion) -> Motion {
 /// Link velocities and velocity-product accelerations (positions must be current).
 pub(crate) fn velocities(model: &Model, data: &mut Data, qd: &[f64]) {
     for i in 0..model.dof() {
-        let (vp, cp) = match model.parents[i] {
-            Some(p) => (data.planar[p].velocity, data.planar[p].bias),
-            None => (PlanarMotion::default(), PlanarMotion::default()),
-        };
-        let link = &mut data.planar[i];
-        let sq = link.subspace.scale(qd[i]);
-        let v = vp.add(&sq);
-        let c = cp.add(&v.cross_motion(&sq));
-        link.velocity = v;
-        link.bias = c;
+        advance(model, &mut data.planar, qd, i);
     }
 }
 
@@ -548,6 +646,80 @@ pub(crate) fn gravity_torques(pl: &Planar, model: &Model, data: &mut Data) {
     }
 }
 
+/// A point's motion on the planar path ([`point_motion`]): in-plane components (m, m/s, m/s²).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct PointMotion {
+    /// The link the point is fixed on.
+    pub(crate) link: usize,
+    /// r, ṙ = v + ω J r and the drift J̇q̇ = c + α J r + ω J ṙ in the plane.
+    pub(crate) position: Vector2<f64>,
+    pub(crate) velocity: Vector2<f64>,
+    pub(crate) drift: Vector2<f64>,
+    /// The constant world coordinate r_k along the axis.
+    pub(crate) axial: f64,
+}
+
+impl PointMotion {
+    /// (r, ṙ, J̇q̇) as world 3-vectors (ṙ and J̇q̇ have no e_k component).
+    pub(crate) fn embed(&self, pl: &Planar) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+        (
+            pl.embed(&self.position, self.axial),
+            pl.embed(&self.velocity, 0.0),
+            pl.embed(&self.drift, 0.0),
+        )
+    }
+}
+
+/// Position, velocity and drift of a point (planar data current).
+#[inline]
+pub(crate) fn point_motion(pl: &Planar, model: &Model, data: &Data, point: PointId) -> PointMotion {
+    let k = model.point_links[point.0];
+    let link = &data.planar[k];
+    let r = link.transform(&pl.point_offset[point.0]);
+    let v = &link.velocity;
+    let rd = v.linear_at(&r);
+    PointMotion {
+        link: k,
+        position: r,
+        velocity: rd,
+        drift: link.bias.linear_at(&r) + perp(&rd) * v.angular,
+        axial: pl.point_axial[point.0],
+    }
+}
+
+/// The point Jacobian's rows along two plane directions, `(d₀ᵀ J_p, d₁ᵀ J_p)`, column by
+/// column: `out(j, [d₀·J_j, d₁·J_j])` for every joint j, zeros off the point's support. The
+/// e_k row of J_p is zero, so the directions' e_k components do not matter; the sums are those
+/// of the 3-D dot products with the zero term left out.
+#[inline]
+pub(crate) fn projected_jacobian(
+    model: &Model,
+    data: &Data,
+    m: &PointMotion,
+    d: [Vector2<f64>; 2],
+    mut out: impl FnMut(usize, [f64; 2]),
+) {
+    let r = &m.position;
+    let project = |l: &PlanarLink| {
+        let v = l.subspace.linear_at(r);
+        [d[0].dot(&v), d[1].dot(&v)]
+    };
+    if model.is_chain {
+        for (j, l) in data.planar[..model.dof()].iter().enumerate() {
+            out(j, if j <= m.link { project(l) } else { [0.0; 2] });
+        }
+        return;
+    }
+    for j in 0..model.dof() {
+        out(j, [0.0; 2]);
+    }
+    let mut j = Some(m.link);
+    while let Some(i) = j {
+        out(i, project(&data.planar[i]));
+        j = model.parents[i];
+    }
+}
+
 /// Position, velocity and drift of a point, and its Jacobian into `jac` (planar data current).
 pub(crate) fn point_terms(
     pl: &Planar,
@@ -556,16 +728,7 @@ pub(crate) fn point_terms(
     point: PointId,
     jac: &mut Matrix3xX<f64>,
 ) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
-    let k = model.point_links[point.0];
-    let link = &data.planar[k];
-    let r = link.transform(&pl.point_offset[point.0]);
-    let v = &link.velocity;
-    let rd = v.linear_at(&r);
-    let drift = link.bias.linear_at(&r) + perp(&rd) * v.angular;
-    jacobian_columns(pl, model, data, k, &r, jac);
-    (
-        pl.embed(&r, pl.point_axial[point.0]),
-        pl.embed(&rd, 0.0),
-        pl.embed(&drift, 0.0),
-    )
+    let m = point_motion(pl, model, data, point);
+    jacobian_columns(pl, model, data, m.link, &m.position, jac);
+    m.embed(pl)
 }

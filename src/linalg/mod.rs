@@ -1,9 +1,10 @@
 //! Linear algebra helpers: zero-copy faer views of nalgebra buffers, small SPD factors and
-//! eigenvalues.
+//! eigenvalues, and fixed-size kernels (`small`) for the evaluation's factor and solve.
 
+pub(crate) mod small;
 mod spd;
 
-pub(crate) use spd::SpdFactor;
+pub(crate) use spd::{FixedFactor, SpdFactor};
 
 use faer::{MatMut, MatRef};
 use nalgebra::{DMatrix, DVector};

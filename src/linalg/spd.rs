@@ -12,8 +12,18 @@ use faer::Par;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt;
 use nalgebra::{
-    Cholesky, Const, DMatrix, DefaultAllocator, Dim, Dyn, OMatrix, allocator::Allocator,
+    Cholesky, Const, DMatrix, DefaultAllocator, Dim, Dyn, OMatrix, SMatrix, SVector,
+    allocator::Allocator,
 };
+
+/// Access to the fixed-size N × N factor, for kernels written for one size (const generic).
+pub(crate) trait FixedFactor<const N: usize> {
+    /// The lower factor L (its strict upper triangle is garbage) when the factor is N × N.
+    fn lower(&self) -> Option<&SMatrix<f64, N, N>>;
+    /// Stores a lower factor L computed elsewhere (strict upper triangle ignored) as the
+    /// N × N variant, in place when it already is one.
+    fn set_lower(&mut self, l: SMatrix<f64, N, N>);
+}
 
 macro_rules! fixed_sizes {
     ($($n:literal => $var:ident),* $(,)?) => {
@@ -87,7 +97,44 @@ macro_rules! fixed_sizes {
                     SpdFactor::Empty => {}
                 }
             }
+
+            /// Overwrites `b` (length n) with `m⁻¹ b`; the fixed sizes by unrolled
+            /// substitutions on the stack ([`llt_solve`](super::small::llt_solve)).
+            pub(crate) fn solve_slice(&self, dense: &DMatrix<f64>, b: &mut [f64], stack: &mut MemBuffer) {
+                match self {
+                    $(SpdFactor::$var(ch) => {
+                        let mut v = SVector::<f64, $n>::from_column_slice(b);
+                        super::small::llt_solve(ch.l_dirty(), &mut v);
+                        b.copy_from_slice(v.as_slice());
+                    })*
+                    SpdFactor::Dense => {
+                        let bm = faer::MatMut::from_column_major_slice_mut(b, dense.nrows(), 1);
+                        llt::solve::solve_in_place(view(dense), bm, Par::Seq, MemStack::new(stack));
+                    }
+                    SpdFactor::Empty => {}
+                }
+            }
         }
+
+        $(
+            impl FixedFactor<$n> for SpdFactor {
+                #[inline]
+                fn lower(&self) -> Option<&SMatrix<f64, $n, $n>> {
+                    match self {
+                        SpdFactor::$var(ch) => Some(ch.l_dirty()),
+                        _ => None,
+                    }
+                }
+
+                #[inline]
+                fn set_lower(&mut self, l: SMatrix<f64, $n, $n>) {
+                    match self {
+                        SpdFactor::$var(ch) => *ch = Cholesky::pack_dirty(l),
+                        _ => *self = SpdFactor::$var(Cholesky::pack_dirty(l)),
+                    }
+                }
+            }
+        )*
     };
 }
 

@@ -4,14 +4,16 @@ use super::{Actuation, BracedSystem, Limit, Solver, SystemData};
 use crate::contact::Contact;
 use crate::dynamics::crba::{crba_pass, gravity_from_composites};
 use crate::dynamics::kinematics::{cached_point_terms, update_positions, update_velocities};
+use crate::dynamics::planar;
 use crate::dynamics::rnea::rnea_pass;
 use crate::error::{Error, Result, check_output, check_vector};
-use crate::linalg::{col_mut, view, view_mut};
+use crate::linalg::small::{self, LU_MAX};
+use crate::linalg::{FixedFactor, SpdFactor, col_mut, view, view_mut};
 use crate::model::Data;
 use faer::Par;
 use faer::dyn_stack::MemStack;
 use faer::linalg::lu::partial_pivoting as plu;
-use nalgebra::{DVector, Matrix3xX, Vector3};
+use nalgebra::{DVector, Matrix3xX, SMatrix, SVector, Vector2, Vector3};
 
 impl BracedSystem {
     /// Computes everything that does not depend on the input at state `(q, q̇)`: M̃, n, g,
@@ -36,15 +38,32 @@ impl BracedSystem {
         pr.q.as_mut_slice().copy_from_slice(q);
         pr.qd.as_mut_slice().copy_from_slice(qd);
         let model = self.model();
-        update_positions(model, &mut sd.data, q);
-        update_velocities(model, &mut sd.data, qd);
-        crba_pass(model, &mut sd.data);
-        rnea_pass(model, &mut sd.data, None, true);
-        gravity_from_composites(model, &sd.data, pr.gravity.as_mut_slice());
-        pr.mass.copy_from(&sd.data.mass_matrix);
+        let data = &mut sd.data;
+        if let Some(pl) = &model.planar {
+            // One pass out and one back instead of five (the same operations).
+            planar::evaluation_terms(
+                pl,
+                model,
+                data,
+                (q, qd),
+                pr.mass.as_mut_slice(),
+                pr.nle.as_mut_slice(),
+                pr.gravity.as_mut_slice(),
+            );
+        } else {
+            update_positions(model, data, q);
+            update_velocities(model, data, qd);
+            crba_pass(model, data);
+            rnea_pass(model, data, None, true);
+            gravity_from_composites(model, data, pr.gravity.as_mut_slice());
+            pr.mass.copy_from(&data.mass_matrix);
+            pr.nle.copy_from(&data.tau);
+        }
+        let nle = pr.nle.as_mut_slice();
+        let mass = pr.mass.as_mut_slice();
         for j in 0..s {
-            pr.mass[(j, j)] += self.armature[j];
-            pr.nle[j] = sd.data.tau[j] + self.damping[j] * qd[j];
+            mass[j * s + j] += self.armature[j];
+            nle[j] += self.damping[j] * qd[j];
         }
         // With parameters inside `bounds`, only state too large for f64 gets here.
         check_output("mass matrix", sd.prepared.mass.as_slice())?;
@@ -53,7 +72,10 @@ impl BracedSystem {
             self.contact_rows_active(sd)?;
             self.factor_active(sd)?;
         } else {
-            self.contact_rows(sd)?;
+            match &self.model().planar {
+                Some(pl) => self.contact_rows_planar(pl, sd)?,
+                None => self.contact_rows(sd)?,
+            }
             self.factor(sd)?;
         }
         let (a, bt) = sd.reaction_coefficients();
@@ -313,6 +335,41 @@ impl BracedSystem {
         Ok(())
     }
 
+    /// [`contact_rows`](Self::contact_rows) on the planar path: the rows straight from the
+    /// joint subspaces (`n̂ᵀJ_p`, `t̂ᵀJ_p`), without the 3 × s point Jacobian in between.
+    fn contact_rows_planar(&self, pl: &planar::Planar, sd: &mut SystemData) -> Result<()> {
+        let eps2 = self.settings().friction_regularization.powi(2);
+        let (model, pr, p) = (self.model(), &mut sd.prepared, sd.p);
+        let (jc, jt, w) = (
+            pr.jc.as_mut_slice(),
+            pr.jt.as_mut_slice(),
+            pr.w.as_mut_slice(),
+        );
+        let [ia, ib] = pl.plane;
+        for (i, c) in self.contacts().iter().enumerate() {
+            let m = planar::point_motion(pl, model, &sd.data, c.point());
+            let (r, rd, drift) = m.embed(pl);
+            let geo = self.geometry_at(c, r, rd, drift)?;
+            let t = geo.sliding / (geo.speed * geo.speed + eps2).sqrt();
+            let k = c.friction();
+            let dirs = [
+                Vector2::new(geo.n[ia], geo.n[ib]),
+                Vector2::new(t[ia], t[ib]),
+            ];
+            // p × s column-major: entry (i, j) at i + j p.
+            planar::projected_jacobian(model, &sd.data, &m, dirs, |j, [n, t]| {
+                jc[i + j * p] = n;
+                jt[i + j * p] = t;
+                w[i + j * p] = n - k * t;
+            });
+            pr.gamma[i] = geo.gamma;
+            pr.residual[i] = geo.value;
+            pr.residual_rate[i] = geo.rate;
+            pr.sliding_speed[i] = geo.speed;
+        }
+        Ok(())
+    }
+
     /// The geometry of contact `c` at the kinematics in `data`, common to the rows of both
     /// paths: the point Jacobian into `jp` (3 × s), the unit normal n̂ = ∇C/|∇C|, the point's
     /// velocity, normal and sliding parts, the drift J̇_p q̇, the residuals C and Ċ = ∇C·ṙ,
@@ -327,6 +384,19 @@ impl BracedSystem {
         jp: &mut Matrix3xX<f64>,
     ) -> Result<ContactGeometry> {
         let (r, rd, drift) = cached_point_terms(self.model(), data, c.point(), jp);
+        self.geometry_at(c, r, rd, drift)
+    }
+
+    /// [`contact_geometry`](Self::contact_geometry) from the point's position `r`, velocity
+    /// `rd` and drift (world frame).
+    #[inline]
+    fn geometry_at(
+        &self,
+        c: &Contact,
+        r: Vector3<f64>,
+        rd: Vector3<f64>,
+        drift: Vector3<f64>,
+    ) -> Result<ContactGeometry> {
         let surface = c.surface();
         let g = surface.gradient(&r);
         let gn = g.norm();
@@ -361,8 +431,143 @@ impl BracedSystem {
         })
     }
 
-    /// Cholesky of M̃, `X = M̃⁻¹J_cᵀ`, `Y = M̃⁻¹Wᵀ`, `m_c = J_c Y`, and `a`, `bᵀ`.
+    /// Cholesky of M̃, `X = M̃⁻¹J_cᵀ`, `Y = M̃⁻¹Wᵀ`, `m_c = J_c Y`, and `a`, `bᵀ`: in fixed
+    /// size on the stack for s ≤ 8 and p ≤ 4 ([`factor_fixed`](Self::factor_fixed)), in the
+    /// dynamic buffers with faer otherwise ([`factor_dynamic`](Self::factor_dynamic)).
     fn factor(&self, sd: &mut SystemData) -> Result<()> {
+        if sd.p <= LU_MAX {
+            match sd.s {
+                1 => return self.factor_fixed::<1>(sd),
+                2 => return self.factor_fixed::<2>(sd),
+                3 => return self.factor_fixed::<3>(sd),
+                4 => return self.factor_fixed::<4>(sd),
+                5 => return self.factor_fixed::<5>(sd),
+                6 => return self.factor_fixed::<6>(sd),
+                7 => return self.factor_fixed::<7>(sd),
+                8 => return self.factor_fixed::<8>(sd),
+                _ => {}
+            }
+        }
+        self.factor_dynamic(sd)
+    }
+
+    /// [`factor`](Self::factor) for s = S ≤ 8 joints and p ≤ 4 contacts: M̃ and the contact
+    /// rows copied into fixed-size matrices, the Cholesky, the solves for X and Y, m_c and its
+    /// LU unrolled on the stack; the results written once into the buffers that the accessors,
+    /// the active-set path and the constrained map read.
+    fn factor_fixed<const S: usize>(&self, sd: &mut SystemData) -> Result<()>
+    where
+        SpdFactor: FixedFactor<S>,
+    {
+        let pr = &mut sd.prepared;
+        let p = sd.p;
+        let Some(l) = small::cholesky(&SMatrix::<f64, S, S>::from_column_slice(pr.mass.as_slice()))
+        else {
+            return Err(Error::NotPositiveDefinite {
+                matrix: "the mass matrix M + J_m",
+            });
+        };
+        pr.factor.set_lower(l);
+        if p == 0 {
+            return Ok(());
+        }
+        let friction = self.contacts().iter().any(|c| c.friction() != 0.0);
+        // Row i of a p × s column-major matrix, as a column.
+        let row = |m: &nalgebra::DMatrix<f64>, i: usize| {
+            SVector::<f64, S>::from_fn(|j, _| m.as_slice()[i + j * p])
+        };
+        let mut jc = [SVector::<f64, S>::zeros(); LU_MAX];
+        let (mut x, mut y) = (jc, jc);
+        for i in 0..p {
+            jc[i] = row(&pr.jc, i);
+            x[i] = jc[i];
+            small::llt_solve(&l, &mut x[i]);
+            y[i] = if friction {
+                let mut v = row(&pr.w, i);
+                small::llt_solve(&l, &mut v);
+                v
+            } else {
+                x[i]
+            };
+            pr.x.as_mut_slice()[i * S..(i + 1) * S].copy_from_slice(x[i].as_slice());
+            pr.y.as_mut_slice()[i * S..(i + 1) * S].copy_from_slice(y[i].as_slice());
+        }
+        for i in 0..p {
+            for k in 0..p {
+                pr.mc[(i, k)] = jc[i].dot(&y[k]);
+            }
+        }
+        for (i, c) in self.contacts().iter().enumerate() {
+            let frictionless = jc[i].dot(&x[i]);
+            self.check_contact_pivot(c, i, frictionless, jc[i].norm_squared(), pr.mc[(i, i)])?;
+        }
+        // a = m_c⁻¹ (γ + Xᵀ n),  bᵀ = m_c⁻¹ Xᵀ.
+        let nle = SVector::<f64, S>::from_column_slice(pr.nle.as_slice());
+        let bt = pr.bt.as_mut_slice(); // p × s column-major
+        for i in 0..p {
+            pr.a[i] = pr.gamma[i] + x[i].dot(&nle);
+            for j in 0..S {
+                bt[i + j * p] = x[i][j];
+            }
+        }
+        if p == 1 {
+            let inv = 1.0 / pr.mc[(0, 0)];
+            pr.a[0] *= inv;
+            for b in bt.iter_mut() {
+                *b *= inv;
+            }
+            return Ok(());
+        }
+        let lu = small::Lu::new(p, |i, k| pr.mc[(i, k)]);
+        let scale = (0..p).map(|i| pr.mc[(i, i)].abs()).fold(0.0, f64::max);
+        if (0..p).any(|k| !(lu.pivot(k).abs() > 1e-10 * scale)) {
+            return Err(Error::SingularMatrix {
+                matrix: "the contact matrix m_c",
+                contacts: self.contact_names(crate::linalg::dependent_rows(&pr.mc, 0..p)),
+            });
+        }
+        lu.solve(pr.a.as_mut_slice());
+        for col in bt.chunks_exact_mut(p) {
+            lu.solve(col);
+        }
+        Ok(())
+    }
+
+    /// The per-contact checks of [`factor`](Self::factor): the frictionless value
+    /// `J_c,i M̃⁻¹ J_c,iᵀ` (> 0 unless the point cannot move along n̂; `scale` = |J_c,i|²) and
+    /// the diagonal `m_c[i,i]` with friction (Painlevé).
+    fn check_contact_pivot(
+        &self,
+        c: &Contact,
+        i: usize,
+        frictionless: f64,
+        scale: f64,
+        mii: f64,
+    ) -> Result<()> {
+        if !(frictionless > 1e-12 * scale.max(1e-300)) {
+            return Err(Error::InconsistentContact {
+                contact: c.name().to_string(),
+                reason: format!(
+                    "the point cannot move along the surface normal in this configuration \
+                     (J_c M̃⁻¹ J_cᵀ = {frictionless:e}): the contact force is undetermined"
+                ),
+            });
+        }
+        if !(mii > 1e-9 * frictionless) {
+            return Err(Error::InconsistentContact {
+                contact: c.name().to_string(),
+                reason: format!(
+                    "m_c[{i},{i}] = {mii:e} ≤ 0 (frictionless {frictionless:e}) with friction K = {}: \
+                     the rigid contact problem has no consistent solution (Painlevé); reduce the friction",
+                    c.friction()
+                ),
+            });
+        }
+        Ok(())
+    }
+
+    /// [`factor`](Self::factor) in the dynamic buffers (any s, p).
+    fn factor_dynamic(&self, sd: &mut SystemData) -> Result<()> {
         let pr = &mut sd.prepared;
         let stack = &mut sd.scratch.stack;
         if !pr.factor.refactor(&pr.mass, &mut pr.chol, stack) {
@@ -388,29 +593,9 @@ impl BracedSystem {
             }
         }
         for (i, c) in self.contacts().iter().enumerate() {
-            // The frictionless value J_c,i M̃⁻¹ J_c,iᵀ > 0 unless the point cannot move along n̂.
             let frictionless: f64 = (0..s).map(|j| pr.jc[(i, j)] * pr.x[(j, i)]).sum();
             let scale: f64 = (0..s).map(|j| pr.jc[(i, j)].powi(2)).sum();
-            if !(frictionless > 1e-12 * scale.max(1e-300)) {
-                return Err(Error::InconsistentContact {
-                    contact: c.name().to_string(),
-                    reason: format!(
-                        "the point cannot move along the surface normal in this configuration \
-                         (J_c M̃⁻¹ J_cᵀ = {frictionless:e}): the contact force is undetermined"
-                    ),
-                });
-            }
-            let mii = pr.mc[(i, i)];
-            if !(mii > 1e-9 * frictionless) {
-                return Err(Error::InconsistentContact {
-                    contact: c.name().to_string(),
-                    reason: format!(
-                        "m_c[{i},{i}] = {mii:e} ≤ 0 (frictionless {frictionless:e}) with friction K = {}: \
-                         the rigid contact problem has no consistent solution (Painlevé); reduce the friction",
-                        c.friction()
-                    ),
-                });
-            }
+            self.check_contact_pivot(c, i, frictionless, scale, pr.mc[(i, i)])?;
         }
         // a = m_c⁻¹ (γ + Xᵀ n),  bᵀ = m_c⁻¹ Xᵀ.
         for i in 0..p {
@@ -536,17 +721,25 @@ impl BracedSystem {
 
     /// `f_n = a − bᵀτ`, `q̈ = M̃⁻¹(τ − n + Wᵀ f_n)`.
     fn solve_structured(&self, sd: &mut SystemData) {
-        let (s, p) = (sd.s, sd.p);
+        let p = sd.p;
         let (pr, so) = (&sd.prepared, &mut sd.solution);
         pr.reaction_force(so.tau.as_slice(), so.f_n.as_mut_slice());
-        for j in 0..s {
-            so.qdd[j] =
-                so.tau[j] - pr.nle[j] + (0..p).map(|i| pr.w[(i, j)] * so.f_n[i]).sum::<f64>();
+        let f_n = so.f_n.as_slice();
+        let rows = so.qdd.iter_mut().zip(&so.tau).zip(&pr.nle);
+        if p == 0 {
+            for ((qdd, tau), nle) in rows {
+                *qdd = tau - nle;
+            }
+        } else {
+            // W is p × s column-major: column j is the chunk j.
+            for (((qdd, tau), nle), w) in rows.zip(pr.w.as_slice().chunks_exact(p)) {
+                *qdd = tau - nle + w.iter().zip(f_n).map(|(w, f)| w * f).sum::<f64>();
+            }
         }
         pr.factor
-            .solve_mut(&pr.chol, &mut so.qdd, &mut sd.scratch.stack);
+            .solve_slice(&pr.chol, so.qdd.as_mut_slice(), &mut sd.scratch.stack);
         if self.actuation().has_current_state() {
-            for j in 0..s {
+            for j in 0..sd.s {
                 so.di_dt[j] =
                     (so.input[j] - self.resistance[j] * so.current[j] - self.km[j] * pr.qd[j])
                         / self.inductance[j];
