@@ -16,10 +16,8 @@ use nalgebra::{
     allocator::Allocator,
 };
 
-/// Access to the fixed-size N × N factor, for kernels written for one size (const generic).
+/// The fixed-size N × N factor, for kernels written for one size (const generic).
 pub(crate) trait FixedFactor<const N: usize> {
-    /// The lower factor L (its strict upper triangle is garbage) when the factor is N × N.
-    fn lower(&self) -> Option<&SMatrix<f64, N, N>>;
     /// Stores a lower factor L computed elsewhere (strict upper triangle ignored) as the
     /// N × N variant, in place when it already is one.
     fn set_lower(&mut self, l: SMatrix<f64, N, N>);
@@ -103,9 +101,11 @@ macro_rules! fixed_sizes {
             pub(crate) fn solve_slice(&self, dense: &DMatrix<f64>, b: &mut [f64], stack: &mut MemBuffer) {
                 match self {
                     $(SpdFactor::$var(ch) => {
-                        let mut v = SVector::<f64, $n>::from_column_slice(b);
+                        let mut v = SVector::<f64, $n>::from_fn(|i, _| b[i]);
                         super::small::llt_solve(ch.l_dirty(), &mut v);
-                        b.copy_from_slice(v.as_slice());
+                        for (b, v) in b[..$n].iter_mut().zip(v.as_slice()) {
+                            *b = *v;
+                        }
                     })*
                     SpdFactor::Dense => {
                         let bm = faer::MatMut::from_column_major_slice_mut(b, dense.nrows(), 1);
@@ -118,14 +118,6 @@ macro_rules! fixed_sizes {
 
         $(
             impl FixedFactor<$n> for SpdFactor {
-                #[inline]
-                fn lower(&self) -> Option<&SMatrix<f64, $n, $n>> {
-                    match self {
-                        SpdFactor::$var(ch) => Some(ch.l_dirty()),
-                        _ => None,
-                    }
-                }
-
                 #[inline]
                 fn set_lower(&mut self, l: SMatrix<f64, $n, $n>) {
                     match self {

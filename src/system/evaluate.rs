@@ -7,7 +7,7 @@ use crate::dynamics::kinematics::{cached_point_terms, update_positions, update_v
 use crate::dynamics::planar;
 use crate::dynamics::rnea::rnea_pass;
 use crate::error::{Error, Result, check_output, check_vector};
-use crate::linalg::small::{self, LU_MAX};
+use crate::linalg::small::{self, P_MAX};
 use crate::linalg::{FixedFactor, SpdFactor, col_mut, view, view_mut};
 use crate::model::Data;
 use faer::Par;
@@ -435,7 +435,7 @@ impl BracedSystem {
     /// size on the stack for s ≤ 8 and p ≤ 4 ([`factor_fixed`](Self::factor_fixed)), in the
     /// dynamic buffers with faer otherwise ([`factor_dynamic`](Self::factor_dynamic)).
     fn factor(&self, sd: &mut SystemData) -> Result<()> {
-        if sd.p <= LU_MAX {
+        if sd.p <= P_MAX {
             match sd.s {
                 1 => return self.factor_fixed::<1>(sd),
                 2 => return self.factor_fixed::<2>(sd),
@@ -452,9 +452,10 @@ impl BracedSystem {
     }
 
     /// [`factor`](Self::factor) for s = S ≤ 8 joints and p ≤ 4 contacts: M̃ and the contact
-    /// rows copied into fixed-size matrices, the Cholesky, the solves for X and Y, m_c and its
-    /// LU unrolled on the stack; the results written once into the buffers that the accessors,
-    /// the active-set path and the constrained map read.
+    /// rows copied into fixed-size matrices, the Cholesky, the solves for X and Y and m_c
+    /// unrolled on the stack with the rounding of the dynamic path; the results written once
+    /// into the buffers that the accessors, the active-set path and the constrained map read.
+    /// m_c⁻¹ as on the dynamic path (p = 1 a division, faer's LU for p ≥ 2).
     fn factor_fixed<const S: usize>(&self, sd: &mut SystemData) -> Result<()>
     where
         SpdFactor: FixedFactor<S>,
@@ -476,7 +477,7 @@ impl BracedSystem {
         let row = |m: &nalgebra::DMatrix<f64>, i: usize| {
             SVector::<f64, S>::from_fn(|j, _| m.as_slice()[i + j * p])
         };
-        let mut jc = [SVector::<f64, S>::zeros(); LU_MAX];
+        let mut jc = [SVector::<f64, S>::zeros(); P_MAX];
         let (mut x, mut y) = (jc, jc);
         for i in 0..p {
             jc[i] = row(&pr.jc, i);
@@ -489,23 +490,27 @@ impl BracedSystem {
             } else {
                 x[i]
             };
-            pr.x.as_mut_slice()[i * S..(i + 1) * S].copy_from_slice(x[i].as_slice());
-            pr.y.as_mut_slice()[i * S..(i + 1) * S].copy_from_slice(y[i].as_slice());
+            // Element stores: a slice copy of S values is a memcpy call.
+            for j in 0..S {
+                pr.x.as_mut_slice()[i * S + j] = x[i][j];
+                pr.y.as_mut_slice()[i * S + j] = y[i][j];
+            }
         }
         for i in 0..p {
             for k in 0..p {
-                pr.mc[(i, k)] = jc[i].dot(&y[k]);
+                pr.mc[(i, k)] = small::dot(&jc[i], &y[k]);
             }
         }
         for (i, c) in self.contacts().iter().enumerate() {
-            let frictionless = jc[i].dot(&x[i]);
-            self.check_contact_pivot(c, i, frictionless, jc[i].norm_squared(), pr.mc[(i, i)])?;
+            let frictionless = small::dot(&jc[i], &x[i]);
+            let scale = small::dot(&jc[i], &jc[i]);
+            self.check_contact_pivot(c, i, frictionless, scale, pr.mc[(i, i)])?;
         }
         // a = m_c⁻¹ (γ + Xᵀ n),  bᵀ = m_c⁻¹ Xᵀ.
         let nle = SVector::<f64, S>::from_column_slice(pr.nle.as_slice());
         let bt = pr.bt.as_mut_slice(); // p × s column-major
         for i in 0..p {
-            pr.a[i] = pr.gamma[i] + x[i].dot(&nle);
+            pr.a[i] = pr.gamma[i] + small::dot(&x[i], &nle);
             for j in 0..S {
                 bt[i + j * p] = x[i][j];
             }
@@ -518,19 +523,7 @@ impl BracedSystem {
             }
             return Ok(());
         }
-        let lu = small::Lu::new(p, |i, k| pr.mc[(i, k)]);
-        let scale = (0..p).map(|i| pr.mc[(i, i)].abs()).fold(0.0, f64::max);
-        if (0..p).any(|k| !(lu.pivot(k).abs() > 1e-10 * scale)) {
-            return Err(Error::SingularMatrix {
-                matrix: "the contact matrix m_c",
-                contacts: self.contact_names(crate::linalg::dependent_rows(&pr.mc, 0..p)),
-            });
-        }
-        lu.solve(pr.a.as_mut_slice());
-        for col in bt.chunks_exact_mut(p) {
-            lu.solve(col);
-        }
-        Ok(())
+        self.solve_contact_matrix(sd)
     }
 
     /// The per-contact checks of [`factor`](Self::factor): the frictionless value
@@ -612,6 +605,15 @@ impl BracedSystem {
             }
             return Ok(());
         }
+        self.solve_contact_matrix(sd)
+    }
+
+    /// `a ← m_c⁻¹ a`, `bᵀ ← m_c⁻¹ bᵀ` by faer's partial-pivot LU of m_c (p ≥ 2).
+    ///
+    /// # Errors
+    /// [`Error::SingularMatrix`] naming the dependent contacts.
+    fn solve_contact_matrix(&self, sd: &mut SystemData) -> Result<()> {
+        let (pr, p, stack) = (&mut sd.prepared, sd.p, &mut sd.scratch.stack);
         pr.mc_lu.copy_from(&pr.mc);
         let (_, perm) = plu::factor::lu_in_place(
             view_mut(&mut pr.mc_lu),
@@ -695,21 +697,20 @@ impl BracedSystem {
             _ => None,
         };
         self.clip_into(u, so.input.as_mut_slice(), &mut so.saturated);
+        let (input, current) = (so.input.as_slice(), so.current.as_mut_slice());
+        let tau = so.tau.as_mut_slice();
         match i {
             None if self.actuation() == Actuation::Torque => {
-                so.tau.copy_from(&so.input);
-                so.current.fill(0.0);
+                tau.copy_from_slice(input);
+                current.fill(0.0);
             }
-            None => {
-                so.current.copy_from(&so.input);
-                for j in 0..s {
-                    so.tau[j] = self.km[j] * so.input[j];
-                }
-            }
-            Some(i) => {
-                so.current.as_mut_slice().copy_from_slice(i);
-                for j in 0..s {
-                    so.tau[j] = self.km[j] * i[j];
+            // τ = K_m i with i the clipped input (current mode) or the state (voltage mode).
+            i => {
+                let i = i.unwrap_or(input);
+                let joints = tau.iter_mut().zip(current.iter_mut()).zip(i).zip(&self.km);
+                for (((t, c), &i), &km) in joints {
+                    *c = i;
+                    *t = km * i;
                 }
             }
         }
@@ -724,16 +725,18 @@ impl BracedSystem {
         let p = sd.p;
         let (pr, so) = (&sd.prepared, &mut sd.solution);
         pr.reaction_force(so.tau.as_slice(), so.f_n.as_mut_slice());
-        let f_n = so.f_n.as_slice();
-        let rows = so.qdd.iter_mut().zip(&so.tau).zip(&pr.nle);
+        // Slices, not nalgebra's strided iterators or (i, j) indexing: this runs every
+        // evaluation. W is p × s column-major: column j is the chunk j.
+        let (f_n, tau, nle) = (so.f_n.as_slice(), so.tau.as_slice(), pr.nle.as_slice());
+        let qdd = &mut so.qdd.as_mut_slice()[..tau.len()];
         if p == 0 {
-            for ((qdd, tau), nle) in rows {
-                *qdd = tau - nle;
+            for ((q, t), n) in qdd.iter_mut().zip(tau).zip(nle) {
+                *q = t - n;
             }
         } else {
-            // W is p × s column-major: column j is the chunk j.
-            for (((qdd, tau), nle), w) in rows.zip(pr.w.as_slice().chunks_exact(p)) {
-                *qdd = tau - nle + w.iter().zip(f_n).map(|(w, f)| w * f).sum::<f64>();
+            let w = pr.w.as_slice().chunks_exact(p);
+            for (((q, t), n), w) in qdd.iter_mut().zip(tau).zip(nle).zip(w) {
+                *q = t - n + w.iter().zip(f_n).map(|(w, f)| w * f).sum::<f64>();
             }
         }
         pr.factor
@@ -810,4 +813,138 @@ fn check_length(argument: &'static str, values: &[f64], expected: usize) -> Resu
         });
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::contact::{Plane, Sphere, SurfaceSpec};
+    use crate::system::{FrictionModel, SystemSettings};
+    use crate::{Actuation, BracedSystem, Contact, ContactSpec, Model};
+
+    fn contact(model: &Model, point: &str, surface: SurfaceSpec, friction: f64) -> Contact {
+        let spec = ContactSpec {
+            name: point.into(),
+            point: point.into(),
+            surface,
+            friction,
+            static_friction: None,
+            restitution: 0.0,
+            bilateral: true,
+        };
+        Contact::new(model, &spec).unwrap()
+    }
+
+    fn plane(normal: [f64; 3], offset: f64) -> SurfaceSpec {
+        SurfaceSpec::Plane(Plane { normal, offset })
+    }
+
+    /// The paper arm (p = 1, planar) and the 7-joint arm with one, two and three contacts.
+    fn systems() -> Vec<BracedSystem> {
+        let settings = SystemSettings {
+            friction_model: FrictionModel::Regularized,
+            ..Default::default()
+        };
+        let paper = Model::paper_arm();
+        let s7 =
+            Model::from_file(concat!(env!("CARGO_MANIFEST_DIR"), "/models/spatial7.toml")).unwrap();
+        let sphere = SurfaceSpec::Sphere(Sphere {
+            center: [0.3, 0.2, 0.9],
+            radius: 0.4,
+            inside: false,
+        });
+        let c7 = vec![
+            contact(&s7, "elbow", plane([0.0, 0.0, 1.0], 0.0), 0.2),
+            contact(&s7, "hand", sphere, 0.1),
+            contact(&s7, "wrist", plane([1.0, 0.3, 0.0], 0.2), 0.0),
+        ];
+        let mut out = vec![
+            BracedSystem::with_settings(
+                paper.clone(),
+                vec![contact(&paper, "elbow", plane([0.0, 0.0, 1.0], 0.0), 0.1)],
+                Actuation::Voltage,
+                settings,
+            )
+            .unwrap(),
+        ];
+        for p in 1..=3 {
+            out.push(
+                BracedSystem::with_settings(
+                    s7.clone(),
+                    c7[..p].to_vec(),
+                    Actuation::Torque,
+                    settings,
+                )
+                .unwrap(),
+            );
+        }
+        out
+    }
+
+    /// The fixed-size factor (own unrolled kernels) against the dynamic one (nalgebra's
+    /// Cholesky and solves) on the same prepared terms: X, Y, m_c, a, bᵀ and q̈ agree bit for
+    /// bit (the same operations in the same order), and a state that one refuses the other
+    /// refuses with the same error.
+    #[test]
+    fn fixed_size_factor_matches_the_dynamic_one() {
+        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+        let mut uniform = |lo: f64, hi: f64| {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            lo + (hi - lo) * (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for sys in systems() {
+            let (s, p) = (sys.dof(), sys.contact_count());
+            let mut sd = sys.create_data();
+            let mut compared = 0;
+            for _ in 0..40 {
+                let q: Vec<f64> = (0..s).map(|_| uniform(-2.5, 2.5)).collect();
+                let qd: Vec<f64> = (0..s).map(|_| uniform(-1.0, 1.0)).collect();
+                let u: Vec<f64> = (0..s).map(|_| uniform(-5.0, 5.0)).collect();
+                let i: Vec<f64> = (0..s).map(|_| uniform(-2.0, 2.0)).collect();
+                let fixed = sys.prepare(&mut sd, &q, &qd);
+                let dynamic = sys.factor_dynamic(&mut sd);
+                match (&fixed, &dynamic) {
+                    (Ok(()), Ok(())) => {}
+                    (Err(a), Err(b)) => {
+                        assert_eq!(a.to_string(), b.to_string());
+                        continue;
+                    }
+                    _ => panic!("s = {s}, p = {p}: fixed {fixed:?}, dynamic {dynamic:?}"),
+                }
+                let pr = &sd.prepared;
+                let saved = [
+                    pr.x.clone(),
+                    pr.y.clone(),
+                    pr.mc.clone(),
+                    nalgebra::DMatrix::from_column_slice(p, 1, pr.a.as_slice()),
+                    pr.bt.clone(),
+                ];
+                sys.solve(&mut sd, &u, Some(&i)).unwrap();
+                let qdd_dynamic = sd.qdd().clone();
+                sys.prepare(&mut sd, &q, &qd).unwrap();
+                sys.solve(&mut sd, &u, Some(&i)).unwrap();
+                let pr = &sd.prepared;
+                let now = [
+                    pr.x.clone(),
+                    pr.y.clone(),
+                    pr.mc.clone(),
+                    nalgebra::DMatrix::from_column_slice(p, 1, pr.a.as_slice()),
+                    pr.bt.clone(),
+                ];
+                for (name, (a, b)) in ["X", "Y", "m_c", "a", "bT"]
+                    .iter()
+                    .zip(now.iter().zip(&saved))
+                {
+                    assert_eq!(a, b, "s = {s}, p = {p}: {name}");
+                }
+                assert_eq!(sd.qdd(), &qdd_dynamic, "s = {s}, p = {p}: qdd");
+                compared += 1;
+            }
+            assert!(
+                compared >= 10,
+                "s = {s}, p = {p}: {compared} consistent states"
+            );
+        }
+    }
 }
