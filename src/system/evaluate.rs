@@ -852,7 +852,7 @@ mod tests {
             radius: 0.4,
             inside: false,
         });
-        let c7 = vec![
+        let c7 = [
             contact(&s7, "elbow", plane([0.0, 0.0, 1.0], 0.0), 0.2),
             contact(&s7, "hand", sphere, 0.1),
             contact(&s7, "wrist", plane([1.0, 0.3, 0.0], 0.2), 0.0),
