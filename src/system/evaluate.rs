@@ -4,14 +4,16 @@ use super::{Actuation, BracedSystem, Limit, Solver, SystemData};
 use crate::contact::Contact;
 use crate::dynamics::crba::{crba_pass, gravity_from_composites};
 use crate::dynamics::kinematics::{cached_point_terms, update_positions, update_velocities};
+use crate::dynamics::planar;
 use crate::dynamics::rnea::rnea_pass;
 use crate::error::{Error, Result, check_output, check_vector};
-use crate::linalg::{col_mut, view, view_mut};
+use crate::linalg::small::{self, P_MAX};
+use crate::linalg::{FixedFactor, SpdFactor, col_mut, view, view_mut};
 use crate::model::Data;
 use faer::Par;
 use faer::dyn_stack::MemStack;
 use faer::linalg::lu::partial_pivoting as plu;
-use nalgebra::{DVector, Matrix3xX, Vector3};
+use nalgebra::{DVector, Matrix3xX, SMatrix, SVector, Vector2, Vector3};
 
 impl BracedSystem {
     /// Computes everything that does not depend on the input at state `(q, q̇)`: M̃, n, g,
@@ -36,15 +38,32 @@ impl BracedSystem {
         pr.q.as_mut_slice().copy_from_slice(q);
         pr.qd.as_mut_slice().copy_from_slice(qd);
         let model = self.model();
-        update_positions(model, &mut sd.data, q);
-        update_velocities(model, &mut sd.data, qd);
-        crba_pass(model, &mut sd.data);
-        rnea_pass(model, &mut sd.data, None, true);
-        gravity_from_composites(model, &sd.data, pr.gravity.as_mut_slice());
-        pr.mass.copy_from(&sd.data.mass_matrix);
+        let data = &mut sd.data;
+        if let Some(pl) = &model.planar {
+            // One pass out and one back instead of five (the same operations).
+            planar::evaluation_terms(
+                pl,
+                model,
+                data,
+                (q, qd),
+                pr.mass.as_mut_slice(),
+                pr.nle.as_mut_slice(),
+                pr.gravity.as_mut_slice(),
+            );
+        } else {
+            update_positions(model, data, q);
+            update_velocities(model, data, qd);
+            crba_pass(model, data);
+            rnea_pass(model, data, None, true);
+            gravity_from_composites(model, data, pr.gravity.as_mut_slice());
+            pr.mass.copy_from(&data.mass_matrix);
+            pr.nle.copy_from(&data.tau);
+        }
+        let nle = pr.nle.as_mut_slice();
+        let mass = pr.mass.as_mut_slice();
         for j in 0..s {
-            pr.mass[(j, j)] += self.armature[j];
-            pr.nle[j] = sd.data.tau[j] + self.damping[j] * qd[j];
+            mass[j * s + j] += self.armature[j];
+            nle[j] += self.damping[j] * qd[j];
         }
         // With parameters inside `bounds`, only state too large for f64 gets here.
         check_output("mass matrix", sd.prepared.mass.as_slice())?;
@@ -53,7 +72,10 @@ impl BracedSystem {
             self.contact_rows_active(sd)?;
             self.factor_active(sd)?;
         } else {
-            self.contact_rows(sd)?;
+            match &self.model().planar {
+                Some(pl) => self.contact_rows_planar(pl, sd)?,
+                None => self.contact_rows(sd)?,
+            }
             self.factor(sd)?;
         }
         let (a, bt) = sd.reaction_coefficients();
@@ -313,6 +335,41 @@ impl BracedSystem {
         Ok(())
     }
 
+    /// [`contact_rows`](Self::contact_rows) on the planar path: the rows straight from the
+    /// joint subspaces (`n̂ᵀJ_p`, `t̂ᵀJ_p`), without the 3 × s point Jacobian in between.
+    fn contact_rows_planar(&self, pl: &planar::Planar, sd: &mut SystemData) -> Result<()> {
+        let eps2 = self.settings().friction_regularization.powi(2);
+        let (model, pr, p) = (self.model(), &mut sd.prepared, sd.p);
+        let (jc, jt, w) = (
+            pr.jc.as_mut_slice(),
+            pr.jt.as_mut_slice(),
+            pr.w.as_mut_slice(),
+        );
+        let [ia, ib] = pl.plane;
+        for (i, c) in self.contacts().iter().enumerate() {
+            let m = planar::point_motion(pl, model, &sd.data, c.point());
+            let (r, rd, drift) = m.embed(pl);
+            let geo = self.geometry_at(c, r, rd, drift)?;
+            let t = geo.sliding / (geo.speed * geo.speed + eps2).sqrt();
+            let k = c.friction();
+            let dirs = [
+                Vector2::new(geo.n[ia], geo.n[ib]),
+                Vector2::new(t[ia], t[ib]),
+            ];
+            // p × s column-major: entry (i, j) at i + j p.
+            planar::projected_jacobian(model, &sd.data, &m, dirs, |j, [n, t]| {
+                jc[i + j * p] = n;
+                jt[i + j * p] = t;
+                w[i + j * p] = n - k * t;
+            });
+            pr.gamma[i] = geo.gamma;
+            pr.residual[i] = geo.value;
+            pr.residual_rate[i] = geo.rate;
+            pr.sliding_speed[i] = geo.speed;
+        }
+        Ok(())
+    }
+
     /// The geometry of contact `c` at the kinematics in `data`, common to the rows of both
     /// paths: the point Jacobian into `jp` (3 × s), the unit normal n̂ = ∇C/|∇C|, the point's
     /// velocity, normal and sliding parts, the drift J̇_p q̇, the residuals C and Ċ = ∇C·ṙ,
@@ -327,6 +384,19 @@ impl BracedSystem {
         jp: &mut Matrix3xX<f64>,
     ) -> Result<ContactGeometry> {
         let (r, rd, drift) = cached_point_terms(self.model(), data, c.point(), jp);
+        self.geometry_at(c, r, rd, drift)
+    }
+
+    /// [`contact_geometry`](Self::contact_geometry) from the point's position `r`, velocity
+    /// `rd` and drift (world frame).
+    #[inline]
+    fn geometry_at(
+        &self,
+        c: &Contact,
+        r: Vector3<f64>,
+        rd: Vector3<f64>,
+        drift: Vector3<f64>,
+    ) -> Result<ContactGeometry> {
         let surface = c.surface();
         let g = surface.gradient(&r);
         let gn = g.norm();
@@ -361,8 +431,136 @@ impl BracedSystem {
         })
     }
 
-    /// Cholesky of M̃, `X = M̃⁻¹J_cᵀ`, `Y = M̃⁻¹Wᵀ`, `m_c = J_c Y`, and `a`, `bᵀ`.
+    /// Cholesky of M̃, `X = M̃⁻¹J_cᵀ`, `Y = M̃⁻¹Wᵀ`, `m_c = J_c Y`, and `a`, `bᵀ`: in fixed
+    /// size on the stack for s ≤ 8 and p ≤ 4 ([`factor_fixed`](Self::factor_fixed)), in the
+    /// dynamic buffers with faer otherwise ([`factor_dynamic`](Self::factor_dynamic)).
     fn factor(&self, sd: &mut SystemData) -> Result<()> {
+        if sd.p <= P_MAX {
+            match sd.s {
+                1 => return self.factor_fixed::<1>(sd),
+                2 => return self.factor_fixed::<2>(sd),
+                3 => return self.factor_fixed::<3>(sd),
+                4 => return self.factor_fixed::<4>(sd),
+                5 => return self.factor_fixed::<5>(sd),
+                6 => return self.factor_fixed::<6>(sd),
+                7 => return self.factor_fixed::<7>(sd),
+                8 => return self.factor_fixed::<8>(sd),
+                _ => {}
+            }
+        }
+        self.factor_dynamic(sd)
+    }
+
+    /// [`factor`](Self::factor) for s = S ≤ 8 joints and p ≤ 4 contacts: M̃ and the contact
+    /// rows copied into fixed-size matrices, the Cholesky, the solves for X and Y and m_c
+    /// unrolled on the stack with the rounding of the dynamic path; the results written once
+    /// into the buffers that the accessors, the active-set path and the constrained map read.
+    /// m_c⁻¹ as on the dynamic path (p = 1 a division, faer's LU for p ≥ 2).
+    fn factor_fixed<const S: usize>(&self, sd: &mut SystemData) -> Result<()>
+    where
+        SpdFactor: FixedFactor<S>,
+    {
+        let pr = &mut sd.prepared;
+        let p = sd.p;
+        let Some(l) = small::cholesky(&SMatrix::<f64, S, S>::from_column_slice(pr.mass.as_slice()))
+        else {
+            return Err(Error::NotPositiveDefinite {
+                matrix: "the mass matrix M + J_m",
+            });
+        };
+        pr.factor.set_lower(l);
+        if p == 0 {
+            return Ok(());
+        }
+        let friction = self.contacts().iter().any(|c| c.friction() != 0.0);
+        // Row i of a p × s column-major matrix, as a column.
+        let row = |m: &nalgebra::DMatrix<f64>, i: usize| {
+            SVector::<f64, S>::from_fn(|j, _| m.as_slice()[i + j * p])
+        };
+        let mut jc = [SVector::<f64, S>::zeros(); P_MAX];
+        let (mut x, mut y) = (jc, jc);
+        for i in 0..p {
+            jc[i] = row(&pr.jc, i);
+            x[i] = jc[i];
+            small::llt_solve(&l, &mut x[i]);
+            y[i] = if friction {
+                let mut v = row(&pr.w, i);
+                small::llt_solve(&l, &mut v);
+                v
+            } else {
+                x[i]
+            };
+            // Element stores: a slice copy of S values is a memcpy call.
+            for j in 0..S {
+                pr.x.as_mut_slice()[i * S + j] = x[i][j];
+                pr.y.as_mut_slice()[i * S + j] = y[i][j];
+            }
+        }
+        for i in 0..p {
+            for k in 0..p {
+                pr.mc[(i, k)] = small::dot(&jc[i], &y[k]);
+            }
+        }
+        for (i, c) in self.contacts().iter().enumerate() {
+            let frictionless = small::dot(&jc[i], &x[i]);
+            let scale = small::dot(&jc[i], &jc[i]);
+            self.check_contact_pivot(c, i, frictionless, scale, pr.mc[(i, i)])?;
+        }
+        // a = m_c⁻¹ (γ + Xᵀ n),  bᵀ = m_c⁻¹ Xᵀ.
+        let nle = SVector::<f64, S>::from_column_slice(pr.nle.as_slice());
+        let bt = pr.bt.as_mut_slice(); // p × s column-major
+        for i in 0..p {
+            pr.a[i] = pr.gamma[i] + small::dot(&x[i], &nle);
+            for j in 0..S {
+                bt[i + j * p] = x[i][j];
+            }
+        }
+        if p == 1 {
+            let inv = 1.0 / pr.mc[(0, 0)];
+            pr.a[0] *= inv;
+            for b in bt.iter_mut() {
+                *b *= inv;
+            }
+            return Ok(());
+        }
+        self.solve_contact_matrix(sd)
+    }
+
+    /// The per-contact checks of [`factor`](Self::factor): the frictionless value
+    /// `J_c,i M̃⁻¹ J_c,iᵀ` (> 0 unless the point cannot move along n̂; `scale` = |J_c,i|²) and
+    /// the diagonal `m_c[i,i]` with friction (Painlevé).
+    fn check_contact_pivot(
+        &self,
+        c: &Contact,
+        i: usize,
+        frictionless: f64,
+        scale: f64,
+        mii: f64,
+    ) -> Result<()> {
+        if !(frictionless > 1e-12 * scale.max(1e-300)) {
+            return Err(Error::InconsistentContact {
+                contact: c.name().to_string(),
+                reason: format!(
+                    "the point cannot move along the surface normal in this configuration \
+                     (J_c M̃⁻¹ J_cᵀ = {frictionless:e}): the contact force is undetermined"
+                ),
+            });
+        }
+        if !(mii > 1e-9 * frictionless) {
+            return Err(Error::InconsistentContact {
+                contact: c.name().to_string(),
+                reason: format!(
+                    "m_c[{i},{i}] = {mii:e} ≤ 0 (frictionless {frictionless:e}) with friction K = {}: \
+                     the rigid contact problem has no consistent solution (Painlevé); reduce the friction",
+                    c.friction()
+                ),
+            });
+        }
+        Ok(())
+    }
+
+    /// [`factor`](Self::factor) in the dynamic buffers (any s, p).
+    fn factor_dynamic(&self, sd: &mut SystemData) -> Result<()> {
         let pr = &mut sd.prepared;
         let stack = &mut sd.scratch.stack;
         if !pr.factor.refactor(&pr.mass, &mut pr.chol, stack) {
@@ -388,29 +586,9 @@ impl BracedSystem {
             }
         }
         for (i, c) in self.contacts().iter().enumerate() {
-            // The frictionless value J_c,i M̃⁻¹ J_c,iᵀ > 0 unless the point cannot move along n̂.
             let frictionless: f64 = (0..s).map(|j| pr.jc[(i, j)] * pr.x[(j, i)]).sum();
             let scale: f64 = (0..s).map(|j| pr.jc[(i, j)].powi(2)).sum();
-            if !(frictionless > 1e-12 * scale.max(1e-300)) {
-                return Err(Error::InconsistentContact {
-                    contact: c.name().to_string(),
-                    reason: format!(
-                        "the point cannot move along the surface normal in this configuration \
-                         (J_c M̃⁻¹ J_cᵀ = {frictionless:e}): the contact force is undetermined"
-                    ),
-                });
-            }
-            let mii = pr.mc[(i, i)];
-            if !(mii > 1e-9 * frictionless) {
-                return Err(Error::InconsistentContact {
-                    contact: c.name().to_string(),
-                    reason: format!(
-                        "m_c[{i},{i}] = {mii:e} ≤ 0 (frictionless {frictionless:e}) with friction K = {}: \
-                         the rigid contact problem has no consistent solution (Painlevé); reduce the friction",
-                        c.friction()
-                    ),
-                });
-            }
+            self.check_contact_pivot(c, i, frictionless, scale, pr.mc[(i, i)])?;
         }
         // a = m_c⁻¹ (γ + Xᵀ n),  bᵀ = m_c⁻¹ Xᵀ.
         for i in 0..p {
@@ -427,6 +605,15 @@ impl BracedSystem {
             }
             return Ok(());
         }
+        self.solve_contact_matrix(sd)
+    }
+
+    /// `a ← m_c⁻¹ a`, `bᵀ ← m_c⁻¹ bᵀ` by faer's partial-pivot LU of m_c (p ≥ 2).
+    ///
+    /// # Errors
+    /// [`Error::SingularMatrix`] naming the dependent contacts.
+    fn solve_contact_matrix(&self, sd: &mut SystemData) -> Result<()> {
+        let (pr, p, stack) = (&mut sd.prepared, sd.p, &mut sd.scratch.stack);
         pr.mc_lu.copy_from(&pr.mc);
         let (_, perm) = plu::factor::lu_in_place(
             view_mut(&mut pr.mc_lu),
@@ -510,21 +697,20 @@ impl BracedSystem {
             _ => None,
         };
         self.clip_into(u, so.input.as_mut_slice(), &mut so.saturated);
+        let (input, current) = (so.input.as_slice(), so.current.as_mut_slice());
+        let tau = so.tau.as_mut_slice();
         match i {
             None if self.actuation() == Actuation::Torque => {
-                so.tau.copy_from(&so.input);
-                so.current.fill(0.0);
+                tau.copy_from_slice(input);
+                current.fill(0.0);
             }
-            None => {
-                so.current.copy_from(&so.input);
-                for j in 0..s {
-                    so.tau[j] = self.km[j] * so.input[j];
-                }
-            }
-            Some(i) => {
-                so.current.as_mut_slice().copy_from_slice(i);
-                for j in 0..s {
-                    so.tau[j] = self.km[j] * i[j];
+            // τ = K_m i with i the clipped input (current mode) or the state (voltage mode).
+            i => {
+                let i = i.unwrap_or(input);
+                let joints = tau.iter_mut().zip(current.iter_mut()).zip(i).zip(&self.km);
+                for (((t, c), &i), &km) in joints {
+                    *c = i;
+                    *t = km * i;
                 }
             }
         }
@@ -536,17 +722,27 @@ impl BracedSystem {
 
     /// `f_n = a − bᵀτ`, `q̈ = M̃⁻¹(τ − n + Wᵀ f_n)`.
     fn solve_structured(&self, sd: &mut SystemData) {
-        let (s, p) = (sd.s, sd.p);
+        let p = sd.p;
         let (pr, so) = (&sd.prepared, &mut sd.solution);
         pr.reaction_force(so.tau.as_slice(), so.f_n.as_mut_slice());
-        for j in 0..s {
-            so.qdd[j] =
-                so.tau[j] - pr.nle[j] + (0..p).map(|i| pr.w[(i, j)] * so.f_n[i]).sum::<f64>();
+        // Slices, not nalgebra's strided iterators or (i, j) indexing: this runs every
+        // evaluation. W is p × s column-major: column j is the chunk j.
+        let (f_n, tau, nle) = (so.f_n.as_slice(), so.tau.as_slice(), pr.nle.as_slice());
+        let qdd = &mut so.qdd.as_mut_slice()[..tau.len()];
+        if p == 0 {
+            for ((q, t), n) in qdd.iter_mut().zip(tau).zip(nle) {
+                *q = t - n;
+            }
+        } else {
+            let w = pr.w.as_slice().chunks_exact(p);
+            for (((q, t), n), w) in qdd.iter_mut().zip(tau).zip(nle).zip(w) {
+                *q = t - n + w.iter().zip(f_n).map(|(w, f)| w * f).sum::<f64>();
+            }
         }
         pr.factor
-            .solve_mut(&pr.chol, &mut so.qdd, &mut sd.scratch.stack);
+            .solve_slice(&pr.chol, so.qdd.as_mut_slice(), &mut sd.scratch.stack);
         if self.actuation().has_current_state() {
-            for j in 0..s {
+            for j in 0..sd.s {
                 so.di_dt[j] =
                     (so.input[j] - self.resistance[j] * so.current[j] - self.km[j] * pr.qd[j])
                         / self.inductance[j];
@@ -617,4 +813,138 @@ fn check_length(argument: &'static str, values: &[f64], expected: usize) -> Resu
         });
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::contact::{Plane, Sphere, SurfaceSpec};
+    use crate::system::{FrictionModel, SystemSettings};
+    use crate::{Actuation, BracedSystem, Contact, ContactSpec, Model};
+
+    fn contact(model: &Model, point: &str, surface: SurfaceSpec, friction: f64) -> Contact {
+        let spec = ContactSpec {
+            name: point.into(),
+            point: point.into(),
+            surface,
+            friction,
+            static_friction: None,
+            restitution: 0.0,
+            bilateral: true,
+        };
+        Contact::new(model, &spec).unwrap()
+    }
+
+    fn plane(normal: [f64; 3], offset: f64) -> SurfaceSpec {
+        SurfaceSpec::Plane(Plane { normal, offset })
+    }
+
+    /// The paper arm (p = 1, planar) and the 7-joint arm with one, two and three contacts.
+    fn systems() -> Vec<BracedSystem> {
+        let settings = SystemSettings {
+            friction_model: FrictionModel::Regularized,
+            ..Default::default()
+        };
+        let paper = Model::paper_arm();
+        let s7 =
+            Model::from_file(concat!(env!("CARGO_MANIFEST_DIR"), "/models/spatial7.toml")).unwrap();
+        let sphere = SurfaceSpec::Sphere(Sphere {
+            center: [0.3, 0.2, 0.9],
+            radius: 0.4,
+            inside: false,
+        });
+        let c7 = [
+            contact(&s7, "elbow", plane([0.0, 0.0, 1.0], 0.0), 0.2),
+            contact(&s7, "hand", sphere, 0.1),
+            contact(&s7, "wrist", plane([1.0, 0.3, 0.0], 0.2), 0.0),
+        ];
+        let mut out = vec![
+            BracedSystem::with_settings(
+                paper.clone(),
+                vec![contact(&paper, "elbow", plane([0.0, 0.0, 1.0], 0.0), 0.1)],
+                Actuation::Voltage,
+                settings,
+            )
+            .unwrap(),
+        ];
+        for p in 1..=3 {
+            out.push(
+                BracedSystem::with_settings(
+                    s7.clone(),
+                    c7[..p].to_vec(),
+                    Actuation::Torque,
+                    settings,
+                )
+                .unwrap(),
+            );
+        }
+        out
+    }
+
+    /// The fixed-size factor (own unrolled kernels) against the dynamic one (nalgebra's
+    /// Cholesky and solves) on the same prepared terms: X, Y, m_c, a, bᵀ and q̈ agree bit for
+    /// bit (the same operations in the same order), and a state that one refuses the other
+    /// refuses with the same error.
+    #[test]
+    fn fixed_size_factor_matches_the_dynamic_one() {
+        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+        let mut uniform = |lo: f64, hi: f64| {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            lo + (hi - lo) * (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for sys in systems() {
+            let (s, p) = (sys.dof(), sys.contact_count());
+            let mut sd = sys.create_data();
+            let mut compared = 0;
+            for _ in 0..40 {
+                let q: Vec<f64> = (0..s).map(|_| uniform(-2.5, 2.5)).collect();
+                let qd: Vec<f64> = (0..s).map(|_| uniform(-1.0, 1.0)).collect();
+                let u: Vec<f64> = (0..s).map(|_| uniform(-5.0, 5.0)).collect();
+                let i: Vec<f64> = (0..s).map(|_| uniform(-2.0, 2.0)).collect();
+                let fixed = sys.prepare(&mut sd, &q, &qd);
+                let dynamic = sys.factor_dynamic(&mut sd);
+                match (&fixed, &dynamic) {
+                    (Ok(()), Ok(())) => {}
+                    (Err(a), Err(b)) => {
+                        assert_eq!(a.to_string(), b.to_string());
+                        continue;
+                    }
+                    _ => panic!("s = {s}, p = {p}: fixed {fixed:?}, dynamic {dynamic:?}"),
+                }
+                let pr = &sd.prepared;
+                let saved = [
+                    pr.x.clone(),
+                    pr.y.clone(),
+                    pr.mc.clone(),
+                    nalgebra::DMatrix::from_column_slice(p, 1, pr.a.as_slice()),
+                    pr.bt.clone(),
+                ];
+                sys.solve(&mut sd, &u, Some(&i)).unwrap();
+                let qdd_dynamic = sd.qdd().clone();
+                sys.prepare(&mut sd, &q, &qd).unwrap();
+                sys.solve(&mut sd, &u, Some(&i)).unwrap();
+                let pr = &sd.prepared;
+                let now = [
+                    pr.x.clone(),
+                    pr.y.clone(),
+                    pr.mc.clone(),
+                    nalgebra::DMatrix::from_column_slice(p, 1, pr.a.as_slice()),
+                    pr.bt.clone(),
+                ];
+                for (name, (a, b)) in ["X", "Y", "m_c", "a", "bT"]
+                    .iter()
+                    .zip(now.iter().zip(&saved))
+                {
+                    assert_eq!(a, b, "s = {s}, p = {p}: {name}");
+                }
+                assert_eq!(sd.qdd(), &qdd_dynamic, "s = {s}, p = {p}: qdd");
+                compared += 1;
+            }
+            assert!(
+                compared >= 10,
+                "s = {s}, p = {p}: {compared} consistent states"
+            );
+        }
+    }
 }
