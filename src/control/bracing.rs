@@ -77,6 +77,7 @@ use super::telemetry::{self, Meaning, TelemetryChannel};
 use super::trajectory::TrajectorySpec;
 use super::{ControlContext, Controller, MotorInversion, State, VoltageLaw};
 use crate::error::{Error, Result};
+use crate::linalg::small::{gemv, gemv_tr, mul_ab, mul_abt, sub_atb};
 use crate::linalg::{SpdFactor, smallest_eigenvalue};
 use crate::system::BracedSystem;
 use faer::Par;
@@ -374,6 +375,8 @@ struct Scratch {
     tmp: DVector<f64>,
     /// M₁Δτ₂ of the paper form (s).
     m1_dtau: DVector<f64>,
+    /// `a − f_nd` on the force-controlled rows that are on, 0 on the others (N, nf).
+    w: Vec<f64>,
     /// Eigenvalues of the Gram matrices.
     eig: Vec<f64>,
     /// faer's work memory.
@@ -540,6 +543,7 @@ impl BracingController {
             scratch: Scratch {
                 tmp: DVector::zeros(s),
                 m1_dtau: DVector::zeros(s),
+                w: vec![0.0; nf],
                 eig: vec![0.0; mmax],
                 stack: MemBuffer::new(req),
             },
@@ -631,13 +635,17 @@ impl BracingController {
         };
         fp.kmat.copy_from(&fp.bt_on);
         fp.gb_factor.solve_mut(&fp.gb_dense, &mut fp.kmat, stack);
-        for c in (0..nf).filter(|&c| self.on[c]) {
-            let w = a[c] - self.f_cmd[c];
-            for j in 0..fp.tau_f.len() {
-                fp.tau_f[j] += fp.kmat[(c, j)] * w;
-            }
+        // τ_f = Kᵀ (a − f_nd) on the rows that are on (the others' rows of K are zero).
+        let w = &mut self.scratch.w;
+        for c in 0..nf {
+            w[c] = if self.on[c] {
+                a[c] - self.f_cmd[c]
+            } else {
+                0.0
+            };
         }
-        fp.m1.gemm_tr(-1.0, &fp.bt_on, &fp.kmat, 1.0);
+        gemv_tr(&mut fp.tau_f, 1.0, &fp.kmat, &w[..nf], 0.0);
+        sub_atb(&mut fp.m1, &fp.bt_on, &fp.kmat);
         Ok(())
     }
 
@@ -681,7 +689,7 @@ impl BracingController {
     /// `N ← N − Bᵀ X` with `X = (BBᵀ + λ²)⁻¹B` of task k.
     fn shrink_null_space(&mut self, k: usize) {
         let tt = &self.task_terms[k];
-        self.nproj.gemm_tr(-1.0, &tt.b, &tt.x, 1.0);
+        sub_atb(&mut self.nproj, &tt.b, &tt.x);
     }
 
     fn feedforward_torque(&mut self, ctx: &ControlContext<'_>) {
@@ -693,8 +701,14 @@ impl BracingController {
         };
         let tmp = &mut self.scratch.tmp;
         tmp.copy_from(base);
-        tmp.gemv_tr(-1.0, data.contact_jacobian(), &self.f_ff, 1.0);
-        self.tau.gemv(1.0, &self.force.m1, tmp, 1.0);
+        gemv_tr(
+            tmp,
+            -1.0,
+            data.contact_jacobian(),
+            self.f_ff.as_slice(),
+            1.0,
+        );
+        gemv(&mut self.tau, 1.0, &self.force.m1, tmp.as_slice(), 1.0);
     }
 
     fn paper(&mut self, ctx: &ControlContext<'_>) {
@@ -704,22 +718,28 @@ impl BracingController {
         if let Some(k) = self.brace_task() {
             // + M₁ Δτ_brace: the brace-point task, projected so that f_n stays exact.
             self.tasks[k].pd_torque(&mut self.dtau);
-            self.tau.gemv(1.0, &self.force.m1, &self.dtau, 1.0);
+            gemv(
+                &mut self.tau,
+                1.0,
+                &self.force.m1,
+                self.dtau.as_slice(),
+                1.0,
+            );
         }
         let m1 = &self.force.m1;
         let sc = &mut self.scratch;
         self.tasks[0].pd_torque(&mut self.dtau);
-        sc.tmp.gemv(1.0, m1, &self.dtau, 0.0); // M₁⁺ Δτ₁
-        self.tau.gemv(1.0, m1, &sc.tmp, 1.0); // + M₁ M₁⁺ Δτ₁
+        gemv(&mut sc.tmp, 1.0, m1, self.dtau.as_slice(), 0.0); // M₁⁺ Δτ₁
+        gemv(&mut self.tau, 1.0, m1, sc.tmp.as_slice(), 1.0); // + M₁ M₁⁺ Δτ₁
         self.tasks[1].pd_torque(&mut self.dtau);
         // M₂ Δτ₂ = Δτ₂ − M₁⁺(M₁ Δτ₂)
-        sc.m1_dtau.gemv(1.0, m1, &self.dtau, 0.0);
+        gemv(&mut sc.m1_dtau, 1.0, m1, self.dtau.as_slice(), 0.0);
         sc.tmp.copy_from(&self.dtau);
-        sc.tmp.gemv(-1.0, m1, &sc.m1_dtau, 1.0);
-        self.tau.gemv(1.0, m1, &sc.tmp, 1.0); // + M₁ M₂ Δτ₂ (= 0 up to rounding)
+        gemv(&mut sc.tmp, -1.0, m1, sc.m1_dtau.as_slice(), 1.0);
+        gemv(&mut self.tau, 1.0, m1, sc.tmp.as_slice(), 1.0); // + M₁ M₂ Δτ₂ (= 0 up to rounding)
         if let Some(p) = &self.posture {
             // + M₁ (K_p (q_d − q) − K_d q̇): beside the tasks (no priority), f_n stays exact.
-            self.tau.gemv(1.0, m1, &p.pd, 1.0);
+            gemv(&mut self.tau, 1.0, m1, p.pd.as_slice(), 1.0);
         }
     }
 
@@ -728,7 +748,7 @@ impl BracingController {
         let (q_map, qdd0) = ctx.constrained_map()?;
         self.qdd0.copy_from(qdd0);
         for (task, tt) in self.tasks.iter().zip(&mut self.task_terms) {
-            tt.a.gemm(1.0, &task.js, q_map, 0.0);
+            mul_ab(&mut tt.a, &task.js, q_map);
         }
         if let Some(p) = &mut self.posture {
             p.terms.a.copy_from(q_map);
@@ -742,20 +762,20 @@ impl BracingController {
         let order = self.brace_task().into_iter().chain(0..self.n_user);
         for k in order {
             let tt = &mut self.task_terms[k];
-            tt.b.gemm(1.0, &tt.a, &self.nproj, 0.0);
+            mul_ab(&mut tt.b, &tt.a, &self.nproj);
             self.dls(k)?;
             if inverse_dynamics {
                 // y = S ẍ* − S J̇q̇ − S J q̈₀ − A τ
                 let task = &self.tasks[k];
                 let tt = &mut self.task_terms[k];
                 task.desired_acceleration(&mut tt.y);
-                tt.y.gemv(-1.0, &task.js, &self.qdd0, 1.0);
-                tt.y.gemv(-1.0, &tt.a, &self.tau, 1.0);
+                gemv(&mut tt.y, -1.0, &task.js, self.qdd0.as_slice(), 1.0);
+                gemv(&mut tt.y, -1.0, &tt.a, self.tau.as_slice(), 1.0);
                 // δ = Bᵀ (BBᵀ + λ²)⁻¹ y = Xᵀ y (X = (BBᵀ + λ²)⁻¹ B, G symmetric)
-                self.tau.gemv_tr(1.0, &tt.x, &tt.y, 1.0);
+                gemv_tr(&mut self.tau, 1.0, &tt.x, tt.y.as_slice(), 1.0);
             } else {
                 self.tasks[k].pd_torque(&mut self.dtau);
-                self.tau.gemv(1.0, &self.nproj, &self.dtau, 1.0);
+                gemv(&mut self.tau, 1.0, &self.nproj, self.dtau.as_slice(), 1.0);
             }
             self.shrink_null_space(k);
         }
@@ -772,11 +792,11 @@ impl BracingController {
                 p.lambda2 = l2;
                 tt.y.copy_from(&p.pd);
                 tt.y -= &self.qdd0;
-                tt.y.gemv(-1.0, &tt.a, &self.tau, 1.0);
-                self.tau.gemv_tr(1.0, &tt.x, &tt.y, 1.0);
+                gemv(&mut tt.y, -1.0, &tt.a, self.tau.as_slice(), 1.0);
+                gemv_tr(&mut self.tau, 1.0, &tt.x, tt.y.as_slice(), 1.0);
                 sub_atb(&mut self.nproj, &tt.b, &tt.x);
             } else {
-                self.tau.gemv(1.0, &self.nproj, &p.pd, 1.0);
+                gemv(&mut self.tau, 1.0, &self.nproj, p.pd.as_slice(), 1.0);
             }
         }
         if self.null_damping > 0.0 {
@@ -784,7 +804,7 @@ impl BracingController {
             for j in 0..tmp.len() {
                 tmp[j] = -self.null_damping * state.qd[j];
             }
-            self.tau.gemv(1.0, &self.nproj, tmp, 1.0);
+            gemv(&mut self.tau, 1.0, &self.nproj, tmp.as_slice(), 1.0);
         }
         Ok(())
     }
@@ -808,11 +828,21 @@ impl BracingController {
         let p = jc.nrows();
         let sc = &mut self.scratch;
         let mut row = 0;
+        let mtot = mm.stacked.nrows();
         for t in &self.tasks[..self.n_user] {
-            mm.stacked
-                .view_mut((row, 0), (t.dim(), t.js.ncols()))
-                .copy_from(&t.js);
-            row += t.dim();
+            let m = t.dim();
+            // Column by column (column-major storage), without strided views.
+            for (dst, src) in mm
+                .stacked
+                .as_mut_slice()
+                .chunks_exact_mut(mtot)
+                .zip(t.js.as_slice().chunks_exact(m))
+            {
+                for (d, &v) in dst[row..row + m].iter_mut().zip(src) {
+                    *d = v;
+                }
+            }
+            row += m;
         }
         if row == 0 {
             return f64::NAN;
@@ -831,7 +861,7 @@ impl BracingController {
             mul_abt(&mut mm.vmat, jc, &mm.stacked); // Vᵀ (p × m)
             mm.vtmp.copy_from(&mm.vmat);
             f.solve_mut(&mm.jc_dense, &mut mm.vtmp, &mut sc.stack); // (J_c J_cᵀ)⁻¹ Vᵀ
-            mm.stacked_gram.gemm_tr(-1.0, &mm.vmat, &mm.vtmp, 1.0);
+            sub_atb(&mut mm.stacked_gram, &mm.vmat, &mm.vtmp);
         }
         smallest_eigenvalue(&mm.stacked_gram, &mut sc.eig, &mut sc.stack)
             .max(0.0)
@@ -994,33 +1024,6 @@ fn damped_solve(
     tt.x.copy_from(&tt.b);
     f.solve_mut(&tt.gram_dense, &mut tt.x, &mut sc.stack);
     Ok((smin, l2))
-}
-
-/// `out = a b` by loops (a: m × k, b: k × n, out: m × n).
-fn mul_ab(out: &mut DMatrix<f64>, a: &DMatrix<f64>, b: &DMatrix<f64>) {
-    for j in 0..b.ncols() {
-        for i in 0..a.nrows() {
-            out[(i, j)] = (0..a.ncols()).map(|k| a[(i, k)] * b[(k, j)]).sum();
-        }
-    }
-}
-
-/// `out −= aᵀ b` by loops (a: k × m, b: k × n, out: m × n).
-fn sub_atb(out: &mut DMatrix<f64>, a: &DMatrix<f64>, b: &DMatrix<f64>) {
-    for j in 0..b.ncols() {
-        for i in 0..a.ncols() {
-            out[(i, j)] -= (0..a.nrows()).map(|k| a[(k, i)] * b[(k, j)]).sum::<f64>();
-        }
-    }
-}
-
-/// `out = a bᵀ` without temporaries (a: m × k, b: n × k, out: m × n).
-fn mul_abt(out: &mut DMatrix<f64>, a: &DMatrix<f64>, b: &DMatrix<f64>) {
-    for i in 0..a.nrows() {
-        for j in 0..b.nrows() {
-            out[(i, j)] = (0..a.ncols()).map(|k| a[(i, k)] * b[(j, k)]).sum();
-        }
-    }
 }
 
 impl Controller for BracingController {

@@ -322,13 +322,12 @@ impl Task {
 
     /// The Jacobian-transpose PD torque `Δτ = (SJ)ᵀ (K_p e + K_d ė)` (eqs. (46)–(47)) into `out`.
     pub(crate) fn pd_torque(&self, out: &mut DVector<f64>) {
-        out.fill(0.0);
-        for k in 0..self.dim() {
-            let f = self.kp * self.e[k] + self.kd * self.ed[k];
-            for j in 0..out.len() {
-                out[j] += self.js[(k, j)] * f;
-            }
+        let m = self.dim();
+        let mut f = [0.0; 3];
+        for (k, f) in f[..m].iter_mut().enumerate() {
+            *f = self.kp * self.e[k] + self.kd * self.ed[k];
         }
+        crate::linalg::small::gemv_tr(out, 1.0, &self.js, &f[..m], 0.0);
     }
 
     /// The desired task acceleration minus the drift: `S(r̈_d + K_d ė + K_p e) − S J̇q̇` into `out`.

@@ -86,20 +86,21 @@ impl Rk4 {
         let h = t1 - t;
         let [k1, k2, k3, k4] = &mut self.k;
         let tmp = &mut self.tmp;
-        for i in 0..x.len() {
-            tmp[i] = x[i] + 0.5 * h * k1[i];
-        }
+        // Zipped loops: no per-element index checks.
+        let stage = |tmp: &mut Vec<f64>, c: f64, k: &[f64]| {
+            for ((y, &xi), &ki) in tmp.iter_mut().zip(&*x).zip(k) {
+                *y = xi + c * ki;
+            }
+        };
+        stage(tmp, 0.5 * h, k1.as_slice());
         f.derivative(1, t + 0.5 * h, tmp, k2)?;
-        for i in 0..x.len() {
-            tmp[i] = x[i] + 0.5 * h * k2[i];
-        }
+        stage(tmp, 0.5 * h, k2.as_slice());
         f.derivative(2, t + 0.5 * h, tmp, k3)?;
-        for i in 0..x.len() {
-            tmp[i] = x[i] + h * k3[i];
-        }
+        stage(tmp, h, k3.as_slice());
         f.derivative(3, t1, tmp, k4)?;
-        for i in 0..x.len() {
-            x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        let w = h / 6.0;
+        for ((((xi, a), b), c), d) in x.iter_mut().zip(&*k1).zip(&*k2).zip(&*k3).zip(&*k4) {
+            *xi += w * (a + 2.0 * b + 2.0 * c + d);
         }
         Ok(())
     }

@@ -1,6 +1,7 @@
 //! Linear algebra helpers: zero-copy faer views of nalgebra buffers, small SPD factors and
 //! eigenvalues.
 
+pub(crate) mod small;
 mod spd;
 
 pub(crate) use spd::SpdFactor;
