@@ -318,13 +318,12 @@ enum Source {
 }
 
 /// The force part on the force-controlled rows that are on: `bᵀ_on` (nf × s, zero rows for
-/// the others), `G = bᵀ_on bᵀ_onᵀ` (nf × nf, unit diagonal for the others) and its factor,
-/// `K = G⁻¹bᵀ_on` (nf × s), τ_f (s), M₁ (s × s).
+/// the others), `G = bᵀ_on bᵀ_onᵀ` (nf × nf, unit diagonal for the others) and the buffer of
+/// its factor for nf > 8, `K = G⁻¹bᵀ_on` (nf × s), τ_f (s), M₁ (s × s).
 struct ForcePart {
     bt_on: DMatrix<f64>,
     gb: DMatrix<f64>,
     gb_dense: DMatrix<f64>,
-    gb_factor: SpdFactor,
     kmat: DMatrix<f64>,
     m1: DMatrix<f64>,
     tau_f: DVector<f64>,
@@ -522,7 +521,6 @@ impl BracingController {
                 bt_on: DMatrix::zeros(nf, s),
                 gb: DMatrix::zeros(nf, nf),
                 gb_dense: DMatrix::zeros(nf, nf),
-                gb_factor: SpdFactor::Empty,
                 kmat: DMatrix::zeros(nf, s),
                 m1: DMatrix::zeros(s, s),
                 tau_f: DVector::zeros(s),
@@ -622,19 +620,14 @@ impl BracingController {
         for c in (0..nf).filter(|&c| !self.on[c]) {
             fp.gb[(c, c)] = 1.0;
         }
-        fp.gb_factor = match SpdFactor::factor(&fp.gb, &mut fp.gb_dense, stack) {
-            Some(f) => f,
-            None => {
-                // Rows of bᵀ are dependent: the contact forces cannot be set independently.
-                let rows = crate::linalg::dependent_rows(&fp.gb, 0..nf);
-                return Err(Error::SingularMatrix {
-                    matrix: "bᵀb of the reaction coefficients",
-                    contacts: ctx.system().contact_names(rows),
-                });
-            }
-        };
-        fp.kmat.copy_from(&fp.bt_on);
-        fp.gb_factor.solve_mut(&fp.gb_dense, &mut fp.kmat, stack);
+        if !spd_solve(&fp.gb, &mut fp.gb_dense, stack, &fp.bt_on, &mut fp.kmat) {
+            // Rows of bᵀ are dependent: the contact forces cannot be set independently.
+            let rows = crate::linalg::dependent_rows(&fp.gb, 0..nf);
+            return Err(Error::SingularMatrix {
+                matrix: "bᵀb of the reaction coefficients",
+                contacts: ctx.system().contact_names(rows),
+            });
+        }
         // τ_f = Kᵀ (a − f_nd) on the rows that are on (the others' rows of K are zero).
         let w = &mut self.scratch.w;
         for c in 0..nf {
@@ -855,12 +848,17 @@ impl BracingController {
                     mm.jc_gram[(i, i)] = 1.0;
                 }
             }
-            let Some(f) = SpdFactor::factor(&mm.jc_gram, &mut mm.jc_dense, &mut sc.stack) else {
-                return f64::NAN;
-            };
             mul_abt(&mut mm.vmat, jc, &mm.stacked); // Vᵀ (p × m)
-            mm.vtmp.copy_from(&mm.vmat);
-            f.solve_mut(&mm.jc_dense, &mut mm.vtmp, &mut sc.stack); // (J_c J_cᵀ)⁻¹ Vᵀ
+            // (J_c J_cᵀ)⁻¹ Vᵀ
+            if !spd_solve(
+                &mm.jc_gram,
+                &mut mm.jc_dense,
+                &mut sc.stack,
+                &mm.vmat,
+                &mut mm.vtmp,
+            ) {
+                return f64::NAN;
+            }
             sub_atb(&mut mm.stacked_gram, &mm.vmat, &mm.vtmp);
         }
         smallest_eigenvalue(&mm.stacked_gram, &mut sc.eig, &mut sc.stack)
@@ -1015,15 +1013,47 @@ fn damped_solve(
     for i in 0..m {
         tt.gram[(i, i)] += l2.max(floor);
     }
-    let Some(f) = SpdFactor::factor(&tt.gram, &mut tt.gram_dense, &mut sc.stack) else {
+    if !spd_solve(
+        &tt.gram,
+        &mut tt.gram_dense,
+        &mut sc.stack,
+        &tt.b,
+        &mut tt.x,
+    ) {
         return Err(Error::invalid_parameter(
             "controller",
             format!("the Gram matrix of task {name:?} is not positive definite"),
         ));
-    };
-    tt.x.copy_from(&tt.b);
-    f.solve_mut(&tt.gram_dense, &mut tt.x, &mut sc.stack);
+    }
     Ok((smin, l2))
+}
+
+/// `x = g⁻¹ b` for a symmetric positive definite g (n × n; b, x: n × c) by its Cholesky
+/// factor (`dense` and `stack` for n > 8); for n = 1, the division itself (one contact, one
+/// task row: no factor to build). Returns `false` when g is not positive definite.
+fn spd_solve(
+    g: &DMatrix<f64>,
+    dense: &mut DMatrix<f64>,
+    stack: &mut MemBuffer,
+    b: &DMatrix<f64>,
+    x: &mut DMatrix<f64>,
+) -> bool {
+    if g.nrows() == 1 {
+        let g = g[(0, 0)];
+        if !(g > 0.0) {
+            return false;
+        }
+        for (x, b) in x.iter_mut().zip(b.iter()) {
+            *x = b / g;
+        }
+        return true;
+    }
+    let Some(f) = SpdFactor::factor(g, dense, stack) else {
+        return false;
+    };
+    x.copy_from(b);
+    f.solve_mut(dense, x, stack);
+    true
 }
 
 impl Controller for BracingController {
