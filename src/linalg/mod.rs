@@ -1,6 +1,8 @@
 //! Linear algebra helpers: zero-copy faer views of nalgebra buffers, small SPD factors and
-//! eigenvalues, and fixed-size kernels (`small`) for the evaluation's factor and solve.
+//! eigenvalues, fixed-size kernels (`small`) for the evaluation's factor and solve, and the
+//! controller's small products (`products`).
 
+pub(crate) mod products;
 pub(crate) mod small;
 mod spd;
 
