@@ -236,7 +236,12 @@ impl<S: Sink> Simulation<S> {
         let telemetry_width = info.telemetry.len();
         let recorder = make(info, steps + 1)?;
         let mut sim = Simulation {
-            sd: system.create_data(),
+            sd: {
+                // Lean rows: the open contacts away from their surfaces get no rows.
+                let mut sd = system.create_data();
+                sd.prepared.active.lean = true;
+                sd
+            },
             rk4: Rk4::new(x.len()),
             controller,
             settings,
@@ -441,7 +446,10 @@ impl<S: Sink> Simulation<S> {
         &self.shared.stage_forces
     }
 
-    /// The system data of the last evaluation.
+    /// The system data of the last evaluation. Its rows are lean: an open unilateral
+    /// contact that is not at rest on its surface has zero rows in J_c, J_t, W, γ and m_c
+    /// (its gap, rate, sliding speed and zero force are as always); [`BracedSystem::prepare`]
+    /// on data of [`BracedSystem::create_data`] forms every contact's rows.
     pub fn system_data(&self) -> &SystemData {
         &self.sd
     }

@@ -81,8 +81,10 @@
 //! removed, ½q̇⁻ᵀM̃q̇⁻ − ½q̇⁺ᵀM̃q̇⁺ (J), is kept. Under the regularized model the impulse is
 //! frictionless.
 
+use super::evaluate::ContactGeometry;
 use super::{BracedSystem, FrictionModel, SystemData};
 use crate::contact::ContactMode;
+use crate::dynamics::kinematics::{cached_point_position, cached_point_velocity};
 use crate::error::{Error, Result};
 use nalgebra::{DMatrix, Vector3};
 
@@ -251,71 +253,235 @@ impl BracedSystem {
 
     /// The contact rows of the active-set path (see the module docs); fills the legacy
     /// accessors too (J_c, J_t with the regularized direction, W, γ, residuals, speeds).
+    /// With lean rows (a simulation's data) an open unilateral contact that is not at rest on
+    /// its surface gets only what needs no Jacobian — C, Ċ, the sliding speed, the tangent
+    /// basis and the point's velocity in it — and zero rows: the event functions and the
+    /// touch-down test read only those, and the impact forms its rows on demand.
     pub(crate) fn contact_rows_active(&self, sd: &mut SystemData) -> Result<()> {
-        let eps2 = self.settings().friction_regularization.powi(2);
-        let regularized = self.settings().friction_model == FrictionModel::Regularized;
-        let p = sd.p;
-        let pr = &mut sd.prepared;
-        let jp = &mut sd.scratch.jp;
         for (i, c) in self.contacts().iter().enumerate() {
-            let geo = self.contact_geometry(c, &sd.data, jp)?;
-            let (n, rd, drift, speed) = (geo.n, geo.velocity, geo.drift, geo.speed);
-            let treg = geo.sliding / (speed * speed + eps2).sqrt();
-            let tb = tangent_basis(&n);
-            let ac = &mut pr.active;
-            ac.tangents[i] = tb;
-            let vt = [tb[0].dot(&rd), tb[1].dot(&rd)];
-            ac.phi_reg[2 * i] = c.friction() * tb[0].dot(&treg);
-            ac.phi_reg[2 * i + 1] = c.friction() * tb[1].dot(&treg);
-            // The sliding direction follows the velocity while it points forward; once the
-            // velocity turns back (past a stick event) the held direction stays, so that the
-            // mode is fixed between events and the stick event is located exactly.
-            if speed > SLIDE_SPEED_FLOOR
-                && (vt[0] * ac.slide[2 * i] + vt[1] * ac.slide[2 * i + 1] > 0.0
-                    || pr.modes[i] != ContactMode::Sliding)
-            {
-                ac.slide[2 * i] = vt[0] / speed;
-                ac.slide[2 * i + 1] = vt[1] / speed;
-            }
-            let phi = match pr.modes[i] {
-                ContactMode::Open => [0.0, 0.0],
-                _ if regularized => [ac.phi_reg[2 * i], ac.phi_reg[2 * i + 1]],
-                ContactMode::Sliding => {
-                    let mu = c.friction();
-                    [mu * ac.slide[2 * i], mu * ac.slide[2 * i + 1]]
+            let pr = &sd.prepared;
+            if pr.active.lean && !c.is_bilateral() && !pr.modes[i].is_closed() {
+                let geo = self.open_geometry(c, &sd.data)?;
+                let at_rest = geo.value.abs() <= AT_REST_TOLERANCE
+                    && geo.rate.abs() <= AT_REST_TOLERANCE;
+                if !at_rest {
+                    self.contact_state(sd, i, &geo);
+                    Self::unform(sd, i);
+                    continue;
                 }
-                ContactMode::Sticking => [0.0, 0.0],
-            };
-            ac.phi[2 * i] = phi[0];
-            ac.phi[2 * i + 1] = phi[1];
-            let (t1, t2) = (p + 2 * i, p + 2 * i + 1);
-            for j in 0..sd.s {
-                let col = jp.column(j);
-                let jn = n.dot(&col);
-                let (j1, j2) = (tb[0].dot(&col), tb[1].dot(&col));
-                ac.jall[(i, j)] = jn;
-                ac.jall[(t1, j)] = j1;
-                ac.jall[(t2, j)] = j2;
-                pr.jc[(i, j)] = jn;
-                pr.jt[(i, j)] = treg.dot(&col);
-                pr.w[(i, j)] = jn - phi[0] * j1 - phi[1] * j2;
             }
-            ac.gall[i] = geo.gamma;
-            ac.gall[t1] = -tb[0].dot(&drift);
-            ac.gall[t2] = -tb[1].dot(&drift);
-            ac.vall[i] = geo.normal_rate;
-            ac.vall[t1] = vt[0];
-            ac.vall[t2] = vt[1];
-            pr.gamma[i] = geo.gamma;
-            pr.residual[i] = geo.value;
-            pr.residual_rate[i] = geo.rate;
-            pr.sliding_speed[i] = speed;
+            let geo = self.contact_geometry(c, &sd.data, &mut sd.scratch.jp)?;
+            self.contact_state(sd, i, &geo);
+            self.write_rows(sd, i, &geo);
         }
         Ok(())
     }
 
-    /// Cholesky of M̃, `M̃⁻¹J_allᵀ`, the rank test of the tangent rows, Y, m_c (p × p, for
-    /// the accessors) and the coefficients of the rows in force.
+    /// The geometry of an open contact without its Jacobian and drift (zero, as γ): the
+    /// point's position and velocity from the link's pose and twist.
+    fn open_geometry(
+        &self,
+        c: &crate::contact::Contact,
+        data: &crate::model::Data,
+    ) -> Result<ContactGeometry> {
+        let model = self.model();
+        let r = cached_point_position(model, data, c.point());
+        let rd = cached_point_velocity(model, data, c.point());
+        let surface = c.surface();
+        let g = surface.gradient(&r);
+        let gn = g.norm();
+        if !(gn > 1e-12 && gn.is_finite()) {
+            return Err(Error::InconsistentContact {
+                contact: c.name().to_string(),
+                reason: format!(
+                    "the surface gradient vanishes at the point r = {:?} m; the normal is undefined",
+                    r.as_slice()
+                ),
+            });
+        }
+        let n = g / gn;
+        let normal_rate = n.dot(&rd);
+        let sliding = rd - n * normal_rate;
+        Ok(ContactGeometry {
+            velocity: rd,
+            drift: Vector3::zeros(),
+            n,
+            normal_rate,
+            sliding,
+            speed: sliding.norm(),
+            value: surface.value(&r),
+            rate: g.dot(&rd),
+            gamma: 0.0,
+        })
+    }
+
+    /// What every contact gets, rows or not: the tangent basis, the velocities along the
+    /// normal and the tangents, the friction vectors φ (regularized and of the mode), the
+    /// sliding direction, C, Ċ and the sliding speed.
+    fn contact_state(&self, sd: &mut SystemData, i: usize, geo: &ContactGeometry) {
+        let eps2 = self.settings().friction_regularization.powi(2);
+        let regularized = self.settings().friction_model == FrictionModel::Regularized;
+        let c = &self.contacts()[i];
+        let p = sd.p;
+        let pr = &mut sd.prepared;
+        let (n, rd, speed) = (geo.n, geo.velocity, geo.speed);
+        let treg = geo.sliding / (speed * speed + eps2).sqrt();
+        let ac = &mut pr.active;
+        // The basis depends on n̂ only (constant on a plane): formed again when n̂ changes.
+        if ac.normals[i] != n {
+            ac.normals[i] = n;
+            ac.tangents[i] = tangent_basis(&n);
+        }
+        let tb = ac.tangents[i];
+        let vt = [tb[0].dot(&rd), tb[1].dot(&rd)];
+        ac.phi_reg[2 * i] = c.friction() * tb[0].dot(&treg);
+        ac.phi_reg[2 * i + 1] = c.friction() * tb[1].dot(&treg);
+        // The sliding direction follows the velocity while it points forward; once the
+        // velocity turns back (past a stick event) the held direction stays, so that the
+        // mode is fixed between events and the stick event is located exactly.
+        if speed > SLIDE_SPEED_FLOOR
+            && (vt[0] * ac.slide[2 * i] + vt[1] * ac.slide[2 * i + 1] > 0.0
+                || pr.modes[i] != ContactMode::Sliding)
+        {
+            ac.slide[2 * i] = vt[0] / speed;
+            ac.slide[2 * i + 1] = vt[1] / speed;
+        }
+        let phi = match pr.modes[i] {
+            ContactMode::Open => [0.0, 0.0],
+            _ if regularized => [ac.phi_reg[2 * i], ac.phi_reg[2 * i + 1]],
+            ContactMode::Sliding => {
+                let mu = c.friction();
+                [mu * ac.slide[2 * i], mu * ac.slide[2 * i + 1]]
+            }
+            ContactMode::Sticking => [0.0, 0.0],
+        };
+        ac.phi[2 * i] = phi[0];
+        ac.phi[2 * i + 1] = phi[1];
+        ac.vall[i] = geo.normal_rate;
+        ac.vall[p + 2 * i] = vt[0];
+        ac.vall[p + 2 * i + 1] = vt[1];
+        pr.residual[i] = geo.value;
+        pr.residual_rate[i] = geo.rate;
+        pr.sliding_speed[i] = speed;
+    }
+
+    /// The rows of contact i from its geometry and the point Jacobian in `sd.scratch.jp`
+    /// (after [`contact_state`](Self::contact_state)): J_all, γ_all, J_c, J_t, W, γ.
+    fn write_rows(&self, sd: &mut SystemData, i: usize, geo: &ContactGeometry) {
+        let eps2 = self.settings().friction_regularization.powi(2);
+        let (p, s) = (sd.p, sd.s);
+        let pr = &mut sd.prepared;
+        let jp = &sd.scratch.jp;
+        let (n, drift, speed) = (geo.n, geo.drift, geo.speed);
+        let treg = geo.sliding / (speed * speed + eps2).sqrt();
+        let ac = &mut pr.active;
+        let tb = ac.tangents[i];
+        let phi = [ac.phi[2 * i], ac.phi[2 * i + 1]];
+        let (t1, t2) = (p + 2 * i, p + 2 * i + 1);
+        for j in 0..s {
+            let col = jp.column(j);
+            let jn = n.dot(&col);
+            let (j1, j2) = (tb[0].dot(&col), tb[1].dot(&col));
+            ac.jall[(i, j)] = jn;
+            ac.jall[(t1, j)] = j1;
+            ac.jall[(t2, j)] = j2;
+            pr.jc[(i, j)] = jn;
+            pr.jt[(i, j)] = treg.dot(&col);
+            pr.w[(i, j)] = jn - phi[0] * j1 - phi[1] * j2;
+        }
+        ac.gall[i] = geo.gamma;
+        ac.gall[t1] = -tb[0].dot(&drift);
+        ac.gall[t2] = -tb[1].dot(&drift);
+        pr.gamma[i] = geo.gamma;
+        ac.formed[i] = true;
+    }
+
+    /// Contact i without rows: everything [`write_rows`](Self::write_rows) and
+    /// [`form_columns`](Self::form_columns) set is zero (cleared once, when it loses them).
+    fn unform(sd: &mut SystemData, i: usize) {
+        let p = sd.p;
+        let pr = &mut sd.prepared;
+        pr.gamma[i] = 0.0;
+        let ac = &mut pr.active;
+        if !ac.formed[i] {
+            return;
+        }
+        ac.formed[i] = false;
+        for r in [i, p + 2 * i, p + 2 * i + 1] {
+            ac.jall.row_mut(r).fill(0.0);
+            ac.xall.column_mut(r).fill(0.0);
+            ac.gall[r] = 0.0;
+        }
+        ac.reachable[2 * i] = false;
+        ac.reachable[2 * i + 1] = false;
+        pr.jc.row_mut(i).fill(0.0);
+        pr.jt.row_mut(i).fill(0.0);
+        pr.w.row_mut(i).fill(0.0);
+        pr.x.column_mut(i).fill(0.0);
+        pr.y.column_mut(i).fill(0.0);
+        pr.mc.row_mut(i).fill(0.0);
+        pr.mc.column_mut(i).fill(0.0);
+    }
+
+    /// The rows of an open contact that a mode selection takes as a candidate but that a
+    /// lean prepare left out (an impacting contact): rows and columns at the prepared state.
+    fn form_on_demand(&self, sd: &mut SystemData, i: usize) -> Result<()> {
+        let c = &self.contacts()[i];
+        let geo = self.contact_geometry(c, &sd.data, &mut sd.scratch.jp)?;
+        self.write_rows(sd, i, &geo);
+        let (s, p) = (sd.s, sd.p);
+        Self::form_columns(&mut sd.prepared, &mut sd.scratch.stack, s, p, i);
+        Ok(())
+    }
+
+    /// Contact i's columns of `M̃⁻¹J_allᵀ`, X and Y, and the rank test of its tangent rows
+    /// in the M̃⁻¹ metric (after its normal row); M̃ factored.
+    fn form_columns(
+        pr: &mut super::data::Prepared,
+        stack: &mut faer::dyn_stack::MemBuffer,
+        s: usize,
+        p: usize,
+        i: usize,
+    ) {
+        let ac = &mut pr.active;
+        let (t1, t2) = (p + 2 * i, p + 2 * i + 1);
+        for r in [i, t1, t2] {
+            for j in 0..s {
+                ac.col[j] = ac.jall[(r, j)];
+            }
+            pr.factor.solve_mut(&pr.chol, &mut ac.col, stack);
+            for j in 0..s {
+                ac.xall[(j, r)] = ac.col[j];
+            }
+        }
+        for j in 0..s {
+            pr.x[(j, i)] = ac.xall[(j, i)];
+            pr.y[(j, i)] = ac.xall[(j, i)]
+                - ac.phi[2 * i] * ac.xall[(j, t1)]
+                - ac.phi[2 * i + 1] * ac.xall[(j, t2)];
+        }
+        let gnn = row_col(&ac.jall, i, &ac.xall, i);
+        let g11 = row_col(&ac.jall, t1, &ac.xall, t1);
+        let g22 = row_col(&ac.jall, t2, &ac.xall, t2);
+        let g1n = row_col(&ac.jall, t1, &ac.xall, i);
+        let g2n = row_col(&ac.jall, t2, &ac.xall, i);
+        let g12 = row_col(&ac.jall, t1, &ac.xall, t2);
+        let floor = 1e-12 * gnn.max(1e-300);
+        let d1 = g11 - g1n * g1n / gnn;
+        let keep1 = g11 > floor && d1 > 1e-10 * g11;
+        let d2 = if keep1 {
+            let c = g12 - g1n * g2n / gnn;
+            g22 - g2n * g2n / gnn - c * c / d1
+        } else {
+            g22 - g2n * g2n / gnn
+        };
+        ac.reachable[2 * i] = keep1;
+        ac.reachable[2 * i + 1] = g22 > floor && d2 > 1e-10 * g22;
+    }
+
+    /// Cholesky of M̃, the columns and rank tests of the contacts with rows
+    /// ([`form_columns`](Self::form_columns)), m_c over them (p × p, for the accessors; zero
+    /// for the others) and the coefficients of the rows in force.
     pub(crate) fn factor_active(&self, sd: &mut SystemData) -> Result<()> {
         let pr = &mut sd.prepared;
         let stack = &mut sd.scratch.stack;
@@ -328,40 +494,24 @@ impl BracedSystem {
         if p == 0 {
             return Ok(());
         }
-        let ac = &mut pr.active;
-        ac.xall.tr_copy_from(&ac.jall);
-        pr.factor.solve_mut(&pr.chol, &mut ac.xall, stack);
         for i in 0..p {
-            let (t1, t2) = (p + 2 * i, p + 2 * i + 1);
-            for j in 0..s {
-                pr.x[(j, i)] = ac.xall[(j, i)];
-                pr.y[(j, i)] = ac.xall[(j, i)]
-                    - ac.phi[2 * i] * ac.xall[(j, t1)]
-                    - ac.phi[2 * i + 1] * ac.xall[(j, t2)];
+            if pr.active.formed[i] {
+                Self::form_columns(pr, stack, s, p, i);
             }
-            // Rank test of the tangent rows in the M̃⁻¹ metric, after the normal row.
-            let gnn = row_col(&ac.jall, i, &ac.xall, i);
-            let g11 = row_col(&ac.jall, t1, &ac.xall, t1);
-            let g22 = row_col(&ac.jall, t2, &ac.xall, t2);
-            let g1n = row_col(&ac.jall, t1, &ac.xall, i);
-            let g2n = row_col(&ac.jall, t2, &ac.xall, i);
-            let g12 = row_col(&ac.jall, t1, &ac.xall, t2);
-            let floor = 1e-12 * gnn.max(1e-300);
-            let d1 = g11 - g1n * g1n / gnn;
-            let keep1 = g11 > floor && d1 > 1e-10 * g11;
-            let (d2, c12) = if keep1 {
-                let c = g12 - g1n * g2n / gnn;
-                (g22 - g2n * g2n / gnn - c * c / d1, c)
-            } else {
-                (g22 - g2n * g2n / gnn, 0.0)
-            };
-            let _ = c12;
-            ac.reachable[2 * i] = keep1;
-            ac.reachable[2 * i + 1] = g22 > floor && d2 > 1e-10 * g22;
         }
         for i in 0..p {
+            if !pr.active.formed[i] {
+                continue;
+            }
             for k in 0..p {
-                pr.mc[(i, k)] = (0..s).map(|j| pr.jc[(i, j)] * pr.y[(j, k)]).sum();
+                if !pr.active.formed[k] {
+                    continue;
+                }
+                let mut v = 0.0;
+                for j in 0..s {
+                    v += pr.jc[(i, j)] * pr.y[(j, k)];
+                }
+                pr.mc[(i, k)] = v;
             }
         }
         for (i, c) in self.contacts().iter().enumerate() {
@@ -594,7 +744,12 @@ impl BracedSystem {
         let ac = &mut pr.active;
         let m = ac.rows.len();
         Self::block(ac, p, s);
-        ac.lu.copy_from(&ac.mat);
+        // The m × m block only (the storage is 3p × 3p).
+        for b in 0..m {
+            for a in 0..m {
+                ac.lu[(a, b)] = ac.mat[(a, b)];
+            }
+        }
         if !lu_factor(&mut ac.lu, m, &mut ac.piv) {
             let rows: Vec<usize> = ac
                 .rows
@@ -611,10 +766,17 @@ impl BracedSystem {
                 contacts: self.contact_names(names),
             });
         }
-        pr.a.fill(0.0);
-        pr.bt.fill(0.0);
-        ac.at.fill(0.0);
-        ac.btt.fill(0.0);
+        // Only the rows set last time can be nonzero.
+        for &r in &ac.coef_rows {
+            if r < p {
+                pr.a[r] = 0.0;
+                pr.bt.row_mut(r).fill(0.0);
+            } else {
+                ac.at[r - p] = 0.0;
+                ac.btt.row_mut(r - p).fill(0.0);
+            }
+        }
+        ac.coef_rows.clear();
         // A = m_c⁻¹ (γ + Xᵀn).
         for a in 0..m {
             let r = ac.rows[a];
@@ -648,6 +810,7 @@ impl BracedSystem {
                     ac.btt[(k, j)] = ac.br[(a, j)];
                 }
             }
+            ac.coef_rows.push(r);
         }
         Ok(())
     }
@@ -658,13 +821,27 @@ impl BracedSystem {
         let (s, p) = (sd.s, sd.p);
         let (pr, so) = (&sd.prepared, &mut sd.solution);
         let ac = &pr.active;
-        pr.reaction_force(so.tau.as_slice(), so.f_n.as_mut_slice());
-        for k in 0..2 * p {
-            so.f_tan[k] = ac.at[k] - (0..s).map(|j| ac.btt[(k, j)] * so.tau[j]).sum::<f64>();
+        // Only the rows with coefficients carry force (the others are zero): f_n = a − bᵀτ,
+        // f_t = a_t − b_tᵀτ over them.
+        so.f_n.fill(0.0);
+        so.f_tan.fill(0.0);
+        for &r in &ac.coef_rows {
+            if r < p {
+                so.f_n[r] = pr.a[r] - (0..s).map(|j| pr.bt[(r, j)] * so.tau[j]).sum::<f64>();
+            } else {
+                let k = r - p;
+                so.f_tan[k] = ac.at[k] - (0..s).map(|j| ac.btt[(k, j)] * so.tau[j]).sum::<f64>();
+            }
         }
         for j in 0..s {
-            let normal: f64 = (0..p).map(|i| pr.w[(i, j)] * so.f_n[i]).sum();
-            let tangential: f64 = (0..2 * p).map(|k| ac.jall[(p + k, j)] * so.f_tan[k]).sum();
+            let (mut normal, mut tangential) = (0.0, 0.0);
+            for &r in &ac.coef_rows {
+                if r < p {
+                    normal += pr.w[(r, j)] * so.f_n[r];
+                } else {
+                    tangential += ac.jall[(r, j)] * so.f_tan[r - p];
+                }
+            }
             so.qdd[j] = so.tau[j] - pr.nle[j] + normal + tangential;
         }
         pr.factor
@@ -688,18 +865,18 @@ impl BracedSystem {
         let ac = &sd.prepared.active;
         let pr = &sd.prepared;
         for (i, c) in self.contacts().iter().enumerate() {
-            let ft = so.f_tan[2 * i].hypot(so.f_tan[2 * i + 1]);
-            let phi = ac.phi[2 * i].hypot(ac.phi[2 * i + 1]);
             match pr.modes[i] {
                 ContactMode::Open => {
                     so.f_t[i] = 0.0;
                     so.margin[i] = 0.0;
                 }
                 ContactMode::Sticking if self.coulomb(i) => {
+                    let ft = so.f_tan[2 * i].hypot(so.f_tan[2 * i + 1]);
                     so.f_t[i] = ft;
                     so.margin[i] = c.static_friction() * so.f_n[i] - ft;
                 }
                 _ => {
+                    let phi = ac.phi[2 * i].hypot(ac.phi[2 * i + 1]);
                     so.f_t[i] = phi * so.f_n[i];
                     so.margin[i] = 0.0;
                 }
@@ -719,17 +896,32 @@ impl BracedSystem {
         impacting: &[f64],
     ) -> Result<()> {
         let (s, p) = (sd.s, sd.p);
-        let r_all = 3 * p;
+        // Lean rows: the candidates that have none (impacting contacts) get them now.
+        for i in 0..p {
+            if sd.prepared.active.candidate[i] && !sd.prepared.active.formed[i] {
+                self.form_on_demand(sd, i)?;
+            }
+        }
         {
             let pr = &mut sd.prepared;
             let ac = &mut pr.active;
-            for a in 0..r_all {
-                for b in 0..r_all {
+            // Only the candidates' rows enter the problem.
+            ac.cand_rows.clear();
+            for i in 0..p {
+                if ac.candidate[i] {
+                    ac.cand_rows.extend_from_slice(&[i, p + 2 * i, p + 2 * i + 1]);
+                }
+            }
+            for x in 0..ac.cand_rows.len() {
+                let a = ac.cand_rows[x];
+                for y in 0..ac.cand_rows.len() {
+                    let b = ac.cand_rows[y];
                     ac.gram[(a, b)] = row_col(&ac.jall, a, &ac.xall, b);
                 }
             }
-            // Free values q₀ of every row.
-            for r in 0..r_all {
+            // Free values q₀ of the candidates' rows.
+            for x in 0..ac.cand_rows.len() {
+                let r = ac.cand_rows[x];
                 ac.q0[r] = match level {
                     Level::Acceleration => {
                         (0..s)

@@ -63,6 +63,8 @@ pub(crate) struct Active {
     pub(crate) xall: DMatrix<f64>,
     /// Tangent basis (t̂₁, t̂₂) of each contact at the prepared state.
     pub(crate) tangents: Vec<[nalgebra::Vector3<f64>; 2]>,
+    /// The unit normal each basis was formed for (zero before the first).
+    pub(crate) normals: Vec<nalgebra::Vector3<f64>>,
     /// Whether each tangent row (2p) is reachable (kept by the rank test).
     pub(crate) reachable: Vec<bool>,
     /// The friction vector φ_i in tangent coordinates (2p): W_i = J_n,i − Σₖ φ_ik J_t,ik.
@@ -123,6 +125,21 @@ pub(crate) struct Active {
     pub(crate) split_w: Vec<f64>,
     /// A vector over all rows (3p).
     pub(crate) vrow: DVector<f64>,
+    /// Whether only the contacts that need them get rows (a simulation's data): the closed
+    /// and bilateral ones and the open ones at rest on their surface (the candidates of a
+    /// mode selection; others on demand, e.g. at an impact). The other open contacts get
+    /// their gap, its rate, the sliding speed and the point's velocity in the tangent basis
+    /// only, and zero rows. Off: every contact's rows (what `prepare` promises).
+    pub(crate) lean: bool,
+    /// Whether contact i's rows (J_all, γ, J_c, J_t, W), its columns of M̃⁻¹J_allᵀ, X, Y
+    /// and its rank test are formed at the prepared state (p).
+    pub(crate) formed: Vec<bool>,
+    /// The rows whose coefficients (a, bᵀ or a_t, b_tᵀ) the last factor set (≤ 3p).
+    pub(crate) coef_rows: Vec<usize>,
+    /// The candidates' rows of the last mode selection (≤ 3p).
+    pub(crate) cand_rows: Vec<usize>,
+    /// A solve buffer (s).
+    pub(crate) col: DVector<f64>,
 }
 
 impl Active {
@@ -135,6 +152,7 @@ impl Active {
             vall: DVector::zeros(r),
             xall: DMatrix::zeros(s, r),
             tangents: vec![[nalgebra::Vector3::zeros(); 2]; p],
+            normals: vec![nalgebra::Vector3::zeros(); p],
             reachable: vec![false; 2 * p],
             phi: DVector::zeros(2 * p),
             slide: DVector::zeros(2 * p),
@@ -172,6 +190,11 @@ impl Active {
             dep_x: DVector::zeros(2 * p),
             split_w: vec![0.0; p],
             vrow: DVector::zeros(r),
+            lean: false,
+            formed: vec![false; p],
+            coef_rows: Vec::with_capacity(r),
+            cand_rows: Vec::with_capacity(r),
+            col: DVector::zeros(s),
         }
     }
 }
