@@ -819,16 +819,32 @@ impl BracingController {
         }
         mul_abt(&mut mm.stacked_gram, &mm.stacked, &mm.stacked);
         if p > 0 {
-            mul_abt(&mut mm.jc_gram, jc, jc);
-            for (i, m) in modes.iter().enumerate() {
-                if !m.is_closed() {
-                    mm.jc_gram[(i, i)] = 1.0;
+            // The open rows are zero: only the closed ones enter the products.
+            let s = jc.ncols();
+            for i in 0..p {
+                for k in 0..p {
+                    mm.jc_gram[(i, k)] = if modes[i].is_closed() && modes[k].is_closed() {
+                        (0..s).map(|j| jc[(i, j)] * jc[(k, j)]).sum()
+                    } else if i == k {
+                        1.0
+                    } else {
+                        0.0
+                    };
                 }
             }
             let Some(f) = SpdFactor::factor(&mm.jc_gram, &mut mm.jc_dense, &mut sc.stack) else {
                 return f64::NAN;
             };
-            mul_abt(&mut mm.vmat, jc, &mm.stacked); // Vᵀ (p × m)
+            // Vᵀ (p × m)
+            for i in 0..p {
+                for k in 0..mm.stacked.nrows() {
+                    mm.vmat[(i, k)] = if modes[i].is_closed() {
+                        (0..s).map(|j| jc[(i, j)] * mm.stacked[(k, j)]).sum()
+                    } else {
+                        0.0
+                    };
+                }
+            }
             mm.vtmp.copy_from(&mm.vmat);
             f.solve_mut(&mm.jc_dense, &mut mm.vtmp, &mut sc.stack); // (J_c J_cᵀ)⁻¹ Vᵀ
             mm.stacked_gram.gemm_tr(-1.0, &mm.vmat, &mm.vtmp, 1.0);
