@@ -588,7 +588,7 @@ impl<S: Sink> Simulation<S> {
             {
                 let mut eval = evaluator!(self);
                 eval.sampling = false;
-                self.rk4.step_to(&mut eval, ta, t1, &mut self.x)?;
+                held_stages(&mut self.rk4, &mut eval, ta, t1, &mut self.x)?;
                 // The sub-step's effort quadrature, kept if no event cuts it short.
                 eval.shared.effort.add_step(t1 - ta);
                 eval.derivative(1, t1, &self.x, &mut self.dx)?;
@@ -621,7 +621,7 @@ impl<S: Sink> Simulation<S> {
                 let mut eval = evaluator!(self);
                 eval.sampling = false;
                 if theta > 0.0 {
-                    self.rk4.step_to(&mut eval, ta, te, &mut self.x)?;
+                    held_stages(&mut self.rk4, &mut eval, ta, te, &mut self.x)?;
                     eval.shared.effort.add_step(te - ta);
                 }
                 eval.derivative(1, te, &self.x, &mut self.dx)?;
@@ -651,7 +651,7 @@ impl<S: Sink> Simulation<S> {
         self.ev.x_try.copy_from_slice(&self.ev.x_sub);
         let mut eval = evaluator!(self);
         eval.sampling = false;
-        self.rk4.step_to(&mut eval, ta, te, &mut self.ev.x_try)?;
+        held_stages(&mut self.rk4, &mut eval, ta, te, &mut self.ev.x_try)?;
         eval.derivative(1, te, &self.ev.x_try, &mut self.dx)?;
         event_values(
             &self.system,
@@ -897,6 +897,23 @@ fn state_name(s: usize, k: usize) -> String {
         1 => format!("qd[{}]", k % s),
         _ => format!("current[{}]", k % s),
     }
+}
+
+/// RK4 from `ta` to `tb` inside a step. Under zero-order hold nothing reads the gaps of the
+/// open contacts away from their surfaces at these stages (the event functions, the
+/// recorder and the controller read the evaluations at the sample and at the sub-step's
+/// end, made after this): the stages leave them out (`skip_open` of the lean rows).
+fn held_stages(
+    rk4: &mut Rk4,
+    eval: &mut Evaluator<'_>,
+    ta: f64,
+    tb: f64,
+    x: &mut [f64],
+) -> Result<()> {
+    eval.sd.prepared.active.skip_open = eval.sample == SampleMode::ZeroOrderHold;
+    let r = rk4.step_to(eval, ta, tb, x);
+    eval.sd.prepared.active.skip_open = false;
+    r
 }
 
 /// One evaluation of `ẋ = f(t, x)` with the controller.

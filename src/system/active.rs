@@ -261,11 +261,15 @@ impl BracedSystem {
         for (i, c) in self.contacts().iter().enumerate() {
             let pr = &sd.prepared;
             if pr.active.lean && !c.is_bilateral() && !pr.modes[i].is_closed() {
+                if pr.active.skip_open {
+                    Self::unform(sd, i);
+                    continue;
+                }
                 let geo = self.open_geometry(c, &sd.data)?;
                 let at_rest = geo.value.abs() <= AT_REST_TOLERANCE
                     && geo.rate.abs() <= AT_REST_TOLERANCE;
                 if !at_rest {
-                    self.contact_state(sd, i, &geo);
+                    Self::open_state(sd, i, &geo);
                     Self::unform(sd, i);
                     continue;
                 }
@@ -365,6 +369,35 @@ impl BracedSystem {
         pr.sliding_speed[i] = speed;
     }
 
+    /// [`contact_state`](Self::contact_state) of an open contact without rows: what the
+    /// event functions, the touch-down test and the recorder read (φ = 0; the regularized
+    /// φ is formed with the rows).
+    fn open_state(sd: &mut SystemData, i: usize, geo: &ContactGeometry) {
+        let p = sd.p;
+        let pr = &mut sd.prepared;
+        let (n, rd, speed) = (geo.n, geo.velocity, geo.speed);
+        let ac = &mut pr.active;
+        if ac.normals[i] != n {
+            ac.normals[i] = n;
+            ac.tangents[i] = tangent_basis(&n);
+        }
+        let tb = ac.tangents[i];
+        let vt = [tb[0].dot(&rd), tb[1].dot(&rd)];
+        // Open: the direction follows the velocity (as in `contact_state`).
+        if speed > SLIDE_SPEED_FLOOR {
+            ac.slide[2 * i] = vt[0] / speed;
+            ac.slide[2 * i + 1] = vt[1] / speed;
+        }
+        ac.phi[2 * i] = 0.0;
+        ac.phi[2 * i + 1] = 0.0;
+        ac.vall[i] = geo.normal_rate;
+        ac.vall[p + 2 * i] = vt[0];
+        ac.vall[p + 2 * i + 1] = vt[1];
+        pr.residual[i] = geo.value;
+        pr.residual_rate[i] = geo.rate;
+        pr.sliding_speed[i] = speed;
+    }
+
     /// The rows of contact i from its geometry and the point Jacobian in `sd.scratch.jp`
     /// (after [`contact_state`](Self::contact_state)): J_all, γ_all, J_c, J_t, W, γ.
     fn write_rows(&self, sd: &mut SystemData, i: usize, geo: &ContactGeometry) {
@@ -428,6 +461,7 @@ impl BracedSystem {
     fn form_on_demand(&self, sd: &mut SystemData, i: usize) -> Result<()> {
         let c = &self.contacts()[i];
         let geo = self.contact_geometry(c, &sd.data, &mut sd.scratch.jp)?;
+        self.contact_state(sd, i, &geo);
         self.write_rows(sd, i, &geo);
         let (s, p) = (sd.s, sd.p);
         Self::form_columns(&mut sd.prepared, &mut sd.scratch.stack, s, p, i);

@@ -131,6 +131,10 @@ pub(crate) struct Active {
     /// their gap, its rate, the sliding speed and the point's velocity in the tangent basis
     /// only, and zero rows. Off: every contact's rows (what `prepare` promises).
     pub(crate) lean: bool,
+    /// With lean rows, whether the open contacts without rows are left out altogether (their
+    /// C, Ċ, speeds as at the last evaluation that formed them): set by the simulation for
+    /// the RK4 stages inside a step under zero-order hold, where nothing reads them.
+    pub(crate) skip_open: bool,
     /// Whether contact i's rows (J_all, γ, J_c, J_t, W), its columns of M̃⁻¹J_allᵀ, X, Y
     /// and its rank test are formed at the prepared state (p).
     pub(crate) formed: Vec<bool>,
@@ -191,6 +195,7 @@ impl Active {
             split_w: vec![0.0; p],
             vrow: DVector::zeros(r),
             lean: false,
+            skip_open: false,
             formed: vec![false; p],
             coef_rows: Vec::with_capacity(r),
             cand_rows: Vec::with_capacity(r),
@@ -374,6 +379,14 @@ pub(crate) struct Scratch {
 /// - the constrained map `q̈ = Q τ + q̈₀`: M̃⁻¹, Q (s × s) and q̈₀ (s), built on demand by
 ///   [`BracedSystem::constrained_map`] and valid until the next `prepare`;
 /// - scratch: the point-Jacobian buffer (3 × s) and faer's work memory.
+///
+/// Data made by [`BracedSystem::create_data`] gets every contact's rows from `prepare`. A
+/// [`Simulation`](crate::Simulation)'s own data (its
+/// [`system_data`](crate::Simulation::system_data), the controller's
+/// [`ControlContext`](crate::control::ControlContext)) is lean on the active-set path: an open
+/// unilateral contact that is not at rest on its surface (a collision candidate in the air)
+/// has zero rows in J_c, J_t, W, γ and m_c; its gap, rate, sliding speed, tangent basis and
+/// zero force are as always.
 pub struct SystemData {
     pub(crate) system_id: u64,
     pub(crate) data: Data,

@@ -229,10 +229,24 @@ impl BracedSystem {
             if sd.p > 0 {
                 // Q −= Y bᵀ by loops: with many contacts (p ≳ 16) nalgebra hands this product
                 // to matrixmultiply, which allocates its packing buffers.
-                for l in 0..cm.map.ncols() {
-                    for j in 0..cm.map.nrows() {
-                        cm.map[(j, l)] -=
-                            (0..sd.p).map(|k| pr.y[(j, k)] * pr.bt[(k, l)]).sum::<f64>();
+                if pr.active.general {
+                    // Active set: bᵀ has rows for the closed contacts only (the others are 0).
+                    let rows = &pr.active.coef_rows;
+                    for l in 0..cm.map.ncols() {
+                        for j in 0..cm.map.nrows() {
+                            cm.map[(j, l)] -= rows
+                                .iter()
+                                .filter(|&&k| k < sd.p)
+                                .map(|&k| pr.y[(j, k)] * pr.bt[(k, l)])
+                                .sum::<f64>();
+                        }
+                    }
+                } else {
+                    for l in 0..cm.map.ncols() {
+                        for j in 0..cm.map.nrows() {
+                            cm.map[(j, l)] -=
+                                (0..sd.p).map(|k| pr.y[(j, k)] * pr.bt[(k, l)]).sum::<f64>();
+                        }
                     }
                 }
                 cm.offset.gemv(1.0, &pr.y, &pr.a, 1.0);
