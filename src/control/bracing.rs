@@ -821,28 +821,20 @@ impl BracingController {
         if p > 0 {
             // The open rows are zero: only the closed ones enter the products.
             let s = jc.ncols();
-            for i in 0..p {
-                for k in 0..p {
-                    mm.jc_gram[(i, k)] = if modes[i].is_closed() && modes[k].is_closed() {
-                        (0..s).map(|j| jc[(i, j)] * jc[(k, j)]).sum()
-                    } else if i == k {
-                        1.0
-                    } else {
-                        0.0
-                    };
+            mm.jc_gram.fill_with_identity();
+            for i in (0..p).filter(|&i| modes[i].is_closed()) {
+                for k in (0..p).filter(|&k| modes[k].is_closed()) {
+                    mm.jc_gram[(i, k)] = (0..s).map(|j| jc[(i, j)] * jc[(k, j)]).sum();
                 }
             }
             let Some(f) = SpdFactor::factor(&mm.jc_gram, &mut mm.jc_dense, &mut sc.stack) else {
                 return f64::NAN;
             };
             // Vᵀ (p × m)
-            for i in 0..p {
+            mm.vmat.fill(0.0);
+            for i in (0..p).filter(|&i| modes[i].is_closed()) {
                 for k in 0..mm.stacked.nrows() {
-                    mm.vmat[(i, k)] = if modes[i].is_closed() {
-                        (0..s).map(|j| jc[(i, j)] * mm.stacked[(k, j)]).sum()
-                    } else {
-                        0.0
-                    };
+                    mm.vmat[(i, k)] = (0..s).map(|j| jc[(i, j)] * mm.stacked[(k, j)]).sum();
                 }
             }
             mm.vtmp.copy_from(&mm.vmat);
