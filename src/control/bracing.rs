@@ -354,15 +354,15 @@ impl TaskTerms {
 }
 
 /// The task manipulability of the telemetry (see `task_manipulability`): the stacked task
-/// rows J (m_tot × s), `J Jᵀ` (m_tot × m_tot), `J_c J_cᵀ` and its factor (p × p), `Vᵀ = J_c Jᵀ`
-/// and `(J_c J_cᵀ)⁻¹ Vᵀ` (p × m_tot), and the last value (m/rad).
+/// rows J (m_tot × s), `J Jᵀ` (m_tot × m_tot), `J_c J_cᵀ` over the pc closed contacts and its
+/// Cholesky factor L in place (the leading pc × pc of p × p), `Vᵀ = J_c Jᵀ` and `L⁻¹Vᵀ` (the
+/// leading pc rows of p × m_tot), and the last value (m/rad).
 struct Manipulability {
     /// J_c with zero rows for the open contacts (p × s).
     jc_closed: DMatrix<f64>,
     stacked: DMatrix<f64>,
     stacked_gram: DMatrix<f64>,
     jc_gram: DMatrix<f64>,
-    jc_dense: DMatrix<f64>,
     vmat: DMatrix<f64>,
     vtmp: DMatrix<f64>,
     value: f64,
@@ -532,7 +532,6 @@ impl BracingController {
                 stacked: DMatrix::zeros(mtot, s),
                 stacked_gram: DMatrix::zeros(mtot, mtot),
                 jc_gram: DMatrix::zeros(p, p),
-                jc_dense: DMatrix::zeros(p, p),
                 vmat: DMatrix::zeros(p, mtot),
                 vtmp: DMatrix::zeros(p, mtot),
                 value: f64::NAN,
@@ -819,27 +818,47 @@ impl BracingController {
         }
         mul_abt(&mut mm.stacked_gram, &mm.stacked, &mm.stacked);
         if p > 0 {
-            // The open rows are zero: only the closed ones enter the products.
-            let s = jc.ncols();
-            mm.jc_gram.fill_with_identity();
+            // Only the closed rows enter (the open ones are zero): G = J_c J_cᵀ and Vᵀ over
+            // the closed contacts, compacted into the leading pc rows, G = L Lᵀ in place,
+            // then J P Jᵀ = J Jᵀ − (L⁻¹Vᵀ)ᵀ(L⁻¹Vᵀ).
+            let (s, m) = (jc.ncols(), mm.stacked.nrows());
+            let mut pc = 0;
             for i in (0..p).filter(|&i| modes[i].is_closed()) {
-                for k in (0..p).filter(|&k| modes[k].is_closed()) {
-                    mm.jc_gram[(i, k)] = (0..s).map(|j| jc[(i, j)] * jc[(k, j)]).sum();
+                for (b, k) in (0..p).filter(|&k| modes[k].is_closed()).enumerate() {
+                    mm.jc_gram[(pc, b)] = (0..s).map(|j| jc[(i, j)] * jc[(k, j)]).sum();
+                }
+                for t in 0..m {
+                    mm.vmat[(pc, t)] = (0..s).map(|j| jc[(i, j)] * mm.stacked[(t, j)]).sum();
+                }
+                pc += 1;
+            }
+            let g = &mut mm.jc_gram;
+            for c in 0..pc {
+                let d = g[(c, c)] - (0..c).map(|k| g[(c, k)] * g[(c, k)]).sum::<f64>();
+                if !(d > 0.0) {
+                    return f64::NAN;
+                }
+                let l = d.sqrt();
+                g[(c, c)] = l;
+                for r in c + 1..pc {
+                    g[(r, c)] =
+                        (g[(r, c)] - (0..c).map(|k| g[(r, k)] * g[(c, k)]).sum::<f64>()) / l;
                 }
             }
-            let Some(f) = SpdFactor::factor(&mm.jc_gram, &mut mm.jc_dense, &mut sc.stack) else {
-                return f64::NAN;
-            };
-            // Vᵀ (p × m)
-            mm.vmat.fill(0.0);
-            for i in (0..p).filter(|&i| modes[i].is_closed()) {
-                for k in 0..mm.stacked.nrows() {
-                    mm.vmat[(i, k)] = (0..s).map(|j| jc[(i, j)] * mm.stacked[(k, j)]).sum();
+            for t in 0..m {
+                for r in 0..pc {
+                    let v =
+                        mm.vmat[(r, t)] - (0..r).map(|k| g[(r, k)] * mm.vtmp[(k, t)]).sum::<f64>();
+                    mm.vtmp[(r, t)] = v / g[(r, r)];
                 }
             }
-            mm.vtmp.copy_from(&mm.vmat);
-            f.solve_mut(&mm.jc_dense, &mut mm.vtmp, &mut sc.stack); // (J_c J_cᵀ)⁻¹ Vᵀ
-            mm.stacked_gram.gemm_tr(-1.0, &mm.vmat, &mm.vtmp, 1.0);
+            for x in 0..m {
+                for y in 0..m {
+                    mm.stacked_gram[(x, y)] -= (0..pc)
+                        .map(|r| mm.vtmp[(r, x)] * mm.vtmp[(r, y)])
+                        .sum::<f64>();
+                }
+            }
         }
         smallest_eigenvalue(&mm.stacked_gram, &mut sc.eig, &mut sc.stack)
             .max(0.0)
