@@ -266,8 +266,8 @@ impl BracedSystem {
                     continue;
                 }
                 let geo = self.open_geometry(c, &sd.data)?;
-                let at_rest = geo.value.abs() <= AT_REST_TOLERANCE
-                    && geo.rate.abs() <= AT_REST_TOLERANCE;
+                let at_rest =
+                    geo.value.abs() <= AT_REST_TOLERANCE && geo.rate.abs() <= AT_REST_TOLERANCE;
                 if !at_rest {
                     Self::open_state(sd, i, &geo);
                     Self::unform(sd, i);
@@ -943,7 +943,8 @@ impl BracedSystem {
             ac.cand_rows.clear();
             for i in 0..p {
                 if ac.candidate[i] {
-                    ac.cand_rows.extend_from_slice(&[i, p + 2 * i, p + 2 * i + 1]);
+                    ac.cand_rows
+                        .extend_from_slice(&[i, p + 2 * i, p + 2 * i + 1]);
                 }
             }
             for x in 0..ac.cand_rows.len() {
