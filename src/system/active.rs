@@ -25,6 +25,18 @@
 //! [`SystemData::reaction_coefficients`] (p, p × s; zero rows for open contacts), the tangent
 //! rows into [`SystemData::tangential_coefficients`] (2p, 2p × s; zero unless sticking).
 //!
+//! **Lean rows.** A [`Simulation`](crate::Simulation)'s data forms rows only for the contacts
+//! that need them: the closed and bilateral ones and the open ones at rest on their surface
+//! (the candidates of a mode selection). Every other open contact (a collision candidate in
+//! the air) gets its gap C, its rate Ċ, the sliding speed and the point's velocity in the
+//! tangent basis, from the point's position and velocity (no Jacobian), and zero rows, no
+//! columns of M̃⁻¹J_allᵀ and zero entries of m_c; an impact forms the rows of the contacts it
+//! takes on demand. Inside a step under zero-order hold the RK4 stages leave such contacts out
+//! altogether (nothing reads them there; the event functions are evaluated at the sample and
+//! at the sub-step ends). The factor, the coefficients, the solve and the mode selection's
+//! Gram matrix run over the contacts with rows, so that open candidates cost O(1) each per
+//! evaluation. Data of [`BracedSystem::create_data`] forms every contact's rows.
+//!
 //! # The active set (acceleration level)
 //! At the start of a run and at every event, the modes are chosen by the complementarity
 //! problem of the candidate contacts (closed ones, and open ones at rest on their surface):
@@ -431,6 +443,7 @@ impl BracedSystem {
 
     /// Contact i without rows: everything [`write_rows`](Self::write_rows) and
     /// [`form_columns`](Self::form_columns) set is zero (cleared once, when it loses them).
+    #[inline]
     fn unform(sd: &mut SystemData, i: usize) {
         let p = sd.p;
         let pr = &mut sd.prepared;

@@ -254,7 +254,8 @@ impl BracedSystem {
             if pr.active.general {
                 // The sticking contacts' tangential rows: − X_t b_tᵀ, + X_t a_t.
                 let (ac, p) = (&pr.active, sd.p);
-                for k in 0..2 * p {
+                // Only the rows with coefficients (the others are zero).
+                for k in ac.coef_rows.iter().filter(|&&r| r >= p).map(|&r| r - p) {
                     if ac.at[k] == 0.0 && ac.btt.row(k).iter().all(|&v| v == 0.0) {
                         continue;
                     }
