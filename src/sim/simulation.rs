@@ -236,7 +236,12 @@ impl<S: Sink> Simulation<S> {
         let telemetry_width = info.telemetry.len();
         let recorder = make(info, steps + 1)?;
         let mut sim = Simulation {
-            sd: system.create_data(),
+            sd: {
+                // Lean rows: the open contacts away from their surfaces get no rows.
+                let mut sd = system.create_data();
+                sd.prepared.active.lean = true;
+                sd
+            },
             rk4: Rk4::new(x.len()),
             controller,
             settings,
@@ -441,7 +446,10 @@ impl<S: Sink> Simulation<S> {
         &self.shared.stage_forces
     }
 
-    /// The system data of the last evaluation.
+    /// The system data of the last evaluation. Its rows are lean: an open unilateral
+    /// contact that is not at rest on its surface has zero rows in J_c, J_t, W, γ and m_c
+    /// (its gap, rate, sliding speed and zero force are as always); [`BracedSystem::prepare`]
+    /// on data of [`BracedSystem::create_data`] forms every contact's rows.
     pub fn system_data(&self) -> &SystemData {
         &self.sd
     }
@@ -584,7 +592,7 @@ impl<S: Sink> Simulation<S> {
             {
                 let mut eval = evaluator!(self);
                 eval.sampling = false;
-                self.rk4.step_to(&mut eval, ta, t1, &mut self.x)?;
+                held_stages(&mut self.rk4, &mut eval, ta, t1, &mut self.x)?;
                 // The sub-step's effort quadrature, kept if no event cuts it short.
                 eval.shared.effort.add_step(t1 - ta);
                 eval.derivative(1, t1, &self.x, &mut self.dx)?;
@@ -617,7 +625,7 @@ impl<S: Sink> Simulation<S> {
                 let mut eval = evaluator!(self);
                 eval.sampling = false;
                 if theta > 0.0 {
-                    self.rk4.step_to(&mut eval, ta, te, &mut self.x)?;
+                    held_stages(&mut self.rk4, &mut eval, ta, te, &mut self.x)?;
                     eval.shared.effort.add_step(te - ta);
                 }
                 eval.derivative(1, te, &self.x, &mut self.dx)?;
@@ -647,7 +655,7 @@ impl<S: Sink> Simulation<S> {
         self.ev.x_try.copy_from_slice(&self.ev.x_sub);
         let mut eval = evaluator!(self);
         eval.sampling = false;
-        self.rk4.step_to(&mut eval, ta, te, &mut self.ev.x_try)?;
+        held_stages(&mut self.rk4, &mut eval, ta, te, &mut self.ev.x_try)?;
         eval.derivative(1, te, &self.ev.x_try, &mut self.dx)?;
         event_values(
             &self.system,
@@ -893,6 +901,23 @@ fn state_name(s: usize, k: usize) -> String {
         1 => format!("qd[{}]", k % s),
         _ => format!("current[{}]", k % s),
     }
+}
+
+/// RK4 from `ta` to `tb` inside a step. Under zero-order hold nothing reads the gaps of the
+/// open contacts away from their surfaces at these stages (the event functions, the
+/// recorder and the controller read the evaluations at the sample and at the sub-step's
+/// end, made after this): the stages leave them out (`skip_open` of the lean rows).
+fn held_stages(
+    rk4: &mut Rk4,
+    eval: &mut Evaluator<'_>,
+    ta: f64,
+    tb: f64,
+    x: &mut [f64],
+) -> Result<()> {
+    eval.sd.prepared.active.skip_open = eval.sample == SampleMode::ZeroOrderHold;
+    let r = rk4.step_to(eval, ta, tb, x);
+    eval.sd.prepared.active.skip_open = false;
+    r
 }
 
 /// One evaluation of `ẋ = f(t, x)` with the controller.

@@ -63,6 +63,8 @@ pub(crate) struct Active {
     pub(crate) xall: DMatrix<f64>,
     /// Tangent basis (t̂₁, t̂₂) of each contact at the prepared state.
     pub(crate) tangents: Vec<[nalgebra::Vector3<f64>; 2]>,
+    /// The unit normal each basis was formed for (zero before the first).
+    pub(crate) normals: Vec<nalgebra::Vector3<f64>>,
     /// Whether each tangent row (2p) is reachable (kept by the rank test).
     pub(crate) reachable: Vec<bool>,
     /// The friction vector φ_i in tangent coordinates (2p): W_i = J_n,i − Σₖ φ_ik J_t,ik.
@@ -123,6 +125,25 @@ pub(crate) struct Active {
     pub(crate) split_w: Vec<f64>,
     /// A vector over all rows (3p).
     pub(crate) vrow: DVector<f64>,
+    /// Whether only the contacts that need them get rows (a simulation's data): the closed
+    /// and bilateral ones and the open ones at rest on their surface (the candidates of a
+    /// mode selection; others on demand, e.g. at an impact). The other open contacts get
+    /// their gap, its rate, the sliding speed and the point's velocity in the tangent basis
+    /// only, and zero rows. Off: every contact's rows (what `prepare` promises).
+    pub(crate) lean: bool,
+    /// With lean rows, whether the open contacts without rows are left out altogether (their
+    /// C, Ċ, speeds as at the last evaluation that formed them): set by the simulation for
+    /// the RK4 stages inside a step under zero-order hold, where nothing reads them.
+    pub(crate) skip_open: bool,
+    /// Whether contact i's rows (J_all, γ, J_c, J_t, W), its columns of M̃⁻¹J_allᵀ, X, Y
+    /// and its rank test are formed at the prepared state (p).
+    pub(crate) formed: Vec<bool>,
+    /// The rows whose coefficients (a, bᵀ or a_t, b_tᵀ) the last factor set (≤ 3p).
+    pub(crate) coef_rows: Vec<usize>,
+    /// The candidates' rows of the last mode selection (≤ 3p).
+    pub(crate) cand_rows: Vec<usize>,
+    /// A solve buffer (s).
+    pub(crate) col: DVector<f64>,
 }
 
 impl Active {
@@ -135,6 +156,7 @@ impl Active {
             vall: DVector::zeros(r),
             xall: DMatrix::zeros(s, r),
             tangents: vec![[nalgebra::Vector3::zeros(); 2]; p],
+            normals: vec![nalgebra::Vector3::zeros(); p],
             reachable: vec![false; 2 * p],
             phi: DVector::zeros(2 * p),
             slide: DVector::zeros(2 * p),
@@ -172,6 +194,12 @@ impl Active {
             dep_x: DVector::zeros(2 * p),
             split_w: vec![0.0; p],
             vrow: DVector::zeros(r),
+            lean: false,
+            skip_open: false,
+            formed: vec![false; p],
+            coef_rows: Vec::with_capacity(r),
+            cand_rows: Vec::with_capacity(r),
+            col: DVector::zeros(s),
         }
     }
 }
@@ -351,6 +379,14 @@ pub(crate) struct Scratch {
 /// - the constrained map `q̈ = Q τ + q̈₀`: M̃⁻¹, Q (s × s) and q̈₀ (s), built on demand by
 ///   [`BracedSystem::constrained_map`] and valid until the next `prepare`;
 /// - scratch: the point-Jacobian buffer (3 × s) and faer's work memory.
+///
+/// Data made by [`BracedSystem::create_data`] gets every contact's rows from `prepare`. A
+/// [`Simulation`](crate::Simulation)'s own data (its
+/// [`system_data`](crate::Simulation::system_data), the controller's
+/// [`ControlContext`](crate::control::ControlContext)) is lean on the active-set path: an open
+/// unilateral contact that is not at rest on its surface (a collision candidate in the air)
+/// has zero rows in J_c, J_t, W, γ and m_c; its gap, rate, sliding speed, tangent basis and
+/// zero force are as always.
 pub struct SystemData {
     pub(crate) system_id: u64,
     pub(crate) data: Data,

@@ -251,10 +251,24 @@ impl BracedSystem {
             if sd.p > 0 {
                 // Q −= Y bᵀ by loops: with many contacts (p ≳ 16) nalgebra hands this product
                 // to matrixmultiply, which allocates its packing buffers.
-                for l in 0..cm.map.ncols() {
-                    for j in 0..cm.map.nrows() {
-                        cm.map[(j, l)] -=
-                            (0..sd.p).map(|k| pr.y[(j, k)] * pr.bt[(k, l)]).sum::<f64>();
+                if pr.active.general {
+                    // Active set: bᵀ has rows for the closed contacts only (the others are 0).
+                    let rows = &pr.active.coef_rows;
+                    for l in 0..cm.map.ncols() {
+                        for j in 0..cm.map.nrows() {
+                            cm.map[(j, l)] -= rows
+                                .iter()
+                                .filter(|&&k| k < sd.p)
+                                .map(|&k| pr.y[(j, k)] * pr.bt[(k, l)])
+                                .sum::<f64>();
+                        }
+                    }
+                } else {
+                    for l in 0..cm.map.ncols() {
+                        for j in 0..cm.map.nrows() {
+                            cm.map[(j, l)] -=
+                                (0..sd.p).map(|k| pr.y[(j, k)] * pr.bt[(k, l)]).sum::<f64>();
+                        }
                     }
                 }
                 cm.offset.gemv(1.0, &pr.y, &pr.a, 1.0);
@@ -262,7 +276,8 @@ impl BracedSystem {
             if pr.active.general {
                 // The sticking contacts' tangential rows: − X_t b_tᵀ, + X_t a_t.
                 let (ac, p) = (&pr.active, sd.p);
-                for k in 0..2 * p {
+                // Only the rows with coefficients (the others are zero).
+                for k in ac.coef_rows.iter().filter(|&&r| r >= p).map(|&r| r - p) {
                     if ac.at[k] == 0.0 && ac.btt.row(k).iter().all(|&v| v == 0.0) {
                         continue;
                     }
