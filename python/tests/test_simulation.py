@@ -473,7 +473,10 @@ def test_pulling_contact() -> None:
     with pytest.raises(bracing.ContactError) as info:
         sc.run()
     e = info.value
-    assert str(e).startswith('contact "elbow_on_table" would pull at t = 0 s (step 0): f_n = -1')
+    # The message names the contact, the time, the step and f_n (−1 N up to rounding).
+    prefix = 'contact "elbow_on_table" would pull at t = 0 s (step 0): f_n = '
+    assert str(e).startswith(prefix) and str(e).endswith(" N < 0")
+    assert abs(float(str(e)[len(prefix) : -len(" N < 0")]) + 1.0) < 1e-9
     assert e.contact == "elbow_on_table" and e.step == 0 and e.time == 0.0
     assert e.force is not None and abs(e.force + 1.0) < 1e-9
     assert isinstance(e.result, bracing.Result) and len(e.result) == 0
