@@ -41,6 +41,7 @@ macro_rules! evaluator {
             perturb: $sim.perturb.as_deref_mut(),
             sampling: true,
             old_modes: &mut $sim.ev.old_modes,
+            reuse_prepared: false,
         }
     };
 }
@@ -95,6 +96,10 @@ struct EventBuffers {
     impacting: Vec<f64>,
     /// The contact state at the start of the step, restored when the step fails.
     start: ModeState,
+    /// Whether the step's last evaluation, at the state it ended at (the event functions'
+    /// values at t₁), prepared the system completely: the next sample, at that same state,
+    /// then needs no `prepare` of its own.
+    end_prepared: bool,
 }
 
 /// The contact state a step changes at its events: the modes, the sliding directions (the
@@ -276,6 +281,7 @@ impl<S: Sink> Simulation<S> {
                 old_modes: vec![crate::contact::ContactMode::Open; p],
                 impacting: vec![-1.0; p],
                 start: ModeState::new(p),
+                end_prepared: false,
             },
             system,
         };
@@ -508,7 +514,9 @@ impl<S: Sink> Simulation<S> {
             self.shared.recorded = self.step;
         }
         self.ev.start.save(&self.sd, &self.ev.slide_ref);
+        let reuse = std::mem::take(&mut self.ev.end_prepared);
         let mut eval = evaluator!(self);
+        eval.reuse_prepared = reuse;
         let r = eval.derivative(0, self.t, &self.x, self.rk4.k1_mut());
         if r.is_err() {
             self.ev.start.restore(&mut self.sd, &mut self.ev.slide_ref);
@@ -557,6 +565,7 @@ impl<S: Sink> Simulation<S> {
     /// Puts back what a failed step changed: the state (from `x_start`), the effort totals
     /// (`effort_start`, taken with it) and the contact state saved at the sample.
     fn undo_step(&mut self, effort_start: [f64; super::effort::TERMS]) {
+        self.ev.end_prepared = false;
         self.x.copy_from_slice(&self.x_start);
         self.shared.effort.set_totals(effort_start);
         self.ev.start.restore(&mut self.sd, &mut self.ev.slide_ref);
@@ -616,6 +625,7 @@ impl<S: Sink> Simulation<S> {
                 }
             }
             let Some((k, theta)) = best else {
+                self.ev.end_prepared = true;
                 return Ok(());
             };
             let te = ta + theta * (t1 - ta);
@@ -937,6 +947,9 @@ struct Evaluator<'a> {
     /// false when re-integrating inside a step.
     sampling: bool,
     old_modes: &'a mut [crate::contact::ContactMode],
+    /// Whether stage 0 may take the system data as prepared when it was prepared at exactly
+    /// this (q, q̇) (see `EventBuffers::end_prepared`).
+    reuse_prepared: bool,
 }
 
 /// The event functions of the active-set path (2 per contact, see
@@ -1161,9 +1174,16 @@ impl OdeSystem for Evaluator<'_> {
         let voltage = self.system.actuation().has_current_state();
         let zeros = self.zeros;
         let current: &[f64] = if voltage { &rest[..s] } else { zeros };
-        self.system
-            .prepare(self.sd, q, qd)
-            .map_err(|e| self.nonfinite(t, stage, e))?;
+        let prepared = stage == 0
+            && self.reuse_prepared
+            && self.sd.is_prepared()
+            && self.sd.positions().as_slice() == q
+            && self.sd.velocities().as_slice() == qd;
+        if !prepared {
+            self.system
+                .prepare(self.sd, q, qd)
+                .map_err(|e| self.nonfinite(t, stage, e))?;
+        }
         let sample = stage == 0 && self.sampling;
         if sample {
             self.held_force(current)?;
