@@ -17,7 +17,8 @@ in current mode) to 1e-9 relative, on bracing's own M̃, n, J, J̇q̇ and on MuJ
 ``mj_jacDot`` equals central differences of ``mj_jacSite``; the script refuses to time it
 otherwise.
 
-Then, for the 20-s run (duration / dt steps), the median over ``--repeat`` of the cost per step:
+Then, for the 20-s run (duration / dt steps), the median over ``--repeat`` rounds (each row
+once per round) of the cost per step, in wall-clock time and in the process's CPU time:
 
 - MuJoCo, ``mujoco.rollout`` (the C loop) with the constant control g(q0) + J_e(q0)ᵀ (0, 0, -30 N)
   (gravity compensation pressing the elbow onto the table, so the contact is active);
@@ -156,8 +157,31 @@ def sanity(mj: mujoco.MjModel, model: bracing.Model, samples: int = 20) -> tuple
     return dm, dg
 
 
-def median_time(run: Callable[[], float], repeat: int) -> float:
-    return statistics.median(run() for _ in range(repeat))
+Timing = tuple[float, float]
+"""Seconds per step: wall clock, and the process's CPU time (what a loaded machine's waits for
+the CPU do not count in)."""
+
+
+def clocks() -> Timing:
+    return time.perf_counter(), time.process_time()
+
+
+def per_step(start: Timing, steps: int) -> Timing:
+    wall, cpu = clocks()
+    return (wall - start[0]) / steps, (cpu - start[1]) / steps
+
+
+def median_times(rows: list[tuple[str, Callable[[], Timing]]], repeat: int) -> dict[str, Timing]:
+    """Each row's medians over ``repeat`` runs, the rows taken in turn (one run of each per
+    round) so that a change of the machine's load during the measurement hits every row."""
+    samples: dict[str, list[Timing]] = {name: [] for name, _ in rows}
+    for _ in range(repeat):
+        for name, run in rows:
+            samples[name].append(run())
+    return {
+        name: (statistics.median(t[0] for t in ts), statistics.median(t[1] for t in ts))
+        for name, ts in samples.items()
+    }
 
 
 def press(mj: mujoco.MjModel, data: mujoco.MjData) -> Array:
@@ -170,7 +194,7 @@ def press(mj: mujoco.MjModel, data: mujoco.MjData) -> Array:
 
 def mujoco_rollout(
     mj: mujoco.MjModel, q0: Array, steps: int, contacts: list[int]
-) -> Callable[[], float]:
+) -> Callable[[], Timing]:
     data = mujoco.MjData(mj)
     data.qpos[:] = q0
     mujoco.mj_forward(mj, data)
@@ -180,41 +204,41 @@ def mujoco_rollout(
     mujoco.mj_getState(mj, data, initial[0], spec)
     state = np.zeros((1, steps, initial.shape[1]))
 
-    def run() -> float:
-        t0 = time.perf_counter()
+    def run() -> Timing:
+        start = clocks()
         mujoco.rollout.rollout(mj, data, initial, control, nstep=steps, state=state)
-        elapsed = time.perf_counter() - t0
+        elapsed = per_step(start, steps)
         contacts.append(data.ncon)  # data holds the last step
-        return elapsed / steps
+        return elapsed
 
     return run
 
 
 def mujoco_python_loop(
     mj: mujoco.MjModel, q0: Array, steps: int, contacts: list[int]
-) -> Callable[[], float]:
+) -> Callable[[], Timing]:
     data = mujoco.MjData(mj)
 
-    def run() -> float:
+    def run() -> Timing:
         mujoco.mj_resetData(mj, data)
         data.qpos[:] = q0
         mujoco.mj_forward(mj, data)
         ncon = 0
-        t0 = time.perf_counter()
+        start = clocks()
         for _ in range(steps):
             # qfrc_bias is c(q, q̇) + g(q) at the state mj_step last started from.
             tau = data.qfrc_bias + KP * (q0 - data.qpos) - KD * data.qvel
             data.ctrl[:] = tau + press(mj, data)
             mujoco.mj_step(mj, data)
             ncon += data.ncon
-        elapsed = time.perf_counter() - t0
+        elapsed = per_step(start, steps)
         contacts.append(ncon)
-        return elapsed / steps
+        return elapsed
 
     return run
 
 
-def mujoco_task_space_loop(mj: mujoco.MjModel, q0: Array, steps: int) -> Callable[[], float]:
+def mujoco_task_space_loop(mj: mujoco.MjModel, q0: Array, steps: int) -> Callable[[], Timing]:
     """The shape of a bracing controller in Python on MuJoCo: per step M (mj_fullM), the hand's
     and the elbow's Jacobians (mj_jacSite) and the operational-space law
     τ = J_hᵀ Λ (Kp e - Kd ẋ) + c + g + J_eᵀ (0, 0, -PRESS), Λ = (J_h M⁻¹ J_hᵀ)⁻¹, the hand's
@@ -225,12 +249,12 @@ def mujoco_task_space_loop(mj: mujoco.MjModel, q0: Array, steps: int) -> Callabl
     jac_h, jac_e = np.zeros((3, mj.nv)), np.zeros((3, mj.nv))
     kp, kd = 300.0, 50.0
 
-    def run() -> float:
+    def run() -> Timing:
         mujoco.mj_resetData(mj, data)
         data.qpos[:] = q0
         mujoco.mj_forward(mj, data)
         target = data.site_xpos[hand][1:].copy()
-        t0 = time.perf_counter()
+        start = clocks()
         for _ in range(steps):
             mujoco.mj_fullM(mj, data, mass)
             mujoco.mj_jacSite(mj, data, jac_h, None, hand)
@@ -242,7 +266,7 @@ def mujoco_task_space_loop(mj: mujoco.MjModel, q0: Array, steps: int) -> Callabl
             )
             data.ctrl[:] = j.T @ force + data.qfrc_bias - PRESS * jac_e[2]
             mujoco.mj_step(mj, data)
-        return (time.perf_counter() - t0) / steps
+        return per_step(start, steps)
 
     return run
 
@@ -549,7 +573,7 @@ def check_bracing_law(
 
 def mujoco_bracing_loop(
     mj: mujoco.MjModel, scenario: bracing.Scenario, form: Form, steps: int, ends: list[str]
-) -> Callable[[], float]:
+) -> Callable[[], Timing]:
     """The Python bracing controller on MuJoCo, the loop a MuJoCo user writes so that the
     controller sees the state it acts on: ``mj_step1`` (position and velocity stages at the
     current state), the controller, ``mj_forwardSkip(mjSTAGE_VEL)`` (actuation, acceleration,
@@ -567,18 +591,18 @@ def mujoco_bracing_loop(
         raise SystemExit("the first task is not a position task")
     skip = int(mujoco.mjtStage.mjSTAGE_VEL)
 
-    def run() -> float:
+    def run() -> Timing:
         mujoco.mj_resetData(mj, data)
         data.qpos[:] = q0
         qd, ctrl, jacobians, solve = data.qvel, data.ctrl, terms.jacobians, terms.solve
-        t0 = time.perf_counter()
+        start = clocks()
         for k in range(steps):
             mujoco.mj_step1(mj, data)
             nle, positions, drift = terms.update()
             ctrl[:] = law.torque(k * dt, qd, nle, positions, jacobians, drift, solve)
             mujoco.mj_forwardSkip(mj, data, skip, 0)
             mujoco.mj_RungeKutta(mj, data, 4)
-        elapsed = time.perf_counter() - t0
+        elapsed = per_step(start, steps)
         # The state at the end, with the controller's command there: MuJoCo's contact force.
         mujoco.mj_step1(mj, data)
         nle, positions, drift = terms.update()
@@ -593,7 +617,7 @@ def mujoco_bracing_loop(
             f"hand error {np.linalg.norm(e) * 1e3:.1f} mm, MuJoCo's normal force {f_n:.1f} N "
             f"over {data.ncon} contact(s)"
         )
-        return elapsed / steps
+        return elapsed
 
     return run
 
@@ -612,13 +636,15 @@ class PDGravity:
         return np.asarray(tau * self.inv_km)
 
 
-def ours(scenario: bracing.Scenario) -> Callable[[], float]:
-    def run() -> float:
+def ours(scenario: bracing.Scenario) -> Callable[[], Timing]:
+    def run() -> Timing:
+        start = clocks()
         result = scenario.run()
         steps = len(result) - 1
+        _, cpu = per_step(start, steps)  # the whole call: the core's run and its result
         if steps < round(scenario.simulation.duration / scenario.simulation.dt):
             raise SystemExit(f"{scenario.name}: the run stopped early after {steps} steps")
-        return result.wall_time / steps
+        return result.wall_time / steps, cpu
 
     return run
 
@@ -692,9 +718,11 @@ def main() -> None:
     load = os.getloadavg()
     print(
         f"mujoco {mujoco.__version__}, {steps} RK4 steps of {scenario.simulation.dt * 1e3:g} ms, "
-        f"median of {args.repeat}; load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}"
+        f"median of {args.repeat} rounds; load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}"
     )
-    times = {name: median_time(run, args.repeat) for name, run in rows}
+    times = median_times(rows, args.repeat)
+    load = os.getloadavg()
+    print(f"load average after the rounds {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
     print(
         f"MuJoCo contacts: Python loop {contacts[-1] / steps:.2f} per step on average, "
         f"rollout {end_contacts[-1]} at its last step"
@@ -704,23 +732,26 @@ def main() -> None:
             f"MuJoCo with the Python bracing controller ({form}) at 20 s: {bracing_ends[form][-1]}"
         )
     ref = times["bracing Scenario.paper().run() (bracing ctrl)"]
-    print(f"{'':47s} {'µs/step':>9s} {'20-s run':>10s} {'/ ours':>8s}")
-    for name, per_step in times.items():
+    print(
+        f"{'':47s} {'µs/step':>9s} {'20-s run':>10s} {'/ ours':>8s}   "
+        f"{'CPU µs/step':>11s} {'/ ours':>7s}"
+    )
+    for name, (wall, cpu) in times.items():
         print(
-            f"{name:47s} {per_step * 1e6:9.2f} {per_step * steps * 1e3:8.2f} ms "
-            f"{per_step / ref:7.1f}×"
+            f"{name:47s} {wall * 1e6:9.2f} {wall * steps * 1e3:8.2f} ms {wall / ref[0]:7.1f}×   "
+            f"{cpu * 1e6:11.2f} {cpu / ref[1]:6.1f}×"
         )
     same = {
         "paper": times["bracing Scenario.paper().run() (bracing ctrl)"],
         "priority": times["bracing run(), bracing ctrl, priority form"],
     }
-    print(
-        "the bracing controller in Python on MuJoCo / bracing, same form: "
-        + ", ".join(
-            f"{form} {times[f'MuJoCo Python loop, Python bracing ({form})'] / same[form]:.1f}×"
-            for form in forms
+    python = {form: times[f"MuJoCo Python loop, Python bracing ({form})"] for form in forms}
+    for clock, i in (("wall", 0), ("CPU", 1)):
+        ratios = (f"{form} {python[form][i] / same[form][i]:.1f}×" for form in forms)
+        print(
+            f"the bracing controller in Python on MuJoCo / bracing, same form ({clock}): "
+            + ", ".join(ratios)
         )
-    )
 
 
 if __name__ == "__main__":
