@@ -651,7 +651,9 @@ def ours(scenario: bracing.Scenario) -> Callable[[], Timing]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--repeat", type=int, default=7, help="runs per row (median)")
+    parser.add_argument(
+        "--repeat", type=int, default=7, help="rounds (each row once per round; medians)"
+    )
     parser.add_argument("--write-mjcf", type=pathlib.Path, help="also save the generated MJCF")
     args = parser.parse_args()
 
