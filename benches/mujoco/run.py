@@ -172,8 +172,10 @@ def per_step(start: Timing, steps: int) -> Timing:
 
 
 def median_times(rows: list[tuple[str, Callable[[], Timing]]], repeat: int) -> dict[str, Timing]:
-    """Each row's medians over ``repeat`` runs, the rows taken in turn (one run of each per
-    round) so that a change of the machine's load during the measurement hits every row."""
+    """Each row's medians over ``repeat`` runs after a warm-up round, the rows taken in turn (one
+    run of each per round) so that a change of the machine's load hits every row."""
+    for _, run in rows:
+        run()  # a warm-up round, not counted
     samples: dict[str, list[Timing]] = {name: [] for name, _ in rows}
     for _ in range(repeat):
         for name, run in rows:
