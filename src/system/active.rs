@@ -303,32 +303,9 @@ impl BracedSystem {
         let model = self.model();
         let r = cached_point_position(model, data, c.point());
         let rd = cached_point_velocity(model, data, c.point());
-        let surface = c.surface();
-        let g = surface.gradient(&r);
-        let gn = g.norm();
-        if !(gn > 1e-12 && gn.is_finite()) {
-            return Err(Error::InconsistentContact {
-                contact: c.name().to_string(),
-                reason: format!(
-                    "the surface gradient vanishes at the point r = {:?} m; the normal is undefined",
-                    r.as_slice()
-                ),
-            });
-        }
-        let n = g / gn;
-        let normal_rate = n.dot(&rd);
-        let sliding = rd - n * normal_rate;
-        Ok(ContactGeometry {
-            velocity: rd,
-            drift: Vector3::zeros(),
-            n,
-            normal_rate,
-            sliding,
-            speed: sliding.norm(),
-            value: surface.value(&r),
-            rate: g.dot(&rd),
-            gamma: 0.0,
-        })
+        let mut geo = self.geometry_at(c, r, rd, Vector3::zeros())?;
+        geo.gamma = 0.0;
+        Ok(geo)
     }
 
     /// What every contact gets, rows or not: the tangent basis, the velocities along the
@@ -567,27 +544,7 @@ impl BracedSystem {
             }
             let frictionless = row_col(&pr.jc, i, &pr.x, i);
             let scale: f64 = (0..s).map(|j| pr.jc[(i, j)].powi(2)).sum();
-            if !(frictionless > 1e-12 * scale.max(1e-300)) {
-                return Err(Error::InconsistentContact {
-                    contact: c.name().to_string(),
-                    reason: format!(
-                        "the point cannot move along the surface normal in this configuration \
-                         (J_c M̃⁻¹ J_cᵀ = {frictionless:e}): the contact force is undetermined"
-                    ),
-                });
-            }
-            let mii = pr.mc[(i, i)];
-            if !(mii > 1e-9 * frictionless) {
-                return Err(Error::InconsistentContact {
-                    contact: c.name().to_string(),
-                    reason: format!(
-                        "m_c[{i},{i}] = {mii:e} ≤ 0 (frictionless {frictionless:e}) with friction \
-                         μ_k = {}: the rigid contact problem has no consistent solution \
-                         (Painlevé); reduce the friction",
-                        c.friction()
-                    ),
-                });
-            }
+            self.check_contact_pivot(c, i, frictionless, scale, pr.mc[(i, i)], "μ_k")?;
         }
         self.coefficients_active(sd)
     }

@@ -405,7 +405,7 @@ impl BracedSystem {
     /// [`contact_geometry`](Self::contact_geometry) from the point's position `r`, velocity
     /// `rd` and drift (world frame).
     #[inline]
-    fn geometry_at(
+    pub(crate) fn geometry_at(
         &self,
         c: &Contact,
         r: Vector3<f64>,
@@ -519,7 +519,7 @@ impl BracedSystem {
         for (i, c) in self.contacts().iter().enumerate() {
             let frictionless = small::dot(&jc[i], &x[i]);
             let scale = small::dot(&jc[i], &jc[i]);
-            self.check_contact_pivot(c, i, frictionless, scale, pr.mc[(i, i)])?;
+            self.check_contact_pivot(c, i, frictionless, scale, pr.mc[(i, i)], "K")?;
         }
         // a = m_c⁻¹ (γ + Xᵀ n),  bᵀ = m_c⁻¹ Xᵀ.
         let nle = SVector::<f64, S>::from_column_slice(pr.nle.as_slice());
@@ -543,14 +543,16 @@ impl BracedSystem {
 
     /// The per-contact checks of [`factor`](Self::factor): the frictionless value
     /// `J_c,i M̃⁻¹ J_c,iᵀ` (> 0 unless the point cannot move along n̂; `scale` = |J_c,i|²) and
-    /// the diagonal `m_c[i,i]` with friction (Painlevé).
-    fn check_contact_pivot(
+    /// the diagonal `m_c[i,i]` with friction (Painlevé); `friction` names the coefficient in
+    /// the message (K, or μ_k on the active-set path).
+    pub(crate) fn check_contact_pivot(
         &self,
         c: &Contact,
         i: usize,
         frictionless: f64,
         scale: f64,
         mii: f64,
+        friction: &str,
     ) -> Result<()> {
         if !(frictionless > 1e-12 * scale.max(1e-300)) {
             return Err(Error::InconsistentContact {
@@ -565,8 +567,9 @@ impl BracedSystem {
             return Err(Error::InconsistentContact {
                 contact: c.name().to_string(),
                 reason: format!(
-                    "m_c[{i},{i}] = {mii:e} ≤ 0 (frictionless {frictionless:e}) with friction K = {}: \
-                     the rigid contact problem has no consistent solution (Painlevé); reduce the friction",
+                    "m_c[{i},{i}] = {mii:e} ≤ 0 (frictionless {frictionless:e}) with friction \
+                     {friction} = {}: the rigid contact problem has no consistent solution \
+                     (Painlevé); reduce the friction",
                     c.friction()
                 ),
             });
@@ -603,7 +606,7 @@ impl BracedSystem {
         for (i, c) in self.contacts().iter().enumerate() {
             let frictionless: f64 = (0..s).map(|j| pr.jc[(i, j)] * pr.x[(j, i)]).sum();
             let scale: f64 = (0..s).map(|j| pr.jc[(i, j)].powi(2)).sum();
-            self.check_contact_pivot(c, i, frictionless, scale, pr.mc[(i, i)])?;
+            self.check_contact_pivot(c, i, frictionless, scale, pr.mc[(i, i)], "K")?;
         }
         // a = m_c⁻¹ (γ + Xᵀ n),  bᵀ = m_c⁻¹ Xᵀ.
         for i in 0..p {
