@@ -10,6 +10,7 @@ from __future__ import annotations
 import importlib.util
 import json
 import pathlib
+import signal
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -20,6 +21,20 @@ import pytest
 import bracing
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _python_sigint_handler() -> None:
+    """Python's own SIGINT handler, which the Ctrl-C tests' ``_thread.interrupt_main`` needs.
+
+    A process started in the background by a non-interactive shell inherits SIGINT ignored,
+    and Python then installs no handler: ``interrupt_main`` does nothing and those tests would
+    test the launcher instead of bracing.
+    """
+    if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
 MODEL_FILES = {
     "paper_arm": ROOT / "models" / "paper_arm.toml",
     "spatial7": ROOT / "models" / "spatial7.toml",
