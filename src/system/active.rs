@@ -315,30 +315,13 @@ impl BracedSystem {
         let eps2 = self.settings().friction_regularization.powi(2);
         let regularized = self.settings().friction_model == FrictionModel::Regularized;
         let c = &self.contacts()[i];
-        let p = sd.p;
+        let tb = Self::motion_state(sd, i, geo);
         let pr = &mut sd.prepared;
-        let (n, rd, speed) = (geo.n, geo.velocity, geo.speed);
+        let speed = geo.speed;
         let treg = geo.sliding / (speed * speed + eps2).sqrt();
         let ac = &mut pr.active;
-        // The basis depends on n̂ only (constant on a plane): formed again when n̂ changes.
-        if ac.normals[i] != n {
-            ac.normals[i] = n;
-            ac.tangents[i] = tangent_basis(&n);
-        }
-        let tb = ac.tangents[i];
-        let vt = [tb[0].dot(&rd), tb[1].dot(&rd)];
         ac.phi_reg[2 * i] = c.friction() * tb[0].dot(&treg);
         ac.phi_reg[2 * i + 1] = c.friction() * tb[1].dot(&treg);
-        // The sliding direction follows the velocity while it points forward; once the
-        // velocity turns back (past a stick event) the held direction stays, so that the
-        // mode is fixed between events and the stick event is located exactly.
-        if speed > SLIDE_SPEED_FLOOR
-            && (vt[0] * ac.slide[2 * i] + vt[1] * ac.slide[2 * i + 1] > 0.0
-                || pr.modes[i] != ContactMode::Sliding)
-        {
-            ac.slide[2 * i] = vt[0] / speed;
-            ac.slide[2 * i + 1] = vt[1] / speed;
-        }
         let phi = match pr.modes[i] {
             ContactMode::Open => [0.0, 0.0],
             _ if regularized => [ac.phi_reg[2 * i], ac.phi_reg[2 * i + 1]],
@@ -350,41 +333,50 @@ impl BracedSystem {
         };
         ac.phi[2 * i] = phi[0];
         ac.phi[2 * i + 1] = phi[1];
-        ac.vall[i] = geo.normal_rate;
-        ac.vall[p + 2 * i] = vt[0];
-        ac.vall[p + 2 * i + 1] = vt[1];
-        pr.residual[i] = geo.value;
-        pr.residual_rate[i] = geo.rate;
-        pr.sliding_speed[i] = speed;
     }
 
     /// [`contact_state`](Self::contact_state) of an open contact without rows: what the
     /// event functions, the touch-down test and the recorder read (φ = 0; the regularized
     /// φ is formed with the rows).
     fn open_state(sd: &mut SystemData, i: usize, geo: &ContactGeometry) {
+        Self::motion_state(sd, i, geo);
+        let ac = &mut sd.prepared.active;
+        ac.phi[2 * i] = 0.0;
+        ac.phi[2 * i + 1] = 0.0;
+    }
+
+    /// The part of [`contact_state`](Self::contact_state) that needs no friction: the tangent
+    /// basis (returned), the velocities along the normal and the tangents, the sliding
+    /// direction, C, Ċ and the sliding speed.
+    fn motion_state(sd: &mut SystemData, i: usize, geo: &ContactGeometry) -> [Vector3<f64>; 2] {
         let p = sd.p;
         let pr = &mut sd.prepared;
         let (n, rd, speed) = (geo.n, geo.velocity, geo.speed);
         let ac = &mut pr.active;
+        // The basis depends on n̂ only (constant on a plane): formed again when n̂ changes.
         if ac.normals[i] != n {
             ac.normals[i] = n;
             ac.tangents[i] = tangent_basis(&n);
         }
         let tb = ac.tangents[i];
         let vt = [tb[0].dot(&rd), tb[1].dot(&rd)];
-        // Open: the direction follows the velocity (as in `contact_state`).
-        if speed > SLIDE_SPEED_FLOOR {
+        // The sliding direction follows the velocity while it points forward; once the
+        // velocity turns back (past a stick event) the held direction stays, so that the
+        // mode is fixed between events and the stick event is located exactly.
+        if speed > SLIDE_SPEED_FLOOR
+            && (vt[0] * ac.slide[2 * i] + vt[1] * ac.slide[2 * i + 1] > 0.0
+                || pr.modes[i] != ContactMode::Sliding)
+        {
             ac.slide[2 * i] = vt[0] / speed;
             ac.slide[2 * i + 1] = vt[1] / speed;
         }
-        ac.phi[2 * i] = 0.0;
-        ac.phi[2 * i + 1] = 0.0;
         ac.vall[i] = geo.normal_rate;
         ac.vall[p + 2 * i] = vt[0];
         ac.vall[p + 2 * i + 1] = vt[1];
         pr.residual[i] = geo.value;
         pr.residual_rate[i] = geo.rate;
         pr.sliding_speed[i] = speed;
+        tb
     }
 
     /// The rows of contact i from its geometry and the point Jacobian in `sd.scratch.jp`
