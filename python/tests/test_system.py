@@ -12,7 +12,7 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 import pytest
-from conftest import MODEL_FILES, _oracle_build
+from conftest import MODEL_FILES, ROOT, _oracle_build
 
 import bracing
 
@@ -425,32 +425,8 @@ def test_pickle_and_results_protocol() -> None:
         assert out.dtype == np.float64 and out.flags.c_contiguous and out.flags.writeable
 
 
-BLOCK_TOML = """
-name = "block"
-gravity = [0.0, 0.0, -9.81]
-[[links]]
-name = "carriage"
-[links.joint]
-type = "prismatic"
-axis = [0.0, 1.0, 0.0]
-[links.inertial]
-mass = 0.5
-com = [0.0, 0.0, 0.0]
-inertia = { ixx = 0.01, iyy = 0.01, izz = 0.01 }
-[[links]]
-name = "block"
-[links.joint]
-type = "prismatic"
-axis = [0.0, 0.0, 1.0]
-[links.inertial]
-mass = 1.0
-com = [0.0, 0.0, 0.0]
-inertia = { ixx = 0.01, iyy = 0.01, izz = 0.01 }
-[[points]]
-name = "foot"
-link = "block"
-position = [0.0, 0.0, 0.0]
-"""
+# The pushed block of the contact tests, shared with the Rust tests.
+BLOCK_TOML = (ROOT / "tests" / "models" / "block.toml").read_text()
 
 
 def test_contact_state_of_a_pushed_block() -> None:

@@ -285,14 +285,11 @@ pub fn prismatic_chain(name: &str, joints: &[(&str, [f64; 3], f64)], point: &str
 }
 
 /// A block on two prismatic joints: y (carriage 0.5 kg), then z (block 1 kg), point `foot` at
-/// the block (the pushed block of the contact tests).
+/// the block (the pushed block of the contact tests), `tests/models/block.toml`.
 pub fn block_model() -> Model {
-    prismatic_chain(
-        "block",
-        &[
-            ("carriage", [0.0, 1.0, 0.0], 0.5),
-            ("block", [0.0, 0.0, 1.0], 1.0),
-        ],
-        "foot",
-    )
+    Model::from_file(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/models/block.toml"
+    ))
+    .expect("tests/models/block.toml is valid")
 }
