@@ -11,18 +11,25 @@ import sys
 
 from conftest import ROOT
 
-FIGURES = ["fig4_force", "fig5_elbow", "fig6_hand", "decoupling", "arm_snapshots"]
 
-
-def test_paper_figures(tmp_path: pathlib.Path) -> None:
-    out = tmp_path / "figures"
-    run = subprocess.run(
-        [sys.executable, str(ROOT / "python" / "examples" / "paper_figures.py"), "--out", out],
+def run_script(name: str, *args: object) -> subprocess.CompletedProcess[str]:
+    """Runs `python/examples/<name>` with `args` in a fresh interpreter (fails on a non-zero
+    exit) and returns what it printed."""
+    return subprocess.run(
+        [sys.executable, str(ROOT / "python" / "examples" / name), *map(str, args)],
         capture_output=True,
         text=True,
         check=True,
         timeout=600,
     )
+
+
+FIGURES = ["fig4_force", "fig5_elbow", "fig6_hand", "decoupling", "arm_snapshots"]
+
+
+def test_paper_figures(tmp_path: pathlib.Path) -> None:
+    out = tmp_path / "figures"
+    run = run_script("paper_figures.py", "--out", out)
     for name in FIGURES:
         png = out / f"{name}.png"
         assert png.is_file(), run.stdout + run.stderr
@@ -38,14 +45,7 @@ STUDY = ["study_paired", "study_heatmaps", "study_mass_error"]
 
 def test_bracing_study_quick(tmp_path: pathlib.Path) -> None:
     out = tmp_path / "study"
-    script = ROOT / "python" / "examples" / "bracing_study.py"
-    run = subprocess.run(
-        [sys.executable, str(script), "--quick", "--out", out],
-        capture_output=True,
-        text=True,
-        check=True,
-        timeout=600,
-    )
+    run = run_script("bracing_study.py", "--quick", "--out", out)
     for name in STUDY:
         data = (out / f"{name}.png").read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n", name
@@ -55,27 +55,13 @@ def test_bracing_study_quick(tmp_path: pathlib.Path) -> None:
 
 
 def test_sweep_scale_quick() -> None:
-    script = ROOT / "python" / "examples" / "sweep_scale.py"
-    run = subprocess.run(
-        [sys.executable, str(script), "--runs", "36"],
-        capture_output=True,
-        text=True,
-        check=True,
-        timeout=600,
-    )
+    run = run_script("sweep_scale.py", "--runs", "36")
     assert "(0 failed)" in run.stdout and "identical: True" in run.stdout, run.stdout
 
 
 def test_contact_figures(tmp_path: pathlib.Path) -> None:
     out = tmp_path / "contact"
-    script = ROOT / "python" / "examples" / "contact_figures.py"
-    run = subprocess.run(
-        [sys.executable, str(script), "--out", out],
-        capture_output=True,
-        text=True,
-        check=True,
-        timeout=600,
-    )
+    run = run_script("contact_figures.py", "--out", out)
     for name in ("collision_snapshots", "contact_modes"):
         data = (out / f"{name}.png").read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000, run.stdout + run.stderr
@@ -85,14 +71,7 @@ def test_contact_figures(tmp_path: pathlib.Path) -> None:
 def test_panda_figures(tmp_path: pathlib.Path) -> None:
     """python/examples/panda_figures.py writes its two figures (a short run: 3 s per form)."""
     out = tmp_path / "panda"
-    script = ROOT / "python" / "examples" / "panda_figures.py"
-    run = subprocess.run(
-        [sys.executable, str(script), "--out", out, "--duration", "3"],
-        capture_output=True,
-        text=True,
-        check=True,
-        timeout=600,
-    )
+    run = run_script("panda_figures.py", "--out", out, "--duration", "3")
     for name in ("panda_brace", "panda_force"):
         data = (out / f"{name}.png").read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000, name
