@@ -178,6 +178,7 @@ impl Contact {
             shape,
             obstacle.friction,
         )?;
+        c.plane = surface.plane_terms();
         c.candidate = Some(CandidateContact {
             collision: candidate.collision,
             obstacle: Arc::new(obstacle.clone()),

@@ -27,6 +27,7 @@ pub mod collision;
 mod surface;
 
 pub use collision::{ObstacleSpec, candidate_contacts, obstacles_of};
+pub(crate) use surface::PlaneTerms;
 pub use surface::{Plane, Sphere, Surface, SurfaceSpec};
 
 use crate::error::{Error, Result};
@@ -126,6 +127,9 @@ pub struct Contact {
     bilateral: bool,
     /// Set for a collision candidate's contact.
     candidate: Option<collision::CandidateContact>,
+    /// The surface's constant terms when it is a built-in plane (the evaluation's shortcut
+    /// past the [`Surface`] calls).
+    plane: Option<PlaneTerms>,
 }
 
 impl Contact {
@@ -149,6 +153,7 @@ impl Contact {
         };
         let mut c = Contact::with_surface(model, &name, &spec.point, surface, spec.friction)?;
         c.spec = Some(spec.surface);
+        c.plane = spec.surface.plane_terms();
         c.set_static_friction(spec.static_friction.unwrap_or(spec.friction))?;
         c.set_restitution(spec.restitution)?;
         c.set_bilateral(spec.bilateral);
@@ -196,6 +201,7 @@ impl Contact {
             restitution: 0.0,
             bilateral: false,
             candidate: None,
+            plane: None,
         })
     }
 
@@ -250,6 +256,12 @@ impl Contact {
     /// The surface.
     pub fn surface(&self) -> &dyn Surface {
         self.surface.as_ref()
+    }
+
+    /// The surface's constant terms when it is a built-in plane.
+    #[inline]
+    pub(crate) fn plane_terms(&self) -> Option<&PlaneTerms> {
+        self.plane.as_ref()
     }
 
     /// Friction coefficient K_i (the kinetic coefficient μ_k).

@@ -41,6 +41,37 @@ impl Plane {
     }
 }
 
+/// A [`Plane`]'s constant terms as a contact evaluation reads them, formed once with the
+/// rounding of the [`Surface`] calls they replace: the gradient ∇C (the unit normal that
+/// [`Plane::gradient`] returns), its norm |∇C| (1 up to rounding), the normal ∇C/|∇C| and the
+/// offset (m). The curvature term of a plane is zero.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct PlaneTerms {
+    pub(crate) gradient: Vector3<f64>,
+    pub(crate) gradient_norm: f64,
+    pub(crate) normal: Vector3<f64>,
+    pub(crate) offset: f64,
+}
+
+impl PlaneTerms {
+    fn new(plane: &Plane) -> Self {
+        let gradient = plane.unit_normal();
+        let gradient_norm = gradient.norm();
+        PlaneTerms {
+            gradient,
+            gradient_norm,
+            normal: gradient / gradient_norm,
+            offset: plane.offset,
+        }
+    }
+
+    /// `C(r) = n̂ · r − offset`, as [`Plane::value`].
+    #[inline]
+    pub(crate) fn value(&self, r: &Vector3<f64>) -> f64 {
+        self.gradient.dot(r) - self.offset
+    }
+}
+
 impl Surface for Plane {
     fn value(&self, r: &Vector3<f64>) -> f64 {
         self.unit_normal().dot(r) - self.offset
@@ -113,6 +144,14 @@ pub enum SurfaceSpec {
 }
 
 impl SurfaceSpec {
+    /// A plane's constant terms ([`PlaneTerms`]); `None` for a sphere.
+    pub(crate) fn plane_terms(&self) -> Option<PlaneTerms> {
+        match self {
+            SurfaceSpec::Plane(p) => Some(PlaneTerms::new(p)),
+            SurfaceSpec::Sphere(_) => None,
+        }
+    }
+
     pub(crate) fn check(&self) -> Result<(), String> {
         use crate::bounds::{MAX_LENGTH, within, within3};
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());

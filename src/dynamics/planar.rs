@@ -35,21 +35,31 @@ pub(crate) struct Planar {
     /// The common axis index k and the plane's coordinates (e₁, e₂).
     pub(crate) axis: usize,
     pub(crate) plane: [usize; 2],
-    /// Per joint: the axis sign σ_i, the placement's in-plane translation and, when it has
-    /// one, its rotation φ_i as (cos φ_i, sin φ_i).
-    pub(crate) sign: Vec<f64>,
-    pub(crate) translation: Vec<Vector2<f64>>,
-    pub(crate) placement_rotation: Vec<Option<(f64, f64)>>,
-    /// Per link: the placement's cumulative offset along e_k (the link origin's r_k), the COM in
-    /// the plane (link frame), `I_c,kk` and the first moment's constant part.
+    /// Per link, the constants that the passes read (see [`PlanarBody`]).
+    pub(crate) bodies: Vec<PlanarBody>,
+    /// Per link: the placement's cumulative offset along e_k (the link origin's r_k).
     pub(crate) axial: Vec<f64>,
-    pub(crate) com: Vec<Vector2<f64>>,
-    pub(crate) inertia_kk: Vec<f64>,
     /// Per point: the in-plane offset (link frame) and the constant world coordinate r_k.
     pub(crate) point_offset: Vec<Vector2<f64>>,
     pub(crate) point_axial: Vec<f64>,
     /// Gravity in the plane (m/s²); its e_k component exerts no joint torque.
     pub(crate) gravity: Vector2<f64>,
+}
+
+/// One link's constants of the planar passes, side by side in the order the pass reads them
+/// (one record per link instead of one array per quantity).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct PlanarBody {
+    /// The joint axis' sign σ_i = ±1.
+    pub(crate) sign: f64,
+    /// The joint placement's in-plane translation (parent frame, m) and, when it has one,
+    /// its rotation φ_i about e_k as (cos φ_i, sin φ_i).
+    pub(crate) translation: Vector2<f64>,
+    pub(crate) rotation: Option<(f64, f64)>,
+    /// The link's mass (kg), COM in the plane (link frame, m) and `I_c,kk` (kg·m²).
+    pub(crate) mass: f64,
+    pub(crate) com: Vector2<f64>,
+    pub(crate) inertia_kk: f64,
 }
 
 impl Planar {
@@ -63,12 +73,8 @@ impl Planar {
         let mut pl = Planar {
             axis: k,
             plane,
-            sign: Vec::with_capacity(links.len()),
-            translation: Vec::with_capacity(links.len()),
-            placement_rotation: Vec::with_capacity(links.len()),
+            bodies: Vec::with_capacity(links.len()),
             axial: Vec::with_capacity(links.len()),
-            com: Vec::with_capacity(links.len()),
-            inertia_kk: Vec::with_capacity(links.len()),
             point_offset: Vec::new(),
             point_axial: Vec::new(),
             gravity: Vector2::new(model.gravity[plane[0]], model.gravity[plane[1]]),
@@ -82,15 +88,17 @@ impl Planar {
             if j.kind != crate::model::JointType::Revolute || !aligned || !about_axis {
                 return None;
             }
-            pl.sign.push(a[k].signum());
-            pl.translation.push(in_plane(&j.origin.xyz));
             let phi = j.origin.rpy[k];
-            pl.placement_rotation
-                .push((phi != 0.0).then(|| (phi.cos(), phi.sin())));
+            pl.bodies.push(PlanarBody {
+                sign: a[k].signum(),
+                translation: in_plane(&j.origin.xyz),
+                rotation: (phi != 0.0).then(|| (phi.cos(), phi.sin())),
+                mass: model.masses[i],
+                com: in_plane(&link.inertial.com),
+                inertia_kk: link.inertial.inertia.matrix()[(k, k)],
+            });
             let parent_axial = model.parents[i].map_or(0.0, |p| pl.axial[p]);
             pl.axial.push(parent_axial + j.origin.xyz[k]);
-            pl.com.push(in_plane(&link.inertial.com));
-            pl.inertia_kk.push(link.inertial.inertia.matrix()[(k, k)]);
         }
         for (p, &link) in model.point_offsets.iter().zip(&model.point_links) {
             pl.point_offset.push(Vector2::new(p[plane[0]], p[plane[1]]));
@@ -254,35 +262,43 @@ impl PlanarLink {
 /// Poses, subspaces and (with `inertias`) world inertias: one `sin_cos` per joint.
 pub(crate) fn positions(pl: &Planar, model: &Model, data: &mut Data, q: &[f64], inertias: bool) {
     for i in 0..model.dof() {
-        place(pl, model, &mut data.planar, q, i, inertias);
+        place(
+            &pl.bodies[i],
+            model.parents[i],
+            &mut data.planar,
+            q[i],
+            i,
+            inertias,
+        );
     }
 }
 
-/// Link i's placement, subspace and (with `inertias`) world inertia from its parent's.
+/// Link i's placement, subspace and (with `inertias`) world inertia from its parent's
+/// (`parent`, `None` at the base); `q` its joint angle.
 #[inline(always)]
 fn place(
-    pl: &Planar,
-    model: &Model,
+    body: &PlanarBody,
+    parent: Option<usize>,
     links: &mut [PlanarLink],
-    q: &[f64],
+    q: f64,
     i: usize,
     inertias: bool,
 ) {
     // θ_i = θ_λ + φ_i + σ_i q_i by angle addition from sin_cos(σ_i q_i): one sin_cos per joint,
     // rounded as the general path's rotation products.
-    let (cp, sp, origin) = match model.parents[i] {
+    let (cp, sp, origin) = match parent {
         Some(p) => {
             let l = &links[p];
-            (l.cos, l.sin, l.transform(&pl.translation[i]))
+            (l.cos, l.sin, l.transform(&body.translation))
         }
-        None => (1.0, 0.0, pl.translation[i]),
+        None => (1.0, 0.0, body.translation),
     };
-    let (cp, sp) = match pl.placement_rotation[i] {
+    let (cp, sp) = match body.rotation {
         Some((c, s)) => (cp * c - sp * s, sp * c + cp * s),
         None => (cp, sp),
     };
-    let sigma = pl.sign[i];
-    let (s, c) = (sigma * q[i]).sin_cos();
+    let sigma = body.sign;
+    let (s, c) = (sigma * q).sin_cos();
     let (cos, sin) = (cp * c - sp * s, sp * c + cp * s);
     let link = &mut links[i];
     link.cos = cos;
@@ -290,26 +306,26 @@ fn place(
     link.origin = origin;
     link.subspace = PlanarMotion::new(sigma, Vector2::new(origin.y, -origin.x) * sigma);
     if inertias {
-        let m = model.masses[i];
-        let c = link.transform(&pl.com[i]);
+        let m = body.mass;
+        let c = link.transform(&body.com);
         link.inertia = PlanarInertia {
             mass: m,
             first_moment: c * m,
-            rotational: pl.inertia_kk[i] + m * c.norm_squared(),
+            rotational: body.inertia_kk + m * c.norm_squared(),
         };
     }
 }
 
 /// Link i's velocity `v_i = v_λ + S_i q̇_i` and velocity-product acceleration
-/// `c_i = c_λ + v_i ×ₘ S_i q̇_i` from its parent's (its subspace current).
+/// `c_i = c_λ + v_i ×ₘ S_i q̇_i` from its parent's (its subspace current); `qd` its joint rate.
 #[inline(always)]
-fn advance(model: &Model, links: &mut [PlanarLink], qd: &[f64], i: usize) {
-    let (vp, cp) = match model.parents[i] {
+fn advance(parent: Option<usize>, links: &mut [PlanarLink], qd: f64, i: usize) {
+    let (vp, cp) = match parent {
         Some(p) => (links[p].velocity, links[p].bias),
         None => (PlanarMotion::default(), PlanarMotion::default()),
     };
     let link = &mut links[i];
-    let sq = link.subspace.scale(qd[i]);
+    let sq = link.subspace.scale(qd);
     let v = vp.add(&sq);
     link.velocity = v;
     link.bias = cp.add(&v.cross_motion(&sq));
@@ -343,8 +359,9 @@ pub(crate) fn evaluation_terms(
     let links = &mut data.planar[..n];
     let ag = PlanarMotion::new(0.0, -pl.gravity);
     for i in 0..n {
-        place(pl, model, links, q, i, true);
-        advance(model, links, qd, i);
+        let parent = model.parents[i];
+        place(&pl.bodies[i], parent, links, q[i], i, true);
+        advance(parent, links, qd[i], i);
         links[i].force = bias_force(&links[i], &ag);
     }
     let (mass, bias, gravity) = (&mut mass[..n * n], &mut bias[..n], &mut gravity[..n]);
@@ -394,6 +411,49 @@ pub(crate) fn evaluation_terms(
     }
 }
 
+/// [`evaluation_terms`] for a serial chain (λ(i) = i − 1) of `N` joints, `N` a compile-time
+/// constant (fixed arrays: no bounds checks, loops of known length), with the joints' armature
+/// and damping added as [`BracedSystem::prepare`](crate::BracedSystem::prepare) adds them:
+/// `mass` (N × N column-major) receives M̃ = M + J_m and `bias` n = h + g + D̃q̇, `gravity`
+/// g. `bodies` and `g` are [`Planar::bodies`] and [`Planar::gravity`]. The same operations in
+/// the same order as [`evaluation_terms`] followed by those additions (bit for bit).
+pub(crate) fn chain_terms<const N: usize>(
+    (bodies, g): (&[PlanarBody; N], Vector2<f64>),
+    links: &mut [PlanarLink; N],
+    (q, qd): (&[f64; N], &[f64; N]),
+    (armature, damping): (&[f64; N], &[f64; N]),
+    (mass, bias, gravity): (&mut [f64], &mut [f64; N], &mut [f64; N]),
+) {
+    let ag = PlanarMotion::new(0.0, -g);
+    for i in 0..N {
+        let parent = i.checked_sub(1);
+        place(&bodies[i], parent, links, q[i], i, true);
+        advance(parent, links, qd[i], i);
+        links[i].force = bias_force(&links[i], &ag);
+    }
+    let mass = &mut mass[..N * N];
+    let a = -g;
+    // The composite and the force of link i are running sums from the tip.
+    let (mut ic, mut f) = (PlanarInertia::default(), PlanarForce::default());
+    for i in (0..N).rev() {
+        ic = ic.add(&links[i].inertia);
+        f = f.add(&links[i].force);
+        links[i].composite = ic;
+        links[i].force = f;
+        let s = links[i].subspace;
+        bias[i] = s.dot(&f) + damping[i] * qd[i];
+        gravity[i] = s.angular * cross(&ic.first_moment, &a) + ic.mass * s.linear.dot(&a);
+        // Column i, rows k ≤ i: M_ki = S_kᵀ I^c_i S_i; the row by symmetry.
+        let fi = ic.mul_motion(&s);
+        mass[i * N + i] = s.dot(&fi) + armature[i];
+        for k in 0..i {
+            let v = links[k].subspace.dot(&fi);
+            mass[i * N + k] = v;
+            mass[k * N + i] = v;
+        }
+    }
+}
+
 /// Writes the 6-D poses and subspaces (and with `velocities` the link velocities and bias
 /// accelerations) of `data` from the current planar ones, for the public accessors of [`Data`].
 pub(crate) fn embed_spatial(pl: &Planar, data: &mut Data, velocities: bool) {
@@ -419,7 +479,7 @@ fn embed_motion(pl: &Planar, m: &PlanarMotion) -> Motion {
 /// Link velocities and velocity-product accelerations (positions must be current).
 pub(crate) fn velocities(model: &Model, data: &mut Data, qd: &[f64]) {
     for i in 0..model.dof() {
-        advance(model, &mut data.planar, qd, i);
+        advance(model.parents[i], &mut data.planar, qd[i], i);
     }
 }
 
@@ -627,7 +687,7 @@ fn jacobian_columns(
 pub(crate) fn gravity_torques(pl: &Planar, model: &Model, data: &mut Data) {
     for i in 0..model.dof() {
         let m = model.masses[i];
-        let c = data.planar[i].transform(&pl.com[i]);
+        let c = data.planar[i].transform(&pl.bodies[i].com);
         data.planar[i].composite = PlanarInertia {
             mass: m,
             first_moment: c * m,
@@ -671,7 +731,7 @@ impl PointMotion {
 }
 
 /// Position, velocity and drift of a point (planar data current).
-#[inline]
+#[inline(always)]
 pub(crate) fn point_motion(pl: &Planar, model: &Model, data: &Data, point: PointId) -> PointMotion {
     let k = model.point_links[point.0];
     let link = &data.planar[k];

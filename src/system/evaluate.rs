@@ -34,36 +34,42 @@ impl BracedSystem {
         let s = self.dof();
         check_vector("q", q, s)?;
         check_vector("qd", qd, s)?;
-        let pr = &mut sd.prepared;
-        pr.q.as_mut_slice().copy_from_slice(q);
-        pr.qd.as_mut_slice().copy_from_slice(qd);
         let model = self.model();
-        let data = &mut sd.data;
-        if let Some(pl) = &model.planar {
-            // One pass out and one back instead of five (the same operations).
-            planar::evaluation_terms(
-                pl,
-                model,
-                data,
-                (q, qd),
-                pr.mass.as_mut_slice(),
-                pr.nle.as_mut_slice(),
-                pr.gravity.as_mut_slice(),
-            );
-        } else {
-            update_positions(model, data, q);
-            update_velocities(model, data, qd);
-            crba_pass(model, data);
-            rnea_pass(model, data, None, true);
-            gravity_from_composites(model, data, pr.gravity.as_mut_slice());
-            pr.mass.copy_from(&data.mass_matrix);
-            pr.nle.copy_from(&data.tau);
-        }
-        let nle = pr.nle.as_mut_slice();
-        let mass = pr.mass.as_mut_slice();
-        for j in 0..s {
-            mass[j * s + j] += self.armature[j];
-            nle[j] += self.damping[j] * qd[j];
+        let chain = match &model.planar {
+            Some(pl) if model.is_chain => self.chain_terms(pl, sd, q, qd),
+            _ => false,
+        };
+        if !chain {
+            let pr = &mut sd.prepared;
+            pr.q.as_mut_slice().copy_from_slice(q);
+            pr.qd.as_mut_slice().copy_from_slice(qd);
+            let data = &mut sd.data;
+            if let Some(pl) = &model.planar {
+                // One pass out and one back instead of five (the same operations).
+                planar::evaluation_terms(
+                    pl,
+                    model,
+                    data,
+                    (q, qd),
+                    pr.mass.as_mut_slice(),
+                    pr.nle.as_mut_slice(),
+                    pr.gravity.as_mut_slice(),
+                );
+            } else {
+                update_positions(model, data, q);
+                update_velocities(model, data, qd);
+                crba_pass(model, data);
+                rnea_pass(model, data, None, true);
+                gravity_from_composites(model, data, pr.gravity.as_mut_slice());
+                pr.mass.copy_from(&data.mass_matrix);
+                pr.nle.copy_from(&data.tau);
+            }
+            let nle = pr.nle.as_mut_slice();
+            let mass = pr.mass.as_mut_slice();
+            for j in 0..s {
+                mass[j * s + j] += self.armature[j];
+                nle[j] += self.damping[j] * qd[j];
+            }
         }
         // With parameters inside `bounds`, only state too large for f64 gets here.
         check_output("mass matrix", sd.prepared.mass.as_slice())?;
@@ -83,6 +89,70 @@ impl BracedSystem {
         check_output("bT", bt.as_slice())?;
         sd.prepared.valid = true;
         Ok(())
+    }
+
+    /// `prepare`'s free-arm terms on a planar serial chain of s ≤ 8 joints: q, q̇ copied into
+    /// the prepared state, M̃, n and g from [`planar::chain_terms`] with s a compile-time
+    /// constant (as [`factor`](Self::factor) dispatches). `false` (nothing written) otherwise.
+    fn chain_terms(&self, pl: &planar::Planar, sd: &mut SystemData, q: &[f64], qd: &[f64]) -> bool {
+        match q.len() {
+            1 => self.chain_terms_fixed::<1>(pl, sd, q, qd),
+            2 => self.chain_terms_fixed::<2>(pl, sd, q, qd),
+            3 => self.chain_terms_fixed::<3>(pl, sd, q, qd),
+            4 => self.chain_terms_fixed::<4>(pl, sd, q, qd),
+            5 => self.chain_terms_fixed::<5>(pl, sd, q, qd),
+            6 => self.chain_terms_fixed::<6>(pl, sd, q, qd),
+            7 => self.chain_terms_fixed::<7>(pl, sd, q, qd),
+            8 => self.chain_terms_fixed::<8>(pl, sd, q, qd),
+            _ => false,
+        }
+    }
+
+    /// [`chain_terms`](Self::chain_terms) for s = S: every buffer as a fixed-size array.
+    fn chain_terms_fixed<const S: usize>(
+        &self,
+        pl: &planar::Planar,
+        sd: &mut SystemData,
+        q: &[f64],
+        qd: &[f64],
+    ) -> bool {
+        let pr = &mut sd.prepared;
+        let (
+            Ok(q),
+            Ok(qd),
+            Some(bodies),
+            Ok(links),
+            Ok(pq),
+            Ok(pqd),
+            Ok(nle),
+            Ok(gravity),
+            Ok(armature),
+            Ok(damping),
+        ) = (
+            <&[f64; S]>::try_from(q),
+            <&[f64; S]>::try_from(qd),
+            pl.bodies.first_chunk::<S>(),
+            <&mut [planar::PlanarLink; S]>::try_from(sd.data.planar.as_mut_slice()),
+            <&mut [f64; S]>::try_from(pr.q.as_mut_slice()),
+            <&mut [f64; S]>::try_from(pr.qd.as_mut_slice()),
+            <&mut [f64; S]>::try_from(pr.nle.as_mut_slice()),
+            <&mut [f64; S]>::try_from(pr.gravity.as_mut_slice()),
+            <&[f64; S]>::try_from(self.armature.as_slice()),
+            <&[f64; S]>::try_from(self.damping.as_slice()),
+        )
+        else {
+            return false;
+        };
+        *pq = *q;
+        *pqd = *qd;
+        planar::chain_terms(
+            (bodies, pl.gravity),
+            links,
+            (q, qd),
+            (armature, damping),
+            (pr.mass.as_mut_slice(), nle, gravity),
+        );
+        true
     }
 
     /// Solves for q̈, f_n, f_t and di/dt at the prepared state with input `u` (length s:
@@ -404,7 +474,7 @@ impl BracedSystem {
 
     /// [`contact_geometry`](Self::contact_geometry) from the point's position `r`, velocity
     /// `rd` and drift (world frame).
-    #[inline]
+    #[inline(always)]
     pub(crate) fn geometry_at(
         &self,
         c: &Contact,
@@ -413,23 +483,25 @@ impl BracedSystem {
         drift: Vector3<f64>,
     ) -> Result<ContactGeometry> {
         let surface = c.surface();
-        let g = surface.gradient(&r);
-        let gn = g.norm();
+        // A plane's gradient, its norm and the normal are constants (formed once).
+        let plane = c.plane_terms();
+        let (g, gn) = match plane {
+            Some(pt) => (pt.gradient, pt.gradient_norm),
+            None => {
+                let g = surface.gradient(&r);
+                (g, g.norm())
+            }
+        };
         if !(gn > 1e-12 && gn.is_finite()) {
-            return Err(Error::InconsistentContact {
-                contact: c.name().to_string(),
-                reason: format!(
-                    "the surface gradient vanishes at the point r = {:?} m; the normal is undefined",
-                    r.as_slice()
-                ),
-            });
+            return Err(vanishing_gradient(c, &r));
         }
-        let n = g / gn;
+        let n = plane.map_or_else(|| g / gn, |pt| pt.normal);
         let normal_rate = n.dot(&rd);
         let sliding = rd - n * normal_rate;
-        let value = surface.value(&r);
+        let value = plane.map_or_else(|| surface.value(&r), |pt| pt.value(&r));
         let rate = g.dot(&rd);
-        let mut gamma = -(n.dot(&drift) + surface.curvature(&r, &rd) / gn);
+        let curvature = plane.map_or_else(|| surface.curvature(&r, &rd), |_| 0.0);
+        let mut gamma = -(n.dot(&drift) + curvature / gn);
         if let Some(b) = self.settings().baumgarte {
             gamma -= (b.alpha * rate + b.beta * value) / gn;
         }
@@ -812,6 +884,20 @@ pub(crate) struct ContactGeometry {
     pub(crate) rate: f64,
     /// γ of J_c q̈ = γ (m/s², Baumgarte included).
     pub(crate) gamma: f64,
+}
+
+/// The error of a surface gradient that vanishes at the point `r` (kept out of line: the
+/// evaluation's hot path only tests for it).
+#[cold]
+#[inline(never)]
+fn vanishing_gradient(c: &Contact, r: &Vector3<f64>) -> Error {
+    Error::InconsistentContact {
+        contact: c.name().to_string(),
+        reason: format!(
+            "the surface gradient vanishes at the point r = {:?} m; the normal is undefined",
+            r.as_slice()
+        ),
+    }
 }
 
 /// The current state that voltage actuation needs.
