@@ -385,11 +385,12 @@ pub(crate) fn check_output(quantity: &'static str, values: &[f64]) -> Result<()>
     })
 }
 
-/// Whether every entry is finite, without a branch per entry (a non-short-circuit `&`, which
-/// vectorizes).
+/// Whether every entry is finite, in one add per entry: a NaN or infinite entry makes the sum
+/// NaN or infinite, so a finite sum proves every entry finite; a sum of finite entries that
+/// overflows falls back to the test entry by entry.
 #[inline]
 fn all_finite(values: &[f64]) -> bool {
-    values.iter().fold(true, |ok, v| ok & v.is_finite())
+    values.iter().sum::<f64>().is_finite() || values.iter().all(|v| v.is_finite())
 }
 
 #[cold]

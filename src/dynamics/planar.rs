@@ -721,6 +721,7 @@ pub(crate) struct PointMotion {
 
 impl PointMotion {
     /// (r, ṙ, J̇q̇) as world 3-vectors (ṙ and J̇q̇ have no e_k component).
+    #[inline(always)]
     pub(crate) fn embed(&self, pl: &Planar) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
         (
             pl.embed(&self.position, self.axial),

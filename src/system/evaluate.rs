@@ -425,11 +425,6 @@ impl BracedSystem {
     fn contact_rows_planar(&self, pl: &planar::Planar, sd: &mut SystemData) -> Result<()> {
         let eps2 = self.settings().friction_regularization.powi(2);
         let (model, pr, p) = (self.model(), &mut sd.prepared, sd.p);
-        let (jc, jt, w) = (
-            pr.jc.as_mut_slice(),
-            pr.jt.as_mut_slice(),
-            pr.w.as_mut_slice(),
-        );
         let [ia, ib] = pl.plane;
         for (i, c) in self.contacts().iter().enumerate() {
             let m = planar::point_motion(pl, model, &sd.data, c.point());
@@ -441,6 +436,11 @@ impl BracedSystem {
                 Vector2::new(geo.n[ia], geo.n[ib]),
                 Vector2::new(t[ia], t[ib]),
             ];
+            let (jc, jt, w) = (
+                pr.jc.as_mut_slice(),
+                pr.jt.as_mut_slice(),
+                pr.w.as_mut_slice(),
+            );
             // p × s column-major: entry (i, j) at i + j p.
             planar::projected_jacobian(model, &sd.data, &m, dirs, |j, [n, t]| {
                 jc[i + j * p] = n;
