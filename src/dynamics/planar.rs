@@ -110,11 +110,23 @@ impl Planar {
     /// A plane vector as a world 3-vector with e_k component `axial`.
     #[inline]
     fn embed(&self, v: &Vector2<f64>, axial: f64) -> Vector3<f64> {
-        let mut out = Vector3::zeros();
-        out[self.plane[0]] = v.x;
-        out[self.plane[1]] = v.y;
-        out[self.axis] = axial;
-        out
+        // plane = [(k + 1) % 3, (k + 2) % 3], spelled out (no stores by runtime index).
+        match self.axis {
+            0 => Vector3::new(axial, v.x, v.y),
+            1 => Vector3::new(v.y, axial, v.x),
+            _ => Vector3::new(v.x, v.y, axial),
+        }
+    }
+
+    /// A world 3-vector's plane components `(v[e₁], v[e₂])` (the inverse of [`embed`](Self::embed)
+    /// but for the e_k component).
+    #[inline]
+    pub(crate) fn project(&self, v: &Vector3<f64>) -> Vector2<f64> {
+        match self.axis {
+            0 => Vector2::new(v.y, v.z),
+            1 => Vector2::new(v.z, v.x),
+            _ => Vector2::new(v.x, v.y),
+        }
     }
 
     /// The rotation about e_k by the angle with cosine `c` and sine `s`.

@@ -13,7 +13,7 @@ use crate::model::Data;
 use faer::Par;
 use faer::dyn_stack::MemStack;
 use faer::linalg::lu::partial_pivoting as plu;
-use nalgebra::{DVector, Matrix3xX, SMatrix, SVector, Vector2, Vector3};
+use nalgebra::{DVector, Matrix3xX, SMatrix, SVector, Vector3};
 
 impl BracedSystem {
     /// Computes everything that does not depend on the input at state `(q, q̇)`: M̃, n, g,
@@ -425,17 +425,13 @@ impl BracedSystem {
     fn contact_rows_planar(&self, pl: &planar::Planar, sd: &mut SystemData) -> Result<()> {
         let eps2 = self.settings().friction_regularization.powi(2);
         let (model, pr, p) = (self.model(), &mut sd.prepared, sd.p);
-        let [ia, ib] = pl.plane;
         for (i, c) in self.contacts().iter().enumerate() {
             let m = planar::point_motion(pl, model, &sd.data, c.point());
             let (r, rd, drift) = m.embed(pl);
             let geo = self.geometry_at(c, r, rd, drift)?;
             let t = geo.sliding / (geo.speed * geo.speed + eps2).sqrt();
             let k = c.friction();
-            let dirs = [
-                Vector2::new(geo.n[ia], geo.n[ib]),
-                Vector2::new(t[ia], t[ib]),
-            ];
+            let dirs = [pl.project(&geo.n), pl.project(&t)];
             let (jc, jt, w) = (
                 pr.jc.as_mut_slice(),
                 pr.jt.as_mut_slice(),
@@ -447,10 +443,11 @@ impl BracedSystem {
                 jt[i + j * p] = t;
                 w[i + j * p] = n - k * t;
             });
-            pr.gamma[i] = geo.gamma;
-            pr.residual[i] = geo.value;
-            pr.residual_rate[i] = geo.rate;
-            pr.sliding_speed[i] = geo.speed;
+            // Slices: nalgebra's (i, 0) indexing costs two checks per store.
+            pr.gamma.as_mut_slice()[i] = geo.gamma;
+            pr.residual.as_mut_slice()[i] = geo.value;
+            pr.residual_rate.as_mut_slice()[i] = geo.rate;
+            pr.sliding_speed.as_mut_slice()[i] = geo.speed;
         }
         Ok(())
     }
