@@ -429,6 +429,7 @@ pub(crate) fn evaluation_terms(
 /// `mass` (N × N column-major) receives M̃ = M + J_m and `bias` n = h + g + D̃q̇, `gravity`
 /// g. `bodies` and `g` are [`Planar::bodies`] and [`Planar::gravity`]. The same operations in
 /// the same order as [`evaluation_terms`] followed by those additions (bit for bit).
+#[inline(always)]
 pub(crate) fn chain_terms<const N: usize>(
     (bodies, g): (&[PlanarBody; N], Vector2<f64>),
     links: &mut [PlanarLink; N],

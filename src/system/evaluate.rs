@@ -109,6 +109,7 @@ impl BracedSystem {
     }
 
     /// [`chain_terms`](Self::chain_terms) for s = S: every buffer as a fixed-size array.
+    #[inline(never)]
     fn chain_terms_fixed<const S: usize>(
         &self,
         pl: &planar::Planar,
@@ -422,6 +423,7 @@ impl BracedSystem {
 
     /// [`contact_rows`](Self::contact_rows) on the planar path: the rows straight from the
     /// joint subspaces (`n̂ᵀJ_p`, `t̂ᵀJ_p`), without the 3 × s point Jacobian in between.
+    #[inline(always)]
     fn contact_rows_planar(&self, pl: &planar::Planar, sd: &mut SystemData) -> Result<()> {
         let eps2 = self.settings().friction_regularization.powi(2);
         let (model, pr, p) = (self.model(), &mut sd.prepared, sd.p);
