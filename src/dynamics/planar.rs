@@ -806,3 +806,90 @@ pub(crate) fn point_terms(
     jacobian_columns(pl, model, data, m.link, &m.position, jac);
     m.embed(pl)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The fixed-size chain pass against the generic pass followed by `prepare`'s armature and
+    /// damping additions on the paper arm: the same operations in the same order, so M̃, n, g
+    /// and the planar buffers agree bit for bit (compared as bits, so a sign of zero counts).
+    #[test]
+    fn chain_terms_match_evaluation_terms_bit_for_bit() {
+        let model = Model::paper_arm();
+        let pl = model.planar.clone().expect("the paper arm is planar");
+        assert!(model.is_chain && model.dof() == 4);
+        let bodies = pl.bodies.first_chunk::<4>().expect("four links");
+        let (armature, damping) = ([0.01, 0.02, 0.0, 0.03], [0.1, 0.0, 0.2, 0.05]);
+        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut uniform = |lo: f64, hi: f64| {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            lo + (hi - lo) * (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut generic, mut fixed) = (model.create_data(), model.create_data());
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        for _ in 0..50 {
+            let q: [f64; 4] = std::array::from_fn(|_| uniform(-3.0, 3.0));
+            let qd: [f64; 4] = std::array::from_fn(|_| uniform(-4.0, 4.0));
+            let (mut m1, mut n1, mut g1) = ([0.0; 16], [0.0; 4], [0.0; 4]);
+            evaluation_terms(
+                &pl,
+                &model,
+                &mut generic,
+                (&q, &qd),
+                &mut m1,
+                &mut n1,
+                &mut g1,
+            );
+            for j in 0..4 {
+                m1[j * 4 + j] += armature[j];
+                n1[j] += damping[j] * qd[j];
+            }
+            let (mut m2, mut n2, mut g2) = ([0.0; 16], [0.0; 4], [0.0; 4]);
+            let links = <&mut [PlanarLink; 4]>::try_from(fixed.planar.as_mut_slice())
+                .expect("one buffer per link");
+            chain_terms(
+                (bodies, pl.gravity),
+                links,
+                (&q, &qd),
+                (&armature, &damping),
+                (&mut m2, &mut n2, &mut g2),
+            );
+            assert_eq!(bits(&m1), bits(&m2), "M̃ at q = {q:?}");
+            assert_eq!(bits(&n1), bits(&n2), "n at q = {q:?}");
+            assert_eq!(bits(&g1), bits(&g2), "g at q = {q:?}");
+            for (a, b) in generic.planar.iter().zip(&fixed.planar) {
+                let link = |l: &PlanarLink| {
+                    let (v, c, f) = (l.velocity, l.bias, l.force);
+                    let (i, ic) = (l.inertia, l.composite);
+                    bits(&[
+                        l.cos,
+                        l.sin,
+                        l.origin.x,
+                        l.origin.y,
+                        v.angular,
+                        v.linear.x,
+                        v.linear.y,
+                        c.angular,
+                        c.linear.x,
+                        c.linear.y,
+                        f.angular,
+                        f.linear.x,
+                        f.linear.y,
+                        i.mass,
+                        i.rotational,
+                        ic.mass,
+                        ic.rotational,
+                        ic.first_moment.x,
+                        ic.first_moment.y,
+                        l.subspace.linear.x,
+                        l.subspace.linear.y,
+                    ])
+                };
+                assert_eq!(link(a), link(b), "planar buffers at q = {q:?}");
+            }
+        }
+    }
+}
