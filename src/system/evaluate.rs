@@ -91,71 +91,6 @@ impl BracedSystem {
         Ok(())
     }
 
-    /// `prepare`'s free-arm terms on a planar serial chain of s ≤ 8 joints: q, q̇ copied into
-    /// the prepared state, M̃, n and g from [`planar::chain_terms`] with s a compile-time
-    /// constant (as [`factor`](Self::factor) dispatches). `false` (nothing written) otherwise.
-    fn chain_terms(&self, pl: &planar::Planar, sd: &mut SystemData, q: &[f64], qd: &[f64]) -> bool {
-        match q.len() {
-            1 => self.chain_terms_fixed::<1>(pl, sd, q, qd),
-            2 => self.chain_terms_fixed::<2>(pl, sd, q, qd),
-            3 => self.chain_terms_fixed::<3>(pl, sd, q, qd),
-            4 => self.chain_terms_fixed::<4>(pl, sd, q, qd),
-            5 => self.chain_terms_fixed::<5>(pl, sd, q, qd),
-            6 => self.chain_terms_fixed::<6>(pl, sd, q, qd),
-            7 => self.chain_terms_fixed::<7>(pl, sd, q, qd),
-            8 => self.chain_terms_fixed::<8>(pl, sd, q, qd),
-            _ => false,
-        }
-    }
-
-    /// [`chain_terms`](Self::chain_terms) for s = S: every buffer as a fixed-size array.
-    #[inline(never)]
-    fn chain_terms_fixed<const S: usize>(
-        &self,
-        pl: &planar::Planar,
-        sd: &mut SystemData,
-        q: &[f64],
-        qd: &[f64],
-    ) -> bool {
-        let pr = &mut sd.prepared;
-        let (
-            Ok(q),
-            Ok(qd),
-            Some(bodies),
-            Ok(links),
-            Ok(pq),
-            Ok(pqd),
-            Ok(nle),
-            Ok(gravity),
-            Ok(armature),
-            Ok(damping),
-        ) = (
-            <&[f64; S]>::try_from(q),
-            <&[f64; S]>::try_from(qd),
-            pl.bodies.first_chunk::<S>(),
-            <&mut [planar::PlanarLink; S]>::try_from(sd.data.planar.as_mut_slice()),
-            <&mut [f64; S]>::try_from(pr.q.as_mut_slice()),
-            <&mut [f64; S]>::try_from(pr.qd.as_mut_slice()),
-            <&mut [f64; S]>::try_from(pr.nle.as_mut_slice()),
-            <&mut [f64; S]>::try_from(pr.gravity.as_mut_slice()),
-            <&[f64; S]>::try_from(self.armature.as_slice()),
-            <&[f64; S]>::try_from(self.damping.as_slice()),
-        )
-        else {
-            return false;
-        };
-        *pq = *q;
-        *pqd = *qd;
-        planar::chain_terms(
-            (bodies, pl.gravity),
-            links,
-            (q, qd),
-            (armature, damping),
-            (pr.mass.as_mut_slice(), nle, gravity),
-        );
-        true
-    }
-
     /// Solves for q̈, f_n, f_t and di/dt at the prepared state with input `u` (length s:
     /// torque, current or voltage by the actuation mode). `current` (length s) is the motor
     /// current state, required in voltage mode and ignored otherwise. Inputs beyond a motor's
@@ -421,6 +356,71 @@ impl BracedSystem {
         Ok(())
     }
 
+    /// `prepare`'s free-arm terms on a planar serial chain of s ≤ 8 joints: q, q̇ copied into
+    /// the prepared state, M̃, n and g from [`planar::chain_terms`] with s a compile-time
+    /// constant (as [`factor`](Self::factor) dispatches). `false` (nothing written) otherwise.
+    fn chain_terms(&self, pl: &planar::Planar, sd: &mut SystemData, q: &[f64], qd: &[f64]) -> bool {
+        match q.len() {
+            1 => self.chain_terms_fixed::<1>(pl, sd, q, qd),
+            2 => self.chain_terms_fixed::<2>(pl, sd, q, qd),
+            3 => self.chain_terms_fixed::<3>(pl, sd, q, qd),
+            4 => self.chain_terms_fixed::<4>(pl, sd, q, qd),
+            5 => self.chain_terms_fixed::<5>(pl, sd, q, qd),
+            6 => self.chain_terms_fixed::<6>(pl, sd, q, qd),
+            7 => self.chain_terms_fixed::<7>(pl, sd, q, qd),
+            8 => self.chain_terms_fixed::<8>(pl, sd, q, qd),
+            _ => false,
+        }
+    }
+
+    /// [`chain_terms`](Self::chain_terms) for s = S: every buffer as a fixed-size array.
+    #[inline(never)]
+    fn chain_terms_fixed<const S: usize>(
+        &self,
+        pl: &planar::Planar,
+        sd: &mut SystemData,
+        q: &[f64],
+        qd: &[f64],
+    ) -> bool {
+        let pr = &mut sd.prepared;
+        let (
+            Ok(q),
+            Ok(qd),
+            Some(bodies),
+            Ok(links),
+            Ok(pq),
+            Ok(pqd),
+            Ok(nle),
+            Ok(gravity),
+            Ok(armature),
+            Ok(damping),
+        ) = (
+            <&[f64; S]>::try_from(q),
+            <&[f64; S]>::try_from(qd),
+            pl.bodies.first_chunk::<S>(),
+            <&mut [planar::PlanarLink; S]>::try_from(sd.data.planar.as_mut_slice()),
+            <&mut [f64; S]>::try_from(pr.q.as_mut_slice()),
+            <&mut [f64; S]>::try_from(pr.qd.as_mut_slice()),
+            <&mut [f64; S]>::try_from(pr.nle.as_mut_slice()),
+            <&mut [f64; S]>::try_from(pr.gravity.as_mut_slice()),
+            <&[f64; S]>::try_from(self.armature.as_slice()),
+            <&[f64; S]>::try_from(self.damping.as_slice()),
+        )
+        else {
+            return false;
+        };
+        *pq = *q;
+        *pqd = *qd;
+        planar::chain_terms(
+            (bodies, pl.gravity),
+            links,
+            (q, qd),
+            (armature, damping),
+            (pr.mass.as_mut_slice(), nle, gravity),
+        );
+        true
+    }
+
     /// [`contact_rows`](Self::contact_rows) on the planar path: the rows straight from the
     /// joint subspaces (`n̂ᵀJ_p`, `t̂ᵀJ_p`), without the 3 × s point Jacobian in between.
     #[inline(always)]
@@ -471,6 +471,20 @@ impl BracedSystem {
         self.geometry_at(c, r, rd, drift)
     }
 
+    /// The error of a surface gradient that vanishes at the point `r` (kept out of line: the
+    /// evaluation's hot path only tests for it).
+    #[cold]
+    #[inline(never)]
+    fn vanishing_gradient(c: &Contact, r: &Vector3<f64>) -> Error {
+        Error::InconsistentContact {
+            contact: c.name().to_string(),
+            reason: format!(
+                "the surface gradient vanishes at the point r = {:?} m; the normal is undefined",
+                r.as_slice()
+            ),
+        }
+    }
+
     /// [`contact_geometry`](Self::contact_geometry) from the point's position `r`, velocity
     /// `rd` and drift (world frame).
     #[inline(always)]
@@ -492,7 +506,7 @@ impl BracedSystem {
             }
         };
         if !(gn > 1e-12 && gn.is_finite()) {
-            return Err(vanishing_gradient(c, &r));
+            return Err(Self::vanishing_gradient(c, &r));
         }
         let n = plane.map_or_else(|| g / gn, |pt| pt.normal);
         let normal_rate = n.dot(&rd);
@@ -883,20 +897,6 @@ pub(crate) struct ContactGeometry {
     pub(crate) rate: f64,
     /// γ of J_c q̈ = γ (m/s², Baumgarte included).
     pub(crate) gamma: f64,
-}
-
-/// The error of a surface gradient that vanishes at the point `r` (kept out of line: the
-/// evaluation's hot path only tests for it).
-#[cold]
-#[inline(never)]
-fn vanishing_gradient(c: &Contact, r: &Vector3<f64>) -> Error {
-    Error::InconsistentContact {
-        contact: c.name().to_string(),
-        reason: format!(
-            "the surface gradient vanishes at the point r = {:?} m; the normal is undefined",
-            r.as_slice()
-        ),
-    }
 }
 
 /// The current state that voltage actuation needs.
