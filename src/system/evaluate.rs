@@ -13,7 +13,7 @@ use crate::model::Data;
 use faer::Par;
 use faer::dyn_stack::MemStack;
 use faer::linalg::lu::partial_pivoting as plu;
-use nalgebra::{DVector, Matrix3xX, SMatrix, SVector, Vector2, Vector3};
+use nalgebra::{DVector, Matrix3xX, SMatrix, SVector, Vector3};
 
 impl BracedSystem {
     /// Computes everything that does not depend on the input at state `(q, q̇)`: M̃, n, g,
@@ -34,36 +34,42 @@ impl BracedSystem {
         let s = self.dof();
         check_vector("q", q, s)?;
         check_vector("qd", qd, s)?;
-        let pr = &mut sd.prepared;
-        pr.q.as_mut_slice().copy_from_slice(q);
-        pr.qd.as_mut_slice().copy_from_slice(qd);
         let model = self.model();
-        let data = &mut sd.data;
-        if let Some(pl) = &model.planar {
-            // One pass out and one back instead of five (the same operations).
-            planar::evaluation_terms(
-                pl,
-                model,
-                data,
-                (q, qd),
-                pr.mass.as_mut_slice(),
-                pr.nle.as_mut_slice(),
-                pr.gravity.as_mut_slice(),
-            );
-        } else {
-            update_positions(model, data, q);
-            update_velocities(model, data, qd);
-            crba_pass(model, data);
-            rnea_pass(model, data, None, true);
-            gravity_from_composites(model, data, pr.gravity.as_mut_slice());
-            pr.mass.copy_from(&data.mass_matrix);
-            pr.nle.copy_from(&data.tau);
-        }
-        let nle = pr.nle.as_mut_slice();
-        let mass = pr.mass.as_mut_slice();
-        for j in 0..s {
-            mass[j * s + j] += self.armature[j];
-            nle[j] += self.damping[j] * qd[j];
+        let chain = match &model.planar {
+            Some(pl) if model.is_chain => self.chain_terms(pl, sd, q, qd),
+            _ => false,
+        };
+        if !chain {
+            let pr = &mut sd.prepared;
+            pr.q.as_mut_slice().copy_from_slice(q);
+            pr.qd.as_mut_slice().copy_from_slice(qd);
+            let data = &mut sd.data;
+            if let Some(pl) = &model.planar {
+                // One pass out and one back instead of five (the same operations).
+                planar::evaluation_terms(
+                    pl,
+                    model,
+                    data,
+                    (q, qd),
+                    pr.mass.as_mut_slice(),
+                    pr.nle.as_mut_slice(),
+                    pr.gravity.as_mut_slice(),
+                );
+            } else {
+                update_positions(model, data, q);
+                update_velocities(model, data, qd);
+                crba_pass(model, data);
+                rnea_pass(model, data, None, true);
+                gravity_from_composites(model, data, pr.gravity.as_mut_slice());
+                pr.mass.copy_from(&data.mass_matrix);
+                pr.nle.copy_from(&data.tau);
+            }
+            let nle = pr.nle.as_mut_slice();
+            let mass = pr.mass.as_mut_slice();
+            for j in 0..s {
+                mass[j * s + j] += self.armature[j];
+                nle[j] += self.damping[j] * qd[j];
+            }
         }
         // With parameters inside `bounds`, only state too large for f64 gets here.
         check_output("mass matrix", sd.prepared.mass.as_slice())?;
@@ -350,37 +356,100 @@ impl BracedSystem {
         Ok(())
     }
 
+    /// `prepare`'s free-arm terms on a planar serial chain of s ≤ 8 joints: q, q̇ copied into
+    /// the prepared state, M̃, n and g from [`planar::chain_terms`] with s a compile-time
+    /// constant (as [`factor`](Self::factor) dispatches). `false` (nothing written) otherwise.
+    fn chain_terms(&self, pl: &planar::Planar, sd: &mut SystemData, q: &[f64], qd: &[f64]) -> bool {
+        match q.len() {
+            1 => self.chain_terms_fixed::<1>(pl, sd, q, qd),
+            2 => self.chain_terms_fixed::<2>(pl, sd, q, qd),
+            3 => self.chain_terms_fixed::<3>(pl, sd, q, qd),
+            4 => self.chain_terms_fixed::<4>(pl, sd, q, qd),
+            5 => self.chain_terms_fixed::<5>(pl, sd, q, qd),
+            6 => self.chain_terms_fixed::<6>(pl, sd, q, qd),
+            7 => self.chain_terms_fixed::<7>(pl, sd, q, qd),
+            8 => self.chain_terms_fixed::<8>(pl, sd, q, qd),
+            _ => false,
+        }
+    }
+
+    /// [`chain_terms`](Self::chain_terms) for s = S: every buffer as a fixed-size array.
+    #[inline(never)]
+    fn chain_terms_fixed<const S: usize>(
+        &self,
+        pl: &planar::Planar,
+        sd: &mut SystemData,
+        q: &[f64],
+        qd: &[f64],
+    ) -> bool {
+        let pr = &mut sd.prepared;
+        let (
+            Ok(q),
+            Ok(qd),
+            Some(bodies),
+            Ok(links),
+            Ok(pq),
+            Ok(pqd),
+            Ok(nle),
+            Ok(gravity),
+            Ok(armature),
+            Ok(damping),
+        ) = (
+            <&[f64; S]>::try_from(q),
+            <&[f64; S]>::try_from(qd),
+            pl.bodies.first_chunk::<S>(),
+            <&mut [planar::PlanarLink; S]>::try_from(sd.data.planar.as_mut_slice()),
+            <&mut [f64; S]>::try_from(pr.q.as_mut_slice()),
+            <&mut [f64; S]>::try_from(pr.qd.as_mut_slice()),
+            <&mut [f64; S]>::try_from(pr.nle.as_mut_slice()),
+            <&mut [f64; S]>::try_from(pr.gravity.as_mut_slice()),
+            <&[f64; S]>::try_from(self.armature.as_slice()),
+            <&[f64; S]>::try_from(self.damping.as_slice()),
+        )
+        else {
+            return false;
+        };
+        *pq = *q;
+        *pqd = *qd;
+        planar::chain_terms(
+            (bodies, pl.gravity),
+            links,
+            (q, qd),
+            (armature, damping),
+            (pr.mass.as_mut_slice(), nle, gravity),
+        );
+        true
+    }
+
     /// [`contact_rows`](Self::contact_rows) on the planar path: the rows straight from the
     /// joint subspaces (`n̂ᵀJ_p`, `t̂ᵀJ_p`), without the 3 × s point Jacobian in between.
+    #[inline(always)]
     fn contact_rows_planar(&self, pl: &planar::Planar, sd: &mut SystemData) -> Result<()> {
         let eps2 = self.settings().friction_regularization.powi(2);
         let (model, pr, p) = (self.model(), &mut sd.prepared, sd.p);
-        let (jc, jt, w) = (
-            pr.jc.as_mut_slice(),
-            pr.jt.as_mut_slice(),
-            pr.w.as_mut_slice(),
-        );
-        let [ia, ib] = pl.plane;
         for (i, c) in self.contacts().iter().enumerate() {
             let m = planar::point_motion(pl, model, &sd.data, c.point());
             let (r, rd, drift) = m.embed(pl);
             let geo = self.geometry_at(c, r, rd, drift)?;
             let t = geo.sliding / (geo.speed * geo.speed + eps2).sqrt();
             let k = c.friction();
-            let dirs = [
-                Vector2::new(geo.n[ia], geo.n[ib]),
-                Vector2::new(t[ia], t[ib]),
-            ];
+            let dirs = [pl.project(&geo.n), pl.project(&t)];
+            let (jc, jt, w) = (
+                pr.jc.as_mut_slice(),
+                pr.jt.as_mut_slice(),
+                pr.w.as_mut_slice(),
+            );
             // p × s column-major: entry (i, j) at i + j p.
             planar::projected_jacobian(model, &sd.data, &m, dirs, |j, [n, t]| {
                 jc[i + j * p] = n;
                 jt[i + j * p] = t;
                 w[i + j * p] = n - k * t;
             });
-            pr.gamma[i] = geo.gamma;
-            pr.residual[i] = geo.value;
-            pr.residual_rate[i] = geo.rate;
-            pr.sliding_speed[i] = geo.speed;
+            // Slices: nalgebra's (i, 0) indexing costs two checks per store.
+            pr.gamma.as_mut_slice()[i] = geo.gamma;
+            pr.residual.as_mut_slice()[i] = geo.value;
+            pr.residual_rate.as_mut_slice()[i] = geo.rate;
+            pr.sliding_speed.as_mut_slice()[i] = geo.speed;
         }
         Ok(())
     }
@@ -402,9 +471,23 @@ impl BracedSystem {
         self.geometry_at(c, r, rd, drift)
     }
 
+    /// The error of a surface gradient that vanishes at the point `r` (kept out of line: the
+    /// evaluation's hot path only tests for it).
+    #[cold]
+    #[inline(never)]
+    fn vanishing_gradient(c: &Contact, r: &Vector3<f64>) -> Error {
+        Error::InconsistentContact {
+            contact: c.name().to_string(),
+            reason: format!(
+                "the surface gradient vanishes at the point r = {:?} m; the normal is undefined",
+                r.as_slice()
+            ),
+        }
+    }
+
     /// [`contact_geometry`](Self::contact_geometry) from the point's position `r`, velocity
     /// `rd` and drift (world frame).
-    #[inline]
+    #[inline(always)]
     pub(crate) fn geometry_at(
         &self,
         c: &Contact,
@@ -413,23 +496,25 @@ impl BracedSystem {
         drift: Vector3<f64>,
     ) -> Result<ContactGeometry> {
         let surface = c.surface();
-        let g = surface.gradient(&r);
-        let gn = g.norm();
+        // A plane's gradient, its norm and the normal are constants (formed once).
+        let plane = c.plane_terms();
+        let (g, gn) = match plane {
+            Some(pt) => (pt.gradient, pt.gradient_norm),
+            None => {
+                let g = surface.gradient(&r);
+                (g, g.norm())
+            }
+        };
         if !(gn > 1e-12 && gn.is_finite()) {
-            return Err(Error::InconsistentContact {
-                contact: c.name().to_string(),
-                reason: format!(
-                    "the surface gradient vanishes at the point r = {:?} m; the normal is undefined",
-                    r.as_slice()
-                ),
-            });
+            return Err(Self::vanishing_gradient(c, &r));
         }
-        let n = g / gn;
+        let n = plane.map_or_else(|| g / gn, |pt| pt.normal);
         let normal_rate = n.dot(&rd);
         let sliding = rd - n * normal_rate;
-        let value = surface.value(&r);
+        let value = plane.map_or_else(|| surface.value(&r), |pt| pt.value(&r));
         let rate = g.dot(&rd);
-        let mut gamma = -(n.dot(&drift) + surface.curvature(&r, &rd) / gn);
+        let curvature = plane.map_or_else(|| surface.curvature(&r, &rd), |_| 0.0);
+        let mut gamma = -(n.dot(&drift) + curvature / gn);
         if let Some(b) = self.settings().baumgarte {
             gamma -= (b.alpha * rate + b.beta * value) / gn;
         }
