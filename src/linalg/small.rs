@@ -13,12 +13,14 @@ use nalgebra::{SMatrix, SVector};
 /// The most contacts the fixed-size evaluation takes.
 pub(crate) const P_MAX: usize = 4;
 
-/// The lower Cholesky factor L of the symmetric `m` (only its lower triangle is read; L's
-/// strict upper triangle is left as `m`'s), or `None` when `m` is not positive definite (a
-/// pivot `m_jj − Σ L_jk²` that is not > 0, NaN included).
+/// The lower Cholesky factor L of the symmetric `m` (N × N column-major, at least N² entries;
+/// only its lower triangle is read; L's strict upper triangle is left as `m`'s), or `None`
+/// when `m` is not positive definite (a pivot `m_jj − Σ L_jk²` that is not > 0, NaN included).
 #[inline]
-pub(crate) fn cholesky<const N: usize>(m: &SMatrix<f64, N, N>) -> Option<SMatrix<f64, N, N>> {
-    let mut l = *m;
+pub(crate) fn cholesky<const N: usize>(m: &[f64]) -> Option<SMatrix<f64, N, N>> {
+    // One length check here, none per entry (the indices below are constants once unrolled).
+    let m = &m[..N * N];
+    let mut l = SMatrix::<f64, N, N>::from_fn(|i, j| m[i + j * N]);
     for j in 0..N {
         let mut d = l[(j, j)];
         for k in 0..j {
@@ -61,11 +63,39 @@ pub(crate) fn llt_solve<const N: usize>(l: &SMatrix<f64, N, N>, b: &mut SVector<
     }
 }
 
-/// `Σ_j a_j b_j` summed in order from j = 0 (the rounding of `iter().sum()`).
+/// [`llt_solve`] of the unit vector e_c: column c of `(L Lᵀ)⁻¹`, bit for bit. The forward
+/// substitution starts at row c: the rows above stay exactly +0 (`(0 − Σ L·0) / L_ii`), and
+/// adding their zero products changes no later value.
+#[inline]
+pub(crate) fn llt_solve_unit<const N: usize>(l: &SMatrix<f64, N, N>, c: usize) -> SVector<f64, N> {
+    let mut b = SVector::<f64, N>::zeros();
+    b[c] = 1.0 / l[(c, c)];
+    for i in c + 1..N {
+        let mut v = 0.0;
+        for k in c..i {
+            v -= l[(i, k)] * b[k];
+        }
+        b[i] = v / l[(i, i)];
+    }
+    for i in (0..N).rev() {
+        let mut d = 0.0;
+        for k in i + 1..N {
+            d += l[(k, i)] * b[k];
+        }
+        b[i] = (b[i] - d) / l[(i, i)];
+    }
+    b
+}
+
+/// `Σ_j a_j b_j` summed in order from j = 0, starting from the first product: the rounding of
+/// `iter().sum()` (which folds from −0.0, and −0.0 + x = x), signed zeros included.
 #[inline]
 pub(crate) fn dot<const N: usize>(a: &SVector<f64, N>, b: &SVector<f64, N>) -> f64 {
-    let mut d = 0.0;
-    for j in 0..N {
+    if N == 0 {
+        return -0.0;
+    }
+    let mut d = a[0] * b[0];
+    for j in 1..N {
         d += a[j] * b[j];
     }
     d
@@ -85,7 +115,7 @@ mod tests {
 
     fn check<const N: usize>() {
         let m = spd::<N>();
-        let l = cholesky(&m).unwrap();
+        let l = cholesky::<N>(m.as_slice()).unwrap();
         // Bit for bit nalgebra's factor (same operations in the same order).
         let reference = Cholesky::new(m).unwrap();
         for j in 0..N {
@@ -97,11 +127,20 @@ mod tests {
         let mut b = m * x;
         llt_solve(&l, &mut b);
         assert!((b - x).amax() < 1e-13, "N = {N}");
+        // The unit solves are the columns of nalgebra's inverse, bit for bit.
+        let inverse = reference.inverse();
+        for c in 0..N {
+            assert_eq!(
+                llt_solve_unit(&l, c),
+                inverse.column(c),
+                "N = {N}, column {c}"
+            );
+        }
         let mut not_pd = m;
         not_pd[(N - 1, N - 1)] = -1.0;
-        assert!(cholesky(&not_pd).is_none());
+        assert!(cholesky::<N>(not_pd.as_slice()).is_none());
         not_pd[(N - 1, N - 1)] = f64::NAN;
-        assert!(cholesky(&not_pd).is_none());
+        assert!(cholesky::<N>(not_pd.as_slice()).is_none());
     }
 
     #[test]

@@ -21,6 +21,10 @@ pub(crate) trait FixedFactor<const N: usize> {
     /// Stores a lower factor L computed elsewhere (strict upper triangle ignored) as the
     /// N × N variant, in place when it already is one.
     fn set_lower(&mut self, l: SMatrix<f64, N, N>);
+
+    /// The lower factor L (strict upper triangle not meaningful) when the factor is the
+    /// N × N variant.
+    fn lower(&self) -> Option<&SMatrix<f64, N, N>>;
 }
 
 macro_rules! fixed_sizes {
@@ -123,6 +127,14 @@ macro_rules! fixed_sizes {
                     match self {
                         SpdFactor::$var(ch) => *ch = Cholesky::pack_dirty(l),
                         _ => *self = SpdFactor::$var(Cholesky::pack_dirty(l)),
+                    }
+                }
+
+                #[inline]
+                fn lower(&self) -> Option<&SMatrix<f64, $n, $n>> {
+                    match self {
+                        SpdFactor::$var(ch) => Some(ch.l_dirty()),
+                        _ => None,
                     }
                 }
             }

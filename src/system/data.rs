@@ -238,12 +238,20 @@ impl Prepared {
     /// `f_n = a − bᵀτ` into `out` (lengths s and p, checked by the caller).
     #[inline]
     pub(crate) fn reaction_force(&self, tau: &[f64], out: &mut [f64]) {
-        // bᵀ is p × s, column-major: row i is bt[i], bt[i + p], ... (slices, not (i, j)
-        // indexing, which costs a bounds check per element on this once-per-step path).
+        // bᵀ is p × s, column-major: column j is the chunk j. The sums Σ_j b_ij τ_j run over
+        // the columns in order of j from −0.0, the rounding of `Iterator::sum` on row i.
         let (p, bt) = (out.len(), self.bt.as_slice());
-        for (i, f) in out.iter_mut().enumerate() {
-            let row = bt[i..].iter().step_by(p);
-            *f = self.a[i] - row.zip(tau).map(|(b, t)| b * t).sum::<f64>();
+        if p == 0 {
+            return;
+        }
+        out.fill(-0.0);
+        for (col, t) in bt.chunks_exact(p).zip(tau) {
+            for (f, b) in out.iter_mut().zip(col) {
+                *f += b * t;
+            }
+        }
+        for (f, a) in out.iter_mut().zip(self.a.as_slice()) {
+            *f = a - *f;
         }
     }
 }

@@ -15,6 +15,27 @@ use faer::dyn_stack::MemStack;
 use faer::linalg::lu::partial_pivoting as plu;
 use nalgebra::{DVector, Matrix3xX, SMatrix, SVector, Vector2, Vector3};
 
+/// `Some(self.f::<S, P>(args))` for s = S ≤ 8 joints and p = P ≤ [`P_MAX`] contacts (the
+/// fixed-size kernels, each size its own unrolled code), `None` for other sizes.
+macro_rules! with_fixed_size {
+    ($s:expr, $p:expr, $this:ident . $f:ident $args:tt) => {
+        with_fixed_size!(@arms ($s, $p), $this, $f, $args, [1 2 3 4 5 6 7 8])
+    };
+    (@arms $sp:expr, $this:ident, $f:ident, $args:tt, [$($n:literal)*]) => {
+        match $sp {
+            $(
+                ($n, 0) => Some($this.$f::<$n, 0> $args),
+                ($n, 1) => Some($this.$f::<$n, 1> $args),
+                ($n, 2) => Some($this.$f::<$n, 2> $args),
+                ($n, 3) => Some($this.$f::<$n, 3> $args),
+                ($n, 4) => Some($this.$f::<$n, 4> $args),
+            )*
+            _ => None,
+        }
+    };
+}
+const _: () = assert!(P_MAX == 4, "with_fixed_size! has an arm per p ≤ P_MAX");
+
 impl BracedSystem {
     /// Computes everything that does not depend on the input at state `(q, q̇)`: M̃, n, g,
     /// the contact rows J_c, J_t, W, γ, residuals, the Cholesky factor of M̃, m_c and the
@@ -99,6 +120,12 @@ impl BracedSystem {
         self.check_data(sd)?;
         if !sd.prepared.valid {
             return Err(Error::NotPrepared { call: "solve" });
+        }
+        if !sd.prepared.active.general && self.settings().solver == Solver::Structured {
+            let solved = with_fixed_size!(sd.s, sd.p, self.solve_fixed(sd, u, current));
+            if let Some(Some(result)) = solved {
+                return result;
+            }
         }
         self.apply_input(sd, u, current)?;
         match self.settings().solver {
@@ -242,6 +269,27 @@ impl BracedSystem {
             });
         }
         let (pr, cm) = (&sd.prepared, &mut sd.map);
+        if !cm.valid && !pr.active.general {
+            let p = sd.p;
+            let fixed = match sd.s {
+                1 => constrained_map_fixed::<1>(pr, cm, p),
+                2 => constrained_map_fixed::<2>(pr, cm, p),
+                3 => constrained_map_fixed::<3>(pr, cm, p),
+                4 => constrained_map_fixed::<4>(pr, cm, p),
+                5 => constrained_map_fixed::<5>(pr, cm, p),
+                6 => constrained_map_fixed::<6>(pr, cm, p),
+                7 => constrained_map_fixed::<7>(pr, cm, p),
+                8 => constrained_map_fixed::<8>(pr, cm, p),
+                _ => None,
+            };
+            if let Some(finite) = fixed {
+                if !finite {
+                    check_output("constrained map", cm.map.as_slice())?;
+                    check_output("constrained map offset", cm.offset.as_slice())?;
+                }
+                cm.valid = true;
+            }
+        }
         if !cm.valid {
             cm.minv.fill_with_identity();
             pr.factor
@@ -450,89 +498,82 @@ impl BracedSystem {
     /// size on the stack for s ≤ 8 and p ≤ 4 ([`factor_fixed`](Self::factor_fixed)), in the
     /// dynamic buffers with faer otherwise ([`factor_dynamic`](Self::factor_dynamic)).
     fn factor(&self, sd: &mut SystemData) -> Result<()> {
-        if sd.p <= P_MAX {
-            match sd.s {
-                1 => return self.factor_fixed::<1>(sd),
-                2 => return self.factor_fixed::<2>(sd),
-                3 => return self.factor_fixed::<3>(sd),
-                4 => return self.factor_fixed::<4>(sd),
-                5 => return self.factor_fixed::<5>(sd),
-                6 => return self.factor_fixed::<6>(sd),
-                7 => return self.factor_fixed::<7>(sd),
-                8 => return self.factor_fixed::<8>(sd),
-                _ => {}
-            }
+        match with_fixed_size!(sd.s, sd.p, self.factor_fixed(sd)) {
+            Some(result) => result,
+            None => self.factor_dynamic(sd),
         }
-        self.factor_dynamic(sd)
     }
 
-    /// [`factor`](Self::factor) for s = S ≤ 8 joints and p ≤ 4 contacts: M̃ and the contact
-    /// rows copied into fixed-size matrices, the Cholesky, the solves for X and Y and m_c
-    /// unrolled on the stack with the rounding of the dynamic path; the results written once
-    /// into the buffers that the accessors, the active-set path and the constrained map read.
-    /// m_c⁻¹ as on the dynamic path (p = 1 a division, faer's LU for p ≥ 2).
-    fn factor_fixed<const S: usize>(&self, sd: &mut SystemData) -> Result<()>
+    /// [`factor`](Self::factor) for s = S ≤ 8 joints and p = P ≤ 4 contacts: M̃ and the
+    /// contact rows read into fixed-size matrices, the Cholesky, the solves for X and Y and
+    /// m_c unrolled on the stack with the rounding of the dynamic path; the results written
+    /// once into the buffers that the accessors, the active-set path and the constrained map
+    /// read. m_c⁻¹ as on the dynamic path (p = 1 a division, faer's LU for p ≥ 2).
+    fn factor_fixed<const S: usize, const P: usize>(&self, sd: &mut SystemData) -> Result<()>
     where
         SpdFactor: FixedFactor<S>,
     {
         let pr = &mut sd.prepared;
-        let p = sd.p;
-        let Some(l) = small::cholesky(&SMatrix::<f64, S, S>::from_column_slice(pr.mass.as_slice()))
-        else {
+        let Some(l) = small::cholesky::<S>(pr.mass.as_slice()) else {
             return Err(Error::NotPositiveDefinite {
                 matrix: "the mass matrix M + J_m",
             });
         };
         pr.factor.set_lower(l);
-        if p == 0 {
+        if P == 0 {
             return Ok(());
         }
         let friction = self.contacts().iter().any(|c| c.friction() != 0.0);
-        // Row i of a p × s column-major matrix, as a column.
-        let row = |m: &nalgebra::DMatrix<f64>, i: usize| {
-            SVector::<f64, S>::from_fn(|j, _| m.as_slice()[i + j * p])
+        // Sliced once to their constant lengths: no bounds check per entry below.
+        // J_c, W: p × s column-major, entry (i, j) at i + j P; X, Y: s × p, column i at i S.
+        let (jcs, ws) = (&pr.jc.as_slice()[..P * S], &pr.w.as_slice()[..P * S]);
+        let row = |m: &[f64], i: usize| SVector::<f64, S>::from_fn(|j, _| m[i + j * P]);
+        let jc: [SVector<f64, S>; P] = std::array::from_fn(|i| row(jcs, i));
+        let solved = |mut v: SVector<f64, S>| {
+            small::llt_solve(&l, &mut v);
+            v
         };
-        let mut jc = [SVector::<f64, S>::zeros(); P_MAX];
-        let (mut x, mut y) = (jc, jc);
-        for i in 0..p {
-            jc[i] = row(&pr.jc, i);
-            x[i] = jc[i];
-            small::llt_solve(&l, &mut x[i]);
-            y[i] = if friction {
-                let mut v = row(&pr.w, i);
-                small::llt_solve(&l, &mut v);
-                v
-            } else {
-                x[i]
-            };
-            // Element stores: a slice copy of S values is a memcpy call.
+        let x = jc.map(solved);
+        let y = if friction {
+            std::array::from_fn(|i| solved(row(ws, i)))
+        } else {
+            x
+        };
+        let (xs, ys) = (
+            &mut pr.x.as_mut_slice()[..S * P],
+            &mut pr.y.as_mut_slice()[..S * P],
+        );
+        for i in 0..P {
             for j in 0..S {
-                pr.x.as_mut_slice()[i * S + j] = x[i][j];
-                pr.y.as_mut_slice()[i * S + j] = y[i][j];
+                xs[i * S + j] = x[i][j];
+                ys[i * S + j] = y[i][j];
             }
         }
-        for i in 0..p {
-            for k in 0..p {
-                pr.mc[(i, k)] = small::dot(&jc[i], &y[k]);
+        let mc = &mut pr.mc.as_mut_slice()[..P * P];
+        for k in 0..P {
+            for i in 0..P {
+                mc[i + k * P] = small::dot(&jc[i], &y[k]);
             }
         }
-        for (i, c) in self.contacts().iter().enumerate() {
+        for (i, c) in self.contacts().iter().enumerate().take(P) {
             let frictionless = small::dot(&jc[i], &x[i]);
             let scale = small::dot(&jc[i], &jc[i]);
-            self.check_contact_pivot(c, i, frictionless, scale, pr.mc[(i, i)], "K")?;
+            self.check_contact_pivot(c, i, frictionless, scale, mc[i + i * P], "K")?;
         }
-        // a = m_c⁻¹ (γ + Xᵀ n),  bᵀ = m_c⁻¹ Xᵀ.
-        let nle = SVector::<f64, S>::from_column_slice(pr.nle.as_slice());
-        let bt = pr.bt.as_mut_slice(); // p × s column-major
-        for i in 0..p {
-            pr.a[i] = pr.gamma[i] + small::dot(&x[i], &nle);
+        // a = m_c⁻¹ (γ + Xᵀ n),  bᵀ = m_c⁻¹ Xᵀ (p × s column-major).
+        let nle = &pr.nle.as_slice()[..S];
+        let nle = SVector::<f64, S>::from_fn(|j, _| nle[j]);
+        let (a, gamma) = (&mut pr.a.as_mut_slice()[..P], &pr.gamma.as_slice()[..P]);
+        let bt = &mut pr.bt.as_mut_slice()[..P * S];
+        for i in 0..P {
+            a[i] = gamma[i] + small::dot(&x[i], &nle);
             for j in 0..S {
-                bt[i + j * p] = x[i][j];
+                bt[i + j * P] = x[i][j];
             }
         }
-        if p == 1 {
-            let inv = 1.0 / pr.mc[(0, 0)];
-            pr.a[0] *= inv;
+        if P == 1 {
+            let inv = 1.0 / mc[0];
+            a[0] *= inv;
             for b in bt.iter_mut() {
                 *b *= inv;
             }
@@ -545,7 +586,27 @@ impl BracedSystem {
     /// `J_c,i M̃⁻¹ J_c,iᵀ` (> 0 unless the point cannot move along n̂; `scale` = |J_c,i|²) and
     /// the diagonal `m_c[i,i]` with friction (Painlevé); `friction` names the coefficient in
     /// the message (K, or μ_k on the active-set path).
+    #[inline]
     pub(crate) fn check_contact_pivot(
+        &self,
+        c: &Contact,
+        i: usize,
+        frictionless: f64,
+        scale: f64,
+        mii: f64,
+        friction: &str,
+    ) -> Result<()> {
+        if frictionless > 1e-12 * scale.max(1e-300) && mii > 1e-9 * frictionless {
+            return Ok(());
+        }
+        self.contact_pivot_error(c, i, frictionless, scale, mii, friction)
+    }
+
+    /// The error of [`check_contact_pivot`](Self::check_contact_pivot) (out of line: the
+    /// checks run every evaluation, the messages almost never).
+    #[cold]
+    #[inline(never)]
+    fn contact_pivot_error(
         &self,
         c: &Contact,
         i: usize,
@@ -768,6 +829,145 @@ impl BracedSystem {
         }
     }
 
+    /// [`solve`](Self::solve) on the structured path for s = S ≤ 8 joints and p = P ≤ 4
+    /// contacts in one pass, with the operations of `apply_input`, `solve_structured` and
+    /// `finish_currents` in the same order (bit-identical results, the same errors) on
+    /// fixed-size arrays: clip, `τ = K_m i` (+ w), `f_n = a − bᵀτ`, `q̈ = M̃⁻¹(τ − n + Wᵀf_n)`
+    /// by the Cholesky factor, di/dt, f_t = K f_n, and one finiteness pass over q̈, f_n and
+    /// di/dt (the per-quantity checks, for the message, only when it fails). `None` when the
+    /// factor is not the S × S variant (nothing done then).
+    fn solve_fixed<const S: usize, const P: usize>(
+        &self,
+        sd: &mut SystemData,
+        u: &[f64],
+        current: Option<&[f64]>,
+    ) -> Option<Result<()>>
+    where
+        SpdFactor: FixedFactor<S>,
+    {
+        let (pr, so) = (&sd.prepared, &mut sd.solution);
+        let l = pr.factor.lower()?;
+        Some(self.solve_sized::<S, P>(l, pr, so, u, current))
+    }
+
+    /// The body of [`solve_fixed`](Self::solve_fixed) with the factor L of M̃.
+    #[inline]
+    fn solve_sized<const S: usize, const P: usize>(
+        &self,
+        l: &SMatrix<f64, S, S>,
+        pr: &super::data::Prepared,
+        so: &mut super::data::Solution,
+        u: &[f64],
+        current: Option<&[f64]>,
+    ) -> Result<()> {
+        check_vector("u", u, S)?;
+        let actuation = self.actuation();
+        let state = match actuation {
+            Actuation::Voltage => {
+                let i = current_state(current)?;
+                check_vector("current", i, S)?;
+                &i[..S]
+            }
+            _ => &[],
+        };
+        let u = &u[..S];
+        let km = &self.km[..S];
+        let input = &mut so.input.as_mut_slice()[..S];
+        let saturated = &mut so.saturated[..S];
+        let cur = &mut so.current.as_mut_slice()[..S];
+        let tau = &mut so.tau.as_mut_slice()[..S];
+        match actuation {
+            Actuation::Torque => {
+                for j in 0..S {
+                    input[j] = u[j];
+                    saturated[j] = None;
+                    tau[j] = u[j];
+                    cur[j] = 0.0;
+                }
+            }
+            Actuation::Current => {
+                let lim = &self.current_limit[..S];
+                for j in 0..S {
+                    let v = u[j].clamp(-lim[j], lim[j]);
+                    input[j] = v;
+                    saturated[j] = (v != u[j]).then_some(Limit::Current);
+                    cur[j] = v;
+                    tau[j] = km[j] * v;
+                }
+            }
+            Actuation::Voltage => {
+                let lim = &self.voltage_limit[..S];
+                for j in 0..S {
+                    let v = u[j].clamp(-lim[j], lim[j]);
+                    input[j] = v;
+                    saturated[j] = (v != u[j]).then_some(Limit::Voltage);
+                    cur[j] = state[j];
+                    tau[j] = km[j] * state[j];
+                }
+            }
+        }
+        if so.disturbed {
+            let w = &so.disturbance.as_slice()[..S];
+            for j in 0..S {
+                tau[j] += w[j];
+            }
+        }
+        // f_n = a − bᵀτ and q̈ = M̃⁻¹(τ − n + Wᵀ f_n); the sums in order from their first
+        // term, as `Iterator::sum` (from −0.0) on the dynamic path.
+        let (a, bt) = (&pr.a.as_slice()[..P], &pr.bt.as_slice()[..P * S]);
+        let (w, nle) = (&pr.w.as_slice()[..P * S], &pr.nle.as_slice()[..S]);
+        let mut f = [0.0; P];
+        for i in 0..P {
+            let mut d = bt[i] * tau[0];
+            for j in 1..S {
+                d += bt[i + j * P] * tau[j];
+            }
+            f[i] = a[i] - d;
+        }
+        let mut qdd = SVector::<f64, S>::from_fn(|j, _| tau[j] - nle[j]);
+        if P > 0 {
+            for j in 0..S {
+                let mut d = w[j * P] * f[0];
+                for i in 1..P {
+                    d += w[i + j * P] * f[i];
+                }
+                qdd[j] += d;
+            }
+        }
+        small::llt_solve(l, &mut qdd);
+        so.qdd.as_mut_slice()[..S].copy_from_slice(qdd.as_slice());
+        so.f_n.as_mut_slice()[..P].copy_from_slice(&f);
+        let f_t = &mut so.f_t.as_mut_slice()[..P];
+        for (i, c) in self.contacts().iter().enumerate().take(P) {
+            f_t[i] = c.friction() * f[i];
+        }
+        // di/dt = (v − R i − K_m q̇) / L, held at 0 at the current limit when it would
+        // push further out.
+        let di_dt = &mut so.di_dt.as_mut_slice()[..S];
+        if actuation.has_current_state() {
+            let (r, ind) = (&self.resistance[..S], &self.inductance[..S]);
+            let (ilim, qd) = (&self.current_limit[..S], &pr.qd.as_slice()[..S]);
+            for j in 0..S {
+                let mut rate = (input[j] - r[j] * cur[j] - km[j] * qd[j]) / ind[j];
+                let i = cur[j];
+                if (i >= ilim[j] && rate > 0.0) || (i <= -ilim[j] && rate < 0.0) {
+                    rate = 0.0;
+                    saturated[j] = Some(Limit::Current);
+                }
+                di_dt[j] = rate;
+            }
+        } else {
+            di_dt.fill(0.0);
+        }
+        let finite = |v: &[f64]| v.iter().fold(true, |ok, x| ok & x.is_finite());
+        if !(finite(qdd.as_slice()) & finite(&f) & finite(di_dt)) {
+            check_output("qdd", so.qdd.as_slice())?;
+            check_output("f_n", so.f_n.as_slice())?;
+            check_output("di/dt", so.di_dt.as_slice())?;
+        }
+        Ok(())
+    }
+
     /// Friction magnitudes, and the current limit in voltage mode (di/dt = 0 at the limit when
     /// it would push further out).
     fn finish_currents(&self, sd: &mut SystemData) {
@@ -790,6 +990,67 @@ impl BracedSystem {
             so.di_dt.fill(0.0);
         }
     }
+}
+
+/// The constrained map of the bilateral path for s = S ≤ 8 straight from the Cholesky factor
+/// of M̃ ([`BracedSystem::constrained_map`]): M̃⁻¹ column by column
+/// ([`llt_solve_unit`](small::llt_solve_unit)), `Q = M̃⁻¹ − Y bᵀ` and
+/// `q̈₀ = −M̃⁻¹n + Y a`, with the operations of the dynamic path in the same order (nalgebra's
+/// `gemv` sums column by column: `q̈₀_j = −M̃⁻¹_j0 n_0 − M̃⁻¹_j1 n_1 − … + Y_j0 a_0 + …`).
+/// Writes Q and q̈₀ (not the M̃⁻¹ buffer) and returns whether both are finite; `None` when the
+/// factor is not the S × S variant (nothing written then).
+fn constrained_map_fixed<const S: usize>(
+    pr: &super::data::Prepared,
+    cm: &mut super::data::ConstrainedMap,
+    p: usize,
+) -> Option<bool>
+where
+    SpdFactor: FixedFactor<S>,
+{
+    let l = pr.factor.lower()?;
+    let minv: [SVector<f64, S>; S] = std::array::from_fn(|c| small::llt_solve_unit(l, c));
+    let nle = &pr.nle.as_slice()[..S];
+    let mut offset = SVector::<f64, S>::from_fn(|j, _| -(minv[0][j] * nle[0]));
+    for c in 1..S {
+        for j in 0..S {
+            offset[j] -= minv[c][j] * nle[c];
+        }
+    }
+    // Y (s × p, column k at k S), bᵀ (p × s, entry (k, c) at k + c p).
+    let (y, bt, a) = (
+        &pr.y.as_slice()[..S * p],
+        &pr.bt.as_slice()[..p * S],
+        &pr.a.as_slice()[..p],
+    );
+    let map = &mut cm.map.as_mut_slice()[..S * S];
+    let mut finite = true;
+    for c in 0..S {
+        let bt_c = &bt[c * p..c * p + p];
+        for j in 0..S {
+            let mut q = minv[c][j];
+            if p > 0 {
+                // Σ_k Y_jk b_kc from the first term (the dynamic path's `sum`).
+                let mut d = y[j] * bt_c[0];
+                for k in 1..p {
+                    d += y[j + k * S] * bt_c[k];
+                }
+                q -= d;
+            }
+            map[j + c * S] = q;
+            finite &= q.is_finite();
+        }
+    }
+    for k in 0..p {
+        for j in 0..S {
+            offset[j] += y[j + k * S] * a[k];
+        }
+    }
+    let out = &mut cm.offset.as_mut_slice()[..S];
+    for j in 0..S {
+        out[j] = offset[j];
+        finite &= offset[j].is_finite();
+    }
+    Some(finite)
 }
 
 /// One contact's geometry at an evaluation ([`BracedSystem::contact_geometry`]).
