@@ -15,22 +15,24 @@ use faer::dyn_stack::MemStack;
 use faer::linalg::lu::partial_pivoting as plu;
 use nalgebra::{DVector, Matrix3xX, SMatrix, SVector, Vector2, Vector3};
 
-/// `Some(self.f::<S, P>(args))` for s = S ≤ 8 joints and p = P ≤ [`P_MAX`] contacts (the
-/// fixed-size kernels, each size its own unrolled code), `None` for other sizes.
+/// `self.f::<S, P>(args)` for s = S ≤ 8 joints and p = P ≤ [`P_MAX`] contacts (the
+/// fixed-size kernels, each size its own unrolled code), `otherwise` for other sizes. The
+/// call is the match's value, so its `Result` is written in place (no copy through an
+/// `Option`).
 macro_rules! with_fixed_size {
-    ($s:expr, $p:expr, $this:ident . $f:ident $args:tt) => {
-        with_fixed_size!(@arms ($s, $p), $this, $f, $args, [1 2 3 4 5 6 7 8])
+    ($s:expr, $p:expr, $this:ident . $f:ident $args:tt, $otherwise:expr) => {
+        with_fixed_size!(@arms ($s, $p), $this, $f, $args, $otherwise, [1 2 3 4 5 6 7 8])
     };
-    (@arms $sp:expr, $this:ident, $f:ident, $args:tt, [$($n:literal)*]) => {
+    (@arms $sp:expr, $this:ident, $f:ident, $args:tt, $otherwise:expr, [$($n:literal)*]) => {
         match $sp {
             $(
-                ($n, 0) => Some($this.$f::<$n, 0> $args),
-                ($n, 1) => Some($this.$f::<$n, 1> $args),
-                ($n, 2) => Some($this.$f::<$n, 2> $args),
-                ($n, 3) => Some($this.$f::<$n, 3> $args),
-                ($n, 4) => Some($this.$f::<$n, 4> $args),
+                ($n, 0) => $this.$f::<$n, 0> $args,
+                ($n, 1) => $this.$f::<$n, 1> $args,
+                ($n, 2) => $this.$f::<$n, 2> $args,
+                ($n, 3) => $this.$f::<$n, 3> $args,
+                ($n, 4) => $this.$f::<$n, 4> $args,
             )*
-            _ => None,
+            _ => $otherwise,
         }
     };
 }
@@ -122,11 +124,20 @@ impl BracedSystem {
             return Err(Error::NotPrepared { call: "solve" });
         }
         if !sd.prepared.active.general && self.settings().solver == Solver::Structured {
-            let solved = with_fixed_size!(sd.s, sd.p, self.solve_fixed(sd, u, current));
-            if let Some(Some(result)) = solved {
-                return result;
-            }
+            let (s, p) = (sd.s, sd.p);
+            return with_fixed_size!(
+                s,
+                p,
+                self.solve_fixed(sd, u, current),
+                self.solve_dynamic(sd, u, current)
+            );
         }
+        self.solve_dynamic(sd, u, current)
+    }
+
+    /// [`solve`](Self::solve) in the dynamic buffers (any s, p, either solver, the active
+    /// set), after the checks of `solve`.
+    fn solve_dynamic(&self, sd: &mut SystemData, u: &[f64], current: Option<&[f64]>) -> Result<()> {
         self.apply_input(sd, u, current)?;
         match self.settings().solver {
             // The active set has its own block solve (the general LU is the bilateral path's
@@ -498,10 +509,8 @@ impl BracedSystem {
     /// size on the stack for s ≤ 8 and p ≤ 4 ([`factor_fixed`](Self::factor_fixed)), in the
     /// dynamic buffers with faer otherwise ([`factor_dynamic`](Self::factor_dynamic)).
     fn factor(&self, sd: &mut SystemData) -> Result<()> {
-        match with_fixed_size!(sd.s, sd.p, self.factor_fixed(sd)) {
-            Some(result) => result,
-            None => self.factor_dynamic(sd),
-        }
+        let (s, p) = (sd.s, sd.p);
+        with_fixed_size!(s, p, self.factor_fixed(sd), self.factor_dynamic(sd))
     }
 
     /// [`factor`](Self::factor) for s = S ≤ 8 joints and p = P ≤ 4 contacts: M̃ and the
@@ -527,18 +536,24 @@ impl BracedSystem {
         // Sliced once to their constant lengths: no bounds check per entry below.
         // J_c, W: p × s column-major, entry (i, j) at i + j P; X, Y: s × p, column i at i S.
         let (jcs, ws) = (&pr.jc.as_slice()[..P * S], &pr.w.as_slice()[..P * S]);
-        let row = |m: &[f64], i: usize| SVector::<f64, S>::from_fn(|j, _| m[i + j * P]);
-        let jc: [SVector<f64, S>; P] = std::array::from_fn(|i| row(jcs, i));
-        let solved = |mut v: SVector<f64, S>| {
-            small::llt_solve(&l, &mut v);
-            v
-        };
-        let x = jc.map(solved);
-        let y = if friction {
-            std::array::from_fn(|i| solved(row(ws, i)))
-        } else {
-            x
-        };
+        // Loops over the constant P (unrolled; closures over i would keep the checks).
+        let mut jc = [SVector::<f64, S>::zeros(); P];
+        let (mut x, mut y) = (jc, jc);
+        for i in 0..P {
+            for j in 0..S {
+                jc[i][j] = jcs[i + j * P];
+            }
+            x[i] = jc[i];
+            small::llt_solve(&l, &mut x[i]);
+            if friction {
+                for j in 0..S {
+                    y[i][j] = ws[i + j * P];
+                }
+                small::llt_solve(&l, &mut y[i]);
+            } else {
+                y[i] = x[i];
+            }
+        }
         let (xs, ys) = (
             &mut pr.x.as_mut_slice()[..S * P],
             &mut pr.y.as_mut_slice()[..S * P],
@@ -834,20 +849,22 @@ impl BracedSystem {
     /// `finish_currents` in the same order (bit-identical results, the same errors) on
     /// fixed-size arrays: clip, `τ = K_m i` (+ w), `f_n = a − bᵀτ`, `q̈ = M̃⁻¹(τ − n + Wᵀf_n)`
     /// by the Cholesky factor, di/dt, f_t = K f_n, and one finiteness pass over q̈, f_n and
-    /// di/dt (the per-quantity checks, for the message, only when it fails). `None` when the
-    /// factor is not the S × S variant (nothing done then).
+    /// di/dt (the per-quantity checks, for the message, only when it fails). The dynamic
+    /// path when the factor is not the S × S variant.
     fn solve_fixed<const S: usize, const P: usize>(
         &self,
         sd: &mut SystemData,
         u: &[f64],
         current: Option<&[f64]>,
-    ) -> Option<Result<()>>
+    ) -> Result<()>
     where
         SpdFactor: FixedFactor<S>,
     {
         let (pr, so) = (&sd.prepared, &mut sd.solution);
-        let l = pr.factor.lower()?;
-        Some(self.solve_sized::<S, P>(l, pr, so, u, current))
+        match pr.factor.lower() {
+            Some(l) => self.solve_sized::<S, P>(l, pr, so, u, current),
+            None => self.solve_dynamic(sd, u, current),
+        }
     }
 
     /// The body of [`solve_fixed`](Self::solve_fixed) with the factor L of M̃.
