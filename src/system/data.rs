@@ -238,20 +238,21 @@ impl Prepared {
     /// `f_n = a − bᵀτ` into `out` (lengths s and p, checked by the caller).
     #[inline]
     pub(crate) fn reaction_force(&self, tau: &[f64], out: &mut [f64]) {
-        // bᵀ is p × s, column-major: column j is the chunk j. The sums Σ_j b_ij τ_j run over
-        // the columns in order of j from −0.0, the rounding of `Iterator::sum` on row i.
+        // bᵀ is p × s, column-major: entry (i, j) at i + j p. The sums Σ_j b_ij τ_j fold
+        // from −0.0 in order of j, the rounding of `Iterator::sum` on row i.
         let (p, bt) = (out.len(), self.bt.as_slice());
-        if p == 0 {
+        if p == 1 {
+            // One row, contiguous (the bilateral single contact of the paper's arm).
+            let d = bt.iter().zip(tau).fold(-0.0, |d, (b, t)| d + b * t);
+            out[0] = self.a[0] - d;
             return;
         }
-        out.fill(-0.0);
-        for (col, t) in bt.chunks_exact(p).zip(tau) {
-            for (f, b) in out.iter_mut().zip(col) {
-                *f += b * t;
+        for (i, f) in out.iter_mut().enumerate() {
+            let mut d = -0.0;
+            for (j, t) in tau.iter().enumerate() {
+                d += bt[i + j * p] * t;
             }
-        }
-        for (f, a) in out.iter_mut().zip(self.a.as_slice()) {
-            *f = a - *f;
+            *f = self.a[i] - d;
         }
     }
 }
