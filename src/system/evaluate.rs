@@ -302,58 +302,67 @@ impl BracedSystem {
             }
         }
         if !cm.valid {
-            cm.minv.fill_with_identity();
-            pr.factor
-                .solve_mut(&pr.chol, &mut cm.minv, &mut sd.scratch.stack);
-            cm.map.copy_from(&cm.minv);
-            cm.offset.gemv(-1.0, &cm.minv, &pr.nle, 0.0);
-            if sd.p > 0 {
-                // Q −= Y bᵀ by loops: with many contacts (p ≳ 16) nalgebra hands this product
-                // to matrixmultiply, which allocates its packing buffers.
-                if pr.active.general {
-                    // Active set: bᵀ has rows for the closed contacts only (the others are 0).
-                    let rows = &pr.active.coef_rows;
-                    for l in 0..cm.map.ncols() {
-                        for j in 0..cm.map.nrows() {
-                            cm.map[(j, l)] -= rows
-                                .iter()
-                                .filter(|&&k| k < sd.p)
-                                .map(|&k| pr.y[(j, k)] * pr.bt[(k, l)])
-                                .sum::<f64>();
-                        }
-                    }
-                } else {
-                    for l in 0..cm.map.ncols() {
-                        for j in 0..cm.map.nrows() {
-                            cm.map[(j, l)] -=
-                                (0..sd.p).map(|k| pr.y[(j, k)] * pr.bt[(k, l)]).sum::<f64>();
-                        }
-                    }
-                }
-                cm.offset.gemv(1.0, &pr.y, &pr.a, 1.0);
-            }
-            if pr.active.general {
-                // The sticking contacts' tangential rows: − X_t b_tᵀ, + X_t a_t.
-                let (ac, p) = (&pr.active, sd.p);
-                // Only the rows with coefficients (the others are zero).
-                for k in ac.coef_rows.iter().filter(|&&r| r >= p).map(|&r| r - p) {
-                    if ac.at[k] == 0.0 && ac.btt.row(k).iter().all(|&v| v == 0.0) {
-                        continue;
-                    }
-                    for j in 0..sd.s {
-                        let x = ac.xall[(j, p + k)];
-                        cm.offset[j] += x * ac.at[k];
-                        for l in 0..sd.s {
-                            cm.map[(j, l)] -= x * ac.btt[(k, l)];
-                        }
-                    }
-                }
-            }
-            check_output("constrained map", cm.map.as_slice())?;
-            check_output("constrained map offset", cm.offset.as_slice())?;
-            cm.valid = true;
+            self.constrained_map_dynamic(sd)?;
         }
+        let cm = &sd.map;
         Ok((&cm.map, &cm.offset))
+    }
+
+    /// [`constrained_map`](Self::constrained_map) in the dynamic buffers (any s, the active
+    /// set): M̃⁻¹ by a solve with the identity, then the index loops.
+    fn constrained_map_dynamic(&self, sd: &mut SystemData) -> Result<()> {
+        let (pr, cm) = (&sd.prepared, &mut sd.map);
+        cm.minv.fill_with_identity();
+        pr.factor
+            .solve_mut(&pr.chol, &mut cm.minv, &mut sd.scratch.stack);
+        cm.map.copy_from(&cm.minv);
+        cm.offset.gemv(-1.0, &cm.minv, &pr.nle, 0.0);
+        if sd.p > 0 {
+            // Q −= Y bᵀ by loops: with many contacts (p ≳ 16) nalgebra hands this product
+            // to matrixmultiply, which allocates its packing buffers.
+            if pr.active.general {
+                // Active set: bᵀ has rows for the closed contacts only (the others are 0).
+                let rows = &pr.active.coef_rows;
+                for l in 0..cm.map.ncols() {
+                    for j in 0..cm.map.nrows() {
+                        cm.map[(j, l)] -= rows
+                            .iter()
+                            .filter(|&&k| k < sd.p)
+                            .map(|&k| pr.y[(j, k)] * pr.bt[(k, l)])
+                            .sum::<f64>();
+                    }
+                }
+            } else {
+                for l in 0..cm.map.ncols() {
+                    for j in 0..cm.map.nrows() {
+                        cm.map[(j, l)] -=
+                            (0..sd.p).map(|k| pr.y[(j, k)] * pr.bt[(k, l)]).sum::<f64>();
+                    }
+                }
+            }
+            cm.offset.gemv(1.0, &pr.y, &pr.a, 1.0);
+        }
+        if pr.active.general {
+            // The sticking contacts' tangential rows: − X_t b_tᵀ, + X_t a_t.
+            let (ac, p) = (&pr.active, sd.p);
+            // Only the rows with coefficients (the others are zero).
+            for k in ac.coef_rows.iter().filter(|&&r| r >= p).map(|&r| r - p) {
+                if ac.at[k] == 0.0 && ac.btt.row(k).iter().all(|&v| v == 0.0) {
+                    continue;
+                }
+                for j in 0..sd.s {
+                    let x = ac.xall[(j, p + k)];
+                    cm.offset[j] += x * ac.at[k];
+                    for l in 0..sd.s {
+                        cm.map[(j, l)] -= x * ac.btt[(k, l)];
+                    }
+                }
+            }
+        }
+        check_output("constrained map", cm.map.as_slice())?;
+        check_output("constrained map offset", cm.offset.as_slice())?;
+        cm.valid = true;
+        Ok(())
     }
 
     /// The names of the contacts with indices `indices`.
@@ -1114,7 +1123,7 @@ fn check_length(argument: &'static str, values: &[f64], expected: usize) -> Resu
 #[cfg(test)]
 mod tests {
     use crate::contact::{Plane, Sphere, SurfaceSpec};
-    use crate::system::{FrictionModel, SystemSettings};
+    use crate::system::{FrictionModel, Limit, Solver, SystemSettings};
     use crate::{Actuation, BracedSystem, Contact, ContactSpec, Model};
 
     fn contact(model: &Model, point: &str, surface: SurfaceSpec, friction: f64) -> Contact {
@@ -1174,6 +1183,145 @@ mod tests {
             );
         }
         out
+    }
+
+    /// The paper arm with one bilateral contact in each actuation mode, with motor limits
+    /// (2 A, 10 V; the paper's motors have none) that the inputs below reach.
+    fn paper_arms() -> Vec<BracedSystem> {
+        let settings = SystemSettings {
+            friction_model: FrictionModel::Regularized,
+            ..Default::default()
+        };
+        let paper = Model::paper_arm();
+        [Actuation::Torque, Actuation::Current, Actuation::Voltage]
+            .into_iter()
+            .map(|a| {
+                let c = contact(&paper, "elbow", plane([0.0, 0.0, 1.0], 0.0), 0.1);
+                let mut sys =
+                    BracedSystem::with_settings(paper.clone(), vec![c], a, settings).unwrap();
+                if a != Actuation::Torque {
+                    sys.current_limit.fill(2.0);
+                    sys.voltage_limit.fill(10.0);
+                }
+                sys
+            })
+            .collect()
+    }
+
+    fn bits(v: &nalgebra::DVector<f64>) -> Vec<u64> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    /// The fixed-size solve (one pass over const-length slices) against the dynamic one
+    /// (`apply_input`, `solve_structured`, `finish_currents`) on the same prepared state, bit
+    /// for bit (signed zeros included) in every actuation mode, with inputs beyond the motor
+    /// limits, currents at their limit and a disturbance torque; overflowing inputs give the
+    /// same error on both. The constrained map from the factor against the dynamic one (the
+    /// identity solve and index loops), bit for bit; and `Q τ + q̈₀` against q̈ of the
+    /// general solver (faer's LU of the whole augmented system, an independent path).
+    #[test]
+    fn fixed_size_solve_and_map_match_the_dynamic_ones() {
+        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut uniform = |lo: f64, hi: f64| {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            lo + (hi - lo) * (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut all = paper_arms();
+        all.extend(systems());
+        let (mut compared, mut clipped, mut held) = (0, 0, 0);
+        for sys in all {
+            let (s, p) = (sys.dof(), sys.contact_count());
+            let general = BracedSystem::with_settings(
+                sys.model().clone(),
+                sys.contacts().to_vec(),
+                sys.actuation(),
+                SystemSettings {
+                    solver: Solver::General,
+                    ..*sys.settings()
+                },
+            )
+            .unwrap();
+            let (mut sd, mut gd) = (sys.create_data(), general.create_data());
+            let limits = sys.current_limits().to_vec();
+            for n in 0..40 {
+                let q: Vec<f64> = (0..s).map(|_| uniform(-2.5, 2.5)).collect();
+                let qd: Vec<f64> = (0..s).map(|_| uniform(-1.0, 1.0)).collect();
+                let u: Vec<f64> = (0..s).map(|_| uniform(-40.0, 40.0)).collect();
+                // Every fourth state with each finite current limit reached.
+                let i: Vec<f64> = (0..s)
+                    .map(|j| match n % 4 {
+                        0 if limits[j].is_finite() => limits[j] * uniform(-1.2, 1.2).signum(),
+                        _ => uniform(-2.0, 2.0),
+                    })
+                    .collect();
+                let w: Vec<f64> = (0..s).map(|_| uniform(-0.5, 0.5)).collect();
+                let disturbance = if n % 3 == 0 { w } else { vec![0.0; s] };
+                sd.set_disturbance_torque(&disturbance).unwrap();
+                gd.set_disturbance_torque(&disturbance).unwrap();
+                if sys.prepare(&mut sd, &q, &qd).is_err() {
+                    continue;
+                }
+                sys.solve(&mut sd, &u, Some(&i)).unwrap();
+                let so = &sd.solution;
+                let fixed = [&so.input, &so.current, &so.tau, &so.qdd, &so.f_n, &so.f_t]
+                    .map(bits)
+                    .to_vec();
+                let (fixed_rates, fixed_saturated) = (bits(&so.di_dt), so.saturated.clone());
+                sys.solve_dynamic(&mut sd, &u, Some(&i)).unwrap();
+                let so = &sd.solution;
+                let dynamic = [&so.input, &so.current, &so.tau, &so.qdd, &so.f_n, &so.f_t]
+                    .map(bits)
+                    .to_vec();
+                let names = ["input", "current", "tau", "qdd", "f_n", "f_t"];
+                for (name, (a, b)) in names.iter().zip(fixed.iter().zip(&dynamic)) {
+                    assert_eq!(a, b, "s = {s}, p = {p}, {:?}: {name}", sys.actuation());
+                }
+                assert_eq!(fixed_rates, bits(&so.di_dt), "s = {s}, p = {p}: di/dt");
+                assert_eq!(fixed_saturated, so.saturated, "s = {s}, p = {p}: saturated");
+                clipped += so.saturated.iter().filter(|l| l.is_some()).count();
+                held += so
+                    .saturated
+                    .iter()
+                    .filter(|l| **l == Some(Limit::Current))
+                    .count();
+                // The same error from both paths for an input too large for f64.
+                let huge = vec![1e308; s];
+                let (a, b) = (
+                    sys.solve(&mut sd, &huge, Some(&huge)),
+                    sys.solve_dynamic(&mut sd, &huge, Some(&huge)),
+                );
+                assert_eq!(format!("{a:?}"), format!("{b:?}"), "s = {s}, p = {p}");
+                // The constrained map: the fixed path (a fresh prepare), then the dynamic one.
+                sys.prepare(&mut sd, &q, &qd).unwrap();
+                let (map, offset) = sys.constrained_map(&mut sd).unwrap();
+                let (map, offset) = (map.clone(), offset.clone());
+                sys.constrained_map_dynamic(&mut sd).unwrap();
+                let map_bits = |m: &nalgebra::DMatrix<f64>| -> Vec<u64> {
+                    m.iter().map(|x| x.to_bits()).collect()
+                };
+                assert_eq!(map_bits(&map), map_bits(&sd.map.map), "s = {s}, p = {p}: Q");
+                assert_eq!(
+                    bits(&offset),
+                    bits(&sd.map.offset),
+                    "s = {s}, p = {p}: qdd0"
+                );
+                // q̈ = Q τ + q̈₀ against the general solver's q̈ for the torque τ.
+                general.prepare(&mut gd, &q, &qd).unwrap();
+                general.solve(&mut gd, &u, Some(&i)).unwrap();
+                let qdd = &map * gd.joint_torques() + &offset;
+                let scale = gd.qdd().amax().max(1.0);
+                let err = (&qdd - gd.qdd()).amax();
+                assert!(
+                    err < 1e-9 * scale,
+                    "s = {s}, p = {p}: |Qτ + q̈₀ − q̈| = {err:e}"
+                );
+                compared += 1;
+            }
+        }
+        assert!(compared >= 150, "{compared} states compared");
+        assert!(clipped > 0 && held > 0, "clipped {clipped}, held {held}");
     }
 
     /// The fixed-size factor (own unrolled kernels) against the dynamic one (nalgebra's
