@@ -238,12 +238,21 @@ impl Prepared {
     /// `f_n = a − bᵀτ` into `out` (lengths s and p, checked by the caller).
     #[inline]
     pub(crate) fn reaction_force(&self, tau: &[f64], out: &mut [f64]) {
-        // bᵀ is p × s, column-major: row i is bt[i], bt[i + p], ... (slices, not (i, j)
-        // indexing, which costs a bounds check per element on this once-per-step path).
+        // bᵀ is p × s, column-major: entry (i, j) at i + j p. The sums Σ_j b_ij τ_j fold
+        // from −0.0 in order of j, the rounding of `Iterator::sum` on row i.
         let (p, bt) = (out.len(), self.bt.as_slice());
+        if p == 1 {
+            // One row, contiguous (the bilateral single contact of the paper's arm).
+            let d = bt.iter().zip(tau).fold(-0.0, |d, (b, t)| d + b * t);
+            out[0] = self.a[0] - d;
+            return;
+        }
         for (i, f) in out.iter_mut().enumerate() {
-            let row = bt[i..].iter().step_by(p);
-            *f = self.a[i] - row.zip(tau).map(|(b, t)| b * t).sum::<f64>();
+            let mut d = -0.0;
+            for (j, t) in tau.iter().enumerate() {
+                d += bt[i + j * p] * t;
+            }
+            *f = self.a[i] - d;
         }
     }
 }
