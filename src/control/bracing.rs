@@ -77,7 +77,7 @@ use super::telemetry::{self, Meaning, TelemetryChannel};
 use super::trajectory::TrajectorySpec;
 use super::{ControlContext, Controller, MotorInversion, State, VoltageLaw};
 use crate::error::{Error, Result};
-use crate::linalg::products::{gemv, gemv_tr, mul_ab, mul_abt, sub_atb};
+use crate::linalg::products::{dot, gemv, gemv_tr, mul_ab, mul_abt, sub_atb};
 use crate::linalg::{SpdFactor, smallest_eigenvalue};
 use crate::system::BracedSystem;
 use faer::Par;
@@ -353,18 +353,15 @@ impl TaskTerms {
     }
 }
 
-/// The task manipulability of the telemetry (see `task_manipulability`): the stacked task
-/// rows J (m_tot × s), `J Jᵀ` (m_tot × m_tot), `J_c J_cᵀ` over the pc closed contacts and its
-/// Cholesky factor L in place (the leading pc × pc of p × p), `Vᵀ = J_c Jᵀ` and `L⁻¹Vᵀ` (the
-/// leading pc rows of p × m_tot), and the last value (m/rad).
+/// The task manipulability of the telemetry (see `task_manipulability`): the rows of the pc
+/// closed contacts' J_c and of the stacked task rows J (m_tot), each contiguous (length s),
+/// their lower Gram matrix (n × n, n = pc + m_tot, row-major) factored in place on its
+/// leading pc block, with `L⁻¹Vᵀ` in its last m_tot rows, `J P Jᵀ` (m_tot × m_tot) and the
+/// last value (m/rad).
 struct Manipulability {
-    /// J_c with zero rows for the open contacts (p × s).
-    jc_closed: DMatrix<f64>,
-    stacked: DMatrix<f64>,
+    rows: Vec<f64>,
+    gram: Vec<f64>,
     stacked_gram: DMatrix<f64>,
-    jc_gram: DMatrix<f64>,
-    vmat: DMatrix<f64>,
-    vtmp: DMatrix<f64>,
     value: f64,
 }
 
@@ -529,12 +526,9 @@ impl BracingController {
             sigma: vec![f64::NAN; tasks.len()],
             lambda2: vec![0.0; tasks.len()],
             manipulability: Manipulability {
-                jc_closed: DMatrix::zeros(p, s),
-                stacked: DMatrix::zeros(mtot, s),
+                rows: vec![0.0; (p + mtot) * s],
+                gram: vec![0.0; (p + mtot) * (p + mtot)],
                 stacked_gram: DMatrix::zeros(mtot, mtot),
-                jc_gram: DMatrix::zeros(p, p),
-                vmat: DMatrix::zeros(p, mtot),
-                vtmp: DMatrix::zeros(p, mtot),
                 value: f64::NAN,
             },
             scratch: Scratch {
@@ -593,19 +587,27 @@ impl BracingController {
         let nf = self.f_cmd.len();
         let force_on = self.phases.force_on();
         let fp = &mut self.force;
-        fp.m1.fill_with_identity();
-        fp.tau_f.fill(0.0);
-        self.f_ff.fill(0.0);
+        // By slices: nalgebra's fill_with_identity and fill cost ten times more here.
+        let m1 = fp.m1.as_mut_slice();
+        m1.fill(0.0);
+        for d in m1.iter_mut().step_by(fp.tau_f.len() + 1) {
+            *d = 1.0;
+        }
+        fp.tau_f.as_mut_slice().fill(0.0);
+        self.f_ff.as_mut_slice().fill(0.0);
         let mut any = false;
+        let (p, s) = bt.shape();
+        let (bt_s, bt_on) = (bt.as_slice(), fp.bt_on.as_mut_slice());
         for c in 0..nf {
             let on = force_on && modes[c].is_closed();
             self.on[c] = on;
+            // Row c of the column-major p × s bᵀ into row c of the nf × s bᵀ_on.
+            for j in 0..s {
+                bt_on[c + j * nf] = if on { bt_s[c + j * p] } else { 0.0 };
+            }
             if on {
                 any = true;
-                fp.bt_on.row_mut(c).copy_from(&bt.row(c));
                 self.f_ff[c] = self.f_cmd[c];
-            } else {
-                fp.bt_on.row_mut(c).fill(0.0);
             }
         }
         if !any {
@@ -705,7 +707,9 @@ impl BracingController {
 
     fn paper(&mut self, ctx: &ControlContext<'_>) {
         // τ = τ_f + M₁M₁⁺Δτ₁ + M₁M₂Δτ₂ with M₁⁺ = M₁ (symmetric idempotent), M₂ = I − M₁⁺M₁.
-        self.tau.copy_from(&self.force.tau_f);
+        self.tau
+            .as_mut_slice()
+            .copy_from_slice(self.force.tau_f.as_slice());
         self.feedforward_torque(ctx);
         if let Some(k) = self.brace_task() {
             // + M₁ Δτ_brace: the brace-point task, projected so that f_n stays exact.
@@ -726,7 +730,7 @@ impl BracingController {
         self.tasks[1].pd_torque(&mut self.dtau);
         // M₂ Δτ₂ = Δτ₂ − M₁⁺(M₁ Δτ₂)
         gemv(&mut sc.m1_dtau, 1.0, m1, self.dtau.as_slice(), 0.0);
-        sc.tmp.copy_from(&self.dtau);
+        sc.tmp.as_mut_slice().copy_from_slice(self.dtau.as_slice());
         gemv(&mut sc.tmp, -1.0, m1, sc.m1_dtau.as_slice(), 1.0);
         gemv(&mut self.tau, 1.0, m1, sc.tmp.as_slice(), 1.0); // + M₁ M₂ Δτ₂ (= 0 up to rounding)
         if let Some(p) = &self.posture {
@@ -738,18 +742,22 @@ impl BracingController {
     fn prioritized(&mut self, state: &State<'_>, ctx: &mut ControlContext<'_>) -> Result<()> {
         let inverse_dynamics = self.form == BracingForm::InverseDynamics;
         let (q_map, qdd0) = ctx.constrained_map()?;
-        self.qdd0.copy_from(qdd0);
+        self.qdd0.as_mut_slice().copy_from_slice(qdd0.as_slice());
         for (task, tt) in self.tasks.iter().zip(&mut self.task_terms) {
             mul_ab(&mut tt.a, &task.js, q_map);
         }
         if let Some(p) = &mut self.posture {
             p.terms.a.copy_from(q_map);
         }
-        self.tau.copy_from(&self.force.tau_f);
+        self.tau
+            .as_mut_slice()
+            .copy_from_slice(self.force.tau_f.as_slice());
         if !inverse_dynamics {
             self.feedforward_torque(ctx);
         }
-        self.nproj.copy_from(&self.force.m1);
+        self.nproj
+            .as_mut_slice()
+            .copy_from_slice(self.force.m1.as_slice());
         // The brace-point task (approach, release) first, then the motion tasks in order.
         let order = self.brace_task().into_iter().chain(0..self.n_user);
         for k in order {
@@ -806,87 +814,176 @@ impl BracingController {
     /// with the elbow held on the table). With J the stacked task rows and P the projector onto
     /// null(J_c): `J P Jᵀ = J Jᵀ − V (J_c J_cᵀ)⁻¹ Vᵀ`, `V = J J_cᵀ`.
     fn task_manipulability(&mut self, ctx: &ControlContext<'_>) -> f64 {
-        let modes = ctx.data().contact_modes();
+        let data = ctx.data();
+        let modes = data.contact_modes();
+        let jc = data.contact_jacobian();
+        let (p, s) = jc.shape();
         let mm = &mut self.manipulability;
-        // Only the closed contacts constrain the motion: an open one gets a zero row of J_c
-        // and a unit diagonal in J_c J_cᵀ.
-        mm.jc_closed.copy_from(ctx.data().contact_jacobian());
-        for (i, m) in modes.iter().enumerate() {
-            if !m.is_closed() {
-                mm.jc_closed.row_mut(i).fill(0.0);
-            }
-        }
-        let jc = &mm.jc_closed;
-        let p = jc.nrows();
-        let sc = &mut self.scratch;
-        let mut row = 0;
-        let mtot = mm.stacked.nrows();
-        for t in &self.tasks[..self.n_user] {
-            let m = t.dim();
-            // Column by column (column-major storage), without strided views.
-            for (dst, src) in mm
-                .stacked
-                .as_mut_slice()
-                .chunks_exact_mut(mtot)
-                .zip(t.js.as_slice().chunks_exact(m))
-            {
-                for (d, &v) in dst[row..row + m].iter_mut().zip(src) {
-                    *d = v;
-                }
-            }
-            row += m;
-        }
-        if row == 0 {
+        let mtot = mm.stacked_gram.nrows();
+        if mtot == 0 {
             return f64::NAN;
         }
-        mul_abt(&mut mm.stacked_gram, &mm.stacked, &mm.stacked);
-        if p > 0 {
-            // Only the closed rows enter (the open ones are zero): G = J_c J_cᵀ and Vᵀ over
-            // the closed contacts, compacted into the leading pc rows, G = L Lᵀ in place,
-            // then J P Jᵀ = J Jᵀ − (L⁻¹Vᵀ)ᵀ(L⁻¹Vᵀ).
-            let (s, m) = (jc.ncols(), mm.stacked.nrows());
-            let mut pc = 0;
-            for i in (0..p).filter(|&i| modes[i].is_closed()) {
-                for (b, k) in (0..p).filter(|&k| modes[k].is_closed()).enumerate() {
-                    mm.jc_gram[(pc, b)] = (0..s).map(|j| jc[(i, j)] * jc[(k, j)]).sum();
-                }
-                for t in 0..m {
-                    mm.vmat[(pc, t)] = (0..s).map(|j| jc[(i, j)] * mm.stacked[(t, j)]).sum();
-                }
-                pc += 1;
+        // Only the closed contacts constrain the motion: their rows of J_c, then the task
+        // rows, gathered from the column-major matrices into contiguous rows.
+        let jcs = jc.as_slice();
+        let mut n = 0;
+        for i in (0..p).filter(|&i| modes[i].is_closed()) {
+            for (j, r) in mm.rows[n * s..(n + 1) * s].iter_mut().enumerate() {
+                *r = jcs[i + j * p];
             }
-            let g = &mut mm.jc_gram;
-            for c in 0..pc {
-                let d = g[(c, c)] - (0..c).map(|k| g[(c, k)] * g[(c, k)]).sum::<f64>();
-                if !(d > 0.0) {
+            n += 1;
+        }
+        let pc = n;
+        for t in &self.tasks[..self.n_user] {
+            let m = t.dim();
+            let js = t.js.as_slice();
+            for k in 0..m {
+                for (j, r) in mm.rows[n * s..(n + 1) * s].iter_mut().enumerate() {
+                    *r = js[k + j * m];
+                }
+                n += 1;
+            }
+        }
+        // The lower Gram matrix of [J_c; J]: G = J_c J_cᵀ, V = J J_cᵀ, J Jᵀ.
+        let rows = &mm.rows[..n * s];
+        let sg = &mut mm.stacked_gram;
+        let sc = &mut self.scratch;
+        let fixed = match s {
+            1 => schur_fixed::<1>(rows, pc, p > 0, sg),
+            2 => schur_fixed::<2>(rows, pc, p > 0, sg),
+            3 => schur_fixed::<3>(rows, pc, p > 0, sg),
+            4 => schur_fixed::<4>(rows, pc, p > 0, sg),
+            5 => schur_fixed::<5>(rows, pc, p > 0, sg),
+            6 => schur_fixed::<6>(rows, pc, p > 0, sg),
+            7 => schur_fixed::<7>(rows, pc, p > 0, sg),
+            8 => schur_fixed::<8>(rows, pc, p > 0, sg),
+            _ => None,
+        };
+        match fixed {
+            Some(true) => {}
+            Some(false) => return f64::NAN,
+            None => {
+                if !schur_general(rows, s, pc, p > 0, &mut mm.gram[..n * n], sg) {
                     return f64::NAN;
-                }
-                let l = d.sqrt();
-                g[(c, c)] = l;
-                for r in c + 1..pc {
-                    g[(r, c)] =
-                        (g[(r, c)] - (0..c).map(|k| g[(r, k)] * g[(c, k)]).sum::<f64>()) / l;
-                }
-            }
-            for t in 0..m {
-                for r in 0..pc {
-                    let v =
-                        mm.vmat[(r, t)] - (0..r).map(|k| g[(r, k)] * mm.vtmp[(k, t)]).sum::<f64>();
-                    mm.vtmp[(r, t)] = v / g[(r, r)];
-                }
-            }
-            for x in 0..m {
-                for y in 0..m {
-                    mm.stacked_gram[(x, y)] -= (0..pc)
-                        .map(|r| mm.vtmp[(r, x)] * mm.vtmp[(r, y)])
-                        .sum::<f64>();
                 }
             }
         }
-        smallest_eigenvalue(&mm.stacked_gram, &mut sc.eig, &mut sc.stack)
+        smallest_eigenvalue(sg, &mut sc.eig, &mut sc.stack)
             .max(0.0)
             .sqrt()
     }
+}
+
+/// Most rows [`schur_fixed`] takes (pc + m_tot).
+const SCHUR_ROWS: usize = 8;
+
+/// [`schur_general`] for rows of length S and at most [`SCHUR_ROWS`] rows, in stack arrays
+/// (the loops unroll): the same sums in the same order. `None` when the sizes do not fit.
+fn schur_fixed<const S: usize>(
+    rows: &[f64],
+    pc: usize,
+    constrained: bool,
+    sg: &mut DMatrix<f64>,
+) -> Option<bool> {
+    let n = rows.len() / S;
+    if n > SCHUR_ROWS || n < pc {
+        return None;
+    }
+    let mut r = [[0.0; S]; SCHUR_ROWS];
+    for (dst, src) in r.iter_mut().zip(rows.chunks_exact(S)) {
+        dst.copy_from_slice(src);
+    }
+    let mut g = [[0.0; SCHUR_ROWS]; SCHUR_ROWS];
+    for i in 0..n {
+        for k in 0..=i {
+            let mut d = 0.0;
+            for l in 0..S {
+                d += r[i][l] * r[k][l];
+            }
+            g[i][k] = d;
+        }
+    }
+    for c in 0..pc {
+        let d = g[c][c] - (0..c).map(|k| g[c][k] * g[c][k]).sum::<f64>();
+        if !(d > 0.0) {
+            return Some(false);
+        }
+        let l = d.sqrt();
+        g[c][c] = l;
+        for rr in c + 1..pc {
+            g[rr][c] = (g[rr][c] - (0..c).map(|k| g[rr][k] * g[c][k]).sum::<f64>()) / l;
+        }
+    }
+    for t in pc..n {
+        for rr in 0..pc {
+            let v = g[t][rr] - (0..rr).map(|k| g[rr][k] * g[t][k]).sum::<f64>();
+            g[t][rr] = v / g[rr][rr];
+        }
+    }
+    for x in 0..n - pc {
+        for y in 0..=x {
+            let (tx, ty) = (pc + x, pc + y);
+            let mut v = g[tx][ty];
+            if constrained {
+                v -= (0..pc).map(|k| g[tx][k] * g[ty][k]).sum::<f64>();
+            }
+            sg[(x, y)] = v;
+            sg[(y, x)] = v;
+        }
+    }
+    Some(true)
+}
+
+/// `J P Jᵀ = J Jᵀ − (L⁻¹Vᵀ)ᵀ(L⁻¹Vᵀ)` into `sg` (m_tot × m_tot) from the contiguous rows
+/// (length s) of the pc closed contacts' J_c, then of J: their lower Gram matrix into `g`
+/// (n × n, row-major), `G = J_c J_cᵀ = L Lᵀ` in place on its leading pc block, `L⁻¹Vᵀ` in
+/// place of `V = J J_cᵀ`. `false` when a pivot of G is not positive. Without contacts
+/// (`constrained` false) `J Jᵀ` itself.
+fn schur_general(
+    rows: &[f64],
+    s: usize,
+    pc: usize,
+    constrained: bool,
+    g: &mut [f64],
+    sg: &mut DMatrix<f64>,
+) -> bool {
+    let n = rows.len() / s.max(1);
+    for (i, ri) in rows.chunks_exact(s).enumerate() {
+        for (k, rk) in rows.chunks_exact(s).take(i + 1).enumerate() {
+            g[i * n + k] = dot(ri, rk);
+        }
+    }
+    // G = L Lᵀ in place, then L⁻¹Vᵀ in place of V and J P Jᵀ = J Jᵀ − (L⁻¹Vᵀ)ᵀ(L⁻¹Vᵀ).
+    for c in 0..pc {
+        let d = g[c * n + c] - (0..c).map(|k| g[c * n + k] * g[c * n + k]).sum::<f64>();
+        if !(d > 0.0) {
+            return false;
+        }
+        let l = d.sqrt();
+        g[c * n + c] = l;
+        for r in c + 1..pc {
+            g[r * n + c] =
+                (g[r * n + c] - (0..c).map(|k| g[r * n + k] * g[c * n + k]).sum::<f64>()) / l;
+        }
+    }
+    for t in pc..n {
+        for r in 0..pc {
+            let v = g[t * n + r] - (0..r).map(|k| g[r * n + k] * g[t * n + k]).sum::<f64>();
+            g[t * n + r] = v / g[r * n + r];
+        }
+    }
+    for x in 0..n - pc {
+        for y in 0..=x {
+            let (tx, ty) = (pc + x, pc + y);
+            let mut v = g[tx * n + ty];
+            if constrained {
+                v -= (0..pc).map(|r| g[tx * n + r] * g[ty * n + r]).sum::<f64>();
+            }
+            sg[(x, y)] = v;
+            sg[(y, x)] = v;
+        }
+    }
+    true
 }
 
 /// The controller's telemetry: per task its target r_d (3) and error |S(r_d − r)|, then per
@@ -1031,9 +1128,14 @@ fn damped_solve(
     };
     // Without damping a vanishing task map would make the Gram matrix singular; a
     // round-off-sized floor keeps the factorization defined without changing the result.
-    let floor = f64::EPSILON * (1.0 + tt.gram.amax());
-    for i in 0..m {
-        tt.gram[(i, i)] += l2.max(floor);
+    let amax = tt
+        .gram
+        .as_slice()
+        .iter()
+        .fold(0.0, |m: f64, x| m.max(x.abs()));
+    let floor = f64::EPSILON * (1.0 + amax);
+    for d in tt.gram.as_mut_slice().iter_mut().step_by(m + 1) {
+        *d += l2.max(floor);
     }
     if !spd_solve(
         &tt.gram,
@@ -1070,11 +1172,42 @@ fn spd_solve(
         }
         return true;
     }
+    if g.nrows() == 2 {
+        return spd_solve_2(g.as_slice(), b.as_slice(), x.as_mut_slice());
+    }
     let Some(f) = SpdFactor::factor(g, dense, stack) else {
         return false;
     };
     x.copy_from(b);
     f.solve_mut(dense, x, stack);
+    true
+}
+
+/// [`spd_solve`] for a 2 × 2 `g` (column-major), in closed form with the operations of the
+/// fixed-size Cholesky factor and its two triangular solves, in their order (the same result to
+/// the bit): `l₀₀ = √g₀₀`, `l₁₀ = g₁₀/l₀₀`, `l₁₁ = √(g₁₁ − l₁₀²)`, then per column of b
+/// `y₀ = b₀/l₀₀`, `y₁ = (b₁ − y₀l₁₀)/l₁₁`, `x₁ = y₁/l₁₁`, `x₀ = (y₀ − l₁₀x₁)/l₀₀`.
+fn spd_solve_2(g: &[f64], b: &[f64], x: &mut [f64]) -> bool {
+    let [g00, g10, _, g11] = g else {
+        return false;
+    };
+    if !(*g00 > 0.0) {
+        return false;
+    }
+    let l00 = g00.sqrt();
+    let l10 = g10 / l00;
+    let d = g11 - l10 * l10;
+    if !(d > 0.0) {
+        return false;
+    }
+    let l11 = d.sqrt();
+    for (x, b) in x.chunks_exact_mut(2).zip(b.chunks_exact(2)) {
+        let y0 = b[0] / l00;
+        let y1 = (b[1] - y0 * l10) / l11;
+        let x1 = y1 / l11;
+        x[0] = (y0 - l10 * x1) / l00;
+        x[1] = x1;
+    }
     true
 }
 
@@ -1162,6 +1295,78 @@ mod tests {
     use crate::contact::ContactMode;
     use crate::model::PAPER_INITIAL_Q;
     use crate::sim::{ControllerSpec, Scenario};
+
+    /// The fixed-size Schur complement of the task manipulability is the general one to the
+    /// bit, with and without closed contacts, and both agree with `J P Jᵀ` from a projector
+    /// built by nalgebra (P = I − J_cᵀ(J_c J_cᵀ)⁻¹J_c).
+    #[test]
+    fn schur_fixed_matches_schur_general_and_the_projector() {
+        let s = 4;
+        for pc in 0..3 {
+            for mtot in 1..4 {
+                let n = pc + mtot;
+                let rows: Vec<f64> = (0..n * s)
+                    .map(|i| ((i * 7 + pc * 3 + mtot) as f64 * 0.61).sin())
+                    .collect();
+                let (mut a, mut b) = (DMatrix::zeros(mtot, mtot), DMatrix::zeros(mtot, mtot));
+                let mut g = vec![0.0; n * n];
+                assert_eq!(schur_fixed::<4>(&rows, pc, pc > 0, &mut a), Some(true));
+                assert!(schur_general(&rows, s, pc, pc > 0, &mut g, &mut b));
+                for (x, y) in a.iter().zip(b.iter()) {
+                    assert_eq!(x.to_bits(), y.to_bits(), "pc = {pc}, m = {mtot}");
+                }
+                let all = DMatrix::from_row_slice(n, s, &rows);
+                let jc = all.rows(0, pc).into_owned();
+                let j = all.rows(pc, mtot).into_owned();
+                let proj = if pc > 0 {
+                    let g = &jc * jc.transpose();
+                    DMatrix::identity(s, s) - jc.transpose() * g.try_inverse().unwrap() * &jc
+                } else {
+                    DMatrix::identity(s, s)
+                };
+                let want = &j * proj * j.transpose();
+                assert!((&a - want).amax() < 1e-12, "pc = {pc}, m = {mtot}");
+            }
+        }
+    }
+
+    /// The closed-form 2 × 2 solve gives SpdFactor's result to the bit, and refuses the
+    /// matrices the factor refuses.
+    #[test]
+    fn spd_solve_2_matches_the_cholesky_factor_to_the_bit() {
+        let mut stack = MemBuffer::new(StackReq::EMPTY);
+        let mut dense = DMatrix::zeros(2, 2);
+        for i in 0..200 {
+            let t = i as f64;
+            let a = DMatrix::from_row_slice(
+                2,
+                2,
+                &[
+                    (0.3 * t).sin() * 3.0,
+                    (0.7 * t).cos(),
+                    (1.1 * t).sin(),
+                    1.5 + (0.2 * t).cos(),
+                ],
+            );
+            let g = &a * a.transpose() + DMatrix::identity(2, 2) * (1e-3 * t);
+            let b = DMatrix::from_fn(2, 4, |r, c| ((r * 5 + c) as f64 + 0.1 * t).sin());
+            let mut want = b.clone();
+            let factor = SpdFactor::factor(&g, &mut dense, &mut stack);
+            let mut got = DMatrix::zeros(2, 4);
+            let ok = spd_solve_2(g.as_slice(), b.as_slice(), got.as_mut_slice());
+            assert_eq!(ok, factor.is_some(), "case {i}");
+            if let Some(f) = factor {
+                f.solve_mut(&dense, &mut want, &mut stack);
+                for (x, y) in got.iter().zip(want.iter()) {
+                    assert_eq!(x.to_bits(), y.to_bits(), "case {i}: {got} vs {want}");
+                }
+            }
+        }
+        let not_pd = [1.0, 2.0, 2.0, 1.0];
+        let mut x = [0.0; 2];
+        assert!(!spd_solve_2(&not_pd, &[1.0, 1.0], &mut x));
+        assert!(!spd_solve_2(&[0.0, 0.0, 0.0, 1.0], &[1.0, 1.0], &mut x));
+    }
 
     /// An open contact (as the core marks it: mode open, zero rows of a and bᵀ) has no force
     /// task: M₁ = I, τ_f = 0, the paper form's torque is the hand task's alone, and the

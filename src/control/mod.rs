@@ -30,11 +30,11 @@ pub use trajectory::{
     Trajectory, TrajectoryPoint, TrajectorySpec,
 };
 
-use crate::dynamics::kinematics;
+use crate::dynamics::{kinematics, planar};
 use crate::error::Result;
 use crate::model::{Model, PointId};
 use crate::system::{BracedSystem, SystemData};
-use nalgebra::{DMatrix, DVector, Matrix3xX, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix3xX, Vector2, Vector3};
 
 /// The state a controller acts on.
 #[derive(Clone, Copy, Debug)]
@@ -152,6 +152,49 @@ impl<'a> ControlContext<'a> {
             point,
             jac,
         ))
+    }
+
+    /// Position, velocity and drift of a point, and the rows `S J` of its Jacobian along the
+    /// directions `axes` (m) into `js` (m × s, column-major): entry (k, j) is `a_k · J_j`. On
+    /// the planar path straight from the link data (the axis row of J is zero, so only the two
+    /// in-plane terms are summed); otherwise through the 3 × s Jacobian in `jac`.
+    pub(crate) fn point_rows(
+        &self,
+        point: PointId,
+        axes: &[Vector3<f64>],
+        js: &mut [f64],
+        jac: &mut Matrix3xX<f64>,
+    ) -> Result<(Vector3<f64>, Vector3<f64>, Vector3<f64>)> {
+        self.check_point(point)?;
+        let model = self.model();
+        let data = self.data.rigid_body();
+        let m = axes.len();
+        debug_assert_eq!(js.len(), m * model.dof());
+        if let Some(pl) = &model.planar {
+            let motion = planar::point_motion(pl, model, data, point);
+            let [p0, p1] = pl.plane;
+            let in_plane = |a: &Vector3<f64>| Vector2::new(a[p0], a[p1]);
+            // Two directions per pass of the columns.
+            for (pair, dirs) in axes.chunks(2).enumerate() {
+                let k = 2 * pair;
+                let d = [
+                    in_plane(&dirs[0]),
+                    dirs.get(1).map_or(Vector2::zeros(), in_plane),
+                ];
+                let both = dirs.len() == 2;
+                planar::projected_jacobian(model, data, &motion, d, |j, v| {
+                    js[k + j * m] = v[0];
+                    if both {
+                        js[k + 1 + j * m] = v[1];
+                    }
+                });
+            }
+            return Ok(motion.embed(pl));
+        }
+        self.check_jacobian(jac)?;
+        let terms = kinematics::cached_point_terms(model, data, point, jac);
+        task::select_rows(axes, jac, js);
+        Ok(terms)
     }
 
     /// World rotation R, angular velocity ω (rad/s) and angular drift J̇_ω q̇ (rad/s²) of the

@@ -276,6 +276,7 @@ impl Task {
                 let rd = *rd;
                 let (r, w, alpha) = ctx.frame_terms(self.point, &mut self.jp)?;
                 let e_r = rotation_log(&(rd * r.transpose()));
+                select_rows(&self.axes, &self.jp, self.js.as_mut_slice());
                 self.select(&e_r, &(-w), &Vector3::zeros(), &alpha);
                 Ok(())
             }
@@ -290,7 +291,8 @@ impl Task {
         ctx: &super::ControlContext<'_>,
     ) -> Result<()> {
         self.target = d.position;
-        let (r, v, drift) = ctx.point_terms(self.point, &mut self.jp)?;
+        let (r, v, drift) =
+            ctx.point_rows(self.point, &self.axes, self.js.as_mut_slice(), &mut self.jp)?;
         self.select(
             &(d.position - r),
             &(d.velocity - v),
@@ -300,8 +302,8 @@ impl Task {
         Ok(())
     }
 
-    /// Selects the rows S of the error, its rate, the desired acceleration, the drift and the
-    /// Jacobian in `jp`.
+    /// Selects the rows S of the error, its rate, the desired acceleration and the drift (the
+    /// rows S J are written by [`select_rows`] or the planar path).
     fn select(
         &mut self,
         e: &Vector3<f64>,
@@ -314,9 +316,6 @@ impl Task {
             self.ed[k] = a.dot(ed);
             self.acc_d[k] = a.dot(acc);
             self.drift[k] = a.dot(drift);
-            for j in 0..self.js.ncols() {
-                self.js[(k, j)] = a.dot(&self.jp.column(j));
-            }
         }
     }
 
@@ -340,5 +339,16 @@ impl Task {
     /// |S(r_d − r)| (m).
     pub(crate) fn error_norm(&self) -> f64 {
         self.e.norm()
+    }
+}
+
+/// The rows `S J` (m × s, column-major `js`) of a 3 × s Jacobian `jp` for the directions
+/// `axes` (m): entry (k, j) is `a_k · J_j`, summed over x, y, z in that order.
+pub(crate) fn select_rows(axes: &[Vector3<f64>], jp: &Matrix3xX<f64>, js: &mut [f64]) {
+    let m = axes.len();
+    for (col, out) in jp.as_slice().chunks_exact(3).zip(js.chunks_exact_mut(m)) {
+        for (o, a) in out.iter_mut().zip(axes) {
+            *o = a[0] * col[0] + a[1] * col[1] + a[2] * col[2];
+        }
     }
 }

@@ -41,6 +41,24 @@ macro_rules! by_len {
     };
 }
 
+/// Calls `$f::<$c, N>($args)` for the run-time length `$n` in 1..=8 inside a kernel already
+/// specialized on `$c`, so that both loops of a product unroll; `$fallback` otherwise.
+macro_rules! by_len_2nd {
+    ($n:expr, $c:ident, $f:ident($($arg:expr),*), $fallback:expr) => {
+        match $n {
+            1 => $f::<$c, 1>($($arg),*),
+            2 => $f::<$c, 2>($($arg),*),
+            3 => $f::<$c, 3>($($arg),*),
+            4 => $f::<$c, 4>($($arg),*),
+            5 => $f::<$c, 5>($($arg),*),
+            6 => $f::<$c, 6>($($arg),*),
+            7 => $f::<$c, 7>($($arg),*),
+            8 => $f::<$c, 8>($($arg),*),
+            _ => $fallback,
+        }
+    };
+}
+
 /// The consecutive N-entry columns of a column-major slice (a trailing partial one is skipped).
 #[inline(always)]
 fn cols<const N: usize>(a: &[f64]) -> impl Iterator<Item = &[f64; N]> {
@@ -74,11 +92,30 @@ fn axpy_n<const N: usize>(y: &mut [f64; N], a: &[f64; N], f: f64) {
 /// `out = a b` with M rows: each column of out is `Σ_l a_l b_lj` over the columns a_l of a.
 #[inline(always)]
 fn mul_ab_n<const M: usize>(out: &mut [f64], a: &[f64], b: &[f64], k: usize) {
-    for (oj, bj) in cols_mut::<M>(out).zip(b.chunks_exact(k)) {
-        *oj = [0.0; M];
-        for (al, &blj) in cols::<M>(a).zip(bj) {
-            axpy_n(oj, al, blj);
+    by_len_2nd!(k, M, mul_ab_mk(out, a, b), {
+        for (oj, bj) in cols_mut::<M>(out).zip(b.chunks_exact(k)) {
+            *oj = [0.0; M];
+            for (al, &blj) in cols::<M>(a).zip(bj) {
+                axpy_n(oj, al, blj);
+            }
         }
+    })
+}
+
+/// [`mul_ab_n`] with K columns in a: `out_ij = Σ_l a_il b_lj` in increasing l.
+#[inline(always)]
+fn mul_ab_mk<const M: usize, const K: usize>(out: &mut [f64], a: &[f64], b: &[f64]) {
+    let Some(a) = a.get(..M * K) else {
+        return;
+    };
+    for (oj, bj) in cols_mut::<M>(out).zip(cols::<K>(b)) {
+        let mut acc = [0.0; M];
+        for l in 0..K {
+            for i in 0..M {
+                acc[i] += a[l * M + i] * bj[l];
+            }
+        }
+        *oj = acc;
     }
 }
 
@@ -97,15 +134,28 @@ fn mul_abt_n<const M: usize>(out: &mut [f64], a: &[f64], b: &[f64], n: usize) {
 /// `out −= aᵀ b` with K rows in a and b: entry (i, j) is the dot product of columns a_i, b_j.
 #[inline(always)]
 fn sub_atb_n<const K: usize>(out: &mut [f64], a: &[f64], b: &[f64], m: usize) {
-    for (j, oj) in out.chunks_exact_mut(m).enumerate() {
-        let Ok(bj) = <&[f64; K]>::try_from(&b[j * K..(j + 1) * K]) else {
-            return;
-        };
-        for (i, o) in oj.iter_mut().enumerate() {
-            let Ok(ai) = <&[f64; K]>::try_from(&a[i * K..(i + 1) * K]) else {
-                return;
-            };
-            *o -= dot_n(ai, bj);
+    by_len_2nd!(m, K, sub_atb_km(out, a, b), {
+        for (oj, bj) in out.chunks_exact_mut(m).zip(cols::<K>(b)) {
+            for (o, ai) in oj.iter_mut().zip(cols::<K>(a)) {
+                *o -= dot_n(ai, bj);
+            }
+        }
+    })
+}
+
+/// [`sub_atb_n`] with M columns in a (the rows of out).
+#[inline(always)]
+fn sub_atb_km<const K: usize, const M: usize>(out: &mut [f64], a: &[f64], b: &[f64]) {
+    let Some(a) = a.get(..K * M) else {
+        return;
+    };
+    for (oj, bj) in cols_mut::<M>(out).zip(cols::<K>(b)) {
+        for i in 0..M {
+            let mut d = 0.0;
+            for l in 0..K {
+                d += a[i * K + l] * bj[l];
+            }
+            oj[i] -= d;
         }
     }
 }
@@ -113,9 +163,38 @@ fn sub_atb_n<const K: usize>(out: &mut [f64], a: &[f64], b: &[f64], m: usize) {
 /// `y = β y + α a x` with M rows.
 #[inline(always)]
 fn gemv_n<const M: usize>(y: &mut [f64], alpha: f64, a: &[f64], x: &[f64], beta: f64) {
+    by_len_2nd!(x.len(), M, gemv_mn(y, alpha, a, x, beta), {
+        let mut acc = [0.0; M];
+        for (aj, &xj) in cols::<M>(a).zip(x) {
+            axpy_n(&mut acc, aj, xj);
+        }
+        for (v, d) in y.iter_mut().zip(acc) {
+            *v = if beta == 0.0 {
+                alpha * d
+            } else {
+                beta * *v + alpha * d
+            };
+        }
+    })
+}
+
+/// [`gemv_n`] with N columns in a.
+#[inline(always)]
+fn gemv_mn<const M: usize, const N: usize>(
+    y: &mut [f64],
+    alpha: f64,
+    a: &[f64],
+    x: &[f64],
+    beta: f64,
+) {
+    let (Some(a), Some(x)) = (a.get(..M * N), x.get(..N)) else {
+        return;
+    };
     let mut acc = [0.0; M];
-    for (aj, &xj) in cols::<M>(a).zip(x) {
-        axpy_n(&mut acc, aj, xj);
+    for j in 0..N {
+        for i in 0..M {
+            acc[i] += a[j * M + i] * x[j];
+        }
     }
     for (v, d) in y.iter_mut().zip(acc) {
         *v = if beta == 0.0 {
@@ -129,11 +208,35 @@ fn gemv_n<const M: usize>(y: &mut [f64], alpha: f64, a: &[f64], x: &[f64], beta:
 /// `y = β y + α aᵀ x` with K rows in a.
 #[inline(always)]
 fn gemv_tr_n<const K: usize>(y: &mut [f64], alpha: f64, a: &[f64], x: &[f64], beta: f64) {
-    let Some(x) = cols::<K>(x).next() else {
+    by_len_2nd!(y.len(), K, gemv_tr_kn(y, alpha, a, x, beta), {
+        let Some(x) = cols::<K>(x).next() else {
+            return;
+        };
+        for (v, aj) in y.iter_mut().zip(cols::<K>(a)) {
+            let d = alpha * dot_n(aj, x);
+            *v = if beta == 0.0 { d } else { beta * *v + d };
+        }
+    })
+}
+
+/// [`gemv_tr_n`] with N columns in a (the entries of y).
+#[inline(always)]
+fn gemv_tr_kn<const K: usize, const N: usize>(
+    y: &mut [f64],
+    alpha: f64,
+    a: &[f64],
+    x: &[f64],
+    beta: f64,
+) {
+    let (Some(a), Some(x)) = (a.get(..K * N), x.get(..K)) else {
         return;
     };
-    for (v, aj) in y.iter_mut().zip(cols::<K>(a)) {
-        let d = alpha * dot_n(aj, x);
+    for (j, v) in y.iter_mut().enumerate().take(N) {
+        let mut s = 0.0;
+        for l in 0..K {
+            s += a[j * K + l] * x[l];
+        }
+        let d = alpha * s;
         *v = if beta == 0.0 { d } else { beta * *v + d };
     }
 }
