@@ -1167,7 +1167,7 @@ fn spd_solve(
         if !(g > 0.0) {
             return false;
         }
-        for (x, b) in x.iter_mut().zip(b.iter()) {
+        for (x, b) in x.as_mut_slice().iter_mut().zip(b.as_slice()) {
             *x = b / g;
         }
         return true;

@@ -311,11 +311,18 @@ impl Task {
         acc: &Vector3<f64>,
         drift: &Vector3<f64>,
     ) {
-        for (k, a) in self.axes.iter().enumerate() {
-            self.e[k] = a.dot(e);
-            self.ed[k] = a.dot(ed);
-            self.acc_d[k] = a.dot(acc);
-            self.drift[k] = a.dot(drift);
+        let rows = self.e.as_mut_slice().iter_mut().zip(self.ed.as_mut_slice());
+        let rows = rows.zip(
+            self.acc_d
+                .as_mut_slice()
+                .iter_mut()
+                .zip(self.drift.as_mut_slice()),
+        );
+        for (a, ((e_k, ed_k), (acc_k, drift_k))) in self.axes.iter().zip(rows) {
+            *e_k = a.dot(e);
+            *ed_k = a.dot(ed);
+            *acc_k = a.dot(acc);
+            *drift_k = a.dot(drift);
         }
     }
 
