@@ -189,7 +189,20 @@ impl<'a> ControlContext<'a> {
                     }
                 });
             }
-            return Ok(motion.embed(pl));
+            // (r, ṙ, J̇q̇) as world 3-vectors, as `PointMotion::embed` writes them (written
+            // here so that its other callers keep it inlined).
+            let embed = |v: &Vector2<f64>, axial: f64| {
+                let mut out = Vector3::zeros();
+                out[p0] = v.x;
+                out[p1] = v.y;
+                out[pl.axis] = axial;
+                out
+            };
+            return Ok((
+                embed(&motion.position, motion.axial),
+                embed(&motion.velocity, 0.0),
+                embed(&motion.drift, 0.0),
+            ));
         }
         self.check_jacobian(jac)?;
         let terms = kinematics::cached_point_terms(model, data, point, jac);
