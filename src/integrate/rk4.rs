@@ -83,12 +83,61 @@ impl Rk4 {
         t1: f64,
         x: &mut [f64],
     ) -> Result<()> {
+        let w = self.stages(f, t, t1, x)? / 6.0;
+        let [k1, k2, k3, k4] = &self.k;
+        for ((((xi, a), b), c), d) in x.iter_mut().zip(k1).zip(k2).zip(k3).zip(k4) {
+            *xi += w * (a + 2.0 * b + 2.0 * c + d);
+        }
+        Ok(())
+    }
+
+    /// As [`finish_to`](Rk4::finish_to), but `x` is changed only when every entry of
+    /// x(t₁) is finite: otherwise `x` is left as it was and the index of the first
+    /// non-finite entry is returned (one pass for the combination and the check, and no
+    /// copy of the start state for the caller to undo with).
+    ///
+    /// # Errors
+    /// An error of `f`; `x` is then unchanged.
+    pub fn finish_to_finite<F: OdeSystem + ?Sized>(
+        &mut self,
+        f: &mut F,
+        t: f64,
+        t1: f64,
+        x: &mut [f64],
+    ) -> Result<Option<usize>> {
+        let w = self.stages(f, t, t1, x)? / 6.0;
+        let [k1, k2, k3, k4] = &self.k;
+        let mut finite = true;
+        for (y, ((((&xi, a), b), c), d)) in self
+            .tmp
+            .iter_mut()
+            .zip(x.iter().zip(k1).zip(k2).zip(k3).zip(k4))
+        {
+            *y = xi + w * (a + 2.0 * b + 2.0 * c + d);
+            finite &= y.is_finite();
+        }
+        if !finite {
+            return Ok(self.tmp.iter().position(|v| !v.is_finite()));
+        }
+        x.copy_from_slice(&self.tmp);
+        Ok(None)
+    }
+
+    /// The stages 1–3 from `t` to `t1` (k₁ already in place); returns the step h = t₁ − t.
+    #[inline]
+    fn stages<F: OdeSystem + ?Sized>(
+        &mut self,
+        f: &mut F,
+        t: f64,
+        t1: f64,
+        x: &[f64],
+    ) -> Result<f64> {
         let h = t1 - t;
         let [k1, k2, k3, k4] = &mut self.k;
         let tmp = &mut self.tmp;
         // Zipped loops: no per-element index checks.
         let stage = |tmp: &mut Vec<f64>, c: f64, k: &[f64]| {
-            for ((y, &xi), &ki) in tmp.iter_mut().zip(&*x).zip(k) {
+            for ((y, &xi), &ki) in tmp.iter_mut().zip(x).zip(k) {
                 *y = xi + c * ki;
             }
         };
@@ -98,11 +147,7 @@ impl Rk4 {
         f.derivative(2, t + 0.5 * h, tmp, k3)?;
         stage(tmp, h, k3.as_slice());
         f.derivative(3, t1, tmp, k4)?;
-        let w = h / 6.0;
-        for ((((xi, a), b), c), d) in x.iter_mut().zip(&*k1).zip(&*k2).zip(&*k3).zip(&*k4) {
-            *xi += w * (a + 2.0 * b + 2.0 * c + d);
-        }
-        Ok(())
+        Ok(h)
     }
 }
 

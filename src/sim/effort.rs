@@ -42,18 +42,34 @@ impl EffortQuadrature {
     pub(super) fn stage(&mut self, stage: usize, system: &BracedSystem, sd: &SystemData) {
         let tau = sd.joint_torques().as_slice();
         let qd = sd.velocities().as_slice();
-        let (mut tt, mut work) = (0.0, 0.0);
-        for (t, v) in tau.iter().zip(qd) {
-            tt += t * t;
-            work += t * v;
-        }
+        let (mut tt, mut work, mut copper, mut vi) = (0.0, 0.0, 0.0, 0.0);
+        // One pass over the joints; each sum in joint order.
         let actuation = system.actuation();
-        let (mut copper, mut vi) = (0.0, 0.0);
-        if actuation != Actuation::Torque {
-            let (i, v) = (sd.currents().as_slice(), sd.applied_input().as_slice());
-            for ((i, r), v) in i.iter().zip(system.resistances()).zip(v) {
-                copper += r * i * i;
-                vi += v * i;
+        let terms = tau.iter().zip(qd);
+        match actuation {
+            Actuation::Torque => terms.for_each(|(t, v)| {
+                tt += t * t;
+                work += t * v;
+            }),
+            Actuation::Current => {
+                let (i, r) = (sd.currents().as_slice(), system.resistances());
+                terms.zip(i.iter().zip(r)).for_each(|((t, v), (i, r))| {
+                    tt += t * t;
+                    work += t * v;
+                    copper += r * i * i;
+                });
+            }
+            Actuation::Voltage => {
+                let (i, r) = (sd.currents().as_slice(), system.resistances());
+                let u = sd.applied_input().as_slice();
+                terms
+                    .zip(i.iter().zip(r).zip(u))
+                    .for_each(|((t, v), ((i, r), u))| {
+                        tt += t * t;
+                        work += t * v;
+                        copper += r * i * i;
+                        vi += u * i;
+                    });
             }
         }
         let electrical = match actuation {

@@ -2,8 +2,9 @@
 //!
 //! Memory: a recording holds `rows × values per row` f64 (8 bytes each; one row per sample,
 //! the values of every [`TimeSeries::SERIES`] side by side). A run reserves room for
-//! min(its samples, [`RESERVE_CHUNK_ROWS`]) rows up front, so a run of up to that many samples
-//! never allocates while it steps; a longer one grows its storage geometrically (doubling, at
+//! min(its samples, [`RESERVE_CHUNK_ROWS`]) rows up front (and writes it once, so that no
+//! sample takes a first-touch page fault), so a run of up to that many samples never
+//! allocates while it steps; a longer one grows its storage geometrically (doubling, at
 //! most to the run's samples) as samples arrive, with fallible reservation. A run whose whole
 //! recording would be larger than [`MAX_RECORDING_BYTES`], or that the allocator refuses, is
 //! refused before it starts with [`Error::OutOfMemory`] naming its size; an allocation refused
@@ -373,7 +374,9 @@ macro_rules! time_series {
 fn points(x: &Sample<'_>, out: &mut Vec<f64>, at: impl Fn(&Model, &Data, PointId) -> Vector3<f64>) {
     let model = x.system.model();
     for k in 0..model.point_count() {
-        out.extend_from_slice(at(model, x.sd.rigid_body(), PointId(k)).as_slice());
+        let v = at(model, x.sd.rigid_body(), PointId(k));
+        // Three values of known size: stored in place, not through a copy call.
+        out.extend([v.x, v.y, v.z]);
     }
 }
 
@@ -547,6 +550,11 @@ impl Recorder {
             try_reserve(column, additional, || {
                 format!("the recording of {planned} samples (growing to {rows} samples)")
             })?;
+            // Touch the new room now (zeros, then back to the recorded length; the capacity
+            // stays), so that no sample pays a first-touch page fault in the run.
+            let len = column.len();
+            column.resize(column.capacity(), 0.0);
+            column.truncate(len);
         }
         self.capacity = rows;
         Ok(())

@@ -513,15 +513,29 @@ impl<S: Sink> Simulation<S> {
             self.recorder.truncate(self.step);
             self.shared.recorded = self.step;
         }
-        self.ev.start.save(&self.sd, &self.ev.slide_ref);
+        if self.sd.prepared.active.general {
+            self.ev.start.save(&self.sd, &self.ev.slide_ref);
+        }
         let reuse = std::mem::take(&mut self.ev.end_prepared);
         let mut eval = evaluator!(self);
         eval.reuse_prepared = reuse;
         let r = eval.derivative(0, self.t, &self.x, self.rk4.k1_mut());
         if r.is_err() {
-            self.ev.start.restore(&mut self.sd, &mut self.ev.slide_ref);
+            self.restore_start();
         }
         r
+    }
+
+    /// Puts back the contact state saved at the sample. Only the active-set path changes it
+    /// (modes, sliding directions, gaps, impact energy: events and the mode selection); on the
+    /// bilateral path it stays what it was, and only the prepared terms of the failed attempt
+    /// are dropped.
+    fn restore_start(&mut self) {
+        if self.sd.prepared.active.general {
+            self.ev.start.restore(&mut self.sd, &mut self.ev.slide_ref);
+        } else {
+            self.sd.invalidate();
+        }
     }
 
     /// The integrate phase: RK4 from the sampled t (k₁ of [`sample`](Self::sample), the
@@ -535,20 +549,30 @@ impl<S: Sink> Simulation<S> {
     pub(crate) fn integrate(&mut self) -> Result<()> {
         let t = self.t;
         let t1 = (self.step + 1) as f64 * self.settings.dt;
-        self.x_start.copy_from_slice(&self.x);
-        let effort_start = self.shared.effort.totals();
-        if self.sd.prepared.active.general {
+        let nonfinite = if self.sd.prepared.active.general {
+            self.x_start.copy_from_slice(&self.x);
+            let effort_start = self.shared.effort.totals();
             if let Err(e) = self.step_with_events(t, t1) {
                 self.undo_step(effort_start);
                 return Err(e);
             }
+            let k = self.x.iter().position(|v| !v.is_finite());
+            if k.is_some() {
+                self.undo_step(effort_start);
+            }
+            k
         } else {
+            // Plain RK4: x changes only when x(t₁) is finite, and the effort totals only
+            // after it, so a failed step has nothing to undo but the prepared terms.
             let mut eval = evaluator!(self);
-            self.rk4.finish_to(&mut eval, t, t1, &mut self.x)?;
-            self.shared.effort.add_step(t1 - t);
-        }
-        if let Some(k) = self.x.iter().position(|v| !v.is_finite()) {
-            self.undo_step(effort_start);
+            let k = self.rk4.finish_to_finite(&mut eval, t, t1, &mut self.x)?;
+            match k {
+                None => self.shared.effort.add_step(t1 - t),
+                Some(_) => self.restore_start(),
+            }
+            k
+        };
+        if let Some(k) = nonfinite {
             return Err(Error::NonFiniteState {
                 step: self.step + 1,
                 time: t1,
@@ -562,13 +586,14 @@ impl<S: Sink> Simulation<S> {
         Ok(())
     }
 
-    /// Puts back what a failed step changed: the state (from `x_start`), the effort totals
-    /// (`effort_start`, taken with it) and the contact state saved at the sample.
+    /// Puts back what a failed step of the active-set path changed: the state (from
+    /// `x_start`), the effort totals (`effort_start`, taken with it) and the contact state
+    /// saved at the sample.
     fn undo_step(&mut self, effort_start: [f64; super::effort::TERMS]) {
         self.ev.end_prepared = false;
         self.x.copy_from_slice(&self.x_start);
         self.shared.effort.set_totals(effort_start);
-        self.ev.start.restore(&mut self.sd, &mut self.ev.slide_ref);
+        self.restore_start();
     }
 
     /// One step of the active-set path: the sample at t, then RK4 sub-steps to t1 that stop
@@ -1070,7 +1095,11 @@ impl Evaluator<'_> {
                 .zip(p.torque_noise())
                 .for_each(|(t, w)| *t += w);
         }
-        sys.reaction_force(self.sd, &sh.tau_end, &mut sh.f_n_end)
+        // Prepared just now, lengths by construction: the coefficients directly.
+        self.sd
+            .prepared
+            .reaction_force(&sh.tau_end, &mut sh.f_n_end);
+        Ok(())
     }
 
     /// Whether the last solve leaves the modes: a closed unilateral contact pulling, or a
@@ -1231,18 +1260,10 @@ impl OdeSystem for Evaluator<'_> {
         if voltage {
             dx[2 * s..].copy_from_slice(self.sd.current_rates().as_slice());
         }
-        if let Some(k) = dx.iter().position(|v| !v.is_finite()) {
-            let what = match k / s {
-                0 => "qd",
-                1 => "qdd",
-                _ => "di/dt",
-            };
-            return Err(Error::NonFiniteState {
-                step: self.step,
-                time: t,
-                quantity: format!("{what}[{}] (RK4 stage {stage})", k % s),
-            });
-        }
+        // dx is finite without a scan of its own: q̇ passed `prepare`'s check (or is the
+        // velocity it prepared at), and `solve` checks q̈ and di/dt; their errors become
+        // `NonFiniteState` naming the entry and the stage (`nonfinite`).
+        debug_assert!(dx.iter().all(|v| v.is_finite()));
         if sample {
             if self.sample == SampleMode::Continuous
                 || !self.shared.f_n_end.first().is_none_or(|f| f.is_finite())
