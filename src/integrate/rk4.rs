@@ -182,4 +182,41 @@ mod tests {
         let ratio = err(20) / err(40);
         assert!((14.0..18.0).contains(&ratio), "ratio {ratio}");
     }
+
+    /// ẋ = x² from x₀ = 10¹⁰⁰ overflows within one step of 1: x(t₁) is +∞.
+    struct Blowup;
+    impl OdeSystem for Blowup {
+        fn dim(&self) -> usize {
+            2
+        }
+        fn derivative(&mut self, _s: usize, _t: f64, x: &[f64], dx: &mut [f64]) -> Result<()> {
+            dx[0] = 0.0;
+            dx[1] = x[1] * x[1];
+            Ok(())
+        }
+    }
+
+    /// The checked finish gives the same bits as `finish_to`, and leaves x as it was when
+    /// x(t₁) is not finite, naming the first such entry.
+    #[test]
+    fn checked_finish_matches_and_keeps_x_on_overflow() {
+        let (t, t1) = (0.3, 0.3 + 0.05);
+        let mut a = [0.7, -0.2];
+        let mut b = a;
+        let mut rk = Rk4::new(2);
+        Oscillator.derivative(0, t, &a, rk.k1_mut()).unwrap();
+        rk.finish_to(&mut Oscillator, t, t1, &mut a).unwrap();
+        Oscillator.derivative(0, t, &b, rk.k1_mut()).unwrap();
+        assert_eq!(
+            rk.finish_to_finite(&mut Oscillator, t, t1, &mut b).unwrap(),
+            None
+        );
+        assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits));
+
+        let mut x = [1.0, 1e100];
+        Blowup.derivative(0, 0.0, &x, rk.k1_mut()).unwrap();
+        let k = rk.finish_to_finite(&mut Blowup, 0.0, 1.0, &mut x).unwrap();
+        assert_eq!(k, Some(1));
+        assert_eq!(x, [1.0, 1e100]);
+    }
 }
