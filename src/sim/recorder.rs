@@ -374,9 +374,7 @@ macro_rules! time_series {
 fn points(x: &Sample<'_>, out: &mut Vec<f64>, at: impl Fn(&Model, &Data, PointId) -> Vector3<f64>) {
     let model = x.system.model();
     for k in 0..model.point_count() {
-        let v = at(model, x.sd.rigid_body(), PointId(k));
-        // Three values of known size: stored in place, not through a copy call.
-        out.extend([v.x, v.y, v.z]);
+        out.extend_from_slice(at(model, x.sd.rigid_body(), PointId(k)).as_slice());
     }
 }
 
