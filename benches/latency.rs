@@ -73,6 +73,8 @@ fn main() {
     let mut x = 1.0;
     while times.len() < total {
         let mut sim = sc.build().expect("paper scenario");
+        // As a real-time loop would: the recording's memory touched before the first step.
+        sim.recorder_mut().prefault();
         while !sim.finished() && times.len() < total {
             let start = Instant::now();
             sim.step().expect("step");

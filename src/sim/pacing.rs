@@ -117,6 +117,7 @@ impl<S: Sink> Simulation<S> {
             ..Default::default()
         };
         let (mut sum, mut sum2, mut slept) = (0.0, 0.0, 0usize);
+        self.recorder_mut().prefault();
         let start = clock.now();
         let _: ControlFlow<()> = self.run_monitored(1, &mut |_, _| {
             report.steps += 1;

@@ -2,8 +2,8 @@
 //!
 //! Memory: a recording holds `rows × values per row` f64 (8 bytes each; one row per sample,
 //! the values of every [`TimeSeries::SERIES`] side by side). A run reserves room for
-//! min(its samples, [`RESERVE_CHUNK_ROWS`]) rows up front (and writes it once, so that no
-//! sample takes a first-touch page fault), so a run of up to that many samples never
+//! min(its samples, [`RESERVE_CHUNK_ROWS`]) rows up front (a paced run also writes it once
+//! before its clock starts, [`Recorder::prefault`]), so a run of up to that many samples never
 //! allocates while it steps; a longer one grows its storage geometrically (doubling, at
 //! most to the run's samples) as samples arrive, with fallible reservation. A run whose whole
 //! recording would be larger than [`MAX_RECORDING_BYTES`], or that the allocator refuses, is
@@ -548,14 +548,21 @@ impl Recorder {
             try_reserve(column, additional, || {
                 format!("the recording of {planned} samples (growing to {rows} samples)")
             })?;
-            // Touch the new room now (zeros, then back to the recorded length; the capacity
-            // stays), so that no sample pays a first-touch page fault in the run.
+        }
+        self.capacity = rows;
+        Ok(())
+    }
+
+    /// Writes the reserved room of every series once (zeros, then back to the recorded
+    /// length; the capacity stays), so that no later sample pays a first-touch page fault:
+    /// for a paced run ([`Sink::prefault`](super::Sink::prefault)), where a fault would be
+    /// jitter. A batch run does without (the faults cost the same inside the run as here).
+    pub fn prefault(&mut self) {
+        for (column, _) in self.series.columns_mut(&self.info) {
             let len = column.len();
             column.resize(column.capacity(), 0.0);
             column.truncate(len);
         }
-        self.capacity = rows;
-        Ok(())
     }
 
     /// Samples recorded so far.

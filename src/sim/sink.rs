@@ -65,6 +65,11 @@ pub trait Sink {
     /// of steps ≥ `rows`: the step `rows` failed after its sample was recorded and is taken
     /// again.
     fn truncate(&mut self, rows: usize);
+
+    /// Called by [`Simulation::run_paced`](super::Simulation::run_paced) before its clock
+    /// starts: touch the memory the run will write, so that no sample of a real-time run
+    /// waits for a first-touch page fault. The default does nothing.
+    fn prefault(&mut self) {}
 }
 
 impl Sink for Recorder {
@@ -85,5 +90,9 @@ impl Sink for Recorder {
 
     fn truncate(&mut self, rows: usize) {
         Recorder::truncate(self, rows)
+    }
+
+    fn prefault(&mut self) {
+        Recorder::prefault(self)
     }
 }
