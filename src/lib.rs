@@ -56,6 +56,8 @@ pub mod schema;
 pub mod sim;
 pub mod spatial;
 pub mod system;
+#[cfg(test)]
+mod testing;
 
 pub use contact::{Contact, ContactMode, ContactSpec};
 pub use error::{Error, Result};

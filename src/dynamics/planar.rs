@@ -821,13 +821,7 @@ mod tests {
         assert!(model.is_chain && model.dof() == 4);
         let bodies = pl.bodies.first_chunk::<4>().expect("four links");
         let (armature, damping) = ([0.01, 0.02, 0.0, 0.03], [0.1, 0.0, 0.2, 0.05]);
-        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
-        let mut uniform = |lo: f64, hi: f64| {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            lo + (hi - lo) * (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut uniform = crate::testing::uniform(0x9e37_79b9_7f4a_7c15_u64);
         let (mut generic, mut fixed) = (model.create_data(), model.create_data());
         let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         for _ in 0..50 {

@@ -53,6 +53,12 @@ pub(crate) fn llt_solve<const N: usize>(l: &SMatrix<f64, N, N>, b: &mut SVector<
         }
         b[i] = v / l[(i, i)];
     }
+    back_substitution(l, b);
+}
+
+/// Overwrites `b` with `L⁻ᵀ b` (the back substitution of [`llt_solve`]).
+#[inline]
+fn back_substitution<const N: usize>(l: &SMatrix<f64, N, N>, b: &mut SVector<f64, N>) {
     for i in (0..N).rev() {
         // The dot product first, then the difference: nalgebra's rounding.
         let mut d = 0.0;
@@ -77,13 +83,7 @@ pub(crate) fn llt_solve_unit<const N: usize>(l: &SMatrix<f64, N, N>, c: usize) -
         }
         b[i] = v / l[(i, i)];
     }
-    for i in (0..N).rev() {
-        let mut d = 0.0;
-        for k in i + 1..N {
-            d += l[(k, i)] * b[k];
-        }
-        b[i] = (b[i] - d) / l[(i, i)];
-    }
+    back_substitution(l, &mut b);
     b
 }
 

@@ -1306,13 +1306,7 @@ mod tests {
     /// general solver (faer's LU of the whole augmented system, an independent path).
     #[test]
     fn fixed_size_solve_and_map_match_the_dynamic_ones() {
-        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
-        let mut uniform = |lo: f64, hi: f64| {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            lo + (hi - lo) * (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut uniform = crate::testing::uniform(0x9e37_79b9_7f4a_7c15_u64);
         let mut all = paper_arms();
         all.extend(systems());
         let (mut compared, mut clipped, mut held) = (0, 0, 0);
@@ -1415,13 +1409,7 @@ mod tests {
     /// refuses with the same error.
     #[test]
     fn fixed_size_factor_matches_the_dynamic_one() {
-        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
-        let mut uniform = |lo: f64, hi: f64| {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            lo + (hi - lo) * (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut uniform = crate::testing::uniform(0x2545_f491_4f6c_dd1d_u64);
         for sys in systems() {
             let (s, p) = (sys.dof(), sys.contact_count());
             let mut sd = sys.create_data();
