@@ -43,12 +43,18 @@ def runs(form: str, repeat: int) -> None:
     sc = bracing.Scenario.paper()
     sc.controller.form = form
     total, core, numpy_read = [], [], []
+    result: bracing.Result | None = None
+    arrays: object = None
     for _ in range(repeat):
+        # The previous run's result (and its arrays) is freed before the clock starts: freeing
+        # a recording is not part of the next run.
+        result = arrays = None
         t0 = time.perf_counter()
         result = sc.run()
         t1 = time.perf_counter()
-        _ = (result.q, result.f_n)
+        arrays = (result.q, result.f_n)
         t2 = time.perf_counter()
+        assert arrays is not None
         total.append(t1 - t0)
         core.append(result.wall_time)
         numpy_read.append(t2 - t1)
