@@ -705,7 +705,7 @@ impl BracedSystem {
         mii: f64,
         friction: &str,
     ) -> Result<()> {
-        if frictionless > 1e-12 * scale.max(1e-300) && mii > 1e-9 * frictionless {
+        if normal_is_free(frictionless, scale) && pivot_is_consistent(frictionless, mii) {
             return Ok(());
         }
         self.contact_pivot_error(c, i, frictionless, scale, mii, friction)
@@ -724,7 +724,7 @@ impl BracedSystem {
         mii: f64,
         friction: &str,
     ) -> Result<()> {
-        if !(frictionless > 1e-12 * scale.max(1e-300)) {
+        if !normal_is_free(frictionless, scale) {
             return Err(Error::InconsistentContact {
                 contact: c.name().to_string(),
                 reason: format!(
@@ -733,7 +733,7 @@ impl BracedSystem {
                 ),
             });
         }
-        if !(mii > 1e-9 * frictionless) {
+        if !pivot_is_consistent(frictionless, mii) {
             return Err(Error::InconsistentContact {
                 contact: c.name().to_string(),
                 reason: format!(
@@ -1187,6 +1187,20 @@ pub(crate) struct ContactGeometry {
 }
 
 /// The current state that voltage actuation needs.
+/// Whether the point can move along the surface normal: `J_c,i M̃⁻¹ J_c,iᵀ` (`frictionless`)
+/// above round-off of |J_c,i|² (`scale`).
+#[inline]
+fn normal_is_free(frictionless: f64, scale: f64) -> bool {
+    frictionless > 1e-12 * scale.max(1e-300)
+}
+
+/// Whether the diagonal `m_c[i,i]` with friction (`mii`) keeps a consistent sign against the
+/// frictionless value (Painlevé otherwise).
+#[inline]
+fn pivot_is_consistent(frictionless: f64, mii: f64) -> bool {
+    mii > 1e-9 * frictionless
+}
+
 fn current_state(current: Option<&[f64]>) -> Result<&[f64]> {
     current.ok_or_else(|| {
         Error::invalid_parameter("current", "voltage actuation needs the motor current state")
