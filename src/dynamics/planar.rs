@@ -774,13 +774,9 @@ pub(crate) fn projected_jacobian(
     mut out: impl FnMut(usize, [f64; 2]),
 ) {
     let r = &m.position;
-    let project = |l: &PlanarLink| {
-        let v = l.subspace.linear_at(r);
-        [d[0].dot(&v), d[1].dot(&v)]
-    };
     if model.is_chain {
         for (j, l) in data.planar[..model.dof()].iter().enumerate() {
-            out(j, if j <= m.link { project(l) } else { [0.0; 2] });
+            out(j, chain_column(l, j, m, r, &d));
         }
         return;
     }
@@ -789,9 +785,46 @@ pub(crate) fn projected_jacobian(
     }
     let mut j = Some(m.link);
     while let Some(i) = j {
-        out(i, project(&data.planar[i]));
+        out(i, projected_column(&data.planar[i], r, &d));
         j = model.parents[i];
     }
+}
+
+/// [`projected_jacobian`] on a serial chain of `N` links (`links`, N a compile-time constant:
+/// loops of known length).
+#[inline(always)]
+pub(crate) fn projected_jacobian_chain<const N: usize>(
+    links: &[PlanarLink; N],
+    m: &PointMotion,
+    d: [Vector2<f64>; 2],
+    mut out: impl FnMut(usize, [f64; 2]),
+) {
+    for (j, l) in links.iter().enumerate() {
+        out(j, chain_column(l, j, m, &m.position, &d));
+    }
+}
+
+/// Column j of the projected Jacobian on a chain: zero past the point's link.
+#[inline(always)]
+fn chain_column(
+    l: &PlanarLink,
+    j: usize,
+    m: &PointMotion,
+    r: &Vector2<f64>,
+    d: &[Vector2<f64>; 2],
+) -> [f64; 2] {
+    if j <= m.link {
+        projected_column(l, r, d)
+    } else {
+        [0.0; 2]
+    }
+}
+
+/// `(d₀·J_j, d₁·J_j)` with `J_j = v_S + ω_S J r` the column of joint j (link `l`) at r.
+#[inline(always)]
+fn projected_column(l: &PlanarLink, r: &Vector2<f64>, d: &[Vector2<f64>; 2]) -> [f64; 2] {
+    let v = l.subspace.linear_at(r);
+    [d[0].dot(&v), d[1].dot(&v)]
 }
 
 /// Position, velocity and drift of a point, and its Jacobian into `jac` (planar data current).

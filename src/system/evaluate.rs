@@ -55,14 +55,17 @@ impl BracedSystem {
         self.check_data(sd)?;
         sd.invalidate();
         let s = self.dof();
-        check_vector("q", q, s)?;
-        check_vector("qd", qd, s)?;
         let model = self.model();
+        // The planar chain checks q, q̇, M̃ and n itself, one sum for each pair (chain_terms).
         let chain = match &model.planar {
-            Some(pl) if model.is_chain => self.chain_terms(pl, sd, q, qd),
+            Some(pl) if model.is_chain && q.len() == s && qd.len() == s => {
+                self.chain_terms(pl, sd, q, qd)?
+            }
             _ => false,
         };
         if !chain {
+            check_vector("q", q, s)?;
+            check_vector("qd", qd, s)?;
             let pr = &mut sd.prepared;
             pr.q.as_mut_slice().copy_from_slice(q);
             pr.qd.as_mut_slice().copy_from_slice(qd);
@@ -93,23 +96,31 @@ impl BracedSystem {
                 mass[j * s + j] += self.armature[j];
                 nle[j] += self.damping[j] * qd[j];
             }
+            // With parameters inside `bounds`, only state too large for f64 gets here.
+            check_output("mass matrix", sd.prepared.mass.as_slice())?;
+            check_output("nonlinear effects", sd.prepared.nle.as_slice())?;
         }
-        // With parameters inside `bounds`, only state too large for f64 gets here.
-        check_output("mass matrix", sd.prepared.mass.as_slice())?;
-        check_output("nonlinear effects", sd.prepared.nle.as_slice())?;
         if sd.prepared.active.general {
             self.contact_rows_active(sd)?;
             self.factor_active(sd)?;
         } else {
             match &self.model().planar {
-                Some(pl) => self.contact_rows_planar(pl, sd)?,
+                Some(pl) => {
+                    let (s, p) = (self.dof(), self.contact_count());
+                    let fixed = self.model().is_chain
+                        && with_fixed_size!(s, p, self.contact_rows_fixed(pl, sd), Ok(false))?;
+                    if !fixed {
+                        self.contact_rows_planar(pl, sd)?;
+                    }
+                }
                 None => self.contact_rows(sd)?,
             }
             self.factor(sd)?;
         }
         let (a, bt) = sd.reaction_coefficients();
-        check_output("a", a.as_slice())?;
-        check_output("bT", bt.as_slice())?;
+        if !(sum(a.as_slice()) + sum(bt.as_slice())).is_finite() {
+            Self::check_coefficients(a.as_slice(), bt.as_slice())?;
+        }
         sd.prepared.valid = true;
         Ok(())
     }
@@ -424,10 +435,20 @@ impl BracedSystem {
         Ok(())
     }
 
-    /// `prepare`'s free-arm terms on a planar serial chain of s ≤ 8 joints: q, q̇ copied into
-    /// the prepared state, M̃, n and g from [`planar::chain_terms`] with s a compile-time
-    /// constant (as [`factor`](Self::factor) dispatches). `false` (nothing written) otherwise.
-    fn chain_terms(&self, pl: &planar::Planar, sd: &mut SystemData, q: &[f64], qd: &[f64]) -> bool {
+    /// `prepare`'s free-arm terms on a planar serial chain of s ≤ 8 joints (`q`, `qd` of
+    /// length s): q, q̇ checked and copied into the prepared state, M̃, n and g from
+    /// [`planar::chain_terms`] with s a compile-time constant (as [`factor`](Self::factor)
+    /// dispatches) and checked. `Ok(false)` (nothing checked or written) otherwise.
+    ///
+    /// # Errors
+    /// Those of `prepare`'s checks of q, q̇, M̃ and n, with the same messages.
+    fn chain_terms(
+        &self,
+        pl: &planar::Planar,
+        sd: &mut SystemData,
+        q: &[f64],
+        qd: &[f64],
+    ) -> Result<bool> {
         match q.len() {
             1 => self.chain_terms_fixed::<1>(pl, sd, q, qd),
             2 => self.chain_terms_fixed::<2>(pl, sd, q, qd),
@@ -437,8 +458,33 @@ impl BracedSystem {
             6 => self.chain_terms_fixed::<6>(pl, sd, q, qd),
             7 => self.chain_terms_fixed::<7>(pl, sd, q, qd),
             8 => self.chain_terms_fixed::<8>(pl, sd, q, qd),
-            _ => false,
+            _ => Ok(false),
         }
+    }
+
+    /// `prepare`'s checks of the state, entry by entry (the cold path of a non-finite sum; `Ok`
+    /// when the sum of finite entries overflowed).
+    #[cold]
+    #[inline(never)]
+    fn check_state(q: &[f64], qd: &[f64]) -> Result<()> {
+        check_vector("q", q, q.len())?;
+        check_vector("qd", qd, qd.len())
+    }
+
+    /// `prepare`'s checks of M̃ and n, entry by entry (cold path, as [`check_state`](Self::check_state)).
+    #[cold]
+    #[inline(never)]
+    fn check_free_terms(mass: &[f64], nle: &[f64]) -> Result<()> {
+        check_output("mass matrix", mass)?;
+        check_output("nonlinear effects", nle)
+    }
+
+    /// `prepare`'s checks of a and bᵀ, entry by entry (cold path, as [`check_state`](Self::check_state)).
+    #[cold]
+    #[inline(never)]
+    fn check_coefficients(a: &[f64], bt: &[f64]) -> Result<()> {
+        check_output("a", a)?;
+        check_output("bT", bt)
     }
 
     /// [`chain_terms`](Self::chain_terms) for s = S: every buffer as a fixed-size array.
@@ -449,7 +495,7 @@ impl BracedSystem {
         sd: &mut SystemData,
         q: &[f64],
         qd: &[f64],
-    ) -> bool {
+    ) -> Result<bool> {
         let pr = &mut sd.prepared;
         let (
             Ok(q),
@@ -475,18 +521,28 @@ impl BracedSystem {
             <&[f64; S]>::try_from(self.damping.as_slice()),
         )
         else {
-            return false;
+            return Ok(false);
         };
+        // One sum per pair: finite only if every entry is (a non-finite one, or a sum that
+        // overflows, takes the entry-by-entry checks).
+        if !(sum(q) + sum(qd)).is_finite() {
+            Self::check_state(q, qd)?;
+        }
         *pq = *q;
         *pqd = *qd;
+        let mass = &mut pr.mass.as_mut_slice()[..S * S];
         planar::chain_terms(
             (bodies, pl.gravity),
             links,
             (q, qd),
             (armature, damping),
-            (pr.mass.as_mut_slice(), nle, gravity),
+            (mass, nle, gravity),
         );
-        true
+        // With parameters inside `bounds`, only state too large for f64 fails this.
+        if !(sum(mass) + sum(nle)).is_finite() {
+            Self::check_free_terms(mass, nle)?;
+        }
+        Ok(true)
     }
 
     /// [`contact_rows`](Self::contact_rows) on the planar path: the rows straight from the
@@ -520,6 +576,63 @@ impl BracedSystem {
             pr.sliding_speed.as_mut_slice()[i] = geo.speed;
         }
         Ok(())
+    }
+
+    /// [`contact_rows_planar`](Self::contact_rows_planar) on a planar serial chain with s = S
+    /// joints and p = P contacts, compile-time constants (every loop of known length, every
+    /// index in range by construction). `Ok(false)` (nothing written) if a buffer has another
+    /// size.
+    #[inline(never)]
+    fn contact_rows_fixed<const S: usize, const P: usize>(
+        &self,
+        pl: &planar::Planar,
+        sd: &mut SystemData,
+    ) -> Result<bool> {
+        let eps2 = self.settings().friction_regularization.powi(2);
+        let (model, pr) = (self.model(), &mut sd.prepared);
+        let (
+            Some(contacts),
+            Some(links),
+            Some(jc),
+            Some(jt),
+            Some(w),
+            Some(gamma),
+            Some(residual),
+            Some(residual_rate),
+            Some(sliding_speed),
+        ) = (
+            self.contacts().first_chunk::<P>(),
+            sd.data.planar.first_chunk::<S>(),
+            pr.jc.as_mut_slice().get_mut(..P * S),
+            pr.jt.as_mut_slice().get_mut(..P * S),
+            pr.w.as_mut_slice().get_mut(..P * S),
+            pr.gamma.as_mut_slice().first_chunk_mut::<P>(),
+            pr.residual.as_mut_slice().first_chunk_mut::<P>(),
+            pr.residual_rate.as_mut_slice().first_chunk_mut::<P>(),
+            pr.sliding_speed.as_mut_slice().first_chunk_mut::<P>(),
+        )
+        else {
+            return Ok(false);
+        };
+        for (i, c) in contacts.iter().enumerate() {
+            let m = planar::point_motion(pl, model, &sd.data, c.point());
+            let (r, rd, drift) = m.embed(pl);
+            let geo = self.geometry_at(c, r, rd, drift)?;
+            let t = geo.sliding / (geo.speed * geo.speed + eps2).sqrt();
+            let k = c.friction();
+            let dirs = [pl.project(&geo.n), pl.project(&t)];
+            // P × S column-major: entry (i, j) at i + j P.
+            planar::projected_jacobian_chain(links, &m, dirs, |j, [n, t]| {
+                jc[i + j * P] = n;
+                jt[i + j * P] = t;
+                w[i + j * P] = n - k * t;
+            });
+            gamma[i] = geo.gamma;
+            residual[i] = geo.value;
+            residual_rate[i] = geo.rate;
+            sliding_speed[i] = geo.speed;
+        }
+        Ok(true)
     }
 
     /// The geometry of contact `c` at the kinematics in `data`, common to the rows of both
@@ -581,8 +694,9 @@ impl BracedSystem {
         let sliding = rd - n * normal_rate;
         let value = plane.map_or_else(|| surface.value(&r), |pt| pt.value(&r));
         let rate = g.dot(&rd);
-        let curvature = plane.map_or_else(|| surface.curvature(&r, &rd), |_| 0.0);
-        let mut gamma = -(n.dot(&drift) + curvature / gn);
+        // A plane's curvature term 0/|∇C| is +0 (|∇C| > 0 above): added as such, no division.
+        let curvature = plane.map_or_else(|| surface.curvature(&r, &rd) / gn, |_| 0.0);
+        let mut gamma = -(n.dot(&drift) + curvature);
         if let Some(b) = self.settings().baumgarte {
             gamma -= (b.alpha * rate + b.beta * value) / gn;
         }
@@ -1199,6 +1313,20 @@ fn normal_is_free(frictionless: f64, scale: f64) -> bool {
 #[inline]
 fn pivot_is_consistent(frictionless: f64, mii: f64) -> bool {
     mii > 1e-9 * frictionless
+}
+
+/// The sum of `values` in two interleaved lanes (for the finiteness tests: any order will do,
+/// and two lanes halve the dependent adds).
+#[inline(always)]
+fn sum(values: &[f64]) -> f64 {
+    let mut pairs = values.chunks_exact(2);
+    let mut lanes = pairs.next().map_or([0.0; 2], |pair| [pair[0], pair[1]]);
+    for pair in &mut pairs {
+        lanes[0] += pair[0];
+        lanes[1] += pair[1];
+    }
+    let rest: f64 = pairs.remainder().iter().sum();
+    lanes[0] + lanes[1] + rest
 }
 
 fn current_state(current: Option<&[f64]>) -> Result<&[f64]> {
