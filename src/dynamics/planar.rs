@@ -271,7 +271,7 @@ impl PlanarLink {
     }
 }
 
-/// Poses, subspaces and (with `inertias`) world inertias: one `sin_cos` per joint.
+/// Poses, subspaces and (with `inertias`) world inertias: one `sincos` per joint (musl's, the `libm` crate).
 pub(crate) fn positions(pl: &Planar, model: &Model, data: &mut Data, q: &[f64], inertias: bool) {
     for i in 0..model.dof() {
         place(
@@ -296,7 +296,7 @@ fn place(
     i: usize,
     inertias: bool,
 ) {
-    // θ_i = θ_λ + φ_i + σ_i q_i by angle addition from sin_cos(σ_i q_i): one sin_cos per joint,
+    // θ_i = θ_λ + φ_i + σ_i q_i by angle addition from sincos(σ_i q_i): one sincos per joint,
     // rounded as the general path's rotation products.
     let (cp, sp, origin) = match parent {
         Some(p) => {
@@ -310,7 +310,7 @@ fn place(
         None => (cp, sp),
     };
     let sigma = body.sign;
-    let (s, c) = (sigma * q).sin_cos();
+    let (s, c) = libm::sincos(sigma * q);
     let (cos, sin) = (cp * c - sp * s, sp * c + cp * s);
     let link = &mut links[i];
     link.cos = cos;
