@@ -274,28 +274,19 @@ impl PlanarLink {
 /// Poses, subspaces and (with `inertias`) world inertias: one `sincos` per joint (musl's, the `libm` crate).
 pub(crate) fn positions(pl: &Planar, model: &Model, data: &mut Data, q: &[f64], inertias: bool) {
     for i in 0..model.dof() {
-        place(
-            &pl.bodies[i],
-            model.parents[i],
-            &mut data.planar,
-            q[i],
-            i,
-            inertias,
-        );
+        let body = &pl.bodies[i];
+        place(body, model.parents[i], &mut data.planar, q[i], i);
+        if inertias {
+            let link = &mut data.planar[i];
+            link.inertia = world_inertia(body, link);
+        }
     }
 }
 
-/// Link i's placement, subspace and (with `inertias`) world inertia from its parent's
-/// (`parent`, `None` at the base); `q` its joint angle.
+/// Link i's placement and subspace from its parent's (`parent`, `None` at the base); `q` its
+/// joint angle.
 #[inline(always)]
-fn place(
-    body: &PlanarBody,
-    parent: Option<usize>,
-    links: &mut [PlanarLink],
-    q: f64,
-    i: usize,
-    inertias: bool,
-) {
+fn place(body: &PlanarBody, parent: Option<usize>, links: &mut [PlanarLink], q: f64, i: usize) {
     // θ_i = θ_λ + φ_i + σ_i q_i by angle addition from sincos(σ_i q_i): one sincos per joint,
     // rounded as the general path's rotation products.
     let (cp, sp, origin) = match parent {
@@ -317,14 +308,17 @@ fn place(
     link.sin = sin;
     link.origin = origin;
     link.subspace = PlanarMotion::new(sigma, Vector2::new(origin.y, -origin.x) * sigma);
-    if inertias {
-        let m = body.mass;
-        let c = link.transform(&body.com);
-        link.inertia = PlanarInertia {
-            mass: m,
-            first_moment: c * m,
-            rotational: body.inertia_kk + m * c.norm_squared(),
-        };
+}
+
+/// The world inertia of a link (`body`'s constants, `link` placed).
+#[inline(always)]
+fn world_inertia(body: &PlanarBody, link: &PlanarLink) -> PlanarInertia {
+    let m = body.mass;
+    let c = link.transform(&body.com);
+    PlanarInertia {
+        mass: m,
+        first_moment: c * m,
+        rotational: body.inertia_kk + m * c.norm_squared(),
     }
 }
 
@@ -343,13 +337,14 @@ fn advance(parent: Option<usize>, links: &mut [PlanarLink], qd: f64, i: usize) {
     link.bias = cp.add(&v.cross_motion(&sq));
 }
 
-/// Link i's force at q̈ = 0, `f_i = I_i (c_i + a) + v_i ×* I_i v_i` (`a` the base acceleration).
+/// Link i's force at q̈ = 0, `f_i = I_i (c_i + a) + v_i ×* I_i v_i` (`a` the base acceleration,
+/// `inertia` the link's world inertia).
 #[inline(always)]
-fn bias_force(link: &PlanarLink, a: &PlanarMotion) -> PlanarForce {
+fn bias_force(inertia: &PlanarInertia, link: &PlanarLink, a: &PlanarMotion) -> PlanarForce {
     let v = link.velocity;
-    link.inertia
+    inertia
         .mul_motion(&link.bias.add(a))
-        .add(&v.cross_force(&link.inertia.mul_motion(&v)))
+        .add(&v.cross_force(&inertia.mul_motion(&v)))
 }
 
 /// The free-arm terms of one evaluation of the braced system in one pass out and one back,
@@ -372,9 +367,10 @@ pub(crate) fn evaluation_terms(
     let ag = PlanarMotion::new(0.0, -pl.gravity);
     for i in 0..n {
         let parent = model.parents[i];
-        place(&pl.bodies[i], parent, links, q[i], i, true);
+        place(&pl.bodies[i], parent, links, q[i], i);
+        links[i].inertia = world_inertia(&pl.bodies[i], &links[i]);
         advance(parent, links, qd[i], i);
-        links[i].force = bias_force(&links[i], &ag);
+        links[i].force = bias_force(&links[i].inertia, &links[i], &ag);
     }
     let (mass, bias, gravity) = (&mut mass[..n * n], &mut bias[..n], &mut gravity[..n]);
     let a = -pl.gravity;
@@ -428,7 +424,10 @@ pub(crate) fn evaluation_terms(
 /// and damping added as [`BracedSystem::prepare`](crate::BracedSystem::prepare) adds them:
 /// `mass` (N × N column-major) receives M̃ = M + J_m and `bias` n = h + g + D̃q̇, `gravity`
 /// g. `bodies` and `g` are [`Planar::bodies`] and [`Planar::gravity`]. The same operations in
-/// the same order as [`evaluation_terms`] followed by those additions (bit for bit).
+/// the same order as [`evaluation_terms`] followed by those additions (bit for bit). Of the
+/// planar buffers it fills what is read after it (by the contact rows, the point functions and
+/// the controller): placements, subspaces, velocities and bias accelerations; the world
+/// inertias, composites and forces stay on the stack.
 #[inline(always)]
 pub(crate) fn chain_terms<const N: usize>(
     (bodies, g): (&[PlanarBody; N], Vector2<f64>),
@@ -438,21 +437,22 @@ pub(crate) fn chain_terms<const N: usize>(
     (mass, bias, gravity): (&mut [f64], &mut [f64; N], &mut [f64; N]),
 ) {
     let ag = PlanarMotion::new(0.0, -g);
+    let mut inertia = [PlanarInertia::default(); N];
+    let mut force = [PlanarForce::default(); N];
     for i in 0..N {
         let parent = i.checked_sub(1);
-        place(&bodies[i], parent, links, q[i], i, true);
+        place(&bodies[i], parent, links, q[i], i);
+        inertia[i] = world_inertia(&bodies[i], &links[i]);
         advance(parent, links, qd[i], i);
-        links[i].force = bias_force(&links[i], &ag);
+        force[i] = bias_force(&inertia[i], &links[i], &ag);
     }
     let mass = &mut mass[..N * N];
     let a = -g;
     // The composite and the force of link i are running sums from the tip.
     let (mut ic, mut f) = (PlanarInertia::default(), PlanarForce::default());
     for i in (0..N).rev() {
-        ic = ic.add(&links[i].inertia);
-        f = f.add(&links[i].force);
-        links[i].composite = ic;
-        links[i].force = f;
+        ic = ic.add(&inertia[i]);
+        f = f.add(&force[i]);
         let s = links[i].subspace;
         bias[i] = s.dot(&f) + damping[i] * qd[i];
         gravity[i] = s.angular * cross(&ic.first_moment, &a) + ic.mass * s.linear.dot(&a);
@@ -887,10 +887,11 @@ mod tests {
             assert_eq!(bits(&m1), bits(&m2), "M̃ at q = {q:?}");
             assert_eq!(bits(&n1), bits(&n2), "n at q = {q:?}");
             assert_eq!(bits(&g1), bits(&g2), "g at q = {q:?}");
+            // The buffers that chain_terms fills, those read after it (its inertias,
+            // composites and forces are intermediates of M̃, n and g, compared above).
             for (a, b) in generic.planar.iter().zip(&fixed.planar) {
                 let link = |l: &PlanarLink| {
-                    let (v, c, f) = (l.velocity, l.bias, l.force);
-                    let (i, ic) = (l.inertia, l.composite);
+                    let (v, c) = (l.velocity, l.bias);
                     bits(&[
                         l.cos,
                         l.sin,
@@ -902,15 +903,7 @@ mod tests {
                         c.angular,
                         c.linear.x,
                         c.linear.y,
-                        f.angular,
-                        f.linear.x,
-                        f.linear.y,
-                        i.mass,
-                        i.rotational,
-                        ic.mass,
-                        ic.rotational,
-                        ic.first_moment.x,
-                        ic.first_moment.y,
+                        l.subspace.angular,
                         l.subspace.linear.x,
                         l.subspace.linear.y,
                     ])
