@@ -1,7 +1,7 @@
 //! Evaluation of the braced system: the input-independent part (`prepare`) and the solve.
 
 use super::{Actuation, BracedSystem, Limit, Solver, SystemData};
-use crate::contact::Contact;
+use crate::contact::{Contact, PlaneTerms};
 use crate::dynamics::crba::{crba_pass, gravity_from_composites};
 use crate::dynamics::kinematics::{cached_point_terms, update_positions, update_velocities};
 use crate::dynamics::planar;
@@ -617,7 +617,11 @@ impl BracedSystem {
         for (i, c) in contacts.iter().enumerate() {
             let m = planar::point_motion(pl, model, &sd.data, c.point());
             let (r, rd, drift) = m.embed(pl);
-            let geo = self.geometry_at(c, r, rd, drift)?;
+            // Matched here so that a plane's geometry is compiled for the plane alone.
+            let geo = match c.plane_terms() {
+                Some(pt) => self.geometry_with(c, Some(pt), r, rd, drift)?,
+                None => self.geometry_with(c, None, r, rd, drift)?,
+            };
             let t = geo.sliding / (geo.speed * geo.speed + eps2).sqrt();
             let k = c.friction();
             let dirs = [pl.project(&geo.n), pl.project(&t)];
@@ -676,9 +680,22 @@ impl BracedSystem {
         rd: Vector3<f64>,
         drift: Vector3<f64>,
     ) -> Result<ContactGeometry> {
+        self.geometry_with(c, c.plane_terms(), r, rd, drift)
+    }
+
+    /// [`geometry_at`](Self::geometry_at) with `c`'s plane terms given (`plane`, those of
+    /// [`Contact::plane_terms`]): a caller that matches on them gets code for each case.
+    #[inline(always)]
+    fn geometry_with(
+        &self,
+        c: &Contact,
+        plane: Option<&PlaneTerms>,
+        r: Vector3<f64>,
+        rd: Vector3<f64>,
+        drift: Vector3<f64>,
+    ) -> Result<ContactGeometry> {
         let surface = c.surface();
         // A plane's gradient, its norm and the normal are constants (formed once).
-        let plane = c.plane_terms();
         let (g, gn) = match plane {
             Some(pt) => (pt.gradient, pt.gradient_norm),
             None => {
