@@ -117,8 +117,15 @@ impl BracedSystem {
             }
             self.factor(sd)?;
         }
-        let (a, bt) = sd.reaction_coefficients();
-        if !(sum(a.as_slice()) + sum(bt.as_slice())).is_finite() {
+        let (s, p) = (self.dof(), self.contact_count());
+        let finite = with_fixed_size!(
+            s,
+            p,
+            self.coefficients_finite(sd),
+            Self::coefficients_finite_dynamic(sd)
+        );
+        if !finite {
+            let (a, bt) = sd.reaction_coefficients();
             Self::check_coefficients(a.as_slice(), bt.as_slice())?;
         }
         sd.prepared.valid = true;
@@ -477,6 +484,25 @@ impl BracedSystem {
     fn check_free_terms(mass: &[f64], nle: &[f64]) -> Result<()> {
         check_output("mass matrix", mass)?;
         check_output("nonlinear effects", nle)
+    }
+
+    /// Whether a and bᵀ (p = P, s = S: sums of known length) sum to a finite number, as
+    /// [`coefficients_finite_dynamic`](Self::coefficients_finite_dynamic) for other sizes.
+    #[inline(always)]
+    fn coefficients_finite<const S: usize, const P: usize>(&self, sd: &SystemData) -> bool {
+        let (a, bt) = sd.reaction_coefficients();
+        match (a.as_slice().get(..P), bt.as_slice().get(..P * S)) {
+            (Some(a), Some(bt)) => (sum(a) + sum(bt)).is_finite(),
+            _ => Self::coefficients_finite_dynamic(sd),
+        }
+    }
+
+    /// Whether a and bᵀ sum to a finite number (every entry finite but for an overflowing sum,
+    /// which [`check_coefficients`](Self::check_coefficients) then tells apart).
+    #[inline(always)]
+    fn coefficients_finite_dynamic(sd: &SystemData) -> bool {
+        let (a, bt) = sd.reaction_coefficients();
+        (sum(a.as_slice()) + sum(bt.as_slice())).is_finite()
     }
 
     /// `prepare`'s checks of a and bᵀ, entry by entry (cold path, as [`check_state`](Self::check_state)).
