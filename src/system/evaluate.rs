@@ -491,9 +491,11 @@ impl BracedSystem {
     #[inline(always)]
     fn coefficients_finite<const S: usize, const P: usize>(&self, sd: &SystemData) -> bool {
         let (a, bt) = sd.reaction_coefficients();
-        match (a.as_slice().get(..P), bt.as_slice().get(..P * S)) {
-            (Some(a), Some(bt)) => (sum(a) + sum(bt)).is_finite(),
-            _ => Self::coefficients_finite_dynamic(sd),
+        let (a, bt) = (a.as_slice(), bt.as_slice());
+        if a.len() == P && bt.len() == P * S {
+            (sum(&a[..P]) + sum(&bt[..P * S])).is_finite()
+        } else {
+            Self::coefficients_finite_dynamic(sd)
         }
     }
 
