@@ -19,6 +19,86 @@ pub trait OdeSystem {
     fn derivative(&mut self, stage: usize, t: f64, x: &[f64], dx: &mut [f64]) -> Result<()>;
 }
 
+/// `dst.copy_from_slice(src)` for the short vectors of a step (a joint's or a contact's
+/// values, the state of a small arm): up to 16 entries are copied by fixed-size moves
+/// instead of a call to `memcpy`, whose call and size dispatch cost more than such a copy.
+/// The bits copied are the same.
+///
+/// # Panics
+/// When the lengths differ, as `copy_from_slice`.
+#[inline(always)]
+pub(crate) fn copy_small(dst: &mut [f64], src: &[f64]) {
+    /// Copies `src` into `dst` when both have length `N`; says whether it did.
+    #[inline(always)]
+    fn fixed<const N: usize>(dst: &mut [f64], src: &[f64]) -> bool {
+        match (<&mut [f64; N]>::try_from(dst), <&[f64; N]>::try_from(src)) {
+            (Ok(d), Ok(s)) => {
+                *d = *s;
+                true
+            }
+            _ => false,
+        }
+    }
+    macro_rules! by_length {
+        ($($n:literal)*) => {
+            match src.len() {
+                $($n => fixed::<$n>(dst, src),)*
+                _ => false,
+            }
+        };
+    }
+    if !by_length!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16) {
+        dst.copy_from_slice(src);
+    }
+}
+
+/// `out.extend_from_slice(src)` for short vectors as [`copy_small`] copies them: up to 16
+/// entries by fixed-size moves, longer ones through `extend_from_slice`.
+#[inline(always)]
+pub(crate) fn extend_small(out: &mut Vec<f64>, src: &[f64]) {
+    macro_rules! by_length {
+        ($($n:literal)*) => {
+            match src.len() {
+                0 => {}
+                1 => out.push(src[0]),
+                $($n => match <&[f64; $n]>::try_from(src) {
+                    Ok(a) => out.extend_from_slice(a),
+                    Err(_) => out.extend_from_slice(src),
+                },)*
+                _ => out.extend_from_slice(src),
+            }
+        };
+    }
+    by_length!(2 3 4 5 6 7 8 9 10 11 12 13 14 15 16)
+}
+
+/// `v` as a slice of the constant length `N` (0: `v` as it is), so that the loops and
+/// copies over it compile to fixed-size code: the caller dispatches once on its length.
+///
+/// # Panics
+/// When `N` is not 0 and `v` does not have length `N` (a caller's broken invariant).
+#[inline(always)]
+pub(crate) fn fixed_len<const N: usize>(v: &[f64]) -> &[f64] {
+    if N == 0 {
+        return v;
+    }
+    assert_eq!(v.len(), N, "a vector of fixed length");
+    &v[..N]
+}
+
+/// [`fixed_len`] for a mutable slice.
+///
+/// # Panics
+/// As [`fixed_len`].
+#[inline(always)]
+pub(crate) fn fixed_len_mut<const N: usize>(v: &mut [f64]) -> &mut [f64] {
+    if N == 0 {
+        return v;
+    }
+    assert_eq!(v.len(), N, "a vector of fixed length");
+    &mut v[..N]
+}
+
 /// RK4 with preallocated stage buffers: [`Rk4::step`] allocates nothing.
 #[derive(Clone, Debug)]
 pub struct Rk4 {
@@ -119,7 +199,7 @@ impl Rk4 {
         if !finite {
             return Ok(self.tmp.iter().position(|v| !v.is_finite()));
         }
-        x.copy_from_slice(&self.tmp);
+        copy_small(x, &self.tmp);
         Ok(None)
     }
 

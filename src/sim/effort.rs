@@ -16,6 +16,7 @@
 //! `∫τᵀq̇ dt = τ_kᵀ(q_{k+1} − q_k)` per step (the RK4 weights of q̇ are those of q's update).
 //! On the active-set path every sub-step between located events adds its own quadrature.
 
+use crate::integrate::fixed_len;
 use crate::system::{Actuation, BracedSystem, EffortIntegrals, SystemData};
 
 /// Number of integrated terms.
@@ -38,38 +39,50 @@ impl EffortQuadrature {
     /// The integrands of the last solve in `sd`, kept as those of RK4 stage `stage` (0–3):
     /// τᵀτ, τᵀq̇, iᵀRi and the electrical power (vᵀi in voltage mode, iᵀRi + τᵀq̇ in current
     /// mode, 0 in torque mode).
-    #[inline]
-    pub(super) fn stage(&mut self, stage: usize, system: &BracedSystem, sd: &SystemData) {
-        let tau = sd.joint_torques().as_slice();
-        let qd = sd.velocities().as_slice();
+    ///
+    /// `N` is the joint count s when the caller knows it as a constant (fixed-size loops),
+    /// 0 otherwise.
+    #[inline(always)]
+    pub(super) fn stage<const N: usize>(
+        &mut self,
+        stage: usize,
+        system: &BracedSystem,
+        sd: &SystemData,
+    ) {
+        let tau = fixed_len::<N>(sd.joint_torques().as_slice());
+        let qd = fixed_len::<N>(sd.velocities().as_slice());
         let (mut tt, mut work, mut copper, mut vi) = (0.0, 0.0, 0.0, 0.0);
         // One pass over the joints; each sum in joint order.
         let actuation = system.actuation();
+        // `for` loops, not `for_each`: the fold of a zip is not always inlined, and its call
+        // costs more than the few joints' sums.
         let terms = tau.iter().zip(qd);
         match actuation {
-            Actuation::Torque => terms.for_each(|(t, v)| {
-                tt += t * t;
-                work += t * v;
-            }),
+            Actuation::Torque => {
+                for (t, v) in terms {
+                    tt += t * t;
+                    work += t * v;
+                }
+            }
             Actuation::Current => {
-                let (i, r) = (sd.currents().as_slice(), system.resistances());
-                terms.zip(i.iter().zip(r)).for_each(|((t, v), (i, r))| {
+                let i = fixed_len::<N>(sd.currents().as_slice());
+                let r = fixed_len::<N>(system.resistances());
+                for ((t, v), (i, r)) in terms.zip(i.iter().zip(r)) {
                     tt += t * t;
                     work += t * v;
                     copper += r * i * i;
-                });
+                }
             }
             Actuation::Voltage => {
-                let (i, r) = (sd.currents().as_slice(), system.resistances());
-                let u = sd.applied_input().as_slice();
-                terms
-                    .zip(i.iter().zip(r).zip(u))
-                    .for_each(|((t, v), ((i, r), u))| {
-                        tt += t * t;
-                        work += t * v;
-                        copper += r * i * i;
-                        vi += u * i;
-                    });
+                let i = fixed_len::<N>(sd.currents().as_slice());
+                let r = fixed_len::<N>(system.resistances());
+                let u = fixed_len::<N>(sd.applied_input().as_slice());
+                for ((t, v), ((i, r), u)) in terms.zip(i.iter().zip(r).zip(u)) {
+                    tt += t * t;
+                    work += t * v;
+                    copper += r * i * i;
+                    vi += u * i;
+                }
             }
         }
         let electrical = match actuation {

@@ -15,6 +15,7 @@ use super::summary::Summary;
 use crate::control::TelemetryChannel;
 use crate::dynamics::kinematics::{cached_point_position, cached_point_velocity};
 use crate::error::{Error, Result};
+use crate::integrate::extend_small;
 use crate::model::{Data, Model, PointId};
 pub use crate::system::Limit;
 use crate::system::{Actuation, BracedSystem, Solver, SystemData};
@@ -382,37 +383,37 @@ time_series! {
     t: Scalar, "s", "Sample times",
         |x, out| out.push(x.t);
     q: Joints, "rad or m", "Joint positions",
-        |x, out| out.extend_from_slice(x.sd.positions().as_slice());
+        |x, out| extend_small(out, x.sd.positions().as_slice());
     qd: Joints, "rad/s or m/s", "Joint velocities",
-        |x, out| out.extend_from_slice(x.sd.velocities().as_slice());
+        |x, out| extend_small(out, x.sd.velocities().as_slice());
     current: Joints, "A",
         "Motor currents: the state in voltage mode, the input in current mode",
-        |x, out| out.extend_from_slice(x.sd.currents().as_slice());
+        |x, out| extend_small(out, x.sd.currents().as_slice());
     input: Joints, "N·m, A or V by the actuation mode", "The input after saturation",
-        |x, out| out.extend_from_slice(x.sd.applied_input().as_slice());
+        |x, out| extend_small(out, x.sd.applied_input().as_slice());
     tau: Joints, "N·m or N", "Joint torques applied by the actuators",
-        |x, out| out.extend_from_slice(x.sd.joint_torques().as_slice());
+        |x, out| extend_small(out, x.sd.joint_torques().as_slice());
     f_n: Contacts, "N", "Normal forces at the sample with this sample's input",
-        |x, out| out.extend_from_slice(x.sd.normal_forces().as_slice());
+        |x, out| extend_small(out, x.sd.normal_forces().as_slice());
     f_n_held: Contacts, "N",
         "Normal forces at the sample with the previous step's input still held, i.e. at the \
          end of the previous step under zero-order hold (equal to `f_n` at the first sample \
          and under continuous control, where nothing is held)",
-        |x, out| out.extend_from_slice(x.f_n_held);
+        |x, out| extend_small(out, x.f_n_held);
     f_t: Contacts, "N", "Friction magnitudes: K f_n (regularized), μ_k f_n (sliding), |f_t| (sticking), 0 (open)",
-        |x, out| out.extend_from_slice(x.sd.friction_forces().as_slice());
+        |x, out| extend_small(out, x.sd.friction_forces().as_slice());
     residual: Contacts, "m", "Constraint residuals C(q)",
-        |x, out| out.extend_from_slice(x.sd.constraint_residual().as_slice());
+        |x, out| extend_small(out, x.sd.constraint_residual().as_slice());
     residual_rate: Contacts, "m/s", "Constraint velocity residuals Ċ",
-        |x, out| out.extend_from_slice(x.sd.constraint_rate().as_slice());
+        |x, out| extend_small(out, x.sd.constraint_rate().as_slice());
     sliding_speed: Contacts, "m/s", "Sliding speeds of the contact points",
-        |x, out| out.extend_from_slice(x.sd.sliding_speeds().as_slice());
+        |x, out| extend_small(out, x.sd.sliding_speeds().as_slice());
     contact_modes: Contacts, "0 open, 1 sticking, 2 sliding",
         "Contact modes (small integers as f64: 0 open, 1 sticking, 2 sliding)",
         |x, out| out.extend(x.sd.contact_modes().iter().map(|m| f64::from(m.code())));
     friction_margin: Contacts, "N",
         "Tangential margin μ_s f_n − |f_t| of sticking contacts under Coulomb friction (0 otherwise)",
-        |x, out| out.extend_from_slice(x.sd.friction_margins().as_slice());
+        |x, out| extend_small(out, x.sd.friction_margins().as_slice());
     impact_energy: Scalar, "J", "Kinetic energy removed by impacts since the start",
         |x, out| out.push(x.sd.impact_energy());
     torque_squared_integral: Scalar, "N²·m²·s",
@@ -434,7 +435,7 @@ time_series! {
     point_velocity: Points(["vx", "vy", "vz"]), "m/s", "World velocities of the named points",
         |x, out| points(x, out, cached_point_velocity);
     telemetry: Telemetry, "by channel", "Controller telemetry",
-        |x, out| out.extend_from_slice(x.telemetry);
+        |x, out| extend_small(out, x.telemetry);
 }
 
 impl TimeSeries {

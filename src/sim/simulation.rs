@@ -14,7 +14,7 @@ use super::recorder::{Event, EventKind, Recorder, RunInfo, SimulationResult};
 use super::sink::Sink;
 use crate::control::{ControlContext, Controller, State};
 use crate::error::{Error, Result, check_vector};
-use crate::integrate::{OdeSystem, Rk4};
+use crate::integrate::{OdeSystem, Rk4, copy_small, fixed_len, fixed_len_mut};
 use crate::system::{BracedSystem, SystemData};
 use std::ops::ControlFlow;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -1191,6 +1191,25 @@ impl Evaluator<'_> {
     }
 }
 
+impl Evaluator<'_> {
+    /// The end of an evaluation at stage `stage`: the effort integrands, and
+    /// `ẋ = (q̇, q̈, di/dt)` into `dx` (di/dt in voltage mode only). `N` is the joint count s
+    /// when it is one of the small ones (fixed-size code), 0 otherwise.
+    #[inline(always)]
+    fn finish<const N: usize>(&mut self, stage: usize, qd: &[f64], voltage: bool, dx: &mut [f64]) {
+        let s = qd.len();
+        self.shared.effort.stage::<N>(stage, self.system, self.sd);
+        let (dq, rest) = dx.split_at_mut(s);
+        let (dqd, di) = rest.split_at_mut(s);
+        fixed_len_mut::<N>(dq).copy_from_slice(fixed_len::<N>(qd));
+        fixed_len_mut::<N>(dqd).copy_from_slice(fixed_len::<N>(self.sd.qdd().as_slice()));
+        if voltage {
+            fixed_len_mut::<N>(di)
+                .copy_from_slice(fixed_len::<N>(self.sd.current_rates().as_slice()));
+        }
+    }
+}
+
 impl OdeSystem for Evaluator<'_> {
     fn dim(&self) -> usize {
         self.system.state_dim()
@@ -1252,13 +1271,22 @@ impl OdeSystem for Evaluator<'_> {
             }
         }
         let p = self.system.contact_count();
-        self.shared.stage_forces[stage * p..(stage + 1) * p]
-            .copy_from_slice(self.sd.normal_forces().as_slice());
-        self.shared.effort.stage(stage, self.system, self.sd);
-        dx[..s].copy_from_slice(qd);
-        dx[s..2 * s].copy_from_slice(self.sd.qdd().as_slice());
-        if voltage {
-            dx[2 * s..].copy_from_slice(self.sd.current_rates().as_slice());
+        // Short copies (s joints, p contacts): fixed-size moves, not `memcpy` calls.
+        copy_small(
+            &mut self.shared.stage_forces[stage * p..(stage + 1) * p],
+            self.sd.normal_forces().as_slice(),
+        );
+        // The joint count as a constant for the small arms: fixed-size loops and copies.
+        match s {
+            1 => self.finish::<1>(stage, qd, voltage, dx),
+            2 => self.finish::<2>(stage, qd, voltage, dx),
+            3 => self.finish::<3>(stage, qd, voltage, dx),
+            4 => self.finish::<4>(stage, qd, voltage, dx),
+            5 => self.finish::<5>(stage, qd, voltage, dx),
+            6 => self.finish::<6>(stage, qd, voltage, dx),
+            7 => self.finish::<7>(stage, qd, voltage, dx),
+            8 => self.finish::<8>(stage, qd, voltage, dx),
+            _ => self.finish::<0>(stage, qd, voltage, dx),
         }
         // dx is finite without a scan of its own: q̇ passed `prepare`'s check (or is the
         // velocity it prepared at), and `solve` checks q̈ and di/dt; their errors become
@@ -1268,9 +1296,7 @@ impl OdeSystem for Evaluator<'_> {
             if self.sample == SampleMode::Continuous
                 || !self.shared.f_n_end.first().is_none_or(|f| f.is_finite())
             {
-                self.shared
-                    .f_n_end
-                    .copy_from_slice(self.sd.normal_forces().as_slice());
+                copy_small(&mut self.shared.f_n_end, self.sd.normal_forces().as_slice());
             }
             self.events(t)?;
             match self.perturb.as_deref_mut() {
