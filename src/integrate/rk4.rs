@@ -163,7 +163,7 @@ impl Rk4 {
         t1: f64,
         x: &mut [f64],
     ) -> Result<()> {
-        let w = self.stages(f, t, t1, x)? / 6.0;
+        let w = self.stages::<0, F>(f, t, t1, x)? / 6.0;
         let [k1, k2, k3, k4] = &self.k;
         for ((((xi, a), b), c), d) in x.iter_mut().zip(k1).zip(k2).zip(k3).zip(k4) {
             *xi += w * (a + 2.0 * b + 2.0 * c + d);
@@ -185,27 +185,47 @@ impl Rk4 {
         t1: f64,
         x: &mut [f64],
     ) -> Result<Option<usize>> {
-        let w = self.stages(f, t, t1, x)? / 6.0;
-        let [k1, k2, k3, k4] = &self.k;
-        let mut finite = true;
-        for (y, ((((&xi, a), b), c), d)) in self
-            .tmp
-            .iter_mut()
-            .zip(x.iter().zip(k1).zip(k2).zip(k3).zip(k4))
-        {
-            *y = xi + w * (a + 2.0 * b + 2.0 * c + d);
-            finite &= y.is_finite();
+        // The state dimension as a constant for the small arms (2s or 3s, s <= 8): the stage
+        // updates and the combination compile to fixed-size code.
+        macro_rules! by_dim {
+            ($($n:literal)*) => {
+                match x.len() {
+                    $($n => self.finish_finite_n::<$n, F>(f, t, t1, x),)*
+                    _ => self.finish_finite_n::<0, F>(f, t, t1, x),
+                }
+            };
         }
-        if !finite {
+        by_dim!(2 3 4 6 8 9 10 12 14 15 16 18 21 24)
+    }
+
+    /// [`finish_to_finite`](Rk4::finish_to_finite) for `x` of the length `N` (0: any).
+    #[inline(always)]
+    fn finish_finite_n<const N: usize, F: OdeSystem + ?Sized>(
+        &mut self,
+        f: &mut F,
+        t: f64,
+        t1: f64,
+        x: &mut [f64],
+    ) -> Result<Option<usize>> {
+        let w = self.stages::<N, F>(f, t, t1, x)? / 6.0;
+        let [k1, k2, k3, k4] = &self.k;
+        let k = [
+            fixed_len::<N>(k1),
+            fixed_len::<N>(k2),
+            fixed_len::<N>(k3),
+            fixed_len::<N>(k4),
+        ];
+        if !combine_finite(fixed_len_mut::<N>(&mut self.tmp), fixed_len::<N>(x), k, w) {
             return Ok(self.tmp.iter().position(|v| !v.is_finite()));
         }
-        copy_small(x, &self.tmp);
+        fixed_len_mut::<N>(x).copy_from_slice(fixed_len::<N>(&self.tmp));
         Ok(None)
     }
 
     /// The stages 1–3 from `t` to `t1` (k₁ already in place); returns the step h = t₁ − t.
+    /// `N` is the length of `x` when the caller dispatched on it (fixed-size loops), else 0.
     #[inline]
-    fn stages<F: OdeSystem + ?Sized>(
+    fn stages<const N: usize, F: OdeSystem + ?Sized>(
         &mut self,
         f: &mut F,
         t: f64,
@@ -215,9 +235,14 @@ impl Rk4 {
         let h = t1 - t;
         let [k1, k2, k3, k4] = &mut self.k;
         let tmp = &mut self.tmp;
+        let x = fixed_len::<N>(x);
         // Zipped loops: no per-element index checks.
-        let stage = |tmp: &mut Vec<f64>, c: f64, k: &[f64]| {
-            for ((y, &xi), &ki) in tmp.iter_mut().zip(x).zip(k) {
+        let stage = |tmp: &mut [f64], c: f64, k: &[f64]| {
+            for ((y, &xi), &ki) in fixed_len_mut::<N>(tmp)
+                .iter_mut()
+                .zip(x)
+                .zip(fixed_len::<N>(k))
+            {
                 *y = xi + c * ki;
             }
         };
@@ -229,6 +254,20 @@ impl Rk4 {
         f.derivative(3, t1, tmp, k4)?;
         Ok(h)
     }
+}
+
+/// `y = x + w (k₁ + 2k₂ + 2k₃ + k₄)`; whether every entry of y is finite. The slices are
+/// arguments so that the compiler knows they do not overlap (fields of one struct it
+/// cannot tell apart would need run-time overlap checks before the vector loop).
+#[inline(always)]
+fn combine_finite(y: &mut [f64], x: &[f64], k: [&[f64]; 4], w: f64) -> bool {
+    let [k1, k2, k3, k4] = k;
+    let mut finite = true;
+    for (y, ((((&xi, a), b), c), d)) in y.iter_mut().zip(x.iter().zip(k1).zip(k2).zip(k3).zip(k4)) {
+        *y = xi + w * (a + 2.0 * b + 2.0 * c + d);
+        finite &= y.is_finite();
+    }
+    finite
 }
 
 #[cfg(test)]
