@@ -338,4 +338,69 @@ mod tests {
         assert_eq!(k, Some(1));
         assert_eq!(x, [1.0, 1e100]);
     }
+
+    /// ẋᵢ = sin(x₍ᵢ₊₁₎ mod n) − 0.3 xᵢ: coupled and nonlinear, of any dimension.
+    struct Ring(usize);
+    impl OdeSystem for Ring {
+        fn dim(&self) -> usize {
+            self.0
+        }
+        fn derivative(&mut self, _s: usize, _t: f64, x: &[f64], dx: &mut [f64]) -> Result<()> {
+            let n = x.len();
+            for (i, d) in dx.iter_mut().enumerate() {
+                *d = x[(i + 1) % n].sin() - 0.3 * x[i];
+            }
+            Ok(())
+        }
+    }
+
+    /// The checked finish takes fixed-size code for the dimensions it dispatches on and the
+    /// general loop for the others: on both it gives the bits of `finish_to` (the general
+    /// loop, no dispatch).
+    #[test]
+    fn checked_finish_matches_at_every_dimension() {
+        for n in 1..=30 {
+            let x0: Vec<f64> = (0..n).map(|i| 0.1 + 0.37 * i as f64).collect();
+            let (t, t1) = (0.2, 0.2 + 0.01);
+            let mut rk = Rk4::new(n);
+            let mut a = x0.clone();
+            Ring(n).derivative(0, t, &a, rk.k1_mut()).unwrap();
+            rk.finish_to(&mut Ring(n), t, t1, &mut a).unwrap();
+            let mut b = x0.clone();
+            Ring(n).derivative(0, t, &b, rk.k1_mut()).unwrap();
+            assert_eq!(
+                rk.finish_to_finite(&mut Ring(n), t, t1, &mut b).unwrap(),
+                None
+            );
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&a), bits(&b), "dimension {n}");
+            assert_ne!(a, x0, "dimension {n}: the step moved the state");
+        }
+    }
+
+    /// The short copies give what `copy_from_slice` and `extend_from_slice` give, at every
+    /// length below, at and above the fixed-size ones.
+    #[test]
+    fn short_copies_match_the_slice_methods() {
+        for n in 0..=20 {
+            let src: Vec<f64> = (0..n).map(|i| -1.5 + i as f64 * 0.25).collect();
+            let mut dst = vec![f64::NAN; n];
+            copy_small(&mut dst, &src);
+            assert_eq!(dst, src, "copy_small, length {n}");
+            let mut out = vec![7.0];
+            extend_small(&mut out, &src);
+            let mut want = vec![7.0];
+            want.extend_from_slice(&src);
+            assert_eq!(out, want, "extend_small, length {n}");
+            assert_eq!(fixed_len::<0>(&src), &src[..]);
+        }
+        assert_eq!(fixed_len::<3>(&[1.0, 2.0, 3.0]), &[1.0, 2.0, 3.0]);
+    }
+
+    /// Lengths that differ are refused as `copy_from_slice` refuses them.
+    #[test]
+    #[should_panic]
+    fn short_copy_of_unequal_lengths_panics() {
+        copy_small(&mut [0.0; 3], &[1.0, 2.0]);
+    }
 }
