@@ -408,6 +408,8 @@ pub struct SystemData {
     pub(crate) scratch: Scratch,
     /// The effort integrals since the start of the run (set by the simulation).
     pub(crate) effort: EffortIntegrals,
+    /// The evaluation's kernels for this system's sizes and settings (chosen once here).
+    pub(crate) kernels: super::evaluate::Kernels,
 }
 
 /// The effort integrals of a run from its start to the state of the data, integrated by the
@@ -473,6 +475,7 @@ impl SystemData {
                 stack: MemBuffer::new(req),
             },
             effort: EffortIntegrals::default(),
+            kernels: system.kernels(),
         }
     }
 

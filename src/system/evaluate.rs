@@ -38,6 +38,29 @@ macro_rules! with_fixed_size {
 }
 const _: () = assert!(P_MAX == 4, "with_fixed_size! has an arm per p ≤ P_MAX");
 
+/// A fixed-size solve ([`BracedSystem::solve_fixed`] for one s and p).
+pub(crate) type SolveKernel =
+    fn(&BracedSystem, &mut SystemData, &[f64], Option<&[f64]>) -> Result<()>;
+
+/// A fixed-size factor ([`BracedSystem::factor_fixed`] for one s and p).
+pub(crate) type FactorKernel = fn(&BracedSystem, &mut SystemData) -> Result<()>;
+
+/// What the evaluation of one system takes from its sizes and settings, chosen once when its
+/// data is made ([`BracedSystem::kernels`]) instead of matched at every call: the fixed-size
+/// kernels (`None`: the dynamic buffers) and two properties of the contacts and motors.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Kernels {
+    /// The factor for s ≤ 8, p ≤ [`P_MAX`] (bilateral path, either solver).
+    pub(crate) factor: Option<FactorKernel>,
+    /// The solve for s ≤ 8, p ≤ [`P_MAX`] on the structured solver's bilateral path.
+    pub(crate) solve: Option<SolveKernel>,
+    /// Whether some contact has friction (W ≠ J_c; otherwise Y = X).
+    pub(crate) frictional: bool,
+    /// Whether every motor limit is infinite: clipping is then the identity and no current is
+    /// held at a limit.
+    pub(crate) unlimited: bool,
+}
+
 impl BracedSystem {
     /// Computes everything that does not depend on the input at state `(q, q̇)`: M̃, n, g,
     /// the contact rows J_c, J_t, W, γ, residuals, the Cholesky factor of M̃, m_c and the
@@ -125,20 +148,63 @@ impl BracedSystem {
     /// lengths or non-finite entries; in the general solver, [`Error::SingularMatrix`];
     /// [`Error::NonFiniteOutput`] when q̈, f_n or di/dt overflow (inputs too large for `f64`).
     pub fn solve(&self, sd: &mut SystemData, u: &[f64], current: Option<&[f64]>) -> Result<()> {
+        // Prepared data of this system (or a clone) goes straight to its kernel: the kernel
+        // was chosen for this system's sizes, which is all `check_data` would confirm.
+        if let Some(kernel) = sd.kernels.solve
+            && sd.system_id == self.id
+            && sd.prepared.valid
+        {
+            return kernel(self, sd, u, current);
+        }
+        self.solve_checked(sd, u, current)
+    }
+
+    /// [`solve`](Self::solve) with the checks of its data first (out of line: the kernel's
+    /// call above stays a jump).
+    #[inline(never)]
+    fn solve_checked(&self, sd: &mut SystemData, u: &[f64], current: Option<&[f64]>) -> Result<()> {
         self.check_data(sd)?;
         if !sd.prepared.valid {
             return Err(Error::NotPrepared { call: "solve" });
         }
-        if !sd.prepared.active.general && self.settings().solver == Solver::Structured {
-            let (s, p) = (sd.s, sd.p);
-            return with_fixed_size!(
-                s,
-                p,
-                self.solve_fixed(sd, u, current),
-                self.solve_dynamic(sd, u, current)
-            );
+        match sd.kernels.solve {
+            Some(kernel) => kernel(self, sd, u, current),
+            None => self.solve_dynamic(sd, u, current),
         }
-        self.solve_dynamic(sd, u, current)
+    }
+
+    /// The [`Kernels`] of this system, for its data ([`SystemData`] holds them).
+    pub(crate) fn kernels(&self) -> Kernels {
+        let (s, p) = (self.dof(), self.contact_count());
+        let general = self.uses_active_set();
+        let solve = if !general && self.settings().solver == Solver::Structured {
+            with_fixed_size!(s, p, self.solve_kernel(), None)
+        } else {
+            None
+        };
+        let mut limits = self.voltage_limit.iter().chain(&self.current_limit);
+        Kernels {
+            factor: with_fixed_size!(s, p, self.factor_kernel(), None),
+            solve,
+            frictional: self.contacts().iter().any(|c| c.friction() != 0.0),
+            unlimited: limits.all(|l| l.is_infinite()),
+        }
+    }
+
+    /// [`solve_fixed`](Self::solve_fixed) for s = S, p = P as a [`SolveKernel`].
+    fn solve_kernel<const S: usize, const P: usize>(&self) -> Option<SolveKernel>
+    where
+        SpdFactor: FixedFactor<S>,
+    {
+        Some(Self::solve_fixed::<S, P>)
+    }
+
+    /// [`factor_fixed`](Self::factor_fixed) for s = S, p = P as a [`FactorKernel`].
+    fn factor_kernel<const S: usize, const P: usize>(&self) -> Option<FactorKernel>
+    where
+        SpdFactor: FixedFactor<S>,
+    {
+        Some(Self::factor_fixed::<S, P>)
     }
 
     /// [`solve`](Self::solve) in the dynamic buffers (any s, p, either solver, the active
@@ -253,8 +319,12 @@ impl BracedSystem {
         match self.actuation() {
             Actuation::Torque => tau.copy_from_slice(u),
             Actuation::Current => {
-                for j in 0..s {
-                    tau[j] = km[j] * self.clipped(j, u[j]).0;
+                let joints = tau
+                    .iter_mut()
+                    .zip(u)
+                    .zip(km.iter().zip(&self.current_limit));
+                for ((t, &u), (&km, &lim)) in joints {
+                    *t = km * clip(u, lim);
                 }
             }
             Actuation::Voltage => {
@@ -603,8 +673,10 @@ impl BracedSystem {
     /// size on the stack for s ≤ 8 and p ≤ 4 ([`factor_fixed`](Self::factor_fixed)), in the
     /// dynamic buffers with faer otherwise ([`factor_dynamic`](Self::factor_dynamic)).
     fn factor(&self, sd: &mut SystemData) -> Result<()> {
-        let (s, p) = (sd.s, sd.p);
-        with_fixed_size!(s, p, self.factor_fixed(sd), self.factor_dynamic(sd))
+        match sd.kernels.factor {
+            Some(kernel) => kernel(self, sd),
+            None => self.factor_dynamic(sd),
+        }
     }
 
     /// [`factor`](Self::factor) for s = S ≤ 8 joints and p = P ≤ 4 contacts: M̃ and the
@@ -616,6 +688,7 @@ impl BracedSystem {
     where
         SpdFactor: FixedFactor<S>,
     {
+        let friction = sd.kernels.frictional;
         let pr = &mut sd.prepared;
         let Some(l) = small::cholesky::<S>(pr.mass.as_slice()) else {
             return Err(Error::NotPositiveDefinite {
@@ -626,7 +699,6 @@ impl BracedSystem {
         if P == 0 {
             return Ok(());
         }
-        let friction = self.contacts().iter().any(|c| c.friction() != 0.0);
         // Sliced once to their constant lengths: no bounds check per entry below.
         // J_c, W: p × s column-major, entry (i, j) at i + j P; X, Y: s × p, column i at i S.
         let (jcs, ws) = (&pr.jc.as_slice()[..P * S], &pr.w.as_slice()[..P * S]);
@@ -838,21 +910,8 @@ impl BracedSystem {
         Ok(())
     }
 
-    /// Input `u` of joint j clipped to its limit, and the limit if it clipped (the one rule
-    /// of [`clip_input`](Self::clip_input), `solve` and [`input_torque`](Self::input_torque)).
-    #[inline]
-    fn clipped(&self, j: usize, u: f64) -> (f64, Option<Limit>) {
-        let (lim, limit) = match self.actuation() {
-            Actuation::Torque => return (u, None),
-            Actuation::Current => (self.current_limit[j], Limit::Current),
-            Actuation::Voltage => (self.voltage_limit[j], Limit::Voltage),
-        };
-        let v = u.clamp(-lim, lim);
-        (v, (v != u).then_some(limit))
-    }
-
-    /// The clipping of [`clip_input`](Self::clip_input) without the length checks.
-    /// (The rule of [`clipped`](Self::clipped), with the mode matched once, not per joint.)
+    /// The clipping of [`clip_input`](Self::clip_input) without the length checks (the rule
+    /// of [`clip`], with the mode matched once, not per joint).
     #[inline]
     fn clip_into(&self, u: &[f64], out: &mut [f64], saturated: &mut [Option<Limit>]) {
         let (limits, kind) = match self.actuation() {
@@ -866,7 +925,7 @@ impl BracedSystem {
         };
         let joints = out.iter_mut().zip(saturated.iter_mut()).zip(u).zip(limits);
         for (((o, sat), &x), &lim) in joints {
-            *o = x.clamp(-lim, lim);
+            *o = clip(x, lim);
             *sat = (*o != x).then_some(kind);
         }
     }
@@ -954,14 +1013,15 @@ impl BracedSystem {
     where
         SpdFactor: FixedFactor<S>,
     {
-        let (pr, so) = (&sd.prepared, &mut sd.solution);
+        let (pr, so, unlimited) = (&sd.prepared, &mut sd.solution, sd.kernels.unlimited);
         match pr.factor.lower() {
-            Some(l) => self.solve_sized::<S, P>(l, pr, so, u, current),
+            Some(l) => self.solve_sized::<S, P>(l, pr, so, u, current, unlimited),
             None => self.solve_dynamic(sd, u, current),
         }
     }
 
-    /// The body of [`solve_fixed`](Self::solve_fixed) with the factor L of M̃.
+    /// The body of [`solve_fixed`](Self::solve_fixed) with the factor L of M̃; `unlimited`:
+    /// every motor limit infinite ([`Kernels::unlimited`]), the clipping the identity.
     #[inline]
     fn solve_sized<const S: usize, const P: usize>(
         &self,
@@ -970,6 +1030,7 @@ impl BracedSystem {
         so: &mut super::data::Solution,
         u: &[f64],
         current: Option<&[f64]>,
+        unlimited: bool,
     ) -> Result<()> {
         check_vector("u", u, S)?;
         let actuation = self.actuation();
@@ -996,20 +1057,37 @@ impl BracedSystem {
                     cur[j] = 0.0;
                 }
             }
+            // u is finite: clipped to ±∞ it is itself.
+            Actuation::Current if unlimited => {
+                for j in 0..S {
+                    input[j] = u[j];
+                    saturated[j] = None;
+                    cur[j] = u[j];
+                    tau[j] = km[j] * u[j];
+                }
+            }
             Actuation::Current => {
                 let lim = &self.current_limit[..S];
                 for j in 0..S {
-                    let v = u[j].clamp(-lim[j], lim[j]);
+                    let v = clip(u[j], lim[j]);
                     input[j] = v;
                     saturated[j] = (v != u[j]).then_some(Limit::Current);
                     cur[j] = v;
                     tau[j] = km[j] * v;
                 }
             }
+            Actuation::Voltage if unlimited => {
+                for j in 0..S {
+                    input[j] = u[j];
+                    saturated[j] = None;
+                    cur[j] = state[j];
+                    tau[j] = km[j] * state[j];
+                }
+            }
             Actuation::Voltage => {
                 let lim = &self.voltage_limit[..S];
                 for j in 0..S {
-                    let v = u[j].clamp(-lim[j], lim[j]);
+                    let v = clip(u[j], lim[j]);
                     input[j] = v;
                     saturated[j] = (v != u[j]).then_some(Limit::Voltage);
                     cur[j] = state[j];
@@ -1057,21 +1135,35 @@ impl BracedSystem {
         let di_dt = &mut so.di_dt.as_mut_slice()[..S];
         if actuation.has_current_state() {
             let (r, ind) = (&self.resistance[..S], &self.inductance[..S]);
-            let (ilim, qd) = (&self.current_limit[..S], &pr.qd.as_slice()[..S]);
-            for j in 0..S {
-                let mut rate = (input[j] - r[j] * cur[j] - km[j] * qd[j]) / ind[j];
-                let i = cur[j];
-                if (i >= ilim[j] && rate > 0.0) || (i <= -ilim[j] && rate < 0.0) {
-                    rate = 0.0;
-                    saturated[j] = Some(Limit::Current);
+            let qd = &pr.qd.as_slice()[..S];
+            #[inline(always)]
+            fn rate(v: f64, r: f64, i: f64, km: f64, qd: f64, l: f64) -> f64 {
+                (v - r * i - km * qd) / l
+            }
+            if unlimited {
+                // A finite current never reaches an infinite limit.
+                for j in 0..S {
+                    di_dt[j] = rate(input[j], r[j], cur[j], km[j], qd[j], ind[j]);
                 }
-                di_dt[j] = rate;
+            } else {
+                let ilim = &self.current_limit[..S];
+                for j in 0..S {
+                    let i = cur[j];
+                    let mut rate = rate(input[j], r[j], i, km[j], qd[j], ind[j]);
+                    if (i >= ilim[j] && rate > 0.0) || (i <= -ilim[j] && rate < 0.0) {
+                        rate = 0.0;
+                        saturated[j] = Some(Limit::Current);
+                    }
+                    di_dt[j] = rate;
+                }
             }
         } else {
             di_dt.fill(0.0);
         }
-        let finite = |v: &[f64]| v.iter().fold(true, |ok, x| ok & x.is_finite());
-        if !(finite(qdd.as_slice()) & finite(&f) & finite(di_dt)) {
+        // One sum: finite only if every term is (a sum of finite terms that overflows
+        // takes the per-quantity checks too, which then pass).
+        let sum = |v: &[f64]| v.iter().fold(0.0, |t, x| t + x);
+        if !(sum(qdd.as_slice()) + sum(&f) + sum(di_dt)).is_finite() {
             check_output("qdd", so.qdd.as_slice())?;
             check_output("f_n", so.f_n.as_slice())?;
             check_output("di/dt", so.di_dt.as_slice())?;
@@ -1186,7 +1278,21 @@ pub(crate) struct ContactGeometry {
     pub(crate) gamma: f64,
 }
 
-/// The current state that voltage actuation needs.
+/// `u` clipped to `[−lim, lim]` (`lim` ≥ 0, a validated motor limit), the one rule of
+/// [`clip_input`](BracedSystem::clip_input), `solve` and
+/// [`input_torque`](BracedSystem::input_torque): `f64::clamp` without its check of the
+/// bounds' order, which costs a compare and a branch per joint.
+#[inline]
+fn clip(u: f64, lim: f64) -> f64 {
+    if u < -lim {
+        -lim
+    } else if u > lim {
+        lim
+    } else {
+        u
+    }
+}
+
 /// Whether the point can move along the surface normal: `J_c,i M̃⁻¹ J_c,iᵀ` (`frictionless`)
 /// above round-off of |J_c,i|² (`scale`).
 #[inline]
@@ -1201,6 +1307,7 @@ fn pivot_is_consistent(frictionless: f64, mii: f64) -> bool {
     mii > 1e-9 * frictionless
 }
 
+/// The current state that voltage actuation needs.
 fn current_state(current: Option<&[f64]>) -> Result<&[f64]> {
     current.ok_or_else(|| {
         Error::invalid_parameter("current", "voltage actuation needs the motor current state")
