@@ -1430,6 +1430,23 @@ mod tests {
         let mut uniform = crate::testing::uniform(0x9e37_79b9_7f4a_7c15_u64);
         let mut all = paper_arms();
         all.extend(systems());
+        // The paper's motors (no limits) in current mode: the kernel's unclipped branch
+        // (voltage mode has it in `systems`).
+        let paper = Model::paper_arm();
+        let c = contact(&paper, "elbow", plane([0.0, 0.0, 1.0], 0.0), 0.1);
+        let settings = SystemSettings {
+            friction_model: FrictionModel::Regularized,
+            ..Default::default()
+        };
+        all.push(
+            BracedSystem::with_settings(paper, vec![c], Actuation::Current, settings).unwrap(),
+        );
+        for actuation in [Actuation::Current, Actuation::Voltage] {
+            for unlimited in [false, true] {
+                assert!(all.iter().any(|sys| sys.actuation() == actuation
+                    && sys.create_data().kernels.unlimited == unlimited));
+            }
+        }
         let (mut compared, mut clipped, mut held) = (0, 0, 0);
         for sys in all {
             let (s, p) = (sys.dof(), sys.contact_count());
