@@ -746,19 +746,20 @@ impl BracedSystem {
         let nle = SVector::<f64, S>::from_fn(|j, _| nle[j]);
         let (a, gamma) = (&mut pr.a.as_mut_slice()[..P], &pr.gamma.as_slice()[..P]);
         let bt = &mut pr.bt.as_mut_slice()[..P * S];
+        if P == 1 {
+            // The dynamic path's operations (one reciprocal, then products), in registers.
+            let inv = 1.0 / mc[0];
+            a[0] = (gamma[0] + small::dot(&x[0], &nle)) * inv;
+            for j in 0..S {
+                bt[j] = x[0][j] * inv;
+            }
+            return Ok(());
+        }
         for i in 0..P {
             a[i] = gamma[i] + small::dot(&x[i], &nle);
             for j in 0..S {
                 bt[i + j * P] = x[i][j];
             }
-        }
-        if P == 1 {
-            let inv = 1.0 / mc[0];
-            a[0] *= inv;
-            for b in bt.iter_mut() {
-                *b *= inv;
-            }
-            return Ok(());
         }
         self.solve_contact_matrix(sd)
     }
