@@ -361,8 +361,27 @@ impl TaskTerms {
 struct Manipulability {
     rows: Vec<f64>,
     gram: Vec<f64>,
+    /// The rows and the Gram matrix of the fixed-size path (s ≤ 8, pc + m_tot ≤ 8).
+    work: Box<SchurWork>,
     stacked_gram: DMatrix<f64>,
     value: f64,
+}
+
+/// Work arrays of [`schur_fixed`]: the rows (row i in `r[i][..s]`) and their lower Gram
+/// matrix, factored in place. Kept between calls, so that nothing is zeroed per call: every
+/// entry read was written in the same call.
+struct SchurWork {
+    r: [[f64; SCHUR_ROWS]; SCHUR_ROWS],
+    g: [[f64; SCHUR_ROWS]; SCHUR_ROWS],
+}
+
+impl SchurWork {
+    fn new() -> Box<Self> {
+        Box::new(SchurWork {
+            r: [[0.0; SCHUR_ROWS]; SCHUR_ROWS],
+            g: [[0.0; SCHUR_ROWS]; SCHUR_ROWS],
+        })
+    }
 }
 
 /// Work memory without meaning between calls.
@@ -528,6 +547,7 @@ impl BracingController {
             manipulability: Manipulability {
                 rows: vec![0.0; (p + mtot) * s],
                 gram: vec![0.0; (p + mtot) * (p + mtot)],
+                work: SchurWork::new(),
                 stacked_gram: DMatrix::zeros(mtot, mtot),
                 value: f64::NAN,
             },
@@ -826,43 +846,45 @@ impl BracingController {
         // Only the closed contacts constrain the motion: their rows of J_c, then the task
         // rows, gathered from the column-major matrices into contiguous rows.
         let jcs = jc.as_slice();
-        let mut n = 0;
-        for i in (0..p).filter(|&i| modes[i].is_closed()) {
-            for (j, r) in mm.rows[n * s..(n + 1) * s].iter_mut().enumerate() {
-                *r = jcs[i + j * p];
-            }
-            n += 1;
-        }
-        let pc = n;
-        for t in &self.tasks[..self.n_user] {
-            let m = t.dim();
-            let js = t.js.as_slice();
-            for k in 0..m {
-                for (j, r) in mm.rows[n * s..(n + 1) * s].iter_mut().enumerate() {
-                    *r = js[k + j * m];
-                }
-                n += 1;
-            }
-        }
-        // The lower Gram matrix of [J_c; J]: G = J_c J_cᵀ, V = J J_cᵀ, J Jᵀ.
-        let rows = &mm.rows[..n * s];
         let sg = &mut mm.stacked_gram;
         let sc = &mut self.scratch;
+        let tasks = &self.tasks[..self.n_user];
+        let w = &mut *mm.work;
         let fixed = match s {
-            1 => schur_fixed::<1>(rows, pc, p > 0, sg),
-            2 => schur_fixed::<2>(rows, pc, p > 0, sg),
-            3 => schur_fixed::<3>(rows, pc, p > 0, sg),
-            4 => schur_fixed::<4>(rows, pc, p > 0, sg),
-            5 => schur_fixed::<5>(rows, pc, p > 0, sg),
-            6 => schur_fixed::<6>(rows, pc, p > 0, sg),
-            7 => schur_fixed::<7>(rows, pc, p > 0, sg),
-            8 => schur_fixed::<8>(rows, pc, p > 0, sg),
+            1 => manipulability_fixed::<1>(jcs, p, modes, tasks, w, sg),
+            2 => manipulability_fixed::<2>(jcs, p, modes, tasks, w, sg),
+            3 => manipulability_fixed::<3>(jcs, p, modes, tasks, w, sg),
+            4 => manipulability_fixed::<4>(jcs, p, modes, tasks, w, sg),
+            5 => manipulability_fixed::<5>(jcs, p, modes, tasks, w, sg),
+            6 => manipulability_fixed::<6>(jcs, p, modes, tasks, w, sg),
+            7 => manipulability_fixed::<7>(jcs, p, modes, tasks, w, sg),
+            8 => manipulability_fixed::<8>(jcs, p, modes, tasks, w, sg),
             _ => None,
         };
         match fixed {
             Some(true) => {}
             Some(false) => return f64::NAN,
             None => {
+                let pc = (0..p).filter(|&c| modes[c].is_closed()).count();
+                let n = pc + mtot;
+                let mut i = 0;
+                for c in (0..p).filter(|&c| modes[c].is_closed()) {
+                    for (j, r) in mm.rows[i * s..(i + 1) * s].iter_mut().enumerate() {
+                        *r = jcs[c + j * p];
+                    }
+                    i += 1;
+                }
+                for t in tasks {
+                    let m = t.dim();
+                    let js = t.js.as_slice();
+                    for k in 0..m {
+                        for (j, r) in mm.rows[i * s..(i + 1) * s].iter_mut().enumerate() {
+                            *r = js[k + j * m];
+                        }
+                        i += 1;
+                    }
+                }
+                let rows = &mm.rows[..n * s];
                 if !schur_general(rows, s, pc, p > 0, &mut mm.gram[..n * n], sg) {
                     return f64::NAN;
                 }
@@ -877,25 +899,60 @@ impl BracingController {
 /// Most rows [`schur_fixed`] takes (pc + m_tot).
 const SCHUR_ROWS: usize = 8;
 
-/// [`schur_general`] for rows of length S and at most [`SCHUR_ROWS`] rows, in stack arrays
-/// (the loops unroll): the same sums in the same order. `None` when the sizes do not fit.
+/// The fixed-size path of `task_manipulability` for s = S: the rows of the closed contacts'
+/// J_c (column-major p × S in `jcs`), then the tasks' rows, gathered into
+/// `w.r`, then [`schur_fixed`]. `None` when the sizes do not fit.
+#[inline(always)]
+fn manipulability_fixed<const S: usize>(
+    jcs: &[f64],
+    p: usize,
+    modes: &[crate::contact::ContactMode],
+    tasks: &[Task],
+    w: &mut SchurWork,
+    sg: &mut DMatrix<f64>,
+) -> Option<bool> {
+    let jcs = jcs.get(..p * S)?;
+    let mut n = 0;
+    for (c, mode) in modes.iter().enumerate().take(p) {
+        if mode.is_closed() {
+            let row = w.r.get_mut(n)?;
+            for j in 0..S {
+                row[j] = jcs[c + j * p];
+            }
+            n += 1;
+        }
+    }
+    let pc = n;
+    for t in tasks {
+        let m = t.dim();
+        let js = t.js.as_slice().get(..m * S)?;
+        for k in 0..m {
+            let row = w.r.get_mut(n)?;
+            for j in 0..S {
+                row[j] = js[k + j * m];
+            }
+            n += 1;
+        }
+    }
+    schur_fixed::<S>(w, n, pc, p > 0, sg)
+}
+
+/// [`schur_general`] for rows of length S (row i in `w.r[i][..S]`) and n ≤ [`SCHUR_ROWS`]
+/// rows, in fixed-size arrays (the loops over S unroll): the same sums in the same order.
+/// `None` when the sizes do not fit.
 fn schur_fixed<const S: usize>(
-    rows: &[f64],
+    w: &mut SchurWork,
+    n: usize,
     pc: usize,
     constrained: bool,
     sg: &mut DMatrix<f64>,
 ) -> Option<bool> {
-    let n = rows.len() / S;
-    if n > SCHUR_ROWS || n < pc {
+    if n > SCHUR_ROWS || n < pc || S > SCHUR_ROWS {
         return None;
     }
-    let mut r = [[0.0; S]; SCHUR_ROWS];
-    for (dst, src) in r.iter_mut().zip(rows.chunks_exact(S)) {
-        dst.copy_from_slice(src);
-    }
-    let mut g = [[0.0; SCHUR_ROWS]; SCHUR_ROWS];
+    let (r, g) = (&w.r, &mut w.g);
     for i in 0..n {
-        for k in 0..=i {
+        for k in 0..i + 1 {
             let mut d = 0.0;
             for l in 0..S {
                 d += r[i][l] * r[k][l];
@@ -920,15 +977,20 @@ fn schur_fixed<const S: usize>(
             g[t][rr] = v / g[rr][rr];
         }
     }
-    for x in 0..n - pc {
-        for y in 0..=x {
+    let mtot = n - pc;
+    if sg.shape() != (mtot, mtot) {
+        return None;
+    }
+    let sgs = sg.as_mut_slice();
+    for x in 0..mtot {
+        for y in 0..x + 1 {
             let (tx, ty) = (pc + x, pc + y);
             let mut v = g[tx][ty];
             if constrained {
                 v -= (0..pc).map(|k| g[tx][k] * g[ty][k]).sum::<f64>();
             }
-            sg[(x, y)] = v;
-            sg[(y, x)] = v;
+            sgs[x + y * mtot] = v;
+            sgs[y + x * mtot] = v;
         }
     }
     Some(true)
@@ -1310,7 +1372,11 @@ mod tests {
                     .collect();
                 let (mut a, mut b) = (DMatrix::zeros(mtot, mtot), DMatrix::zeros(mtot, mtot));
                 let mut g = vec![0.0; n * n];
-                assert_eq!(schur_fixed::<4>(&rows, pc, pc > 0, &mut a), Some(true));
+                let mut w = SchurWork::new();
+                for (dst, src) in w.r.iter_mut().zip(rows.chunks_exact(s)) {
+                    dst[..s].copy_from_slice(src);
+                }
+                assert_eq!(schur_fixed::<4>(&mut w, n, pc, pc > 0, &mut a), Some(true));
                 assert!(schur_general(&rows, s, pc, pc > 0, &mut g, &mut b));
                 for (x, y) in a.iter().zip(b.iter()) {
                     assert_eq!(x.to_bits(), y.to_bits(), "pc = {pc}, m = {mtot}");

@@ -98,49 +98,73 @@ impl MotorInversion {
                 self.desired.fill(0.0);
             }
             Actuation::Current => {
-                for j in 0..u.len() {
-                    self.desired[j] = tau[j] / km[j];
-                    u[j] = self.desired[j];
+                let n = u.len();
+                let (km, tau, desired) = (&km[..n], &tau[..n], &mut self.desired[..n]);
+                for j in 0..n {
+                    desired[j] = tau[j] / km[j];
+                    u[j] = desired[j];
                 }
             }
             Actuation::Voltage => {
                 // Keep the desired current of the last distinct earlier time for di_d/dt
-                // (continuous control calls several times per step, twice at t + h/2).
+                // (continuous control calls several times per step, twice at t + h/2). The
+                // buffers are swapped, not copied: the loop below writes all of `desired` and
+                // `qd_last`.
                 if self.calls > 0 && !same_time(t, self.last_t) {
-                    self.previous.copy_from_slice(&self.desired);
-                    self.qd_previous.copy_from_slice(&self.qd_last);
+                    std::mem::swap(&mut self.previous, &mut self.desired);
+                    std::mem::swap(&mut self.qd_previous, &mut self.qd_last);
                     self.previous_t = self.last_t;
                     self.calls = 2;
                 }
-                let r = system.resistances();
-                let l = system.inductances();
                 let dt = t - self.previous_t;
                 let history = self.calls >= 2 && dt > 0.0;
-                for j in 0..u.len() {
-                    let id = tau[j] / km[j];
-                    self.desired[j] = id;
-                    self.qd_last[j] = qd[j];
-                    u[j] = match self.law {
-                        VoltageLaw::QuasiStatic => r[j] * id + km[j] * qd[j],
-                        VoltageLaw::Compensated { current_gain } => {
+                // Every slice cut to n once, so that the loops run without index checks.
+                let n = u.len();
+                let (km, r, l) = (
+                    &km[..n],
+                    &system.resistances()[..n],
+                    &system.inductances()[..n],
+                );
+                let (tau, qd, current) = (&tau[..n], &qd[..n], &current[..n]);
+                let (desired, qd_last) = (&mut self.desired[..n], &mut self.qd_last[..n]);
+                let (previous, qd_previous) = (&self.previous[..n], &self.qd_previous[..n]);
+                for j in 0..n {
+                    desired[j] = tau[j] / km[j];
+                    qd_last[j] = qd[j];
+                }
+                let id = &*desired;
+                match self.law {
+                    VoltageLaw::QuasiStatic => {
+                        for j in 0..n {
+                            u[j] = r[j] * id[j] + km[j] * qd[j];
+                        }
+                    }
+                    VoltageLaw::Compensated { current_gain } => {
+                        for j in 0..n {
                             let did = if history {
-                                (id - self.previous[j]) / dt
+                                (id[j] - previous[j]) / dt
                             } else {
                                 0.0
                             };
-                            r[j] * id
+                            u[j] = r[j] * id[j]
                                 + km[j] * qd[j]
                                 + l[j] * did
-                                + current_gain * (id - current[j])
+                                + current_gain * (id[j] - current[j]);
                         }
-                        VoltageLaw::Predictive if history => {
-                            let target = 2.0 * id - self.previous[j];
-                            let qd_mid = qd[j] + 0.5 * (qd[j] - self.qd_previous[j]);
+                    }
+                    VoltageLaw::Predictive if history => {
+                        for j in 0..n {
+                            let target = 2.0 * id[j] - previous[j];
+                            let qd_mid = qd[j] + 0.5 * (qd[j] - qd_previous[j]);
                             let e = (-r[j] * dt / l[j]).exp();
-                            km[j] * qd_mid + r[j] * (target - e * current[j]) / (1.0 - e)
+                            u[j] = km[j] * qd_mid + r[j] * (target - e * current[j]) / (1.0 - e);
                         }
-                        VoltageLaw::Predictive => r[j] * id + km[j] * qd[j],
-                    };
+                    }
+                    VoltageLaw::Predictive => {
+                        for j in 0..n {
+                            u[j] = r[j] * id[j] + km[j] * qd[j];
+                        }
+                    }
                 }
                 self.last_t = t;
                 self.calls = self.calls.max(1);
