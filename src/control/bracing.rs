@@ -633,6 +633,30 @@ impl BracingController {
         if !any {
             return Ok(());
         }
+        if nf == 1 {
+            // One force-controlled contact (the paper's elbow), on: the products below in
+            // closed form, each with its operations in their order (the same bits):
+            // G = Σ_j b_j², K = bᵀ/G, τ_f = K (a − f_nd), M₁ = I − b K.
+            let b = &*bt_on;
+            let g = b.iter().fold(0.0, |acc, x| acc + x * x);
+            if g > 0.0 {
+                let w = a[0] - self.f_cmd[0];
+                let k = fp.kmat.as_mut_slice();
+                for (k, b) in k.iter_mut().zip(b) {
+                    *k = b / g;
+                }
+                for (t, k) in fp.tau_f.as_mut_slice().iter_mut().zip(&*k) {
+                    *t = 0.0 + k * w;
+                }
+                for (col, kj) in m1.chunks_exact_mut(s).zip(&*k) {
+                    for (m, bi) in col.iter_mut().zip(b) {
+                        *m -= 0.0 + bi * kj;
+                    }
+                }
+                fp.gb[(0, 0)] = g;
+                return Ok(());
+            }
+        }
         // G = bᵀ b (nf × nf), K = G⁻¹ bᵀ (nf × s), τ_f = Kᵀ (a − f_nd), M₁ = I − b K, on the
         // rows that are on (a unit diagonal in G keeps the others' rows of K zero).
         let stack = &mut self.scratch.stack;
