@@ -962,8 +962,8 @@ fn manipulability_fixed<const S: usize>(
 }
 
 /// [`schur_general`] for rows of length S (row i in `w.r[i][..S]`) and n ≤ [`SCHUR_ROWS`]
-/// rows, in fixed-size arrays (the loops over S unroll): the same sums in the same order.
-/// `None` when the sizes do not fit.
+/// rows, in fixed-size arrays: the same sums in the same order. `None` when the sizes do not
+/// fit.
 fn schur_fixed<const S: usize>(
     w: &mut SchurWork,
     n: usize,
@@ -971,11 +971,32 @@ fn schur_fixed<const S: usize>(
     constrained: bool,
     sg: &mut DMatrix<f64>,
 ) -> Option<bool> {
-    if n > SCHUR_ROWS || n < pc || S > SCHUR_ROWS {
+    match n {
+        1 => schur_n::<S, 1>(w, pc, constrained, sg),
+        2 => schur_n::<S, 2>(w, pc, constrained, sg),
+        3 => schur_n::<S, 3>(w, pc, constrained, sg),
+        4 => schur_n::<S, 4>(w, pc, constrained, sg),
+        5 => schur_n::<S, 5>(w, pc, constrained, sg),
+        6 => schur_n::<S, 6>(w, pc, constrained, sg),
+        7 => schur_n::<S, 7>(w, pc, constrained, sg),
+        8 => schur_n::<S, 8>(w, pc, constrained, sg),
+        _ => None,
+    }
+}
+
+/// [`schur_fixed`] for N rows: the loops over the rows unroll too (those over the pc contact
+/// rows stop at pc).
+fn schur_n<const S: usize, const N: usize>(
+    w: &mut SchurWork,
+    pc: usize,
+    constrained: bool,
+    sg: &mut DMatrix<f64>,
+) -> Option<bool> {
+    if N > SCHUR_ROWS || S > SCHUR_ROWS || pc > N || sg.shape() != (N - pc, N - pc) {
         return None;
     }
     let (r, g) = (&w.r, &mut w.g);
-    for i in 0..n {
+    for i in 0..N {
         for k in 0..i + 1 {
             let mut d = 0.0;
             for l in 0..S {
@@ -984,35 +1005,50 @@ fn schur_fixed<const S: usize>(
             g[i][k] = d;
         }
     }
-    for c in 0..pc {
+    for c in 0..N {
+        if c >= pc {
+            break;
+        }
         let d = g[c][c] - (0..c).map(|k| g[c][k] * g[c][k]).sum::<f64>();
         if !(d > 0.0) {
             return Some(false);
         }
         let l = d.sqrt();
         g[c][c] = l;
-        for rr in c + 1..pc {
+        for rr in c + 1..N {
+            if rr >= pc {
+                break;
+            }
             g[rr][c] = (g[rr][c] - (0..c).map(|k| g[rr][k] * g[c][k]).sum::<f64>()) / l;
         }
     }
-    for t in pc..n {
-        for rr in 0..pc {
+    for t in 0..N {
+        if t < pc {
+            continue;
+        }
+        for rr in 0..N {
+            if rr >= pc {
+                break;
+            }
             let v = g[t][rr] - (0..rr).map(|k| g[rr][k] * g[t][k]).sum::<f64>();
             g[t][rr] = v / g[rr][rr];
         }
     }
-    let mtot = n - pc;
-    if sg.shape() != (mtot, mtot) {
-        return None;
-    }
+    let mtot = N - pc;
     let sgs = sg.as_mut_slice();
-    for x in 0..mtot {
-        for y in 0..x + 1 {
-            let (tx, ty) = (pc + x, pc + y);
+    for tx in 0..N {
+        if tx < pc {
+            continue;
+        }
+        for ty in 0..tx + 1 {
+            if ty < pc {
+                continue;
+            }
             let mut v = g[tx][ty];
             if constrained {
                 v -= (0..pc).map(|k| g[tx][k] * g[ty][k]).sum::<f64>();
             }
+            let (x, y) = (tx - pc, ty - pc);
             sgs[x + y * mtot] = v;
             sgs[y + x * mtot] = v;
         }

@@ -266,6 +266,7 @@ impl Task {
     }
 
     /// Evaluates the trajectory, errors, selected Jacobian and drift at time `t`.
+    #[inline]
     pub(crate) fn update(&mut self, t: f64, ctx: &super::ControlContext<'_>) -> Result<()> {
         match &self.goal {
             Goal::Position(traj) => {
