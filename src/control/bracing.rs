@@ -768,6 +768,32 @@ impl BracingController {
         }
         let m1 = &self.force.m1;
         let sc = &mut self.scratch;
+        // s ≤ 8: the four products below in registers (paper_fixed), the same sums.
+        self.tasks[0].pd_torque(&mut sc.m1_dtau);
+        self.tasks[1].pd_torque(&mut self.dtau);
+        let (m, t, d1, d2) = (
+            m1.as_slice(),
+            self.tau.as_mut_slice(),
+            sc.m1_dtau.as_slice(),
+            self.dtau.as_slice(),
+        );
+        let fixed = match m1.nrows() {
+            1 => paper_fixed::<1>(m, t, d1, d2),
+            2 => paper_fixed::<2>(m, t, d1, d2),
+            3 => paper_fixed::<3>(m, t, d1, d2),
+            4 => paper_fixed::<4>(m, t, d1, d2),
+            5 => paper_fixed::<5>(m, t, d1, d2),
+            6 => paper_fixed::<6>(m, t, d1, d2),
+            7 => paper_fixed::<7>(m, t, d1, d2),
+            8 => paper_fixed::<8>(m, t, d1, d2),
+            _ => None,
+        };
+        if fixed.is_some() {
+            if let Some(p) = &self.posture {
+                gemv(&mut self.tau, 1.0, m1, p.pd.as_slice(), 1.0);
+            }
+            return;
+        }
         self.tasks[0].pd_torque(&mut self.dtau);
         gemv(&mut sc.tmp, 1.0, m1, self.dtau.as_slice(), 0.0); // M₁⁺ Δτ₁
         gemv(&mut self.tau, 1.0, m1, sc.tmp.as_slice(), 1.0); // + M₁ M₁⁺ Δτ₁
@@ -918,6 +944,40 @@ impl BracingController {
             .max(0.0)
             .sqrt()
     }
+}
+
+/// The paper form's task terms for s = S, in registers: `τ += M₁(M₁Δτ₁) + M₁(Δτ₂ − M₁(M₁Δτ₂))`
+/// with M₁ column-major S × S. Each product sums over the columns in increasing order from 0,
+/// as `gemv` does, and `gemv`'s `β y + α d` with β = 1, α = ±1 is `y ± d` exactly: the same
+/// bits. `None` when the sizes do not fit.
+fn paper_fixed<const S: usize>(m1: &[f64], tau: &mut [f64], d1: &[f64], d2: &[f64]) -> Option<()> {
+    let m1 = m1.get(..S * S)?;
+    let tau: &mut [f64; S] = tau.try_into().ok()?;
+    let d1: &[f64; S] = d1.try_into().ok()?;
+    let d2: &[f64; S] = d2.try_into().ok()?;
+    let mv = |x: &[f64; S]| {
+        let mut acc = [0.0; S];
+        for j in 0..S {
+            for i in 0..S {
+                acc[i] += m1[i + j * S] * x[j];
+            }
+        }
+        acc
+    };
+    let u1 = mv(&mv(d1)); // M₁ M₁⁺ Δτ₁
+    let m = mv(&mv(d2)); // M₁⁺(M₁ Δτ₂)
+    let mut t2 = [0.0; S]; // M₂ Δτ₂ = Δτ₂ − M₁⁺(M₁ Δτ₂)
+    for i in 0..S {
+        t2[i] = d2[i] - m[i];
+    }
+    let u2 = mv(&t2); // M₁ M₂ Δτ₂ (= 0 up to rounding)
+    for i in 0..S {
+        tau[i] += u1[i];
+    }
+    for i in 0..S {
+        tau[i] += u2[i];
+    }
+    Some(())
 }
 
 /// Most rows [`schur_fixed`] takes (pc + m_tot).
