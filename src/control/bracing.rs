@@ -634,25 +634,9 @@ impl BracingController {
             return Ok(());
         }
         if nf == 1 {
-            // One force-controlled contact (the paper's elbow), on: the products below in
-            // closed form, each with its operations in their order (the same bits):
-            // G = Σ_j b_j², K = bᵀ/G, τ_f = K (a − f_nd), M₁ = I − b K.
-            let b = &*bt_on;
-            let g = b.iter().fold(0.0, |acc, x| acc + x * x);
-            if g > 0.0 {
-                let w = a[0] - self.f_cmd[0];
-                let k = fp.kmat.as_mut_slice();
-                for (k, b) in k.iter_mut().zip(b) {
-                    *k = b / g;
-                }
-                for (t, k) in fp.tau_f.as_mut_slice().iter_mut().zip(&*k) {
-                    *t = 0.0 + k * w;
-                }
-                for (col, kj) in m1.chunks_exact_mut(s).zip(&*k) {
-                    for (m, bi) in col.iter_mut().zip(b) {
-                        *m -= 0.0 + bi * kj;
-                    }
-                }
+            let w = a[0] - self.f_cmd[0];
+            let k = fp.kmat.as_mut_slice();
+            if let Some(g) = force_one(bt_on, w, k, fp.tau_f.as_mut_slice(), m1) {
                 fp.gb[(0, 0)] = g;
                 return Ok(());
             }
@@ -944,6 +928,30 @@ impl BracingController {
             .max(0.0)
             .sqrt()
     }
+}
+
+/// The force part with one force-controlled contact, on (the paper's elbow): the products of
+/// the general path in closed form, each with its operations in their order (the same bits):
+/// `G = Σ_j b_j²`, `K = bᵀ/G` into `k`, `τ_f = K (a − f_nd)` into `tau_f` (`w = a − f_nd`),
+/// `M₁ −= b K` in place of the identity in `m1` (s × s). Returns G, or `None` (nothing
+/// written but `k`) when G is not positive: the general path then reports the error.
+fn force_one(b: &[f64], w: f64, k: &mut [f64], tau_f: &mut [f64], m1: &mut [f64]) -> Option<f64> {
+    let g = b.iter().fold(0.0, |acc, x| acc + x * x);
+    if !(g > 0.0) {
+        return None;
+    }
+    for (k, b) in k.iter_mut().zip(b) {
+        *k = b / g;
+    }
+    for (t, k) in tau_f.iter_mut().zip(&*k) {
+        *t = 0.0 + k * w;
+    }
+    for (col, kj) in m1.chunks_exact_mut(b.len()).zip(&*k) {
+        for (m, bi) in col.iter_mut().zip(b) {
+            *m -= 0.0 + bi * kj;
+        }
+    }
+    Some(g)
 }
 
 /// The paper form's task terms for s = S, in registers: `τ += M₁(M₁Δτ₁) + M₁(Δτ₂ − M₁(M₁Δτ₂))`
@@ -1552,6 +1560,83 @@ mod tests {
         let mut x = [0.0; 2];
         assert!(!spd_solve_2(&not_pd, &[1.0, 1.0], &mut x));
         assert!(!spd_solve_2(&[0.0, 0.0, 0.0, 1.0], &[1.0, 1.0], &mut x));
+    }
+
+    /// The closed-form force part of one contact is the general path's products to the bit
+    /// (mul_abt, spd_solve, gemv_tr, sub_atb on the identity), for s = 1..=9.
+    #[test]
+    fn force_one_matches_the_general_products_to_the_bit() {
+        let mut stack = MemBuffer::new(StackReq::EMPTY);
+        for s in 1..=9 {
+            for case in 0..20 {
+                let t = (case * 13 + s) as f64;
+                let bt = DMatrix::from_fn(1, s, |_, j| ((j as f64 + 0.3) * 0.7 + t).sin() * 2.0);
+                let w = (0.37 * t).cos() * 40.0;
+                let (mut gb, mut dense) = (DMatrix::zeros(1, 1), DMatrix::zeros(1, 1));
+                let mut kmat = DMatrix::zeros(1, s);
+                mul_abt(&mut gb, &bt, &bt);
+                assert!(spd_solve(&gb, &mut dense, &mut stack, &bt, &mut kmat));
+                let mut tau_f = DVector::zeros(s);
+                gemv_tr(&mut tau_f, 1.0, &kmat, &[w], 0.0);
+                let mut m1 = DMatrix::<f64>::identity(s, s);
+                sub_atb(&mut m1, &bt, &kmat);
+                let (mut k, mut tf) = (vec![0.0; s], vec![0.0; s]);
+                let mut m = DMatrix::<f64>::identity(s, s);
+                let g = force_one(bt.as_slice(), w, &mut k, &mut tf, m.as_mut_slice());
+                assert_eq!(g.map(f64::to_bits), Some(gb[(0, 0)].to_bits()));
+                let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&k), bits(kmat.as_slice()), "s = {s}");
+                assert_eq!(bits(&tf), bits(tau_f.as_slice()), "s = {s}");
+                assert_eq!(bits(m.as_slice()), bits(m1.as_slice()), "s = {s}");
+            }
+        }
+        let mut x = [0.0; 2];
+        assert_eq!(
+            force_one(&[0.0, 0.0], 1.0, &mut x.clone(), &mut x, &mut [0.0; 4]),
+            None
+        );
+    }
+
+    /// The paper form's fixed-size task terms are the five gemv calls of the general path to
+    /// the bit, for S = 1..=8.
+    #[test]
+    fn paper_fixed_matches_the_gemv_sequence_to_the_bit() {
+        fn check<const S: usize>() {
+            for case in 0..20 {
+                let t = case as f64 * 0.91 + S as f64;
+                let m1 = DMatrix::from_fn(S, S, |i, j| ((i * 5 + j * 3) as f64 * 0.43 + t).sin());
+                let d1 = DVector::from_fn(S, |i, _| (i as f64 * 1.7 + t).cos() * 3.0);
+                let d2 = DVector::from_fn(S, |i, _| (i as f64 * 0.9 - t).sin() * 5.0);
+                let tau0 = DVector::from_fn(S, |i, _| (i as f64 + t).cos());
+                let (mut tmp, mut m1d) = (DVector::zeros(S), DVector::zeros(S));
+                let mut want = tau0.clone();
+                gemv(&mut tmp, 1.0, &m1, d1.as_slice(), 0.0);
+                gemv(&mut want, 1.0, &m1, tmp.as_slice(), 1.0);
+                gemv(&mut m1d, 1.0, &m1, d2.as_slice(), 0.0);
+                tmp.copy_from(&d2);
+                gemv(&mut tmp, -1.0, &m1, m1d.as_slice(), 1.0);
+                gemv(&mut want, 1.0, &m1, tmp.as_slice(), 1.0);
+                let mut got = tau0.clone();
+                let ok = paper_fixed::<S>(
+                    m1.as_slice(),
+                    got.as_mut_slice(),
+                    d1.as_slice(),
+                    d2.as_slice(),
+                );
+                assert!(ok.is_some());
+                for (x, y) in got.iter().zip(want.iter()) {
+                    assert_eq!(x.to_bits(), y.to_bits(), "S = {S}, case {case}");
+                }
+            }
+        }
+        check::<1>();
+        check::<2>();
+        check::<3>();
+        check::<4>();
+        check::<5>();
+        check::<6>();
+        check::<7>();
+        check::<8>();
     }
 
     /// An open contact (as the core marks it: mode open, zero rows of a and bᵀ) has no force
