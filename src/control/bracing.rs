@@ -361,8 +361,27 @@ impl TaskTerms {
 struct Manipulability {
     rows: Vec<f64>,
     gram: Vec<f64>,
+    /// The rows and the Gram matrix of the fixed-size path (s ≤ 8, pc + m_tot ≤ 8).
+    work: Box<SchurWork>,
     stacked_gram: DMatrix<f64>,
     value: f64,
+}
+
+/// Work arrays of [`schur_fixed`]: the rows (row i in `r[i][..s]`) and their lower Gram
+/// matrix, factored in place. Kept between calls, so that nothing is zeroed per call: every
+/// entry read was written in the same call.
+struct SchurWork {
+    r: [[f64; SCHUR_ROWS]; SCHUR_ROWS],
+    g: [[f64; SCHUR_ROWS]; SCHUR_ROWS],
+}
+
+impl SchurWork {
+    fn new() -> Box<Self> {
+        Box::new(SchurWork {
+            r: [[0.0; SCHUR_ROWS]; SCHUR_ROWS],
+            g: [[0.0; SCHUR_ROWS]; SCHUR_ROWS],
+        })
+    }
 }
 
 /// Work memory without meaning between calls.
@@ -528,6 +547,7 @@ impl BracingController {
             manipulability: Manipulability {
                 rows: vec![0.0; (p + mtot) * s],
                 gram: vec![0.0; (p + mtot) * (p + mtot)],
+                work: SchurWork::new(),
                 stacked_gram: DMatrix::zeros(mtot, mtot),
                 value: f64::NAN,
             },
@@ -612,6 +632,14 @@ impl BracingController {
         }
         if !any {
             return Ok(());
+        }
+        if nf == 1 {
+            let w = a[0] - self.f_cmd[0];
+            let k = fp.kmat.as_mut_slice();
+            if let Some(g) = force_one(bt_on, w, k, fp.tau_f.as_mut_slice(), m1) {
+                fp.gb[(0, 0)] = g;
+                return Ok(());
+            }
         }
         // G = bᵀ b (nf × nf), K = G⁻¹ bᵀ (nf × s), τ_f = Kᵀ (a − f_nd), M₁ = I − b K, on the
         // rows that are on (a unit diagonal in G keeps the others' rows of K zero).
@@ -724,6 +752,32 @@ impl BracingController {
         }
         let m1 = &self.force.m1;
         let sc = &mut self.scratch;
+        // s ≤ 8: the four products below in registers (paper_fixed), the same sums.
+        self.tasks[0].pd_torque(&mut sc.m1_dtau);
+        self.tasks[1].pd_torque(&mut self.dtau);
+        let (m, t, d1, d2) = (
+            m1.as_slice(),
+            self.tau.as_mut_slice(),
+            sc.m1_dtau.as_slice(),
+            self.dtau.as_slice(),
+        );
+        let fixed = match m1.nrows() {
+            1 => paper_fixed::<1>(m, t, d1, d2),
+            2 => paper_fixed::<2>(m, t, d1, d2),
+            3 => paper_fixed::<3>(m, t, d1, d2),
+            4 => paper_fixed::<4>(m, t, d1, d2),
+            5 => paper_fixed::<5>(m, t, d1, d2),
+            6 => paper_fixed::<6>(m, t, d1, d2),
+            7 => paper_fixed::<7>(m, t, d1, d2),
+            8 => paper_fixed::<8>(m, t, d1, d2),
+            _ => None,
+        };
+        if fixed.is_some() {
+            if let Some(p) = &self.posture {
+                gemv(&mut self.tau, 1.0, m1, p.pd.as_slice(), 1.0);
+            }
+            return;
+        }
         self.tasks[0].pd_torque(&mut self.dtau);
         gemv(&mut sc.tmp, 1.0, m1, self.dtau.as_slice(), 0.0); // M₁⁺ Δτ₁
         gemv(&mut self.tau, 1.0, m1, sc.tmp.as_slice(), 1.0); // + M₁ M₁⁺ Δτ₁
@@ -826,43 +880,45 @@ impl BracingController {
         // Only the closed contacts constrain the motion: their rows of J_c, then the task
         // rows, gathered from the column-major matrices into contiguous rows.
         let jcs = jc.as_slice();
-        let mut n = 0;
-        for i in (0..p).filter(|&i| modes[i].is_closed()) {
-            for (j, r) in mm.rows[n * s..(n + 1) * s].iter_mut().enumerate() {
-                *r = jcs[i + j * p];
-            }
-            n += 1;
-        }
-        let pc = n;
-        for t in &self.tasks[..self.n_user] {
-            let m = t.dim();
-            let js = t.js.as_slice();
-            for k in 0..m {
-                for (j, r) in mm.rows[n * s..(n + 1) * s].iter_mut().enumerate() {
-                    *r = js[k + j * m];
-                }
-                n += 1;
-            }
-        }
-        // The lower Gram matrix of [J_c; J]: G = J_c J_cᵀ, V = J J_cᵀ, J Jᵀ.
-        let rows = &mm.rows[..n * s];
         let sg = &mut mm.stacked_gram;
         let sc = &mut self.scratch;
+        let tasks = &self.tasks[..self.n_user];
+        let w = &mut *mm.work;
         let fixed = match s {
-            1 => schur_fixed::<1>(rows, pc, p > 0, sg),
-            2 => schur_fixed::<2>(rows, pc, p > 0, sg),
-            3 => schur_fixed::<3>(rows, pc, p > 0, sg),
-            4 => schur_fixed::<4>(rows, pc, p > 0, sg),
-            5 => schur_fixed::<5>(rows, pc, p > 0, sg),
-            6 => schur_fixed::<6>(rows, pc, p > 0, sg),
-            7 => schur_fixed::<7>(rows, pc, p > 0, sg),
-            8 => schur_fixed::<8>(rows, pc, p > 0, sg),
+            1 => manipulability_fixed::<1>(jcs, p, modes, tasks, w, sg),
+            2 => manipulability_fixed::<2>(jcs, p, modes, tasks, w, sg),
+            3 => manipulability_fixed::<3>(jcs, p, modes, tasks, w, sg),
+            4 => manipulability_fixed::<4>(jcs, p, modes, tasks, w, sg),
+            5 => manipulability_fixed::<5>(jcs, p, modes, tasks, w, sg),
+            6 => manipulability_fixed::<6>(jcs, p, modes, tasks, w, sg),
+            7 => manipulability_fixed::<7>(jcs, p, modes, tasks, w, sg),
+            8 => manipulability_fixed::<8>(jcs, p, modes, tasks, w, sg),
             _ => None,
         };
         match fixed {
             Some(true) => {}
             Some(false) => return f64::NAN,
             None => {
+                let pc = (0..p).filter(|&c| modes[c].is_closed()).count();
+                let n = pc + mtot;
+                let mut i = 0;
+                for c in (0..p).filter(|&c| modes[c].is_closed()) {
+                    for (j, r) in mm.rows[i * s..(i + 1) * s].iter_mut().enumerate() {
+                        *r = jcs[c + j * p];
+                    }
+                    i += 1;
+                }
+                for t in tasks {
+                    let m = t.dim();
+                    let js = t.js.as_slice();
+                    for k in 0..m {
+                        for (j, r) in mm.rows[i * s..(i + 1) * s].iter_mut().enumerate() {
+                            *r = js[k + j * m];
+                        }
+                        i += 1;
+                    }
+                }
+                let rows = &mm.rows[..n * s];
                 if !schur_general(rows, s, pc, p > 0, &mut mm.gram[..n * n], sg) {
                     return f64::NAN;
                 }
@@ -874,28 +930,142 @@ impl BracingController {
     }
 }
 
+/// The force part with one force-controlled contact, on (the paper's elbow): the products of
+/// the general path in closed form, each with its operations in their order (the same bits):
+/// `G = Σ_j b_j²`, `K = bᵀ/G` into `k`, `τ_f = K (a − f_nd)` into `tau_f` (`w = a − f_nd`),
+/// `M₁ −= b K` in place of the identity in `m1` (s × s). Returns G, or `None` (nothing
+/// written but `k`) when G is not positive: the general path then reports the error.
+fn force_one(b: &[f64], w: f64, k: &mut [f64], tau_f: &mut [f64], m1: &mut [f64]) -> Option<f64> {
+    let g = b.iter().fold(0.0, |acc, x| acc + x * x);
+    if !(g > 0.0) {
+        return None;
+    }
+    for (k, b) in k.iter_mut().zip(b) {
+        *k = b / g;
+    }
+    for (t, k) in tau_f.iter_mut().zip(&*k) {
+        *t = 0.0 + k * w;
+    }
+    for (col, kj) in m1.chunks_exact_mut(b.len()).zip(&*k) {
+        for (m, bi) in col.iter_mut().zip(b) {
+            *m -= 0.0 + bi * kj;
+        }
+    }
+    Some(g)
+}
+
+/// The paper form's task terms for s = S, in registers: `τ += M₁(M₁Δτ₁) + M₁(Δτ₂ − M₁(M₁Δτ₂))`
+/// with M₁ column-major S × S. Each product sums over the columns in increasing order from 0,
+/// as `gemv` does, and `gemv`'s `β y + α d` with β = 1, α = ±1 is `y ± d` exactly: the same
+/// bits. `None` when the sizes do not fit.
+fn paper_fixed<const S: usize>(m1: &[f64], tau: &mut [f64], d1: &[f64], d2: &[f64]) -> Option<()> {
+    let m1 = m1.get(..S * S)?;
+    let tau: &mut [f64; S] = tau.try_into().ok()?;
+    let d1: &[f64; S] = d1.try_into().ok()?;
+    let d2: &[f64; S] = d2.try_into().ok()?;
+    let mv = |x: &[f64; S]| {
+        let mut acc = [0.0; S];
+        for j in 0..S {
+            for i in 0..S {
+                acc[i] += m1[i + j * S] * x[j];
+            }
+        }
+        acc
+    };
+    let u1 = mv(&mv(d1)); // M₁ M₁⁺ Δτ₁
+    let m = mv(&mv(d2)); // M₁⁺(M₁ Δτ₂)
+    let mut t2 = [0.0; S]; // M₂ Δτ₂ = Δτ₂ − M₁⁺(M₁ Δτ₂)
+    for i in 0..S {
+        t2[i] = d2[i] - m[i];
+    }
+    let u2 = mv(&t2); // M₁ M₂ Δτ₂ (= 0 up to rounding)
+    for i in 0..S {
+        tau[i] += u1[i];
+    }
+    for i in 0..S {
+        tau[i] += u2[i];
+    }
+    Some(())
+}
+
 /// Most rows [`schur_fixed`] takes (pc + m_tot).
 const SCHUR_ROWS: usize = 8;
 
-/// [`schur_general`] for rows of length S and at most [`SCHUR_ROWS`] rows, in stack arrays
-/// (the loops unroll): the same sums in the same order. `None` when the sizes do not fit.
+/// The fixed-size path of `task_manipulability` for s = S: the rows of the closed contacts'
+/// J_c (column-major p × S in `jcs`), then the tasks' rows, gathered into
+/// `w.r`, then [`schur_fixed`]. `None` when the sizes do not fit.
+#[inline(always)]
+fn manipulability_fixed<const S: usize>(
+    jcs: &[f64],
+    p: usize,
+    modes: &[crate::contact::ContactMode],
+    tasks: &[Task],
+    w: &mut SchurWork,
+    sg: &mut DMatrix<f64>,
+) -> Option<bool> {
+    let jcs = jcs.get(..p * S)?;
+    let mut n = 0;
+    for (c, mode) in modes.iter().enumerate().take(p) {
+        if mode.is_closed() {
+            let row = w.r.get_mut(n)?;
+            for j in 0..S {
+                row[j] = jcs[c + j * p];
+            }
+            n += 1;
+        }
+    }
+    let pc = n;
+    for t in tasks {
+        let m = t.dim();
+        let js = t.js.as_slice().get(..m * S)?;
+        for k in 0..m {
+            let row = w.r.get_mut(n)?;
+            for j in 0..S {
+                row[j] = js[k + j * m];
+            }
+            n += 1;
+        }
+    }
+    schur_fixed::<S>(w, n, pc, p > 0, sg)
+}
+
+/// [`schur_general`] for rows of length S (row i in `w.r[i][..S]`) and n ≤ [`SCHUR_ROWS`]
+/// rows, in fixed-size arrays: the same sums in the same order. `None` when the sizes do not
+/// fit.
 fn schur_fixed<const S: usize>(
-    rows: &[f64],
+    w: &mut SchurWork,
+    n: usize,
     pc: usize,
     constrained: bool,
     sg: &mut DMatrix<f64>,
 ) -> Option<bool> {
-    let n = rows.len() / S;
-    if n > SCHUR_ROWS || n < pc {
+    match n {
+        1 => schur_n::<S, 1>(w, pc, constrained, sg),
+        2 => schur_n::<S, 2>(w, pc, constrained, sg),
+        3 => schur_n::<S, 3>(w, pc, constrained, sg),
+        4 => schur_n::<S, 4>(w, pc, constrained, sg),
+        5 => schur_n::<S, 5>(w, pc, constrained, sg),
+        6 => schur_n::<S, 6>(w, pc, constrained, sg),
+        7 => schur_n::<S, 7>(w, pc, constrained, sg),
+        8 => schur_n::<S, 8>(w, pc, constrained, sg),
+        _ => None,
+    }
+}
+
+/// [`schur_fixed`] for N rows: the loops over the rows unroll too (those over the pc contact
+/// rows stop at pc).
+fn schur_n<const S: usize, const N: usize>(
+    w: &mut SchurWork,
+    pc: usize,
+    constrained: bool,
+    sg: &mut DMatrix<f64>,
+) -> Option<bool> {
+    if N > SCHUR_ROWS || S > SCHUR_ROWS || pc > N || sg.shape() != (N - pc, N - pc) {
         return None;
     }
-    let mut r = [[0.0; S]; SCHUR_ROWS];
-    for (dst, src) in r.iter_mut().zip(rows.chunks_exact(S)) {
-        dst.copy_from_slice(src);
-    }
-    let mut g = [[0.0; SCHUR_ROWS]; SCHUR_ROWS];
-    for i in 0..n {
-        for k in 0..=i {
+    let (r, g) = (&w.r, &mut w.g);
+    for i in 0..N {
+        for k in 0..i + 1 {
             let mut d = 0.0;
             for l in 0..S {
                 d += r[i][l] * r[k][l];
@@ -903,32 +1073,52 @@ fn schur_fixed<const S: usize>(
             g[i][k] = d;
         }
     }
-    for c in 0..pc {
+    for c in 0..N {
+        if c >= pc {
+            break;
+        }
         let d = g[c][c] - (0..c).map(|k| g[c][k] * g[c][k]).sum::<f64>();
         if !(d > 0.0) {
             return Some(false);
         }
         let l = d.sqrt();
         g[c][c] = l;
-        for rr in c + 1..pc {
+        for rr in c + 1..N {
+            if rr >= pc {
+                break;
+            }
             g[rr][c] = (g[rr][c] - (0..c).map(|k| g[rr][k] * g[c][k]).sum::<f64>()) / l;
         }
     }
-    for t in pc..n {
-        for rr in 0..pc {
+    for t in 0..N {
+        if t < pc {
+            continue;
+        }
+        for rr in 0..N {
+            if rr >= pc {
+                break;
+            }
             let v = g[t][rr] - (0..rr).map(|k| g[rr][k] * g[t][k]).sum::<f64>();
             g[t][rr] = v / g[rr][rr];
         }
     }
-    for x in 0..n - pc {
-        for y in 0..=x {
-            let (tx, ty) = (pc + x, pc + y);
+    let mtot = N - pc;
+    let sgs = sg.as_mut_slice();
+    for tx in 0..N {
+        if tx < pc {
+            continue;
+        }
+        for ty in 0..tx + 1 {
+            if ty < pc {
+                continue;
+            }
             let mut v = g[tx][ty];
             if constrained {
                 v -= (0..pc).map(|k| g[tx][k] * g[ty][k]).sum::<f64>();
             }
-            sg[(x, y)] = v;
-            sg[(y, x)] = v;
+            let (x, y) = (tx - pc, ty - pc);
+            sgs[x + y * mtot] = v;
+            sgs[y + x * mtot] = v;
         }
     }
     Some(true)
@@ -1310,7 +1500,11 @@ mod tests {
                     .collect();
                 let (mut a, mut b) = (DMatrix::zeros(mtot, mtot), DMatrix::zeros(mtot, mtot));
                 let mut g = vec![0.0; n * n];
-                assert_eq!(schur_fixed::<4>(&rows, pc, pc > 0, &mut a), Some(true));
+                let mut w = SchurWork::new();
+                for (dst, src) in w.r.iter_mut().zip(rows.chunks_exact(s)) {
+                    dst[..s].copy_from_slice(src);
+                }
+                assert_eq!(schur_fixed::<4>(&mut w, n, pc, pc > 0, &mut a), Some(true));
                 assert!(schur_general(&rows, s, pc, pc > 0, &mut g, &mut b));
                 for (x, y) in a.iter().zip(b.iter()) {
                     assert_eq!(x.to_bits(), y.to_bits(), "pc = {pc}, m = {mtot}");
@@ -1366,6 +1560,83 @@ mod tests {
         let mut x = [0.0; 2];
         assert!(!spd_solve_2(&not_pd, &[1.0, 1.0], &mut x));
         assert!(!spd_solve_2(&[0.0, 0.0, 0.0, 1.0], &[1.0, 1.0], &mut x));
+    }
+
+    /// The closed-form force part of one contact is the general path's products to the bit
+    /// (mul_abt, spd_solve, gemv_tr, sub_atb on the identity), for s = 1..=9.
+    #[test]
+    fn force_one_matches_the_general_products_to_the_bit() {
+        let mut stack = MemBuffer::new(StackReq::EMPTY);
+        for s in 1..=9 {
+            for case in 0..20 {
+                let t = (case * 13 + s) as f64;
+                let bt = DMatrix::from_fn(1, s, |_, j| ((j as f64 + 0.3) * 0.7 + t).sin() * 2.0);
+                let w = (0.37 * t).cos() * 40.0;
+                let (mut gb, mut dense) = (DMatrix::zeros(1, 1), DMatrix::zeros(1, 1));
+                let mut kmat = DMatrix::zeros(1, s);
+                mul_abt(&mut gb, &bt, &bt);
+                assert!(spd_solve(&gb, &mut dense, &mut stack, &bt, &mut kmat));
+                let mut tau_f = DVector::zeros(s);
+                gemv_tr(&mut tau_f, 1.0, &kmat, &[w], 0.0);
+                let mut m1 = DMatrix::<f64>::identity(s, s);
+                sub_atb(&mut m1, &bt, &kmat);
+                let (mut k, mut tf) = (vec![0.0; s], vec![0.0; s]);
+                let mut m = DMatrix::<f64>::identity(s, s);
+                let g = force_one(bt.as_slice(), w, &mut k, &mut tf, m.as_mut_slice());
+                assert_eq!(g.map(f64::to_bits), Some(gb[(0, 0)].to_bits()));
+                let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&k), bits(kmat.as_slice()), "s = {s}");
+                assert_eq!(bits(&tf), bits(tau_f.as_slice()), "s = {s}");
+                assert_eq!(bits(m.as_slice()), bits(m1.as_slice()), "s = {s}");
+            }
+        }
+        let mut x = [0.0; 2];
+        assert_eq!(
+            force_one(&[0.0, 0.0], 1.0, &mut x.clone(), &mut x, &mut [0.0; 4]),
+            None
+        );
+    }
+
+    /// The paper form's fixed-size task terms are the five gemv calls of the general path to
+    /// the bit, for S = 1..=8.
+    #[test]
+    fn paper_fixed_matches_the_gemv_sequence_to_the_bit() {
+        fn check<const S: usize>() {
+            for case in 0..20 {
+                let t = case as f64 * 0.91 + S as f64;
+                let m1 = DMatrix::from_fn(S, S, |i, j| ((i * 5 + j * 3) as f64 * 0.43 + t).sin());
+                let d1 = DVector::from_fn(S, |i, _| (i as f64 * 1.7 + t).cos() * 3.0);
+                let d2 = DVector::from_fn(S, |i, _| (i as f64 * 0.9 - t).sin() * 5.0);
+                let tau0 = DVector::from_fn(S, |i, _| (i as f64 + t).cos());
+                let (mut tmp, mut m1d) = (DVector::zeros(S), DVector::zeros(S));
+                let mut want = tau0.clone();
+                gemv(&mut tmp, 1.0, &m1, d1.as_slice(), 0.0);
+                gemv(&mut want, 1.0, &m1, tmp.as_slice(), 1.0);
+                gemv(&mut m1d, 1.0, &m1, d2.as_slice(), 0.0);
+                tmp.copy_from(&d2);
+                gemv(&mut tmp, -1.0, &m1, m1d.as_slice(), 1.0);
+                gemv(&mut want, 1.0, &m1, tmp.as_slice(), 1.0);
+                let mut got = tau0.clone();
+                let ok = paper_fixed::<S>(
+                    m1.as_slice(),
+                    got.as_mut_slice(),
+                    d1.as_slice(),
+                    d2.as_slice(),
+                );
+                assert!(ok.is_some());
+                for (x, y) in got.iter().zip(want.iter()) {
+                    assert_eq!(x.to_bits(), y.to_bits(), "S = {S}, case {case}");
+                }
+            }
+        }
+        check::<1>();
+        check::<2>();
+        check::<3>();
+        check::<4>();
+        check::<5>();
+        check::<6>();
+        check::<7>();
+        check::<8>();
     }
 
     /// An open contact (as the core marks it: mode open, zero rows of a and bᵀ) has no force
