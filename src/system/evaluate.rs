@@ -149,7 +149,7 @@ impl BracedSystem {
         );
         if !finite {
             let (a, bt) = sd.reaction_coefficients();
-            Self::check_coefficients(a.as_slice(), bt.as_slice())?;
+            Self::check_outputs([("a", a.as_slice()), ("bT", bt.as_slice())])?;
         }
         sd.prepared.valid = true;
         Ok(())
@@ -548,12 +548,14 @@ impl BracedSystem {
         check_vector("qd", qd, qd.len())
     }
 
-    /// `prepare`'s checks of M̃ and n, entry by entry (cold path, as [`check_state`](Self::check_state)).
+    /// `prepare`'s checks of two computed quantities (M̃ and n, or a and bᵀ), entry by entry,
+    /// in order (cold path, as [`check_state`](Self::check_state)).
     #[cold]
     #[inline(never)]
-    fn check_free_terms(mass: &[f64], nle: &[f64]) -> Result<()> {
-        check_output("mass matrix", mass)?;
-        check_output("nonlinear effects", nle)
+    fn check_outputs(checks: [(&'static str, &[f64]); 2]) -> Result<()> {
+        checks
+            .into_iter()
+            .try_for_each(|(quantity, values)| check_output(quantity, values))
     }
 
     /// Whether a and bᵀ (p = P, s = S: sums of known length) sum to a finite number, as
@@ -570,19 +572,11 @@ impl BracedSystem {
     }
 
     /// Whether a and bᵀ sum to a finite number (every entry finite but for an overflowing sum,
-    /// which [`check_coefficients`](Self::check_coefficients) then tells apart).
+    /// which [`check_outputs`](Self::check_outputs) then tells apart).
     #[inline(always)]
     fn coefficients_finite_dynamic(sd: &SystemData) -> bool {
         let (a, bt) = sd.reaction_coefficients();
         (sum(a.as_slice()) + sum(bt.as_slice())).is_finite()
-    }
-
-    /// `prepare`'s checks of a and bᵀ, entry by entry (cold path, as [`check_state`](Self::check_state)).
-    #[cold]
-    #[inline(never)]
-    fn check_coefficients(a: &[f64], bt: &[f64]) -> Result<()> {
-        check_output("a", a)?;
-        check_output("bT", bt)
     }
 
     /// [`chain_terms`](Self::chain_terms) for s = S: every buffer as a fixed-size array.
@@ -638,7 +632,7 @@ impl BracedSystem {
         );
         // With parameters inside `bounds`, only state too large for f64 fails this.
         if !(sum(mass) + sum(nle)).is_finite() {
-            Self::check_free_terms(mass, nle)?;
+            Self::check_outputs([("mass matrix", mass), ("nonlinear effects", nle)])?;
         }
         Ok(true)
     }
