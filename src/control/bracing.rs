@@ -77,7 +77,10 @@ use super::telemetry::{self, Meaning, TelemetryChannel};
 use super::trajectory::TrajectorySpec;
 use super::{ControlContext, Controller, MotorInversion, State, VoltageLaw};
 use crate::error::{Error, Result};
-use crate::linalg::products::{dot, gemv, gemv_tr, mul_ab, mul_abt, sub_atb};
+use crate::linalg::products::{
+    dot, gemv, gemv_mn, gemv_tr, gemv_tr_kn, mul_ab, mul_ab_mk, mul_abt, mul_abt_n, sub_atb,
+    sub_atb_km,
+};
 use crate::linalg::{SpdFactor, smallest_eigenvalue};
 use crate::system::BracedSystem;
 use faer::Par;
@@ -795,19 +798,17 @@ impl BracingController {
 
     fn prioritized(&mut self, state: &State<'_>, ctx: &mut ControlContext<'_>) -> Result<()> {
         let inverse_dynamics = self.form == BracingForm::InverseDynamics;
-        let (q_map, qdd0) = ctx.constrained_map()?;
-        self.qdd0.as_mut_slice().copy_from_slice(qdd0.as_slice());
-        for (task, tt) in self.tasks.iter().zip(&mut self.task_terms) {
-            mul_ab(&mut tt.a, &task.js, q_map);
-        }
-        if let Some(p) = &mut self.posture {
-            p.terms.a.copy_from(q_map);
-        }
         self.tau
             .as_mut_slice()
             .copy_from_slice(self.force.tau_f.as_slice());
         if !inverse_dynamics {
             self.feedforward_torque(ctx);
+        }
+        // After the feed-forward (which reads only the prepared terms): q_map borrows ctx.
+        let (q_map, qdd0) = ctx.constrained_map()?;
+        self.qdd0.as_mut_slice().copy_from_slice(qdd0.as_slice());
+        if let Some(p) = &mut self.posture {
+            p.terms.a.copy_from(q_map);
         }
         self.nproj
             .as_mut_slice()
@@ -815,14 +816,42 @@ impl BracingController {
         // The brace-point task (approach, release) first, then the motion tasks in order.
         let order = self.brace_task().into_iter().chain(0..self.n_user);
         for k in order {
+            // s ≤ 8 and m ≤ 2: the whole sequence below in registers (task_fixed), the same
+            // operations in the same order.
+            let task = &self.tasks[k];
+            let m = task.dim();
+            let mut v = [0.0; 2];
+            if m <= 2 {
+                if inverse_dynamics {
+                    task.desired_acceleration(&mut v[..m]);
+                } else {
+                    task.pd_force(&mut v[..m]);
+                }
+            }
+            let input = if inverse_dynamics {
+                TaskInput::Acceleration(&v[..m], self.qdd0.as_slice())
+            } else {
+                TaskInput::Force(&v[..m])
+            };
+            let (js, qm) = (task.js.as_slice(), q_map.as_slice());
+            let (np, t) = (self.nproj.as_mut_slice(), self.tau.as_mut_slice());
+            let dls = &self.dls;
+            let fixed = task_fixed_dispatch!(q_map.nrows(), m, (js, qm, np, t, dls, input));
+            if let Some(r) = fixed {
+                let (smin, l2) = r.ok_or_else(|| not_positive_definite(&task.name))?;
+                self.sigma[k] = smin;
+                self.lambda2[k] = l2;
+                continue;
+            }
             let tt = &mut self.task_terms[k];
+            mul_ab(&mut tt.a, &task.js, q_map);
             mul_ab(&mut tt.b, &tt.a, &self.nproj);
             self.dls(k)?;
             if inverse_dynamics {
                 // y = S ẍ* − S J̇q̇ − S J q̈₀ − A τ
                 let task = &self.tasks[k];
                 let tt = &mut self.task_terms[k];
-                task.desired_acceleration(&mut tt.y);
+                task.desired_acceleration(tt.y.as_mut_slice());
                 gemv(&mut tt.y, -1.0, &task.js, self.qdd0.as_slice(), 1.0);
                 gemv(&mut tt.y, -1.0, &tt.a, self.tau.as_slice(), 1.0);
                 // δ = Bᵀ (BBᵀ + λ²)⁻¹ y = Xᵀ y (X = (BBᵀ + λ²)⁻¹ B, G symmetric)
@@ -1310,23 +1339,8 @@ fn damped_solve(
     let smin = smallest_eigenvalue(&tt.gram, &mut sc.eig, &mut sc.stack)
         .max(0.0)
         .sqrt();
-    let (lmax, eps) = (dls.lambda_max, dls.threshold);
-    let l2 = if smin < eps && eps > 0.0 {
-        lmax * lmax * (1.0 - (smin / eps).powi(2))
-    } else {
-        0.0
-    };
-    // Without damping a vanishing task map would make the Gram matrix singular; a
-    // round-off-sized floor keeps the factorization defined without changing the result.
-    let amax = tt
-        .gram
-        .as_slice()
-        .iter()
-        .fold(0.0, |m: f64, x| m.max(x.abs()));
-    let floor = f64::EPSILON * (1.0 + amax);
-    for d in tt.gram.as_mut_slice().iter_mut().step_by(m + 1) {
-        *d += l2.max(floor);
-    }
+    let l2 = damping(smin, dls);
+    add_damping(tt.gram.as_mut_slice(), m, l2);
     if !spd_solve(
         &tt.gram,
         &mut tt.gram_dense,
@@ -1334,12 +1348,140 @@ fn damped_solve(
         &tt.b,
         &mut tt.x,
     ) {
-        return Err(Error::invalid_parameter(
-            "controller",
-            format!("the Gram matrix of task {name:?} is not positive definite"),
-        ));
+        return Err(not_positive_definite(name));
     }
     Ok((smin, l2))
+}
+
+/// The error of a task whose damped Gram matrix is not positive definite.
+fn not_positive_definite(name: &str) -> Error {
+    Error::invalid_parameter(
+        "controller",
+        format!("the Gram matrix of task {name:?} is not positive definite"),
+    )
+}
+
+/// The damping λ² for σ_min (see the module docs).
+#[inline(always)]
+fn damping(smin: f64, dls: &DampedLeastSquares) -> f64 {
+    let (lmax, eps) = (dls.lambda_max, dls.threshold);
+    if smin < eps && eps > 0.0 {
+        lmax * lmax * (1.0 - (smin / eps).powi(2))
+    } else {
+        0.0
+    }
+}
+
+/// Adds `max(λ², floor)` to the diagonal of the m × m Gram matrix `g` (column-major).
+#[inline(always)]
+fn add_damping(g: &mut [f64], m: usize, l2: f64) {
+    // Without damping a vanishing task map would make the Gram matrix singular; a
+    // round-off-sized floor keeps the factorization defined without changing the result.
+    let amax = g.iter().fold(0.0, |m: f64, x| m.max(x.abs()));
+    let floor = f64::EPSILON * (1.0 + amax);
+    for d in g.iter_mut().step_by(m + 1) {
+        *d += l2.max(floor);
+    }
+}
+
+/// What a task adds to the torque in [`task_fixed`]: the priority form's `N (SJ)ᵀ f` with the
+/// task force f (m), or the inverse-dynamics form's `Xᵀ y`, `y = ẍ_d − S J q̈₀ − A τ` from the
+/// desired task acceleration minus the drift ẍ_d (m) and q̈₀ (s).
+enum TaskInput<'a> {
+    Force(&'a [f64]),
+    Acceleration(&'a [f64], &'a [f64]),
+}
+
+/// Calls [`task_fixed`]`::<S, M>` for s ≤ 8 joints and m ≤ 2 task rows (`Some` of its result),
+/// `None` otherwise.
+macro_rules! task_fixed_dispatch {
+    ($s:expr, $m:expr, ($($arg:expr),*)) => {
+        match ($s, $m) {
+            (1, 1) => Some(task_fixed::<1, 1>($($arg),*)),
+            (2, 1) => Some(task_fixed::<2, 1>($($arg),*)),
+            (3, 1) => Some(task_fixed::<3, 1>($($arg),*)),
+            (4, 1) => Some(task_fixed::<4, 1>($($arg),*)),
+            (5, 1) => Some(task_fixed::<5, 1>($($arg),*)),
+            (6, 1) => Some(task_fixed::<6, 1>($($arg),*)),
+            (7, 1) => Some(task_fixed::<7, 1>($($arg),*)),
+            (8, 1) => Some(task_fixed::<8, 1>($($arg),*)),
+            (1, 2) => Some(task_fixed::<1, 2>($($arg),*)),
+            (2, 2) => Some(task_fixed::<2, 2>($($arg),*)),
+            (3, 2) => Some(task_fixed::<3, 2>($($arg),*)),
+            (4, 2) => Some(task_fixed::<4, 2>($($arg),*)),
+            (5, 2) => Some(task_fixed::<5, 2>($($arg),*)),
+            (6, 2) => Some(task_fixed::<6, 2>($($arg),*)),
+            (7, 2) => Some(task_fixed::<7, 2>($($arg),*)),
+            (8, 2) => Some(task_fixed::<8, 2>($($arg),*)),
+            _ => None,
+        }
+    };
+}
+use task_fixed_dispatch;
+
+/// One task of the prioritized forms with S joints and M ≤ 2 task rows: `A = S J Q` (`js` M × S,
+/// `q_map` S × S), `B = A N` (`nproj` S × S), the Gram `BBᵀ`, σ_min, λ² and the floor of
+/// [`damped_solve`], `X = (BBᵀ + λ²)⁻¹B` (closed form: a division for M = 1, [`spd_solve_2`]),
+/// the torque update of `input` and `N ← N − BᵀX`, with the operations of the general
+/// products (`mul_ab`, `mul_abt`, `smallest_eigenvalue`, `gemv`, `gemv_tr`, `sub_atb`) in their
+/// order, on arrays in registers: the same result to the bit. Returns (σ_min, λ²), `None` when
+/// the damped Gram matrix is not positive definite (τ and N then unchanged).
+#[inline(never)]
+fn task_fixed<const S: usize, const M: usize>(
+    js: &[f64],
+    q_map: &[f64],
+    nproj: &mut [f64],
+    tau: &mut [f64],
+    dls: &DampedLeastSquares,
+    input: TaskInput<'_>,
+) -> Option<(f64, f64)> {
+    let mut a = [[0.0; M]; S];
+    mul_ab_mk::<M, S>(a.as_flattened_mut(), js, q_map);
+    let mut b = [[0.0; M]; S];
+    mul_ab_mk::<M, S>(b.as_flattened_mut(), a.as_flattened(), nproj);
+    let mut g = [[0.0; M]; M];
+    mul_abt_n::<M>(g.as_flattened_mut(), b.as_flattened(), b.as_flattened(), M);
+    let ev = match *g.as_flattened() {
+        [g00] => g00,
+        // smallest_eigenvalue's closed form, g₀₁ at column-major index 2.
+        [a, _, b, c] => 0.5 * (a + c) - (0.25 * (a - c) * (a - c) + b * b).sqrt(),
+        _ => return None,
+    };
+    let smin = ev.max(0.0).sqrt();
+    let l2 = damping(smin, dls);
+    add_damping(g.as_flattened_mut(), M, l2);
+    let mut x = [[0.0; M]; S];
+    match *g.as_flattened() {
+        [g00] => {
+            if !(g00 > 0.0) {
+                return None;
+            }
+            for (x, b) in x.as_flattened_mut().iter_mut().zip(b.as_flattened()) {
+                *x = b / g00;
+            }
+        }
+        _ => {
+            if !spd_solve_2(g.as_flattened(), b.as_flattened(), x.as_flattened_mut()) {
+                return None;
+            }
+        }
+    }
+    match input {
+        TaskInput::Force(f) => {
+            let mut dtau = [0.0; S];
+            gemv_tr_kn::<M, S>(&mut dtau, 1.0, js, f, 0.0);
+            gemv_mn::<S, S>(tau, 1.0, nproj, &dtau, 1.0);
+        }
+        TaskInput::Acceleration(yd, qdd0) => {
+            let mut y = [0.0; M];
+            y.copy_from_slice(yd.get(..M)?);
+            gemv_mn::<M, S>(&mut y, -1.0, js, qdd0, 1.0);
+            gemv_mn::<M, S>(&mut y, -1.0, a.as_flattened(), tau, 1.0);
+            gemv_tr_kn::<M, S>(tau, 1.0, x.as_flattened(), &y, 1.0);
+        }
+    }
+    sub_atb_km::<M, S>(nproj, b.as_flattened(), x.as_flattened());
+    Some((smin, l2))
 }
 
 /// `x = g⁻¹ b` for a symmetric positive definite g (n × n; b, x: n × c) by its Cholesky
@@ -1595,6 +1737,128 @@ mod tests {
             force_one(&[0.0, 0.0], 1.0, &mut x.clone(), &mut x, &mut [0.0; 4]),
             None
         );
+    }
+
+    /// The prioritized forms' fixed-size task step (task_fixed) is the general sequence
+    /// (mul_ab twice, damped_solve, gemv/gemv_tr, sub_atb) to the bit, for S = 1..=8, M = 1, 2,
+    /// both torque updates, undamped and damped tasks (σ_min below and above ε), and fails
+    /// where the general Gram matrix is not positive definite.
+    #[test]
+    fn task_fixed_matches_the_general_sequence_to_the_bit() {
+        fn check<const S: usize, const M: usize>() {
+            let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            for case in 0..24 {
+                let t = (case * 17 + S * 5 + M) as f64;
+                // case % 3 == 0: the task rows nearly parallel (damped for M = 2), else generic;
+                // case % 4 == 0 on M = 1: rows of order 0.1 (σ_min < ε: damped).
+                let scale = if M == 1 && case % 4 == 0 { 0.05 } else { 1.5 };
+                let js = DMatrix::from_fn(M, S, |i, j| {
+                    let i = if case % 3 == 0 { 0 } else { i };
+                    ((i * 5 + j * 3) as f64 * 0.61 + t).sin() * scale + i as f64 * 1e-3
+                });
+                let q_map = DMatrix::from_fn(S, S, |i, j| {
+                    ((i * 7 + j * 11) as f64 * 0.29 + 0.3 * t).cos()
+                        + if i == j { 2.0 } else { 0.0 }
+                });
+                let n0 = DMatrix::from_fn(S, S, |i, j| {
+                    ((i + j) as f64 * 0.43 + t).sin() * 0.3 + if i == j { 1.0 } else { 0.0 }
+                });
+                let tau0 = DVector::from_fn(S, |i, _| ((i as f64) * 1.3 + t).cos() * 5.0);
+                let v: Vec<f64> = (0..M).map(|i| ((i as f64) * 2.1 + t).sin() * 7.0).collect();
+                let qdd0 = DVector::from_fn(S, |i, _| ((i as f64) * 0.9 - t).sin() * 3.0);
+                let dls = DampedLeastSquares::default();
+                for inverse_dynamics in [false, true] {
+                    // The general sequence of `prioritized`.
+                    let mut tt = TaskTerms::new(M, S);
+                    let mut sc = Scratch {
+                        tmp: DVector::zeros(S),
+                        m1_dtau: DVector::zeros(S),
+                        w: Vec::new(),
+                        eig: vec![0.0; M],
+                        stack: MemBuffer::new(StackReq::EMPTY),
+                    };
+                    let (mut nproj, mut tau) = (n0.clone(), tau0.clone());
+                    mul_ab(&mut tt.a, &js, &q_map);
+                    mul_ab(&mut tt.b, &tt.a, &nproj);
+                    let want = damped_solve(&mut tt, &dls, &mut sc, "t").ok();
+                    if want.is_some() {
+                        if inverse_dynamics {
+                            tt.y.as_mut_slice().copy_from_slice(&v);
+                            gemv(&mut tt.y, -1.0, &js, qdd0.as_slice(), 1.0);
+                            gemv(&mut tt.y, -1.0, &tt.a, tau.as_slice(), 1.0);
+                            gemv_tr(&mut tau, 1.0, &tt.x, tt.y.as_slice(), 1.0);
+                        } else {
+                            let mut dtau = DVector::zeros(S);
+                            gemv_tr(&mut dtau, 1.0, &js, &v, 0.0);
+                            gemv(&mut tau, 1.0, &nproj, dtau.as_slice(), 1.0);
+                        }
+                        sub_atb(&mut nproj, &tt.b, &tt.x);
+                    }
+                    let (mut n, mut tf) = (n0.clone(), tau0.clone());
+                    let input = if inverse_dynamics {
+                        TaskInput::Acceleration(&v, qdd0.as_slice())
+                    } else {
+                        TaskInput::Force(&v)
+                    };
+                    let got = task_fixed::<S, M>(
+                        js.as_slice(),
+                        q_map.as_slice(),
+                        n.as_mut_slice(),
+                        tf.as_mut_slice(),
+                        &dls,
+                        input,
+                    );
+                    let b2 = |r: Option<(f64, f64)>| r.map(|(a, b)| (a.to_bits(), b.to_bits()));
+                    let at = format!("S = {S}, M = {M}, case {case}, id {inverse_dynamics}");
+                    assert_eq!(b2(got), b2(want), "{at}");
+                    if want.is_some() {
+                        assert_eq!(bits(tf.as_slice()), bits(tau.as_slice()), "{at}");
+                        assert_eq!(bits(n.as_slice()), bits(nproj.as_slice()), "{at}");
+                    }
+                }
+            }
+        }
+        fn check_m<const M: usize>() {
+            check::<1, M>();
+            check::<2, M>();
+            check::<3, M>();
+            check::<4, M>();
+            check::<5, M>();
+            check::<6, M>();
+            check::<7, M>();
+            check::<8, M>();
+        }
+        check_m::<1>();
+        check_m::<2>();
+        // Both damped and undamped tasks occur among the cases above.
+        let dls = DampedLeastSquares::default();
+        for (js, damped) in [([0.05, 0.02, -0.01], true), ([1.0, 0.5, 0.2], false)] {
+            let q = DMatrix::<f64>::identity(3, 3);
+            let mut n = DMatrix::<f64>::identity(3, 3);
+            let mut tau = [0.0; 3];
+            let (_, l2) = task_fixed::<3, 1>(
+                &js,
+                q.as_slice(),
+                n.as_mut_slice(),
+                &mut tau,
+                &dls,
+                TaskInput::Force(&[1.0]),
+            )
+            .unwrap();
+            assert_eq!(l2 > 0.0, damped);
+        }
+        // A NaN task map: not positive definite, None, where the general path returns its error.
+        let mut n = DMatrix::<f64>::identity(2, 2);
+        let mut tau = [0.0; 2];
+        let nan = task_fixed::<2, 2>(
+            &[f64::NAN; 4],
+            DMatrix::<f64>::identity(2, 2).as_slice(),
+            n.as_mut_slice(),
+            &mut tau,
+            &dls,
+            TaskInput::Force(&[1.0, 1.0]),
+        );
+        assert_eq!(nan, None);
     }
 
     /// The paper form's fixed-size task terms are the five gemv calls of the general path to

@@ -331,14 +331,20 @@ impl Task {
     pub(crate) fn pd_torque(&self, out: &mut DVector<f64>) {
         let m = self.dim();
         let mut f = [0.0; 3];
-        for (k, f) in f[..m].iter_mut().enumerate() {
-            *f = self.kp * self.e[k] + self.kd * self.ed[k];
-        }
+        self.pd_force(&mut f[..m]);
         crate::linalg::products::gemv_tr(out, 1.0, &self.js, &f[..m], 0.0);
     }
 
+    /// The task-space PD force `K_p e + K_d ė` (m entries of `out`).
+    #[inline(always)]
+    pub(crate) fn pd_force(&self, out: &mut [f64]) {
+        for (k, f) in out.iter_mut().enumerate().take(self.dim()) {
+            *f = self.kp * self.e[k] + self.kd * self.ed[k];
+        }
+    }
+
     /// The desired task acceleration minus the drift: `S(r̈_d + K_d ė + K_p e) − S J̇q̇` into `out`.
-    pub(crate) fn desired_acceleration(&self, out: &mut DVector<f64>) {
+    pub(crate) fn desired_acceleration(&self, out: &mut [f64]) {
         for k in 0..self.dim() {
             out[k] = self.acc_d[k] + self.kd * self.ed[k] + self.kp * self.e[k] - self.drift[k];
         }

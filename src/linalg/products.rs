@@ -104,7 +104,7 @@ fn mul_ab_n<const M: usize>(out: &mut [f64], a: &[f64], b: &[f64], k: usize) {
 
 /// [`mul_ab_n`] with K columns in a: `out_ij = Σ_l a_il b_lj` in increasing l.
 #[inline(always)]
-fn mul_ab_mk<const M: usize, const K: usize>(out: &mut [f64], a: &[f64], b: &[f64]) {
+pub(crate) fn mul_ab_mk<const M: usize, const K: usize>(out: &mut [f64], a: &[f64], b: &[f64]) {
     let Some(a) = a.get(..M * K) else {
         return;
     };
@@ -121,7 +121,7 @@ fn mul_ab_mk<const M: usize, const K: usize>(out: &mut [f64], a: &[f64], b: &[f6
 
 /// `out = a bᵀ` with M rows: `Σ_l a_l (b_l)ᵀ` over the columns a_l, b_l (n entries).
 #[inline(always)]
-fn mul_abt_n<const M: usize>(out: &mut [f64], a: &[f64], b: &[f64], n: usize) {
+pub(crate) fn mul_abt_n<const M: usize>(out: &mut [f64], a: &[f64], b: &[f64], n: usize) {
     for (j, oj) in cols_mut::<M>(out).enumerate() {
         let mut acc = [0.0; M];
         for (l, al) in cols::<M>(a).enumerate() {
@@ -145,7 +145,7 @@ fn sub_atb_n<const K: usize>(out: &mut [f64], a: &[f64], b: &[f64], m: usize) {
 
 /// [`sub_atb_n`] with M columns in a (the rows of out).
 #[inline(always)]
-fn sub_atb_km<const K: usize, const M: usize>(out: &mut [f64], a: &[f64], b: &[f64]) {
+pub(crate) fn sub_atb_km<const K: usize, const M: usize>(out: &mut [f64], a: &[f64], b: &[f64]) {
     let Some(a) = a.get(..K * M) else {
         return;
     };
@@ -180,7 +180,7 @@ fn gemv_n<const M: usize>(y: &mut [f64], alpha: f64, a: &[f64], x: &[f64], beta:
 
 /// [`gemv_n`] with N columns in a.
 #[inline(always)]
-fn gemv_mn<const M: usize, const N: usize>(
+pub(crate) fn gemv_mn<const M: usize, const N: usize>(
     y: &mut [f64],
     alpha: f64,
     a: &[f64],
@@ -221,7 +221,7 @@ fn gemv_tr_n<const K: usize>(y: &mut [f64], alpha: f64, a: &[f64], x: &[f64], be
 
 /// [`gemv_tr_n`] with N columns in a (the entries of y).
 #[inline(always)]
-fn gemv_tr_kn<const K: usize, const N: usize>(
+pub(crate) fn gemv_tr_kn<const K: usize, const N: usize>(
     y: &mut [f64],
     alpha: f64,
     a: &[f64],
