@@ -610,13 +610,6 @@ impl BracingController {
         let nf = self.f_cmd.len();
         let force_on = self.phases.force_on();
         let fp = &mut self.force;
-        // By slices: nalgebra's fill_with_identity and fill cost ten times more here.
-        let m1 = fp.m1.as_mut_slice();
-        m1.fill(0.0);
-        for d in m1.iter_mut().step_by(fp.tau_f.len() + 1) {
-            *d = 1.0;
-        }
-        fp.tau_f.as_mut_slice().fill(0.0);
         self.f_ff.as_mut_slice().fill(0.0);
         let mut any = false;
         let (p, s) = bt.shape();
@@ -633,16 +626,23 @@ impl BracingController {
                 self.f_ff[c] = self.f_cmd[c];
             }
         }
-        if !any {
-            return Ok(());
-        }
-        if nf == 1 {
+        let m1 = fp.m1.as_mut_slice();
+        if any && nf == 1 {
             let w = a[0] - self.f_cmd[0];
             let k = fp.kmat.as_mut_slice();
             if let Some(g) = force_one(bt_on, w, k, fp.tau_f.as_mut_slice(), m1) {
                 fp.gb[(0, 0)] = g;
                 return Ok(());
             }
+        }
+        // By slices: nalgebra's fill_with_identity and fill cost ten times more here.
+        m1.fill(0.0);
+        for d in m1.iter_mut().step_by(s + 1) {
+            *d = 1.0;
+        }
+        fp.tau_f.as_mut_slice().fill(0.0);
+        if !any {
+            return Ok(());
         }
         // G = bᵀ b (nf × nf), K = G⁻¹ bᵀ (nf × s), τ_f = Kᵀ (a − f_nd), M₁ = I − b K, on the
         // rows that are on (a unit diagonal in G keeps the others' rows of K zero).
@@ -962,9 +962,36 @@ impl BracingController {
 /// The force part with one force-controlled contact, on (the paper's elbow): the products of
 /// the general path in closed form, each with its operations in their order (the same bits):
 /// `G = Σ_j b_j²`, `K = bᵀ/G` into `k`, `τ_f = K (a − f_nd)` into `tau_f` (`w = a − f_nd`),
-/// `M₁ −= b K` in place of the identity in `m1` (s × s). Returns G, or `None` (nothing
-/// written but `k`) when G is not positive: the general path then reports the error.
+/// `M₁ = I − b K` into `m1` (s × s; the identity's entries minus the general path's products,
+/// as its `M₁ −= b K` on the identity), for s ≤ 8 with the length a constant (the loops
+/// unroll). Returns G, or `None` (nothing written but `k`) when G is not positive: the general
+/// path then reports the error.
 fn force_one(b: &[f64], w: f64, k: &mut [f64], tau_f: &mut [f64], m1: &mut [f64]) -> Option<f64> {
+    match b.len() {
+        1 => force_one_n(b, w, k, tau_f, m1, 1),
+        2 => force_one_n(b, w, k, tau_f, m1, 2),
+        3 => force_one_n(b, w, k, tau_f, m1, 3),
+        4 => force_one_n(b, w, k, tau_f, m1, 4),
+        5 => force_one_n(b, w, k, tau_f, m1, 5),
+        6 => force_one_n(b, w, k, tau_f, m1, 6),
+        7 => force_one_n(b, w, k, tau_f, m1, 7),
+        8 => force_one_n(b, w, k, tau_f, m1, 8),
+        s => force_one_n(b, w, k, tau_f, m1, s),
+    }
+}
+
+/// [`force_one`] with s entries in b (a constant where inlined).
+#[inline(always)]
+fn force_one_n(
+    b: &[f64],
+    w: f64,
+    k: &mut [f64],
+    tau_f: &mut [f64],
+    m1: &mut [f64],
+    s: usize,
+) -> Option<f64> {
+    let (b, k) = (b.get(..s)?, k.get_mut(..s)?);
+    let (tau_f, m1) = (tau_f.get_mut(..s)?, m1.get_mut(..s * s)?);
     let g = b.iter().fold(0.0, |acc, x| acc + x * x);
     if !(g > 0.0) {
         return None;
@@ -975,9 +1002,10 @@ fn force_one(b: &[f64], w: f64, k: &mut [f64], tau_f: &mut [f64], m1: &mut [f64]
     for (t, k) in tau_f.iter_mut().zip(&*k) {
         *t = 0.0 + k * w;
     }
-    for (col, kj) in m1.chunks_exact_mut(b.len()).zip(&*k) {
-        for (m, bi) in col.iter_mut().zip(b) {
-            *m -= 0.0 + bi * kj;
+    for (j, (col, kj)) in m1.chunks_exact_mut(s).zip(&*k).enumerate() {
+        for (i, (m, bi)) in col.iter_mut().zip(b).enumerate() {
+            let identity = if i == j { 1.0 } else { 0.0 };
+            *m = identity - (0.0 + bi * kj);
         }
     }
     Some(g)
