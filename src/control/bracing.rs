@@ -1002,10 +1002,11 @@ fn force_one_n(
     for (t, k) in tau_f.iter_mut().zip(&*k) {
         *t = 0.0 + k * w;
     }
-    for (j, (col, kj)) in m1.chunks_exact_mut(s).zip(&*k).enumerate() {
-        for (i, (m, bi)) in col.iter_mut().zip(b).enumerate() {
+    // Index loops: with s a constant they unroll (iterator chains here did not).
+    for j in 0..s {
+        for i in 0..s {
             let identity = if i == j { 1.0 } else { 0.0 };
-            *m = identity - (0.0 + bi * kj);
+            m1[i + j * s] = identity - (0.0 + b[i] * k[j]);
         }
     }
     Some(g)
