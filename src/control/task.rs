@@ -344,9 +344,18 @@ impl Task {
     }
 
     /// The desired task acceleration minus the drift: `S(r̈_d + K_d ė + K_p e) − S J̇q̇` into `out`.
+    #[inline(always)]
     pub(crate) fn desired_acceleration(&self, out: &mut [f64]) {
-        for k in 0..self.dim() {
-            out[k] = self.acc_d[k] + self.kd * self.ed[k] + self.kp * self.e[k] - self.drift[k];
+        // Every slice cut to m once, so that the loop runs without index checks.
+        let m = self.dim();
+        let (out, acc_d, drift) = (
+            &mut out[..m],
+            &self.acc_d.as_slice()[..m],
+            &self.drift.as_slice()[..m],
+        );
+        let (e, ed) = (&self.e.as_slice()[..m], &self.ed.as_slice()[..m]);
+        for k in 0..m {
+            out[k] = acc_d[k] + self.kd * ed[k] + self.kp * e[k] - drift[k];
         }
     }
 
