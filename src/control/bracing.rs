@@ -820,23 +820,22 @@ impl BracingController {
             // operations in the same order.
             let task = &self.tasks[k];
             let m = task.dim();
-            let mut v = [0.0; 2];
-            if m <= 2 {
-                if inverse_dynamics {
+            let fixed = if m <= 2 {
+                let mut v = [0.0; 2];
+                let input = if inverse_dynamics {
                     task.desired_acceleration(&mut v[..m]);
+                    TaskInput::Acceleration(&v[..m], self.qdd0.as_slice())
                 } else {
                     task.pd_force(&mut v[..m]);
-                }
-            }
-            let input = if inverse_dynamics {
-                TaskInput::Acceleration(&v[..m], self.qdd0.as_slice())
+                    TaskInput::Force(&v[..m])
+                };
+                let (js, qm) = (task.js.as_slice(), q_map.as_slice());
+                let (np, t) = (self.nproj.as_mut_slice(), self.tau.as_mut_slice());
+                let dls = &self.dls;
+                task_fixed_dispatch!(q_map.nrows(), m, (js, qm, np, t, dls, input))
             } else {
-                TaskInput::Force(&v[..m])
+                None
             };
-            let (js, qm) = (task.js.as_slice(), q_map.as_slice());
-            let (np, t) = (self.nproj.as_mut_slice(), self.tau.as_mut_slice());
-            let dls = &self.dls;
-            let fixed = task_fixed_dispatch!(q_map.nrows(), m, (js, qm, np, t, dls, input));
             if let Some(r) = fixed {
                 let (smin, l2) = r.ok_or_else(|| not_positive_definite(&task.name))?;
                 self.sigma[k] = smin;
