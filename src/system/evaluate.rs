@@ -1316,7 +1316,6 @@ impl BracedSystem {
         }
         // One sum: finite only if every term is (a sum of finite terms that overflows
         // takes the per-quantity checks too, which then pass).
-        let sum = |v: &[f64]| v.iter().fold(0.0, |t, x| t + x);
         if !(sum(qdd.as_slice()) + sum(&f) + sum(di_dt)).is_finite() {
             check_output("qdd", so.qdd.as_slice())?;
             check_output("f_n", so.f_n.as_slice())?;
